@@ -1,0 +1,1 @@
+"""Learned agents on stable-baselines3."""

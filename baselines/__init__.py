@@ -1,0 +1,1 @@
+"""Fixed guidance policies (PN, straight-line tracking, optimal) and the minimum-time reference."""
