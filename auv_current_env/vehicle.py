@@ -1,0 +1,324 @@
+"""R2D4 horizontal-plane (surge, sway, yaw) maneuvering model in a current field.
+
+State vector, last axis of every state array (any leading batch shape)::
+
+    [x, y, psi, u_r, v_r, r, delta]
+     m  m  rad  m/s  m/s  rad/s rad
+
+``x, y`` inertial position, ``psi`` heading counter-clockwise from the inertial x-axis (the seed paper's
+convention), ``u_r, v_r`` body-frame velocity relative to the water (x forward, y to port), ``r`` yaw rate and
+``delta`` the deflection of the main thruster (positive turns the vehicle counter-clockwise).
+
+The seed paper gives R2D4's principal figures (Table I: 4.0 m, 0.96 m, 1178 kg, 1.544 m/s, 128.5 N) but not
+its stability derivatives. The coefficients here are the semi-empirical estimates derived in
+``docs/r2d4-model.md`` (Fossen 2011; Lamb's added-mass factors; Hoerner's lift and cross-flow drag); every one
+of them is a field of :class:`R2D4Params` that a user may override.
+
+Equations (``docs/r2d4-model.md``)::
+
+    kinematics   (xdot, ydot) = R(psi) (u_r, v_r) + V_c(x, y, t),   psidot = r
+    surge        (m + A11) u_r' = (m + A22) v_r r + X_uu |u_r| u_r + T cos(delta)
+    sway         (m + A22) v_r' = -(m + A11) u_r r + Y_uv u_r v_r + Y_fin + Y_cf - T sin(delta)
+    yaw          (Izz + A66) r' = -(A22 - A11) u_r v_r + N_uv u_r v_r + N_fin + N_cf - x_t T sin(delta)
+    actuator     delta' = clip((clip(delta_cmd, +-max) - delta) / lag, +-rate)
+
+plus, in a non-uniform current, ``-G_b (u_r, v_r)`` on the surge/sway accelerations with
+``G_b = R^T grad(V_c) R`` (the current the vehicle meets changes along its path through the water), and a hull
+that feels the yaw rate relative to the water, ``r - omega_c / 2`` with ``omega_c = dv_c/dx - du_c/dy`` the
+current's vorticity. A uniform current therefore enters only through the kinematics.
+
+Every function here works on arrays of any leading shape, so one vehicle, a batch of thousands and the
+solver's checks share one code path. The right-hand side :func:`rhs` uses only elementwise arithmetic, so the
+same source compiles unchanged as a scalar kernel.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from auv_current_env.currents import CurrentField
+
+__all__ = [
+    "STATE_SIZE",
+    "X", "Y", "PSI", "U", "V", "R", "DELTA",
+    "R2D4Params",
+    "ModelConstants",
+    "rhs",
+    "derivative",
+    "rk4_step",
+    "simulate",
+    "cruise_state",
+    "ground_velocity",
+    "propulsive_energy",
+]
+
+STATE_SIZE = 7
+X, Y, PSI, U, V, R, DELTA = range(STATE_SIZE)
+
+
+@dataclass(frozen=True)
+class R2D4Params:
+    """Physical parameters of R2D4 (defaults from ``docs/r2d4-model.md``; *estimate* unless noted)."""
+
+    mass: float = 1178.0                 # kg, given (Table I)
+    inertia_zz: float = 1178.0           # kg m^2, m (0.25 L)^2
+    added_mass_surge: float = 152.2      # kg, A11 = k1 x displaced spheroid mass (Lamb)
+    added_mass_sway: float = 1714.6      # kg, A22 = k2 x displaced mass
+    added_inertia_yaw: float = 1047.9    # kg m^2, A66 = k' x displaced inertia
+    surge_drag: float = -53.90           # kg/m, X_|u|u = -128.5 N / (1.544 m/s)^2 (given drag)
+    hull_lift_sway: float = -338.3       # kg/m, Y_uv (Hoerner body-lift slope)
+    hull_lift_yaw: float = 203.0         # kg, N_uv = Y_uv x_cp with x_cp = -0.60 m
+    fin_area: float = 0.30               # m^2, lumped stern fins and duct
+    fin_lift_slope: float = 3.0          # 1/rad
+    fin_x: float = -1.8                  # m, fin position along the body x-axis
+    crossflow_drag: float = 1.1          # -, Hoerner cross-flow drag coefficient
+    hull_half_length: float = 2.0        # m, spheroid semi-axis a (L / 2, given)
+    hull_radius: float = 0.48            # m, spheroid semi-axis b (D / 2, given)
+    thrust: float = 128.5                # N, fixed throttle = drag at design speed (given)
+    thruster_x: float = -2.0             # m, deflectable main thruster at the stern
+    water_density: float = 1025.0        # kg/m^3, sea water
+    max_deflection: float = math.radians(20.0)   # rad, given: +-20 deg
+    deflection_rate: float = math.radians(10.0)  # rad/s
+    deflection_lag: float = 0.5          # s, first-order actuator lag
+    design_speed: float = 1.544          # m/s, given; energy counts thrust x design speed (paper, Table V)
+    crossflow_nodes: int = 8             # Gauss-Legendre nodes for the cross-flow strip integral
+
+    _POSITIVE = ("mass", "inertia_zz", "hull_half_length", "hull_radius", "water_density", "max_deflection",
+                 "deflection_rate", "deflection_lag", "design_speed", "thrust")
+    _NON_NEGATIVE = ("added_mass_surge", "added_mass_sway", "added_inertia_yaw", "fin_area", "fin_lift_slope",
+                     "crossflow_drag")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "crossflow_nodes":
+                if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not 1 <= value <= 64:
+                    raise ValueError(f"crossflow_nodes must be an integer in [1, 64], got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise ValueError(f"{f.name} must be a real number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"{f.name} must be finite, got {value!r}")
+        for name in self._POSITIVE:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in self._NON_NEGATIVE:
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.surge_drag >= 0:
+            raise ValueError(f"surge_drag (X_|u|u) must be < 0 (a drag), got {self.surge_drag!r}")
+        if self.max_deflection > math.radians(90.0):
+            raise ValueError(f"max_deflection must be in (0, pi/2] rad, got {self.max_deflection!r}")
+
+    @classmethod
+    def from_dict(cls, values: dict) -> R2D4Params:
+        """Build from a mapping, rejecting unknown keys with the closest valid name."""
+        import difflib
+
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in values:
+            if key not in names:
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ValueError(f"unknown vehicle parameter {key!r}{hint} (valid: {', '.join(names)})")
+        return cls(**values)
+
+    @property
+    def cruise_speed(self) -> float:
+        """Still-water speed at zero deflection [m/s]: thrust balances surge drag."""
+        return math.sqrt(self.thrust / -self.surge_drag)
+
+    @property
+    def propulsive_power(self) -> float:
+        """Power the paper charges at fixed throttle [W]: thrust x design speed (128.5 N x 1.544 m/s)."""
+        return self.thrust * self.design_speed
+
+    def constants(self) -> ModelConstants:
+        """The flat, precomputed constants :func:`rhs` needs (cached per parameter set)."""
+        return _constants(self)
+
+
+class ModelConstants(NamedTuple):
+    """Precomputed coefficients for :func:`rhs`; a flat tuple so the kernel can be compiled as is."""
+
+    m11: float
+    m22: float
+    m66: float
+    coriolis_surge: float   # m + A22
+    coriolis_sway: float    # m + A11
+    munk: float             # A22 - A11
+    x_uu: float
+    y_uv: float
+    n_uv: float
+    fin_gain: float         # 1/2 rho S_f C_La
+    fin_x: float
+    thrust: float
+    thruster_x: float
+    max_deflection: float
+    deflection_rate: float
+    inv_lag: float
+    quad_x: tuple           # cross-flow strip stations [m]
+    quad_w: tuple           # 1/2 rho C_dc x Gauss weight x local diameter 2R(x) [kg/m^2 * m]
+
+
+_CONSTANTS_CACHE: dict[R2D4Params, ModelConstants] = {}
+
+
+def _constants(p: R2D4Params) -> ModelConstants:
+    cached = _CONSTANTS_CACHE.get(p)
+    if cached is not None:
+        return cached
+    nodes, weights = np.polynomial.legendre.leggauss(p.crossflow_nodes)
+    a = p.hull_half_length
+    stations = a * nodes
+    diameter = 2.0 * p.hull_radius * np.sqrt(np.clip(1.0 - nodes**2, 0.0, None))  # prolate spheroid
+    strip = 0.5 * p.water_density * p.crossflow_drag * a * weights * diameter
+    c = ModelConstants(
+        m11=p.mass + p.added_mass_surge,
+        m22=p.mass + p.added_mass_sway,
+        m66=p.inertia_zz + p.added_inertia_yaw,
+        coriolis_surge=p.mass + p.added_mass_sway,
+        coriolis_sway=p.mass + p.added_mass_surge,
+        munk=p.added_mass_sway - p.added_mass_surge,
+        x_uu=p.surge_drag,
+        y_uv=p.hull_lift_sway,
+        n_uv=p.hull_lift_yaw,
+        fin_gain=0.5 * p.water_density * p.fin_area * p.fin_lift_slope,
+        fin_x=p.fin_x,
+        thrust=p.thrust,
+        thruster_x=p.thruster_x,
+        max_deflection=p.max_deflection,
+        deflection_rate=p.deflection_rate,
+        inv_lag=1.0 / p.deflection_lag,
+        quad_x=tuple(float(s) for s in stations),
+        quad_w=tuple(float(w) for w in strip),
+    )
+    _CONSTANTS_CACHE[p] = c
+    return c
+
+
+def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstants):
+    """Time derivative of the state from its components and the current sampled at the vehicle.
+
+    Arguments are scalars or broadcastable arrays: heading ``psi``, water-relative body velocities ``u, v``,
+    yaw rate ``r``, deflection ``delta`` and its command ``delta_cmd``; current ``(uc, vc)`` and its gradient
+    ``(ux, uy, vx, vy) = (du/dx, du/dy, dv/dx, dv/dy)`` at the vehicle. Returns the seven derivatives in state
+    order. Only elementwise arithmetic: the same source serves numpy arrays and compiled scalar loops.
+    """
+    cos_psi = np.cos(psi)
+    sin_psi = np.sin(psi)
+    # Kinematics: water-relative velocity rotated to the inertial frame, plus the current.
+    wx = cos_psi * u - sin_psi * v
+    wy = sin_psi * u + cos_psi * v
+    xdot = wx + uc
+    ydot = wy + vc
+
+    # The hull and fins feel the yaw rate relative to the water, which turns at half its vorticity.
+    r_rel = r - 0.5 * (vx - uy)
+
+    # Stern fins/duct: lift proportional to the local angle of attack (v + x_f r) / u.
+    fin_force = -c.fin_gain * np.abs(u) * (v + c.fin_x * r_rel)
+    # Cross-flow drag integrated over hull strips (Gauss-Legendre stations along the body).
+    cf_force = 0.0 * v
+    cf_moment = 0.0 * v
+    for k in range(len(c.quad_x)):
+        xs = c.quad_x[k]
+        local = v + xs * r_rel
+        strip = -c.quad_w[k] * np.abs(local) * local
+        cf_force = cf_force + strip
+        cf_moment = cf_moment + xs * strip
+
+    cos_d = np.cos(delta)
+    sin_d = np.sin(delta)
+    surge = c.coriolis_surge * v * r + c.x_uu * np.abs(u) * u + c.thrust * cos_d
+    sway = -c.coriolis_sway * u * r + c.y_uv * u * v + fin_force + cf_force - c.thrust * sin_d
+    yaw = ((c.n_uv - c.munk) * u * v + c.fin_x * fin_force + cf_moment
+           - c.thruster_x * c.thrust * sin_d)
+
+    # Non-uniform current: the water the vehicle moves through changes along its relative path,
+    # -G_b (u_r, v_r) with G_b = R^T grad(V_c) R.
+    gx = ux * wx + uy * wy
+    gy = vx * wx + vy * wy
+    udot = surge / c.m11 - (cos_psi * gx + sin_psi * gy)
+    vdot = sway / c.m22 - (-sin_psi * gx + cos_psi * gy)
+    rdot = yaw / c.m66
+
+    command = np.minimum(np.maximum(delta_cmd, -c.max_deflection), c.max_deflection)
+    ddot = np.minimum(np.maximum((command - delta) * c.inv_lag, -c.deflection_rate), c.deflection_rate)
+    return xdot, ydot, r, udot, vdot, rdot, ddot
+
+
+def derivative(state: np.ndarray, delta_cmd, field: CurrentField, t: float,
+               params: R2D4Params | ModelConstants = R2D4Params()) -> np.ndarray:
+    """``d state / dt`` for states of shape ``(..., 7)`` in ``field`` at time ``t`` [s]."""
+    c = params if isinstance(params, ModelConstants) else params.constants()
+    state = np.asarray(state, dtype=float)
+    x, y = state[..., X], state[..., Y]
+    uc, vc = field.velocity(x, y, t)
+    ux, uy, vx, vy = field.gradient(x, y, t)
+    parts = rhs(state[..., PSI], state[..., U], state[..., V], state[..., R], state[..., DELTA], delta_cmd,
+                uc, vc, ux, uy, vx, vy, c)
+    return np.stack(np.broadcast_arrays(*parts), axis=-1)
+
+
+def rk4_step(state: np.ndarray, delta_cmd, field: CurrentField, t: float, dt: float,
+             params: R2D4Params | ModelConstants = R2D4Params()) -> np.ndarray:
+    """One classical fixed-step RK4 step of length ``dt`` [s], the command held over the step.
+
+    Fixed steps on purpose: the actuator's saturation and rate limit are kinks an adaptive solver would
+    chase; at 0.05-0.1 s RK4 is accurate to centimetres over minutes (the model is not stiff).
+    """
+    c = params if isinstance(params, ModelConstants) else params.constants()
+    k1 = derivative(state, delta_cmd, field, t, c)
+    k2 = derivative(state + 0.5 * dt * k1, delta_cmd, field, t + 0.5 * dt, c)
+    k3 = derivative(state + 0.5 * dt * k2, delta_cmd, field, t + 0.5 * dt, c)
+    k4 = derivative(state + dt * k3, delta_cmd, field, t + dt, c)
+    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def simulate(state: np.ndarray, delta_cmd, field: CurrentField, t: float, duration: float, dt: float,
+             params: R2D4Params | ModelConstants = R2D4Params()) -> np.ndarray:
+    """Hold ``delta_cmd`` for ``duration`` [s] with RK4 substeps of ``dt`` [s]; returns the final state.
+
+    ``duration`` must be a whole number of substeps (to a relative 1e-9), so step sizes stay exactly fixed.
+    """
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be a positive finite step in seconds, got {dt!r}")
+    n = round(duration / dt)
+    if n < 1 or abs(n * dt - duration) > 1e-9 * max(duration, 1.0):
+        raise ValueError(f"duration ({duration!r} s) must be a positive whole multiple of dt ({dt!r} s)")
+    c = params if isinstance(params, ModelConstants) else params.constants()
+    state = np.asarray(state, dtype=float)
+    for i in range(n):
+        state = rk4_step(state, delta_cmd, field, t + i * dt, dt, c)
+    return state
+
+
+def cruise_state(x, y, psi, params: R2D4Params = R2D4Params()) -> np.ndarray:
+    """State(s) cruising straight at the still-water speed, zero sway, yaw rate and deflection."""
+    x, y, psi = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(psi, float))
+    state = np.zeros(x.shape + (STATE_SIZE,))
+    state[..., X], state[..., Y], state[..., PSI] = x, y, psi
+    state[..., U] = params.cruise_speed
+    return state
+
+
+def ground_velocity(state: np.ndarray, field: CurrentField, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Inertial velocity over ground [m/s]: water-relative velocity rotated plus the current."""
+    state = np.asarray(state, dtype=float)
+    psi, u, v = state[..., PSI], state[..., U], state[..., V]
+    uc, vc = field.velocity(state[..., X], state[..., Y], t)
+    return np.cos(psi) * u - np.sin(psi) * v + uc, np.sin(psi) * u + np.cos(psi) * v + vc
+
+
+def propulsive_energy(elapsed_time, params: R2D4Params = R2D4Params()):
+    """Energy [J] as the paper counts it: fixed-throttle power (thrust x design speed) x elapsed time.
+
+    128.5 N x 1.544 m/s = 198.4 W, so 518.2 s counts 102.8 kJ (Table V, case 1, optimal).
+    """
+    return params.propulsive_power * np.asarray(elapsed_time, dtype=float)
