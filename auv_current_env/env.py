@@ -1,0 +1,395 @@
+"""AUVCurrentEnv: the R2D4 AUV crossing an ocean current, as a Gymnasium environment."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from auv_current_env.autopilot import PIDGains
+from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
+from auv_current_env.simulation import (
+    ACTION_MODES,
+    OBS_NAMES,
+    action_to_command,
+    advance,
+    initial_autopilot_state,
+    observation_size,
+    observe,
+)
+from auv_current_env.vehicle import DELTA, PSI, X, Y, R2D4Params, cruise_state, propulsive_energy
+
+__all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES"]
+
+REWARD_MODES = ("time", "energy")
+RENDER_MODES = ("human", "rgb_array")
+
+
+def _number(name: str, value, *, low: float | None = None, high: float | None = None, strict_low: bool = True):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if low is not None and (value <= low if strict_low else value < low):
+        raise ValueError(f"{name} must be {'>' if strict_low else '>='} {low:g}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high:g}, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Configuration of :class:`AUVCurrentEnv`; every field can be passed to ``gymnasium.make``.
+
+    Units: seconds, metres, radians.
+    """
+
+    scenario: str | Scenario = "vortex-pair-3"   # built-in name, YAML path or Scenario object
+    scenario_options: Mapping[str, Any] = field(default_factory=dict)  # e.g. {"difficulty": "hard"}
+    control_period: float = 1.0       # s, one env step holds the action this long
+    physics_dt: float = 0.1           # s, fixed RK4 substep; control_period must be a multiple
+    goal_radius: float = 5.0          # m, reaching it ends the episode with success
+    time_limit: float | None = None   # s, truncation; None = the scenario's
+    action_mode: str = "deflection"   # "deflection", "heading" or "heading-los"
+    current_patch: int = 0            # k: add a k x k patch of current samples to the observation (0 = none)
+    patch_spacing: float = 50.0       # m between patch samples
+    reward: str = "time"              # "time" or "energy"
+    reward_time_scale: float = 100.0  # s; "time" reward is -elapsed / scale per step
+    shaping: float = 1.0              # weight of the potential-based shaping on the goal distance (0 = off)
+    start_position_noise: float = 0.0  # m, std of a Gaussian jitter of the start position at reset
+    start_heading_noise: float = 0.0   # rad, std of a Gaussian jitter of the start heading at reset
+    render_mode: str | None = None    # None, "human" or "rgb_array"
+    vehicle: R2D4Params | Mapping[str, float] = field(default_factory=R2D4Params)
+    autopilot: PIDGains | Mapping[str, float] = field(default_factory=PIDGains)
+
+    def __post_init__(self) -> None:
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        set_("control_period", _number("control_period", self.control_period, low=0.0))
+        set_("physics_dt", _number("physics_dt", self.physics_dt, low=0.0, high=self.control_period))
+        n = round(self.control_period / self.physics_dt)
+        if abs(n * self.physics_dt - self.control_period) > 1e-9 * self.control_period:
+            raise ValueError(f"control_period ({self.control_period:g} s) must be a whole multiple of physics_dt "
+                             f"({self.physics_dt:g} s)")
+        if self.physics_dt > 0.5:
+            raise ValueError(f"physics_dt must be <= 0.5 s for an accurate RK4 integration, got {self.physics_dt!r}")
+        set_("goal_radius", _number("goal_radius", self.goal_radius, low=0.0))
+        if self.time_limit is not None:
+            set_("time_limit", _number("time_limit", self.time_limit, low=0.0))
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        if self.reward not in REWARD_MODES:
+            raise ValueError(f"reward must be one of {REWARD_MODES}, got {self.reward!r}")
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}")
+        if isinstance(self.current_patch, bool) or not isinstance(self.current_patch, (int, np.integer)) \
+                or not 0 <= self.current_patch <= 15:
+            raise ValueError(f"current_patch must be an integer k in [0, 15] (k x k samples), "
+                             f"got {self.current_patch!r}")
+        set_("patch_spacing", _number("patch_spacing", self.patch_spacing, low=0.0))
+        set_("reward_time_scale", _number("reward_time_scale", self.reward_time_scale, low=0.0))
+        set_("shaping", _number("shaping", self.shaping, low=0.0, strict_low=False))
+        set_("start_position_noise", _number("start_position_noise", self.start_position_noise, low=0.0,
+                                             strict_low=False))
+        set_("start_heading_noise", _number("start_heading_noise", self.start_heading_noise, low=0.0,
+                                            strict_low=False))
+        if isinstance(self.vehicle, Mapping):
+            set_("vehicle", R2D4Params.from_dict(dict(self.vehicle)))
+        elif not isinstance(self.vehicle, R2D4Params):
+            raise ValueError(f"vehicle must be R2D4Params or a mapping of its fields, got {self.vehicle!r}")
+        if isinstance(self.autopilot, Mapping):
+            names = [f.name for f in dataclasses.fields(PIDGains)]
+            for key in self.autopilot:
+                if key not in names:
+                    close = difflib.get_close_matches(key, names, n=1)
+                    hint = f"; did you mean {close[0]!r}?" if close else ""
+                    raise ValueError(f"unknown autopilot gain {key!r}{hint} (valid: {', '.join(names)})")
+            set_("autopilot", PIDGains(**self.autopilot))
+        elif not isinstance(self.autopilot, PIDGains):
+            raise ValueError(f"autopilot must be PIDGains or a mapping of its fields, got {self.autopilot!r}")
+        if not isinstance(self.scenario_options, Mapping):
+            raise ValueError(f"scenario_options must be a mapping, got {self.scenario_options!r}")
+
+    @classmethod
+    def from_kwargs(cls, **kwargs) -> EnvConfig:
+        """Build from keyword arguments, rejecting unknown names with the closest valid one."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in kwargs:
+            if key not in names:
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ValueError(f"unknown AUVCurrentEnv option {key!r}{hint} (valid: {', '.join(names)})")
+        return cls(**kwargs)
+
+
+class AUVCurrentEnv(gym.Env):
+    """The R2D4 AUV navigating from a start to a goal through an ocean current in minimum time.
+
+    ## Description
+
+    The seed paper (Kim & Ura, "Fuel-optimally guided navigation and tracking control of AUV under current
+    interaction") steers the AUV R2D4 (4.0 m, 1178 kg, 1.544 m/s) across strong currents with its throttle
+    fixed, so minimum time is minimum fuel. This environment simulates R2D4's 3-DOF surge-sway-yaw dynamics
+    relative to the water (:mod:`auv_current_env.vehicle`) in a configurable current field
+    (:mod:`auv_current_env.currents`), stepping a fixed RK4 integrator at ``physics_dt`` (0.1 s) within each
+    ``control_period`` (1 s). The throttle is fixed; the agent steers, by deflecting the main thruster
+    (R2D4's only lateral actuator, within +-20 deg) or by commanding a heading to a built-in PID autopilot.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``, clipped to [-1, 1]; a non-finite action raises ``ValueError``.
+
+    * ``action_mode="deflection"`` (default): thruster-deflection command ``a * 20 deg``. The actuator follows
+      with a 0.5 s lag and a 10 deg/s rate limit; positive turns the vehicle counter-clockwise.
+    * ``action_mode="heading"``: absolute heading command ``a * 180 deg`` (from the inertial x-axis,
+      counter-clockwise); the PID autopilot (:mod:`auv_current_env.autopilot`) turns it into deflection at
+      every physics substep.
+    * ``action_mode="heading-los"``: heading command relative to the line of sight to the goal,
+      ``los + a * 180 deg``: action 0 is proportional navigation (pure pursuit) as the paper flies it.
+
+    ## Observation Space
+
+    ``Box(float32)`` of length ``14 + 2 k^2``, clipped to its bounds:
+
+    ====  ==================  ====================================================================
+    idx   name                meaning
+    ====  ==================  ====================================================================
+    0     goal_distance       distance to the goal / domain diagonal
+    1-2   goal_bearing        sin, cos of the goal's bearing in the body frame (0 = dead ahead)
+    3-4   heading             sin, cos of the heading psi
+    5-6   surge, sway         water-relative body velocities / 1.544 m/s
+    7     yaw_rate            r / 0.06 rad/s
+    8-9   current             current at the vehicle in the body frame (forward, port) / 1.544 m/s
+    10    deflection          thruster deflection / 20 deg
+    11    time_fraction       elapsed time / time limit
+    12-13 position            position within the domain bounds, -1 .. 1
+    14-   current patch       (``current_patch=k``) k x k current samples on a body-aligned grid
+                              centred on the vehicle, ``patch_spacing`` apart, each (forward, port) / U0
+    ====  ==================  ====================================================================
+
+    ## Rewards
+
+    ``reward="time"`` (default), per step::
+
+        r = -dt / tau + w (Phi(s') - Phi(s)),     Phi(s) = -d(s) / (U0 tau)
+
+    with ``dt`` the simulated time of the step, ``tau = reward_time_scale`` (100 s), ``d`` the distance to
+    the goal, ``U0 = 1.544 m/s`` and ``w = shaping``. Arrival is terminal with ``Phi = 0``, so an episode
+    that arrives at time ``T`` returns ``-T / tau + w d0 / (U0 tau)``: for a given start the return ranks
+    successful episodes exactly in the order of their arrival times, and the shaping (potential-based, Ng et
+    al. 1999) does not change which policy is optimal. Leaving the domain adds ``-(time_limit / tau + 1)``,
+    so it is worse than any arrival. ``reward="energy"`` counts the paper's propulsive energy in kJ instead:
+    the same formula times ``P tau / 1000`` with ``P = 128.5 N x 1.544 m/s = 198.4 W``; at fixed throttle it
+    ranks episodes identically, which is the paper's argument that minimum time is minimum fuel.
+
+    ## Starting State
+
+    At the scenario's start, cruising at the still-water speed (1.544 m/s) with zero sway, yaw rate and
+    deflection, facing the goal (or the scenario's ``start_heading``). ``start_position_noise`` and
+    ``start_heading_noise`` add Gaussian jitter drawn from ``np_random``; ``reset(options={"start_heading":
+    psi})`` sets the heading [rad] for one episode. ``random-eddies`` draws a new field, start and goal from
+    ``np_random`` at every reset.
+
+    ## Episode End
+
+    * Terminated with success (``info["is_success"] = True``, ``info["reason"] = "goal"``) when the vehicle
+      comes within ``goal_radius`` (5 m) of the goal; the check runs at every physics substep and the arrival
+      time is interpolated inside it.
+    * Terminated with failure (``reason = "left_domain"``) when it leaves the scenario's bounds.
+    * Truncated (``reason = "time_limit"``) when the simulated time reaches the time limit.
+
+    ``info`` always carries ``elapsed_time`` [s], ``energy_kj`` [kJ], ``distance_to_goal`` [m],
+    ``deflection`` [rad], ``current`` (u, v) [m/s] at the vehicle, ``position`` [m], ``heading`` [rad],
+    ``is_success`` and ``reason`` (None while running).
+
+    ## Arguments
+
+    Every field of :class:`EnvConfig`, as keyword arguments of ``gymnasium.make``, e.g.
+    ``gymnasium.make("auv_current_env/R2D4-v0", scenario="shear", action_mode="heading")``. Unknown names
+    are rejected with the closest valid one.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs):
+        if config is not None and kwargs:
+            raise ValueError("pass either config or keyword options, not both")
+        self.config = config if config is not None else EnvConfig.from_kwargs(**kwargs)
+        cfg = self.config
+        self.render_mode = cfg.render_mode
+        self._factory: ScenarioFactory = get_factory(cfg.scenario)
+        self.params: R2D4Params = cfg.vehicle  # type: ignore[assignment]
+        self._constants = self.params.constants()
+        self.gains: PIDGains = cfg.autopilot  # type: ignore[assignment]
+        # A fixed scenario is built once (and validated now); a random one is drawn at each reset.
+        self.scenario: Scenario = (self._factory(np.random.default_rng(0), **cfg.scenario_options)
+                                   if self._factory.randomized else self._factory(**cfg.scenario_options))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        n = observation_size(cfg.current_patch)
+        high = np.full(n, 10.0, dtype=np.float32)
+        low = -high
+        low[0], high[0] = 0.0, 2.0                  # distance / diagonal
+        low[1:5], high[1:5] = -1.0, 1.0             # sines and cosines
+        low[10], high[10] = -1.0, 1.0               # deflection
+        low[11], high[11] = 0.0, 1.0                # time fraction
+        low[12:14], high[12:14] = -1.0, 1.0         # position in domain
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._obs_low, self._obs_high = low.astype(np.float64), high.astype(np.float64)
+        self._state = cruise_state(*self.scenario.start, self.scenario.initial_heading, self.params)
+        self._integral, self._reference = initial_autopilot_state()
+        self._time = 0.0
+        self._done = False
+        self._trajectory: list[tuple[float, float, float]] = []
+        self._renderer = None
+
+    # -- helpers ------------------------------------------------------------------------------------------------
+    @property
+    def time_limit(self) -> float:
+        return self.config.time_limit if self.config.time_limit is not None else self.scenario.time_limit
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the vehicle state ``[x, y, psi, u_r, v_r, r, delta]``."""
+        return self._state.copy()
+
+    @property
+    def time(self) -> float:
+        """Simulated time since reset [s]."""
+        return self._time
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """Recorded ``(t, x, y)`` rows since reset (recorded when rendering or ``record_trajectory``)."""
+        return np.asarray(self._trajectory, dtype=float).reshape(-1, 3)
+
+    def _distance(self) -> float:
+        return float(math.hypot(self._state[X] - self.scenario.goal[0], self._state[Y] - self.scenario.goal[1]))
+
+    def _potential(self, distance: float) -> float:
+        return -distance / (self.params.design_speed * self.config.reward_time_scale)
+
+    def _reward_unit(self) -> float:
+        # "time": dimensionless per tau seconds; "energy": kJ (P tau / 1000 per unit of the time reward).
+        if self.config.reward == "energy":
+            return self.params.propulsive_power * self.config.reward_time_scale / 1e3
+        return 1.0
+
+    def _observation(self) -> np.ndarray:
+        s = self.scenario
+        obs = observe(self._state, self._time, s.goal, s.field, s.bounds, self.time_limit,
+                      self.params.design_speed, self.params.max_deflection, self.config.current_patch,
+                      self.config.patch_spacing)
+        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+
+    def _info(self, reason: str | None) -> dict[str, Any]:
+        s = self.scenario
+        uc, vc = s.field.velocity(self._state[X], self._state[Y], self._time)
+        return {
+            "elapsed_time": self._time,
+            "energy_kj": float(propulsive_energy(self._time, self.params)) / 1e3,
+            "distance_to_goal": self._distance(),
+            "deflection": float(self._state[DELTA]),
+            "current": np.array([float(uc), float(vc)]),
+            "position": self._state[[X, Y]].copy(),
+            "heading": float(self._state[PSI]),
+            "is_success": reason == "goal",
+            "reason": reason,
+        }
+
+    # -- Gymnasium API ------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        start_heading = options.pop("start_heading", None)
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading')")
+        cfg = self.config
+        if self._factory.randomized:
+            self.scenario = self._factory(self.np_random, **cfg.scenario_options)
+        s = self.scenario
+        heading = s.initial_heading if start_heading is None else _number("start_heading", start_heading)
+        start = s.start.copy()
+        if cfg.start_position_noise > 0:
+            start = start + self.np_random.normal(0.0, cfg.start_position_noise, size=2)
+            start = np.clip(start, s.bounds[[0, 2]], s.bounds[[1, 3]])
+        if cfg.start_heading_noise > 0:
+            heading = heading + float(self.np_random.normal(0.0, cfg.start_heading_noise))
+        self._state = cruise_state(start[0], start[1], heading, self.params)
+        self._integral, self._reference = initial_autopilot_state()
+        self._time = 0.0
+        self._done = False
+        self._trajectory = [(0.0, float(start[0]), float(start[1]))]
+        if self._renderer is not None:
+            self._renderer.reset(self)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), self._info(None)
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called after the episode ended; call reset() first")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.size != 1:
+            raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        a = float(np.clip(a[0], -1.0, 1.0))
+        cfg, s = self.config, self.scenario
+        command = action_to_command(a, cfg.action_mode, self._state, s.goal, self.params.max_deflection)
+        distance_before = self._distance()
+        period = min(cfg.control_period, self.time_limit - self._time)
+        # The last step may be shorter than a control period so truncation falls on the time limit; it stays a
+        # whole number of physics substeps.
+        n_sub = max(1, round(period / cfg.physics_dt))
+        result = advance(self._state, self._integral, self._reference, command, cfg.action_mode, s.field,
+                         self._time, n_sub * cfg.physics_dt, cfg.physics_dt, self._constants, self.gains,
+                         s.goal, cfg.goal_radius, s.bounds)
+        self._state, self._integral, self._reference = result.state, result.integral, result.reference
+        dt = float(result.elapsed)
+        self._time += dt
+        arrived, left = bool(result.arrived), bool(result.left_domain)
+        distance_after = self._distance()
+        reason = "goal" if arrived else "left_domain" if left else None
+        terminated = arrived or left
+        truncated = not terminated and self._time >= self.time_limit - 1e-9
+        if truncated:
+            reason = "time_limit"
+        potential_after = 0.0 if arrived else self._potential(distance_after)
+        reward = -dt / cfg.reward_time_scale + cfg.shaping * (potential_after - self._potential(distance_before))
+        if left:
+            reward -= self.time_limit / cfg.reward_time_scale + 1.0
+        reward *= self._reward_unit()
+        self._done = terminated or truncated
+        if self.render_mode is not None:
+            self._trajectory.append((self._time, float(self._state[X]), float(self._state[Y])))
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), float(reward), terminated, truncated, self._info(reason)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            from auv_current_env.render import EnvRenderer
+
+            self._renderer = EnvRenderer(self.render_mode)
+            self._renderer.reset(self)
+        return self._renderer.draw(self)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+OBSERVATION_NAMES = OBS_NAMES

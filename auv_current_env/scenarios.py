@@ -1,0 +1,497 @@
+"""Named scenarios: a current field, a start, a goal, domain bounds and a time limit.
+
+The built-in scenarios reproduce the seed paper's cases (section V) and add the ones a learning agent needs:
+
+================  ============================================================================================
+``shear``         Table II exactly: start (-186, 366) m, goal (0, 0), shearing current (5.1), U0 1.544 m/s,
+                  h = 100 m (analytic optimum 353.49 s).
+``vortex-pair-1`` The two vortical sources of Table IV far apart (Fig. 9a): near-uniform middle region.
+``vortex-pair-2`` The sources closer (Fig. 9b): the optimum detours round source No. 2.
+``vortex-pair-3`` The sources closest (Fig. 9c): the optimum passes on the other side; large gain.
+``arbitrary``     A gridded field in Table VI's pattern: strong adverse flow in the middle, favourable flow
+                  round it (Fig. 10).
+``uniform``       A uniform cross current: the straight line is optimal (5.4).
+``double-gyre``   The classic time-periodic double gyre scaled to a 2 km x 1 km basin.
+``random-eddies`` A new field of random eddies at every reset, drawn from the env's ``np_random``, with a
+                  random start and goal and a guarantee that the goal is reachable.
+================  ============================================================================================
+
+The paper gives neither the positions of its vortical sources nor the start and goal of its vortex-pair and
+arbitrary-field cases. Their geometry here is a reconstruction (documented on each factory) chosen so that the
+paper's findings hold: times near 518 s in case 1 (800 m at 1.544 m/s), and the gain of optimal guidance over
+PN growing from case 1 to case 3.
+
+A scenario can also be described in a YAML file (see :func:`load_scenario_file`) and used wherever a scenario
+name is accepted.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from auv_current_env import currents as cur
+
+__all__ = ["Scenario", "ScenarioFactory", "SCENARIOS", "make_scenario", "list_scenarios", "load_scenario_file",
+           "scenario_from_dict", "field_from_config", "DESIGN_SPEED"]
+
+DESIGN_SPEED = 1.544  # m/s, R2D4's designed speed (Table I)
+
+
+def _point(name: str, value) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be two finite numbers (x, y) in metres, got {value!r}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One navigation task. Positions in metres, times in seconds, headings in radians."""
+
+    name: str
+    field: cur.CurrentField
+    start: np.ndarray
+    goal: np.ndarray
+    bounds: np.ndarray            # (xmin, xmax, ymin, ymax) [m]; leaving them ends the episode
+    time_limit: float             # [s]; the episode is truncated there
+    start_heading: float | None = None   # [rad]; None = facing the goal (the paper's PN start)
+    description: str = ""
+    paper: Mapping[str, Any] = field(default_factory=dict)   # the paper's published numbers, if any
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _point("start", self.start))
+        object.__setattr__(self, "goal", _point("goal", self.goal))
+        bounds = np.asarray(self.bounds, dtype=float)
+        if bounds.shape != (4,) or not np.all(np.isfinite(bounds)) or bounds[0] >= bounds[1] \
+                or bounds[2] >= bounds[3]:
+            raise ValueError(f"bounds must be four finite numbers (xmin, xmax, ymin, ymax) with xmin < xmax and "
+                             f"ymin < ymax, got {self.bounds!r}")
+        object.__setattr__(self, "bounds", bounds)
+        if not isinstance(self.field, cur.CurrentField):
+            raise ValueError(f"field must be a current field (velocity and gradient methods), got {self.field!r}")
+        if not (isinstance(self.time_limit, (int, float)) and math.isfinite(self.time_limit)
+                and self.time_limit > 0):
+            raise ValueError(f"time_limit must be a positive number of seconds, got {self.time_limit!r}")
+        object.__setattr__(self, "time_limit", float(self.time_limit))
+        for label, p in (("start", self.start), ("goal", self.goal)):
+            if not (bounds[0] <= p[0] <= bounds[1] and bounds[2] <= p[1] <= bounds[3]):
+                raise ValueError(f"{label} {tuple(p)} lies outside the domain bounds {tuple(bounds)}")
+        if np.array_equal(self.start, self.goal):
+            raise ValueError(f"start and goal must differ, both are {tuple(self.start)}")
+        if self.start_heading is not None:
+            if not math.isfinite(self.start_heading):
+                raise ValueError(f"start_heading must be finite (radians) or None, got {self.start_heading!r}")
+            object.__setattr__(self, "start_heading", float(self.start_heading))
+
+    @property
+    def distance(self) -> float:
+        """Straight-line distance from start to goal [m]."""
+        return float(np.hypot(*(self.goal - self.start)))
+
+    @property
+    def initial_heading(self) -> float:
+        """The heading the vehicle starts with [rad]."""
+        if self.start_heading is not None:
+            return self.start_heading
+        d = self.goal - self.start
+        return float(math.atan2(d[1], d[0]))
+
+
+@dataclass(frozen=True)
+class ScenarioFactory:
+    """A named way to build scenarios; ``randomized`` ones draw a new one from ``rng`` at every reset."""
+
+    name: str
+    build: Callable[..., Scenario]
+    summary: str
+    randomized: bool = False
+    options: tuple[str, ...] = ()
+
+    def __call__(self, rng: np.random.Generator | None = None, **options) -> Scenario:
+        unknown = [k for k in options if k not in self.options]
+        if unknown:
+            allowed = ", ".join(self.options) if self.options else "none"
+            raise ValueError(f"unknown option(s) {unknown} for scenario {self.name!r} (allowed: {allowed})")
+        if self.randomized:
+            if rng is None:
+                raise ValueError(f"scenario {self.name!r} is random: pass rng (a numpy Generator)")
+            return self.build(rng, **options)
+        return self.build(**options)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The paper's cases
+# ---------------------------------------------------------------------------------------------------------------
+
+def _shear() -> Scenario:
+    """Table II of the seed paper, exactly: the shearing current (5.1) with h = 100 m."""
+    return Scenario(
+        name="shear",
+        field=cur.shear_current(DESIGN_SPEED, 100.0),
+        start=(-186.0, 366.0), goal=(0.0, 0.0),
+        bounds=(-600.0, 400.0, -400.0, 1400.0),
+        time_limit=1500.0,
+        description="Seed paper Table II: shearing current v = -U0 x / h, h = 100 m (analytic optimum, (5.2)).",
+        paper={"table": "III", "optimal_time": 353.8, "optimal_initial_heading_deg": 345.0,
+               "optimal_final_heading_deg": 210.0, "pn_time": 739.17, "pn_initial_heading_deg": 296.94,
+               "pn_final_heading_deg": 274.16, "analytic_time": 353.489,
+               "analytic_initial_heading_deg": 344.981, "analytic_final_heading_deg": 210.018},
+    )
+
+
+# Reconstructed geometry of Figs. 9a-c: the two Table IV sources on either side of the 800 m start-goal
+# line, moving closer to each other (and to the line) from case 1 to case 3. Positions in metres.
+VORTEX_PAIR_START = (-400.0, 0.0)
+VORTEX_PAIR_GOAL = (400.0, 0.0)
+VORTEX_PAIR_SOURCES: Mapping[int, tuple[tuple[float, float], tuple[float, float]]] = {
+    1: ((0.0, 400.0), (0.0, -400.0)),
+    2: ((-60.0, 160.0), (60.0, -160.0)),
+    3: ((-40.0, 60.0), (40.0, -60.0)),
+}
+# The paper's Table V: elapsed time [s] and energy [kJ] for PN, tracking and optimal guidance.
+PAPER_TABLE_V = {
+    1: {"pn_time": 523.8, "tracking_time": 518.4, "optimal_time": 518.2,
+        "pn_energy": 103.9, "tracking_energy": 102.9, "optimal_energy": 102.8},
+    2: {"pn_time": 534.6, "tracking_time": 534.6, "optimal_time": 523.2,
+        "pn_energy": 106.1, "tracking_energy": 106.1, "optimal_energy": 103.8},
+    3: {"pn_time": 583.2, "tracking_time": 577.8, "optimal_time": 493.8,
+        "pn_energy": 115.7, "tracking_energy": 114.6, "optimal_energy": 98.0},
+}
+
+
+def vortex_pair_field(case: int) -> cur.SumField:
+    """The two Table IV vortical sources (5.3) at the reconstructed positions of case 1, 2 or 3."""
+    if case not in VORTEX_PAIR_SOURCES:
+        raise ValueError(f"case must be 1, 2 or 3, got {case!r}")
+    (x1, y1), (x2, y2) = VORTEX_PAIR_SOURCES[case]
+    return cur.SumField([cur.VorticalSource.paper_table_iv(1, x1, y1), cur.VorticalSource.paper_table_iv(2, x2, y2)])
+
+
+def _vortex_pair(case: int) -> Callable[[], Scenario]:
+    def build() -> Scenario:
+        (x1, y1), (x2, y2) = VORTEX_PAIR_SOURCES[case]
+        return Scenario(
+            name=f"vortex-pair-{case}",
+            field=vortex_pair_field(case),
+            start=VORTEX_PAIR_START, goal=VORTEX_PAIR_GOAL,
+            bounds=(-800.0, 800.0, -800.0, 800.0),
+            time_limit=1500.0,
+            description=(f"Seed paper Table IV/V case {case}: vortical sources No. 1 at ({x1:g}, {y1:g}) m and "
+                         f"No. 2 at ({x2:g}, {y2:g}) m (positions reconstructed; the paper does not give them)."),
+            paper={"table": "V", "case": case, **PAPER_TABLE_V[case]},
+        )
+    build.__doc__ = f"Table V case {case} (reconstructed geometry, see VORTEX_PAIR_SOURCES)."
+    return build
+
+
+PAPER_TABLE_VI = {"pn_time": 977.4, "tracking_time": 1117.8, "optimal_time": 630.6,
+                  "pn_energy": 193.9, "tracking_energy": 221.8, "optimal_energy": 125.1,
+                  "optimal_peak_deflection_deg": 7.3}
+
+ARBITRARY_START = (-450.0, 0.0)
+ARBITRARY_GOAL = (450.0, 0.0)
+
+
+def arbitrary_field_analytic() -> cur.FunctionField:
+    """The analytic pattern behind the ``arbitrary`` grid: an adverse jet in the middle, favourable flanks.
+
+    A jet flowing in -x along the start-goal line, ``-J exp(-(y/w)^2) exp(-(x/l)^2)``, with a favourable
+    return flow ``+F`` on each flank at ``|y| ~ y_f``; a weak meander makes it asymmetric so the optimum has a
+    preferred side. Sampled onto a grid by :func:`_arbitrary`, so the gridded path is exercised end to end.
+    """
+    jet, width, length = 1.35, 110.0, 330.0
+    flank, flank_y, flank_w = 0.9, 300.0, 120.0
+
+    def velocity(x, y, t=0.0):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        meander = 40.0 * np.sin(np.pi * x / 600.0)
+        yc = y - meander
+        core = np.exp(-(yc / width) ** 2) * np.exp(-(x / length) ** 2)
+        flanks = (np.exp(-((yc - flank_y) / flank_w) ** 2) + 0.8 * np.exp(-((yc + flank_y) / flank_w) ** 2))
+        u = -jet * core + flank * flanks * np.exp(-(x / (1.6 * length)) ** 2)
+        v = 0.25 * np.cos(np.pi * x / 600.0) * core
+        return u, v
+
+    return cur.FunctionField(velocity, steady=True)
+
+
+def _arbitrary(resolution: float = 20.0) -> Scenario:
+    """Table VI's arbitrarily distributed current, reconstructed as a gridded field (20 m cells)."""
+    xs = np.arange(-700.0, 700.0 + 0.5 * resolution, resolution)
+    ys = np.arange(-600.0, 600.0 + 0.5 * resolution, resolution)
+    field = cur.GriddedField.from_field(arbitrary_field_analytic(), xs, ys)
+    return Scenario(
+        name="arbitrary",
+        field=field,
+        start=ARBITRARY_START, goal=ARBITRARY_GOAL,
+        bounds=(-700.0, 700.0, -600.0, 600.0),
+        time_limit=2500.0,
+        description=("Seed paper Table VI pattern (reconstructed): a strong adverse jet in the middle region "
+                     "with favourable flows round it, sampled on a 20 m grid (bicubic interpolation)."),
+        paper={"table": "VI", **PAPER_TABLE_VI},
+    )
+
+
+def _uniform(u: float = 0.0, v: float = 0.6) -> Scenario:
+    """A uniform cross current: the optimal path is the straight line (paper eq. (5.4))."""
+    return Scenario(
+        name="uniform", field=cur.UniformCurrent(u, v), start=(-400.0, 0.0), goal=(400.0, 0.0),
+        bounds=(-800.0, 800.0, -800.0, 800.0), time_limit=1500.0,
+        description=f"Uniform current ({u:g}, {v:g}) m/s across an 800 m leg: straight-line tracking is optimal.",
+    )
+
+
+def _double_gyre(amplitude: float = 0.6, epsilon: float = 0.25, period: float = 1000.0) -> Scenario:
+    """The time-periodic double gyre (Shadden et al. 2005) on a 2 km x 1 km basin."""
+    return Scenario(
+        name="double-gyre",
+        field=cur.DoubleGyre(amplitude=amplitude, length=1000.0, epsilon=epsilon, omega=2 * math.pi / period),
+        start=(200.0, 250.0), goal=(1800.0, 750.0),
+        bounds=(0.0, 2000.0, 0.0, 1000.0), time_limit=3000.0,
+        description=(f"Time-periodic double gyre, peak speed about {amplitude:g} m/s, epsilon {epsilon:g}, "
+                     f"period {period:g} s, crossing the basin diagonally."),
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Random eddies
+# ---------------------------------------------------------------------------------------------------------------
+
+RANDOM_EDDY_DIFFICULTY = {"easy": 0.45, "medium": 0.7, "hard": 0.9}
+
+
+def _random_eddies(rng: np.random.Generator, difficulty: str | float = "medium", n_eddies: int | None = None,
+                   size: float = 1200.0) -> Scenario:
+    """A sum of Lamb-Oseen eddies with random centres, strengths and cores; random start and goal.
+
+    ``difficulty`` ("easy", "medium", "hard" or a number in (0, 1)) is the peak current speed over the
+    domain as a fraction of the vehicle's speed. Because the current is everywhere slower than the vehicle,
+    heading straight at the goal always closes the distance at ``U0 (1 - fraction)`` at least: the goal is
+    reachable and PN arrives within ``distance / (U0 (1 - fraction))``, which sets the time limit.
+    """
+    if isinstance(difficulty, str):
+        if difficulty not in RANDOM_EDDY_DIFFICULTY:
+            raise ValueError(f"difficulty must be one of {sorted(RANDOM_EDDY_DIFFICULTY)} or a number in (0, 1), "
+                             f"got {difficulty!r}")
+        fraction = RANDOM_EDDY_DIFFICULTY[difficulty]
+    else:
+        fraction = float(difficulty)
+        if not 0.0 < fraction < 1.0:
+            raise ValueError(f"difficulty must be in (0, 1) (peak current / vehicle speed), got {difficulty!r}")
+    if not (isinstance(size, (int, float)) and 200.0 <= size <= 1e5):
+        raise ValueError(f"size must be a domain side in metres within [200, 1e5], got {size!r}")
+    half = 0.5 * size
+    if n_eddies is None:
+        n_eddies = int(rng.integers(3, 9))
+    if not (isinstance(n_eddies, (int, np.integer)) and 1 <= n_eddies <= 64):
+        raise ValueError(f"n_eddies must be an integer in [1, 64], got {n_eddies!r}")
+    centres = rng.uniform(-half, half, size=(n_eddies, 2))
+    cores = rng.uniform(0.06, 0.18, size=n_eddies) * size
+    signs = rng.choice([-1.0, 1.0], size=n_eddies)
+    weights = rng.uniform(0.5, 1.0, size=n_eddies)
+    # Circulation so each eddy alone peaks at weight x 1 m/s (peak of a Lamb-Oseen vortex: 0.638 K / rc).
+    strengths = signs * weights * cores / 0.6381726863389
+    eddies = [cur.VorticalSource(cx, cy, 0.0, k, core_radius=rc) for (cx, cy), k, rc in zip(centres, strengths, cores,
+                                                                                            strict=True)]
+    raw = cur.SumField(eddies)
+    grid = np.linspace(-half - 0.1 * size, half + 0.1 * size, 97)
+    gx, gy = np.meshgrid(grid, grid)
+    # Sample densely, and at every eddy's peak ring, so the measured maximum is the true one to ~1 %.
+    ring = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    px = np.concatenate([gx.ravel(), (centres[:, :1] + 1.1209 * cores[:, None] * np.cos(ring)).ravel()])
+    py = np.concatenate([gy.ravel(), (centres[:, 1:] + 1.1209 * cores[:, None] * np.sin(ring)).ravel()])
+    peak = float(np.max(raw.speed(px, py)))
+    scale = 0.98 * fraction * DESIGN_SPEED / peak
+    field = cur.SumField([cur.VorticalSource(e.x0, e.y0, 0.0, e.K * scale, core_radius=e.core_radius)
+                          for e in eddies])
+    # Start and goal: at least 60 % of the domain side apart.
+    while True:
+        start = rng.uniform(-0.85 * half, 0.85 * half, size=2)
+        goal = rng.uniform(-0.85 * half, 0.85 * half, size=2)
+        if np.hypot(*(goal - start)) >= 0.6 * size:
+            break
+    distance = float(np.hypot(*(goal - start)))
+    return Scenario(
+        name="random-eddies", field=field, start=start, goal=goal,
+        bounds=(-half - 0.25 * size, half + 0.25 * size, -half - 0.25 * size, half + 0.25 * size),
+        time_limit=float(np.ceil(1.5 * distance / (DESIGN_SPEED * (1.0 - fraction)))),
+        description=(f"{n_eddies} random eddies, peak current {fraction:.0%} of the vehicle speed, "
+                     f"{distance:.0f} m leg."),
+    )
+
+
+SCENARIOS: dict[str, ScenarioFactory] = {
+    "shear": ScenarioFactory("shear", _shear, "Table II shearing current (5.1); analytic optimum 353.49 s"),
+    "vortex-pair-1": ScenarioFactory("vortex-pair-1", _vortex_pair(1),
+                                     "Table V case 1: two vortical sources far apart (Fig. 9a)"),
+    "vortex-pair-2": ScenarioFactory("vortex-pair-2", _vortex_pair(2),
+                                     "Table V case 2: sources closer, optimum detours (Fig. 9b)"),
+    "vortex-pair-3": ScenarioFactory("vortex-pair-3", _vortex_pair(3),
+                                     "Table V case 3: sources closest, large optimal gain (Fig. 9c)"),
+    "arbitrary": ScenarioFactory("arbitrary", _arbitrary, "Table VI arbitrary gridded field (Fig. 10)",
+                                 options=("resolution",)),
+    "uniform": ScenarioFactory("uniform", _uniform, "Uniform cross current; straight line is optimal (5.4)",
+                               options=("u", "v")),
+    "double-gyre": ScenarioFactory("double-gyre", _double_gyre, "Time-periodic double gyre, 2 km x 1 km",
+                                   options=("amplitude", "epsilon", "period")),
+    "random-eddies": ScenarioFactory("random-eddies", _random_eddies,
+                                     "New random eddy field, start and goal at every reset (reachable)",
+                                     randomized=True, options=("difficulty", "n_eddies", "size")),
+}
+
+
+def list_scenarios() -> list[tuple[str, str]]:
+    """(name, one-line summary) of every built-in scenario."""
+    return [(name, f.summary) for name, f in SCENARIOS.items()]
+
+
+def _unknown_name(name: str) -> ValueError:
+    close = difflib.get_close_matches(name, list(SCENARIOS), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return ValueError(f"unknown scenario {name!r}{hint} (built-in: {', '.join(SCENARIOS)}; or a path to a "
+                      ".yml/.yaml scenario file)")
+
+
+def get_factory(spec: str | Scenario) -> ScenarioFactory:
+    """The factory behind a scenario name, a YAML path or a :class:`Scenario` (fixed ones wrap it)."""
+    if isinstance(spec, Scenario):
+        return ScenarioFactory(spec.name, lambda: spec, spec.description or spec.name)
+    if not isinstance(spec, str):
+        raise ValueError(f"scenario must be a name, a YAML path or a Scenario, got {spec!r}")
+    if spec in SCENARIOS:
+        return SCENARIOS[spec]
+    if spec.endswith((".yml", ".yaml")) or os.sep in spec:
+        if not os.path.exists(spec):
+            raise ValueError(f"scenario file {spec!r} does not exist")
+        scenario = load_scenario_file(spec)
+        return ScenarioFactory(scenario.name, lambda: scenario, scenario.description or scenario.name)
+    raise _unknown_name(spec)
+
+
+def make_scenario(spec: str | Scenario, rng: np.random.Generator | None = None, **options) -> Scenario:
+    """Build a scenario from a built-in name, a YAML file path or a :class:`Scenario`."""
+    return get_factory(spec)(rng, **options)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Fields and scenarios from plain data (YAML)
+# ---------------------------------------------------------------------------------------------------------------
+
+def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:
+    unknown = [k for k in cfg if k not in allowed and k != "type"]
+    if unknown:
+        key = unknown[0]
+        close = difflib.get_close_matches(key, list(allowed), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown key {key!r} in {what}{hint} (allowed: {', '.join(allowed)})")
+    out = dict(allowed)
+    out.update({k: v for k, v in cfg.items() if k != "type"})
+    missing = [k for k, v in out.items() if v is _REQUIRED]
+    if missing:
+        raise ValueError(f"{what} needs key(s) {missing}")
+    return out
+
+
+_REQUIRED = object()
+
+_FIELD_TYPES: dict[str, tuple[dict[str, Any], Callable[..., cur.CurrentField]]] = {
+    "uniform": ({"u": 0.0, "v": 0.0}, lambda u, v: cur.UniformCurrent(u, v)),
+    "linear": ({"v0": (0.0, 0.0), "A": ((0.0, 0.0), (0.0, 0.0)), "r0": (0.0, 0.0)},
+               lambda v0, A, r0: cur.LinearCurrent(v0=v0, A=A, r0=r0)),
+    "shear": ({"speed": DESIGN_SPEED, "h": 100.0}, lambda speed, h: cur.shear_current(speed, h)),
+    "vortical-source": ({"x0": _REQUIRED, "y0": _REQUIRED, "m": _REQUIRED, "K": _REQUIRED, "speed_limit": None,
+                         "core_radius": None},
+                        lambda **k: cur.VorticalSource(**k)),
+    "rankine-vortex": ({"x0": _REQUIRED, "y0": _REQUIRED, "circulation": _REQUIRED, "core_radius": _REQUIRED},
+                       lambda **k: cur.RankineVortex(**k)),
+    "double-gyre": ({"amplitude": _REQUIRED, "length": _REQUIRED, "epsilon": 0.0, "omega": 0.0, "x0": 0.0,
+                     "y0": 0.0}, lambda **k: cur.DoubleGyre(**k)),
+    "tidal": ({"mean": (0.0, 0.0), "amplitude": (0.0, 0.0), "period": 44712.0, "phase": 0.0},
+              lambda **k: cur.TidalCurrent(**k)),
+    "gridded": ({"x": _REQUIRED, "y": _REQUIRED, "u": _REQUIRED, "v": _REQUIRED, "t": None, "outside": "hold"},
+                lambda **k: cur.GriddedField(**k)),
+}
+
+
+def field_from_config(cfg: Mapping) -> cur.CurrentField:
+    """Build a current field from plain data: ``{"type": ..., parameters}``; ``"sum"`` takes ``parts``.
+
+    Types: ``uniform``, ``linear``, ``shear``, ``vortical-source``, ``rankine-vortex``, ``double-gyre``,
+    ``tidal``, ``gridded`` (inline arrays) and ``sum``. Lengths in metres, speeds in m/s, times in seconds,
+    the tidal phase in radians.
+    """
+    if not isinstance(cfg, Mapping) or "type" not in cfg:
+        raise ValueError(f"a field must be a mapping with a 'type' key, got {cfg!r}")
+    kind = cfg["type"]
+    if kind == "sum":
+        _take(cfg, {"parts": _REQUIRED}, "field 'sum'")
+        parts = cfg["parts"]
+        if not isinstance(parts, list) or not parts:
+            raise ValueError("field 'sum' needs 'parts', a non-empty list of fields")
+        return cur.SumField([field_from_config(p) for p in parts])
+    if kind not in _FIELD_TYPES:
+        close = difflib.get_close_matches(str(kind), [*_FIELD_TYPES, "sum"], n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown field type {kind!r}{hint} (known: {', '.join([*_FIELD_TYPES, 'sum'])})")
+    defaults, build = _FIELD_TYPES[kind]
+    kwargs = _take(cfg, defaults, f"field {kind!r}")
+    if kind == "gridded":
+        for key in ("x", "y", "u", "v", "t"):
+            if kwargs[key] is not None:
+                kwargs[key] = np.asarray(kwargs[key], dtype=float)
+    try:
+        return build(**kwargs)
+    except TypeError as exc:  # a wrong value type reaching a constructor
+        raise ValueError(f"field {kind!r}: {exc}") from exc
+
+
+_SCENARIO_KEYS = {"name": None, "description": "", "field": _REQUIRED, "start": _REQUIRED, "goal": _REQUIRED,
+                  "bounds": _REQUIRED, "time_limit": _REQUIRED, "start_heading_deg": None}
+
+
+def scenario_from_dict(cfg: Mapping, default_name: str = "custom") -> Scenario:
+    """Build a scenario from plain data (the YAML layout; ``start_heading_deg`` in degrees)."""
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"a scenario must be a mapping of keys to values, got {type(cfg).__name__}")
+    kw = _take(cfg, _SCENARIO_KEYS, "scenario")
+    heading = kw["start_heading_deg"]
+    return Scenario(
+        name=str(kw["name"] or default_name), field=field_from_config(kw["field"]),
+        start=kw["start"], goal=kw["goal"], bounds=kw["bounds"], time_limit=kw["time_limit"],
+        start_heading=None if heading is None else math.radians(float(heading)),
+        description=str(kw["description"]),
+    )
+
+
+def load_scenario_file(path: str | os.PathLike) -> Scenario:
+    """Read a scenario from a YAML file (``yaml.safe_load`` only)::
+
+        name: cross-current
+        description: 0.5 m/s across an 800 m leg
+        field: {type: uniform, u: 0.0, v: 0.5}
+        start: [-400, 0]
+        goal: [400, 0]
+        bounds: [-800, 800, -800, 800]
+        time_limit: 1500
+    """
+    import yaml
+
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    except OSError as exc:
+        raise ValueError(f"cannot read scenario file {path!r}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ValueError(f"scenario file {path!r} is not valid YAML: {exc}") from exc
+    try:
+        return scenario_from_dict(data, default_name=os.path.splitext(os.path.basename(path))[0])
+    except ValueError as exc:
+        raise ValueError(f"scenario file {path!r}: {exc}") from exc

@@ -1,0 +1,193 @@
+"""One control step of R2D4 in a current: the shared engine of the single and the batched environment.
+
+Everything here is a pure function over arrays with any leading batch shape (``()`` for one vehicle,
+``(n,)`` for a vector of environments), so the environments orchestrate and this module models:
+
+* :func:`advance` holds an action for one control period, integrating fixed RK4 substeps
+  (:func:`auv_current_env.vehicle.rk4_step`), running the heading autopilot at every substep when the action
+  is a heading, and stopping each vehicle at the substep where it reaches the goal radius (with the arrival
+  time interpolated inside that substep) or leaves the domain;
+* :func:`observe` builds the observation vector documented in :mod:`auv_current_env.env`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
+from auv_current_env.currents import CurrentField
+from auv_current_env.vehicle import DELTA, PSI, R, U, V, X, Y, ModelConstants, rk4_step
+
+__all__ = ["ACTION_MODES", "StepResult", "action_to_command", "advance", "observe", "observation_size",
+           "OBS_NAMES", "YAW_RATE_SCALE"]
+
+ACTION_MODES = ("deflection", "heading", "heading-los")
+
+# Observation scales: the yaw rate of a full-deflection steady turn is about 0.058 rad/s.
+YAW_RATE_SCALE = 0.06  # rad/s
+
+OBS_NAMES = (
+    "goal_distance",        # distance to goal / domain diagonal
+    "goal_bearing_sin",     # sin of the goal's bearing in the body frame
+    "goal_bearing_cos",
+    "heading_sin",          # sin psi
+    "heading_cos",
+    "surge",                # u_r / U0
+    "sway",                 # v_r / U0
+    "yaw_rate",             # r / 0.06 rad/s
+    "current_surge",        # current at the vehicle in the body frame / U0
+    "current_sway",
+    "deflection",           # delta / max deflection
+    "time_fraction",        # elapsed time / time limit
+    "position_x",           # position within the domain, -1 .. 1
+    "position_y",
+)
+
+
+def observation_size(patch_size: int) -> int:
+    """Length of the observation vector with a ``patch_size`` x ``patch_size`` current patch (0 = none)."""
+    return len(OBS_NAMES) + 2 * patch_size * patch_size
+
+
+@dataclass
+class StepResult:
+    """What one control period did to each vehicle (arrays with the batch shape)."""
+
+    state: np.ndarray          # (..., 7) state at the end of the period (or at arrival / exit)
+    integral: np.ndarray       # autopilot integrator
+    reference: np.ndarray      # autopilot setpoint-filter state
+    elapsed: np.ndarray        # simulated time spent in this period [s] (shorter on arrival / exit)
+    arrived: np.ndarray        # bool: reached the goal radius in this period
+    left_domain: np.ndarray    # bool: left the domain in this period
+
+
+def action_to_command(action, mode: str, state: np.ndarray, goal: np.ndarray, max_deflection: float):
+    """Map a normalised action in [-1, 1] to the physical command of ``mode``.
+
+    * ``"deflection"``: thruster-deflection command ``action * max_deflection`` [rad];
+    * ``"heading"``: absolute heading command ``action * pi`` [rad];
+    * ``"heading-los"``: heading command relative to the line of sight to the goal, ``los + action * pi``
+      (action 0 is pure pursuit, the paper's PN).
+    """
+    action = np.asarray(action, dtype=float)
+    if mode == "deflection":
+        return action * max_deflection
+    if mode == "heading":
+        return wrap_angle(action * np.pi)
+    if mode == "heading-los":
+        los = np.arctan2(goal[..., 1] - state[..., Y], goal[..., 0] - state[..., X])
+        return wrap_angle(los + action * np.pi)
+    raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
+
+
+def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, command, mode: str,
+            field: CurrentField, t, control_period: float, physics_dt: float, constants: ModelConstants,
+            gains: PIDGains, goal: np.ndarray, goal_radius: float, bounds: np.ndarray) -> StepResult:
+    """Hold ``command`` for one control period of fixed RK4 substeps.
+
+    ``command`` is a deflection [rad] in mode ``"deflection"`` and a heading [rad] otherwise (then the
+    autopilot turns it into a deflection at every substep). ``goal`` has shape (..., 2), ``bounds`` is
+    ``(xmin, xmax, ymin, ymax)`` (shape (..., 4) or (4,)). A vehicle that reaches the goal or leaves the
+    domain stops there; its ``elapsed`` time is interpolated to the crossing inside the substep.
+    """
+    n_sub = round(control_period / physics_dt)
+    state = np.array(state, dtype=float)
+    integral = np.array(integral, dtype=float)
+    reference = np.array(reference, dtype=float)
+    shape = state.shape[:-1]
+    elapsed = np.zeros(shape)
+    arrived = np.zeros(shape, dtype=bool)
+    left = np.zeros(shape, dtype=bool)
+    t = np.asarray(t, dtype=float)
+    gx, gy = goal[..., 0], goal[..., 1]
+    xmin, xmax, ymin, ymax = (bounds[..., k] for k in range(4))
+    dist = np.hypot(state[..., X] - gx, state[..., Y] - gy)
+    heading_mode = mode != "deflection"
+    # The time argument of the field must be scalar for a single env; vectors may share or differ.
+    for _ in range(n_sub):
+        active = ~(arrived | left)
+        if not np.any(active):
+            break
+        if heading_mode:
+            deflection_cmd, new_integral, new_reference = pid_command(
+                command, state[..., PSI], state[..., R], integral, reference, physics_dt, gains)
+            integral = np.where(active, new_integral, integral)
+            reference = np.where(active, new_reference, reference)
+        else:
+            deflection_cmd = command
+        new_state = rk4_step(state, deflection_cmd, field, t + elapsed, physics_dt, constants)
+        new_dist = np.hypot(new_state[..., X] - gx, new_state[..., Y] - gy)
+        hit = active & (new_dist <= goal_radius)
+        outside = active & ~hit & ((new_state[..., X] < xmin) | (new_state[..., X] > xmax)
+                                   | (new_state[..., Y] < ymin) | (new_state[..., Y] > ymax))
+        # Arrival time inside the substep: the distance is close to linear over 0.1 s.
+        fraction = np.where(hit, np.clip((dist - goal_radius) / np.maximum(dist - new_dist, 1e-12), 0.0, 1.0),
+                            1.0)
+        elapsed = np.where(active, elapsed + fraction * physics_dt, elapsed)
+        state = np.where(active[..., None], new_state, state)
+        dist = np.where(active, new_dist, dist)
+        arrived |= hit
+        left |= outside
+    return StepResult(state=state, integral=integral, reference=reference, elapsed=elapsed, arrived=arrived,
+                      left_domain=left)
+
+
+def _body_frame(u, v, psi):
+    c, s = np.cos(psi), np.sin(psi)
+    return c * u + s * v, -s * u + c * v
+
+
+def patch_offsets(patch_size: int, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame offsets (forward, port) [m] of a ``patch_size`` x ``patch_size`` sampling grid."""
+    k = (np.arange(patch_size) - 0.5 * (patch_size - 1)) * spacing
+    fwd, port = np.meshgrid(k, k, indexing="ij")
+    return fwd.ravel(), port.ravel()
+
+
+def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds: np.ndarray,
+            time_limit, speed_scale: float, max_deflection: float, patch_size: int = 0,
+            patch_spacing: float = 50.0) -> np.ndarray:
+    """Observation vector(s) (float64; the env casts to float32). Layout in :data:`OBS_NAMES`, then the patch.
+
+    The patch holds ``patch_size**2`` current samples on a body-aligned grid centred on the vehicle
+    (``patch_spacing`` metres apart), each as (forward, port) components / U0, forward rows first.
+    """
+    x, y, psi = state[..., X], state[..., Y], state[..., PSI]
+    gx, gy = goal[..., 0], goal[..., 1]
+    xmin, xmax, ymin, ymax = (bounds[..., k] for k in range(4))
+    diagonal = np.hypot(xmax - xmin, ymax - ymin)
+    dx, dy = gx - x, gy - y
+    bearing = np.arctan2(dy, dx) - psi
+    uc, vc = field.velocity(x, y, t)
+    cu, cv = _body_frame(uc, vc, psi)
+    parts = [
+        np.hypot(dx, dy) / diagonal,
+        np.sin(bearing), np.cos(bearing),
+        np.sin(psi), np.cos(psi),
+        state[..., U] / speed_scale, state[..., V] / speed_scale, state[..., R] / YAW_RATE_SCALE,
+        cu / speed_scale, cv / speed_scale,
+        state[..., DELTA] / max_deflection,
+        np.asarray(t, dtype=float) / time_limit,
+        2.0 * (x - xmin) / (xmax - xmin) - 1.0,
+        2.0 * (y - ymin) / (ymax - ymin) - 1.0,
+    ]
+    obs = np.stack(np.broadcast_arrays(*parts), axis=-1)
+    if patch_size:
+        fwd, port = patch_offsets(patch_size, patch_spacing)
+        c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
+        px = x[..., None] + c * fwd - s * port
+        py = y[..., None] + s * fwd + c * port
+        pu, pv = field.velocity(px, py, np.asarray(t, dtype=float)[..., None] if np.ndim(t) else t)
+        bu, bv = _body_frame(pu, pv, psi[..., None])
+        patch = np.stack([bu, bv], axis=-1).reshape(state.shape[:-1] + (2 * fwd.size,)) / speed_scale
+        obs = np.concatenate([obs, patch], axis=-1)
+    return obs
+
+
+def initial_autopilot_state(shape=()) -> tuple[np.ndarray, np.ndarray]:
+    """Zero integrator and an unset setpoint filter (it starts at the vehicle's heading)."""
+    return np.zeros(shape), np.full(shape, np.nan)
+
+
