@@ -1,0 +1,1059 @@
+"""Minimum-time (fuel-optimal at fixed throttle) reference for a vehicle crossing a known current field.
+
+The model is the seed paper's kinematics (2.1) with the heading as the control::
+
+    dx/dt = U0 cos(psi) + u_c(x, y, t)                                                   (2.1a)
+    dy/dt = U0 sin(psi) + v_c(x, y, t)                                                   (2.1b)
+
+and every minimum-time path is an extremal of the optimal heading ODE (2.21) (Zermelo's navigation formula,
+Bryson & Ho Sec. 2.7)::
+
+    dpsi/dt = sin^2(psi) dv/dx + (du/dx - dv/dy) sin(psi) cos(psi) - cos^2(psi) du/dy     (2.21)
+
+The paper derives (2.21) through H = 0 along the path (2.18), which needs a steady field; but (2.21) follows
+from the costate equations (2.11) and the stationarity condition (2.12) alone (psi is the direction of
+-lambda, and d/dt atan2(lambda_y, lambda_x) with (2.11) gives (2.21) whatever the scale of lambda), so it
+holds for time-varying fields too: there H = 0 only at the final time (2.16) and fixes the unused scale of
+lambda. The extremals are therefore the one-parameter family psi0 -> path; the minimum-time path is the
+fastest of them that reaches the goal. :func:`solve_min_time` finds it.
+
+Method "extremals" (default)
+    1. Horizon: the arrival time of a reference navigation in the same field bounds the optimum,
+       t* <= t_ref (the AREN argument, paper Sec. III-B). See :func:`solve_min_time` for the rule.
+    2. Sweep: all initial headings at the paper's 0.5 deg resolution are integrated at once (one fixed-step
+       RK4 on arrays of shape (N,)), and for each the closest approach to the goal within the horizon is found
+       to sub-step accuracy (cubic Hermite interpolation of the RK4 steps, which uses the derivatives already
+       computed, then a parabola through the squared distance).
+    3. Refinement: headings are inserted between neighbours whose closest-approach points lie far apart and
+       straddle the goal (where a narrow bundle of extremals could pass through the goal unseen).
+    4. Polish: every local minimum of the miss distance over psi0 is refined to an exact hit by Newton's
+       method on position(T; psi0) = goal for (psi0, T); the columns of the Jacobian are the end velocity
+       (d position / dT, exact) and a forward difference in psi0, all candidates in one DOP853 integration
+       (scipy, rtol 1e-10 by default) in normalised time s = t / T so every candidate ends at its own T.
+    5. The fastest hit (miss below ``hit_tol``) whose path stays in valid water is re-integrated for the
+       returned path; every hit is listed in ``candidates``, sorted by time.
+
+Method "aren"
+    The paper's own procedure, for comparison: the same sweep at a fixed resolution, no refinement, no
+    polish; the guess of least miss is reported with its closest-approach time (status "aren": it is not a
+    verified hit, its ``miss`` says how close it came).
+
+Analytic references: :func:`shear_analytic` (the shear current (5.1) and its solution (5.2), Bryson & Ho)
+and :func:`uniform_analytic` (a uniform current, where (2.21) gives a constant heading (5.4)).
+
+Angles are radians; headings of a solution are reported in [0, 2 pi) (the paper's 0..360 deg reading), the
+sampled ``psi`` of a path is continuous (not wrapped), starting at the initial heading.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from baselines.guidance import pn_heading, tracking_heading, wrap_2pi
+
+__all__ = [
+    "Candidate",
+    "OptimalSolution",
+    "AnalyticSolution",
+    "zermelo_rhs",
+    "pn_arrival_time",
+    "tracking_arrival_time",
+    "solve_min_time",
+    "shear_analytic",
+    "shear_extremals",
+    "uniform_analytic",
+]
+
+TWO_PI = 2.0 * np.pi
+
+# --------------------------------------------------------------------------------------------------------------
+# validation helpers
+
+
+def _vec2(value, name: str) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be two finite numbers (x, y) in m, got {value!r}") from None
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be two finite numbers (x, y) in m, got {value!r}")
+    return a
+
+
+def _positive(value, name: str, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive finite number [{unit}], got {value!r}") from None
+    if not (np.isfinite(v) and v > 0.0):
+        raise ValueError(f"{name} must be a positive finite number [{unit}], got {value!r}")
+    return v
+
+
+def _finite(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return v
+
+
+def _check_field(field_) -> None:
+    if not (callable(getattr(field_, "velocity", None)) and callable(getattr(field_, "gradient", None))):
+        raise TypeError(f"field must be a current field with velocity(x, y, t) and gradient(x, y, t), "
+                        f"got {field_!r}")
+
+
+def _clean(v: Any) -> Any:
+    """JSON-friendly: numpy scalars to float, non-finite floats to None."""
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.ndarray):
+        return [_clean(x) for x in v.tolist()]
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    return v
+
+
+def _deg(a: float) -> float:
+    return float(np.rad2deg(a)) if np.isfinite(a) else float("nan")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# dynamics
+
+
+def zermelo_rhs(field_, x, y, psi, t, speed: float):
+    """Right-hand side of the kinematics (2.1) and the optimal heading ODE (2.21).
+
+    Returns ``(dx/dt, dy/dt, dpsi/dt)`` for state arrays ``x, y, psi`` of any matching shape at time ``t``.
+    """
+    u, v = field_.velocity(x, y, t)
+    ux, uy, vx, vy = field_.gradient(x, y, t)
+    c = np.cos(psi)
+    s = np.sin(psi)
+    dx = speed * c + u  # (2.1a)
+    dy = speed * s + v  # (2.1b)
+    dpsi = s * s * vx + (ux - vy) * s * c - c * c * uy  # (2.21)
+    return dx, dy, dpsi
+
+
+# --------------------------------------------------------------------------------------------------------------
+# reference navigations (kinematic: the vehicle points where the law says, at the given speed)
+
+
+def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time, tol, max_correction,
+                       max_steps, max_distance):
+    _check_field(field_)
+    goal = _vec2(goal, "goal")
+    speed = _positive(speed, "speed", "m/s")
+    t0 = _finite(t0, "t0")
+    starts = np.asarray(start, dtype=float)
+    single = starts.shape == (2,)
+    starts = np.atleast_2d(starts)
+    if starts.ndim != 2 or starts.shape[1] != 2 or not np.all(np.isfinite(starts)):
+        raise ValueError(f"start must be a finite (x, y) pair or an (N, 2) array in m, got shape {starts.shape}")
+    dist0 = np.hypot(*(goal - starts).T)
+    scale = float(max(np.max(dist0), 1e-9))
+    dt = scale / (100.0 * speed) if dt is None else _positive(dt, "dt", "s")
+    max_time = 10.0 * scale / speed if max_time is None else _positive(max_time, "max_time", "s")
+    tol = 1e-6 * scale + 1e-9 if tol is None else _positive(tol, "tol", "m")
+    max_distance = 10.0 * scale if max_distance is None else _positive(max_distance, "max_distance", "m")
+    line_start = starts
+
+    def velocity(x, y, t, idx):
+        u, v = field_.velocity(x, y, t)
+        if law == "pn":
+            psi = pn_heading(x, y, goal)
+        else:
+            psi = tracking_heading(x, y, line_start[idx], goal, u, v, speed, max_correction)
+        return speed * np.cos(psi) + u, speed * np.sin(psi) + v
+
+    n = starts.shape[0]
+    x, y = starts[:, 0].copy(), starts[:, 1].copy()
+    t = np.full(n, t0)
+    out = np.full(n, np.inf)
+    active = np.ones(n, dtype=bool)
+    steps = 0
+    while active.any() and steps < max_steps:
+        steps += 1
+        idx = np.flatnonzero(active)
+        xa, ya, ta = x[idx], y[idx], t[idx]
+        r = np.hypot(goal[0] - xa, goal[1] - ya)
+        u1, v1 = velocity(xa, ya, ta, idx)
+        closing = ((goal[0] - xa) * u1 + (goal[1] - ya) * v1) / np.maximum(r, 1e-300)
+        arrived = r <= tol
+        if arrived.any():
+            # within tol: finish the last stretch at the present closing speed
+            extra = np.where(closing > 0, r / np.maximum(closing, 1e-300), 0.0)
+            out[idx[arrived]] = (ta + extra)[arrived] - t0
+        timeout = ((ta - t0 >= max_time) | (r > max_distance)) & ~arrived
+        done = arrived | timeout
+        active[idx[done]] = False
+        keep = ~done
+        if not keep.any():
+            break
+        idx, xa, ya, ta, r, u1, v1 = idx[keep], xa[keep], ya[keep], ta[keep], r[keep], u1[keep], v1[keep]
+        # the step shrinks near the goal (pursuit turns fast there) and never passes max_time
+        h = np.minimum(np.minimum(dt, 0.25 * r / speed), t0 + max_time - ta)
+        h = np.maximum(h, 1e-12)
+        u2, v2 = velocity(xa + 0.5 * h * u1, ya + 0.5 * h * v1, ta + 0.5 * h, idx)
+        u3, v3 = velocity(xa + 0.5 * h * u2, ya + 0.5 * h * v2, ta + 0.5 * h, idx)
+        u4, v4 = velocity(xa + h * u3, ya + h * v3, ta + h, idx)
+        x[idx] = xa + h / 6.0 * (u1 + 2.0 * u2 + 2.0 * u3 + u4)
+        y[idx] = ya + h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
+        t[idx] = ta + h
+    return float(out[0]) if single else out
+
+
+def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=None, tol=None,
+                    max_distance=None, max_steps=200_000):
+    """Arrival time [s] of kinematic proportional navigation (pure pursuit) from ``start`` to ``goal``.
+
+    The vehicle moves by (2.1) with the heading of :func:`baselines.guidance.pn_heading` at every RK4 stage.
+    ``start`` may be one (x, y) pair (returns a float) or an (N, 2) array (returns N times, integrated
+    together). The step is ``dt`` (default |goal - start| / (100 speed)), shrunk near the goal to a quarter of
+    the remaining distance over speed; arrival is declared within ``tol`` metres (default 1e-6 |goal -
+    start|), the last stretch covered at the closing speed. Returns ``inf`` when the vehicle has not arrived
+    after ``max_time`` (default 10 |goal - start| / speed), or has been carried farther than ``max_distance``
+    from the goal (default 10 |goal - start|), or after ``max_steps`` steps -- e.g. in a current stronger than
+    the vehicle.
+    """
+    return _reference_arrival(field_, start, goal, speed, "pn", t0=t0, dt=dt, max_time=max_time, tol=tol,
+                              max_correction=np.pi / 2, max_steps=max_steps, max_distance=max_distance)
+
+
+def tracking_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=None, tol=None,
+                          max_correction=np.pi / 2, max_distance=None, max_steps=200_000):
+    """Arrival time [s] of kinematic straight-line tracking (:func:`baselines.guidance.tracking_heading`).
+
+    Same integration, arrival rule and defaults as :func:`pn_arrival_time`; the line runs from each start to
+    the goal. ``inf`` when it does not arrive within ``max_time``.
+    """
+    return _reference_arrival(field_, start, goal, speed, "tracking", t0=t0, dt=dt, max_time=max_time,
+                              tol=tol, max_correction=max_correction, max_steps=max_steps,
+                              max_distance=max_distance)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# result types
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One extremal of (2.21) that reaches the goal: its arrival ``time`` [s], headings [rad] and ``miss`` [m]."""
+
+    time: float
+    initial_heading: float
+    final_heading: float
+    miss: float
+
+    def to_dict(self) -> dict:
+        return _clean({
+            "time": self.time,
+            "initial_heading": self.initial_heading,
+            "initial_heading_deg": _deg(self.initial_heading),
+            "final_heading": self.final_heading,
+            "final_heading_deg": _deg(self.final_heading),
+            "miss": self.miss,
+        })
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalSolution:
+    """Result of :func:`solve_min_time`.
+
+    status
+        ``"optimal"``: the fastest extremal found that hits the goal (``miss <= hit_tol``) within the horizon
+        and, if a ``valid`` mask was given, stays in valid water. ``"unreachable"``: no extremal of (2.21)
+        reaches the goal within the horizon (``time = inf``, no path). ``"blocked"``: extremals hit the goal
+        but every one of them leaves valid water (listed in ``rejected``; ``time = inf``, no path) -- the
+        true optimum then runs along the coast, which (2.21) alone does not describe. ``"aren"``: method
+        "aren", the paper's unverified pick (least miss on the fixed sweep); ``miss`` says how close it came.
+    time
+        Arrival time [s] after departure (``inf`` when there is no path).
+    initial_heading, final_heading
+        [rad] in [0, 2 pi); NaN when there is no path.
+    miss
+        Distance [m] from the goal of the returned path's end point (NaN when there is no path).
+    t, x, y, psi
+        The sampled path (``t`` from 0, elapsed since departure at ``t0``; ``psi`` continuous), or None.
+    candidates
+        Every extremal found that hits the goal within the horizon in valid water, sorted by time.
+    rejected
+        Hits discarded because their path leaves valid water.
+    horizon, horizon_source
+        The integration horizon [s] and where it came from: "user", "pn", "tracking" or "distance".
+    reference_times
+        Arrival times [s] of the reference navigations simulated for the horizon (inf = did not arrive).
+    diagnostics
+        Counts and settings of the solve (headings swept, refinement rounds, Newton iterations, wall time).
+    """
+
+    time: float
+    initial_heading: float
+    final_heading: float
+    status: str
+    miss: float
+    t: np.ndarray | None
+    x: np.ndarray | None
+    y: np.ndarray | None
+    psi: np.ndarray | None
+    candidates: tuple[Candidate, ...]
+    rejected: tuple[Candidate, ...]
+    horizon: float
+    horizon_source: str
+    reference_times: dict
+    method: str
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    speed: float
+    t0: float = 0.0
+    diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def has_path(self) -> bool:
+        return self.t is not None
+
+    def heading_at(self, t):
+        """Heading [rad] of the path at elapsed time(s) ``t`` (linear interpolation, clamped to the ends)."""
+        if self.t is None:
+            raise ValueError(f"no path: status is {self.status!r}")
+        return np.interp(t, self.t, self.psi)
+
+    def to_dict(self, include_path: bool = False) -> dict:
+        d = {
+            "method": self.method,
+            "status": self.status,
+            "time": self.time,
+            "initial_heading": self.initial_heading,
+            "initial_heading_deg": _deg(self.initial_heading),
+            "final_heading": self.final_heading,
+            "final_heading_deg": _deg(self.final_heading),
+            "miss": self.miss,
+            "horizon": self.horizon,
+            "horizon_source": self.horizon_source,
+            "reference_times": dict(self.reference_times),
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "speed": self.speed,
+            "t0": self.t0,
+            "candidates": [c.to_dict() for c in self.candidates],
+            "rejected": [c.to_dict() for c in self.rejected],
+            "diagnostics": dict(self.diagnostics),
+        }
+        if include_path and self.t is not None:
+            d["path"] = {"t": self.t, "x": self.x, "y": self.y, "psi": self.psi}
+        return _clean(d)
+
+    def summary(self) -> str:
+        lines = [f"minimum-time solve ({self.method}): {self.status}"]
+        if self.t is not None:
+            lines.append(f"  time {self.time:.3f} s, initial heading {_deg(self.initial_heading):.3f} deg, "
+                         f"final heading {_deg(self.final_heading):.3f} deg, miss {self.miss:.2e} m")
+        else:
+            lines.append("  no path reaches the goal within the horizon")
+        lines.append(f"  horizon {self.horizon:.1f} s ({self.horizon_source})")
+        for c in self.candidates:
+            lines.append(f"  candidate: {c.time:.3f} s, {_deg(c.initial_heading):.3f} -> "
+                         f"{_deg(c.final_heading):.3f} deg, miss {c.miss:.1e} m")
+        for c in self.rejected:
+            lines.append(f"  rejected (leaves valid water): {c.time:.3f} s, {_deg(c.initial_heading):.3f} deg")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the sweep: every heading at once, fixed-step RK4, closest approach by Hermite interpolation
+
+
+@dataclass
+class _Sweep:
+    psi0: np.ndarray  # (N,) initial headings
+    miss: np.ndarray  # closest-approach distance
+    tca: np.ndarray  # closest-approach elapsed time
+    px: np.ndarray  # closest-approach point
+    py: np.ndarray
+    vx: np.ndarray  # ground velocity there
+    vy: np.ndarray
+    psi: np.ndarray  # heading there
+    interior: np.ndarray  # closest approach strictly inside (0, end of valid integration)
+    max_turn: float  # the largest heading change over one step before the closest approach
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Signed miss: (closest point - goal) x unit velocity (changes sign where a bundle crosses the goal)."""
+        sp = np.hypot(self.vx, self.vy)
+        return (self.px * self.vy - self.py * self.vx) / np.maximum(sp, 1e-300)
+
+    def take(self, order: np.ndarray) -> _Sweep:
+        return _Sweep(*(getattr(self, f)[order] for f in ("psi0", "miss", "tca", "px", "py", "vx", "vy", "psi",
+                                                          "interior")), self.max_turn)
+
+    @staticmethod
+    def concat(a: _Sweep, b: _Sweep) -> _Sweep:
+        return _Sweep(*(np.concatenate([getattr(a, f), getattr(b, f)])
+                        for f in ("psi0", "miss", "tca", "px", "py", "vx", "vy", "psi", "interior")),
+                      max(a.max_turn, b.max_turn))
+
+
+def _hermite(p0, v0, p1, v1, h, s):
+    """Cubic Hermite position and velocity on a step of length h at fraction s in [0, 1]."""
+    s2 = s * s
+    s3 = s2 * s
+    pos = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * v0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * h * v1
+    vel = ((6 * s2 - 6 * s) * p0 + (-6 * s2 + 6 * s) * p1) / h + (3 * s2 - 4 * s + 1) * v0 + (3 * s2 - 2 * s) * v1
+    return pos, vel
+
+
+def _sweep(field_, speed, start_rel, psi0, t0, dt, n_steps, valid, origin) -> _Sweep:
+    """Integrate (2.1) + (2.21) for all ``psi0`` at once; coordinates relative to the goal (goal = 0)."""
+    n = psi0.size
+    X = np.empty((n_steps + 1, n))
+    Y = np.empty_like(X)
+    VX = np.empty_like(X)
+    VY = np.empty_like(X)
+    P = np.empty_like(X)
+    ox, oy = origin
+
+    def rhs(x, y, p, t):
+        return zermelo_rhs(field_, x + ox, y + oy, p, t, speed)
+
+    x = np.full(n, start_rel[0])
+    y = np.full(n, start_rel[1])
+    p = np.asarray(psi0, dtype=float).copy()
+    h = dt
+    k1 = rhs(x, y, p, t0)
+    for i in range(n_steps):
+        X[i], Y[i], P[i], VX[i], VY[i] = x, y, p, k1[0], k1[1]
+        t = t0 + i * h
+        k2 = rhs(x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], p + 0.5 * h * k1[2], t + 0.5 * h)
+        k3 = rhs(x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], p + 0.5 * h * k2[2], t + 0.5 * h)
+        k4 = rhs(x + h * k3[0], y + h * k3[1], p + h * k3[2], t + h)
+        x = x + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        y = y + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        p = p + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        k1 = rhs(x, y, p, t + h)
+    X[n_steps], Y[n_steps], P[n_steps], VX[n_steps], VY[n_steps] = x, y, p, k1[0], k1[1]
+
+    D2 = X * X + Y * Y
+    last = np.full(n, n_steps)  # last grid index of valid water
+    if valid is not None:
+        ok = np.asarray(valid(X + ox, Y + oy), dtype=bool)
+        if ok.shape != X.shape:
+            ok = np.broadcast_to(ok, X.shape)
+        bad = ~ok
+        first_bad = np.where(bad.any(axis=0), np.argmax(bad, axis=0), n_steps + 1)
+        last = first_bad - 1
+        D2 = np.where(np.arange(n_steps + 1)[:, None] <= last[None, :], D2, np.inf)
+    k = np.argmin(D2, axis=0)
+    cols = np.arange(n)
+    # refine on [k-1, k] and [k, k+1] (clipped to the valid range) by Hermite sampling + a parabola in d^2
+    lo = np.maximum(k - 1, 0)
+    hi = np.minimum(k + 1, np.maximum(last, 0))
+    m = 16
+    sig = np.linspace(-1.0, 1.0, 2 * m + 1)[:, None]  # time offset in steps from grid point k
+    left = sig < 0
+    ia = np.where(left, lo, k)  # step start index
+    ib = np.where(left, k, hi)
+    s = np.where(left, sig + 1.0, sig)
+    # where the neighbouring step does not exist (ia == ib), stay on the grid point
+    s = np.where(ia == ib, 0.0, s)
+    px, _ = _hermite(X[ia, cols], VX[ia, cols], X[ib, cols], VX[ib, cols], h, s)
+    py, _ = _hermite(Y[ia, cols], VY[ia, cols], Y[ib, cols], VY[ib, cols], h, s)
+    d2 = px * px + py * py
+    j = np.clip(np.argmin(d2, axis=0), 1, 2 * m - 1)
+    f0, f1, f2 = d2[j - 1, cols], d2[j, cols], d2[j + 1, cols]
+    curv = f0 - 2 * f1 + f2
+    shift = np.where(curv > 0, 0.5 * (f0 - f2) / np.where(curv > 0, curv, 1.0), 0.0)
+    shift = np.clip(shift, -1.0, 1.0)
+    sig_star = sig[j, 0] + shift * (sig[1, 0] - sig[0, 0])
+    # make sure the refined point is no worse than the best sample
+    best_sample = np.argmin(d2, axis=0)
+    leftc = sig_star < 0
+    ia1 = np.where(leftc, lo, k)
+    ib1 = np.where(leftc, k, hi)
+    s1 = np.where(ia1 == ib1, 0.0, np.where(leftc, sig_star + 1.0, sig_star))
+    cx, cvx = _hermite(X[ia1, cols], VX[ia1, cols], X[ib1, cols], VX[ib1, cols], h, s1)
+    cy, cvy = _hermite(Y[ia1, cols], VY[ia1, cols], Y[ib1, cols], VY[ib1, cols], h, s1)
+    worse = cx * cx + cy * cy > d2[best_sample, cols]
+    if worse.any():
+        sig_star = np.where(worse, sig[best_sample, 0], sig_star)
+        leftc = sig_star < 0
+        ia1 = np.where(leftc, lo, k)
+        ib1 = np.where(leftc, k, hi)
+        s1 = np.where(ia1 == ib1, 0.0, np.where(leftc, sig_star + 1.0, sig_star))
+        cx, cvx = _hermite(X[ia1, cols], VX[ia1, cols], X[ib1, cols], VX[ib1, cols], h, s1)
+        cy, cvy = _hermite(Y[ia1, cols], VY[ia1, cols], Y[ib1, cols], VY[ib1, cols], h, s1)
+    tca = (ia1 + s1 * (ib1 - ia1)) * h
+    tca = np.where(ia1 == ib1, k * h, tca)
+    cpsi = P[ia1, cols] + s1 * (P[ib1, cols] - P[ia1, cols])
+    t_last = np.maximum(last, 0) * h
+    interior = (tca > 1e-9 * h) & (tca < t_last - 1e-9 * h) & (last > 0)
+    # the largest heading change per step up to the closest approach (step-size check)
+    dP = np.abs(np.diff(P, axis=0))
+    dP = np.where(np.arange(n_steps)[:, None] < np.maximum(k, 1)[None, :], dP, 0.0)
+    return _Sweep(np.asarray(psi0, dtype=float), np.hypot(cx, cy), tca, cx, cy, cvx, cvy, cpsi, interior,
+                  float(dP.max()) if dP.size else 0.0)
+
+
+def _segment_distance(ax, ay, bx, by):
+    """Distance from the origin to segments [a, b]."""
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    u = np.clip(-(ax * dx + ay * dy) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return np.hypot(ax + u * dx, ay + u * dy)
+
+
+def _cyclic_gap(psi_sorted):
+    nxt = np.roll(psi_sorted, -1)
+    nxt[-1] += TWO_PI
+    return nxt - psi_sorted
+
+
+# --------------------------------------------------------------------------------------------------------------
+# accurate integration in normalised time (each trajectory ends at its own T)
+
+
+def _integrate(field_, speed, start, psi0, T, t0, rtol, atol_pos, dense=False):
+    psi0 = np.asarray(psi0, dtype=float)
+    T = np.asarray(T, dtype=float)
+    m = psi0.size
+    z0 = np.concatenate([np.full(m, start[0]), np.full(m, start[1]), psi0])
+
+    def fun(s, z):
+        dx, dy, dp = zermelo_rhs(field_, z[:m], z[m:2 * m], z[2 * m:], t0 + T * s, speed)
+        return np.concatenate([T * dx, T * dy, T * dp])
+
+    atol = np.concatenate([np.full(2 * m, atol_pos), np.full(m, rtol)])
+    sol = solve_ivp(fun, (0.0, 1.0), z0, method="DOP853", rtol=rtol, atol=atol, dense_output=dense)
+    if not sol.success:  # pragma: no cover - DOP853 on smooth fields
+        raise RuntimeError(f"integration failed: {sol.message}")
+    return sol
+
+
+def _initial_guesses(sw: _Sweep, mins: np.ndarray):
+    """Newton starting points at local minima of the miss: where the signed miss changes sign next to the
+    minimum, interpolate heading and time linearly to its zero; else take the sample itself."""
+    sigma = sw.sigma
+    n = sw.psi0.size
+    g_psi = sw.psi0[mins].copy()
+    g_T = sw.tca[mins].copy()
+    for i, j in enumerate(mins):
+        nbs = [nb for nb in ((j - 1) % n, (j + 1) % n) if sw.interior[nb] and sigma[nb] * sigma[j] < 0]
+        if nbs:
+            nb = min(nbs, key=lambda q: abs(sigma[q]))
+            dpsi = (sw.psi0[nb] - sw.psi0[j] + np.pi) % TWO_PI - np.pi
+            w = sigma[j] / (sigma[j] - sigma[nb])
+            g_psi[i] = sw.psi0[j] + w * dpsi
+            g_T[i] = sw.tca[j] + w * (sw.tca[nb] - sw.tca[j])
+    return g_psi, np.maximum(g_T, 1e-9 * max(float(np.max(sw.tca)), 1.0))
+
+
+def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_iter, T_max, dense):
+    """Newton on position(T; psi0) = goal for (psi0, T), all candidates in one integration per iteration.
+
+    The Jacobian's columns are d position / d psi0 (forward difference, the companion trajectory in the same
+    integration so both see one step sequence) and d position / dT = the ground velocity at T (exact).
+    Returns ``(psi0, T, converged, failed, iterations, records)``; ``records[i]`` is ``(sol, row, miss)`` of
+    the evaluation that converged (its dense output when ``dense``), else None. A candidate is only marked
+    failed when the Jacobian is singular or the step leaves 0 < T <= T_max.
+    """
+    psi0 = np.asarray(psi0, dtype=float).copy()
+    T = np.asarray(T, dtype=float).copy()
+    k = psi0.size
+    conv = np.zeros(k, dtype=bool)
+    failed = np.zeros(k, dtype=bool)
+    records: list = [None] * k
+    delta = 1e-6
+    iters = 0
+    for _ in range(max_iter):
+        act = np.flatnonzero(~conv & ~failed)
+        if act.size == 0:
+            break
+        iters += 1
+        pa, Ta = psi0[act], T[act]
+        sol = _integrate(field_, speed, start, np.concatenate([pa, pa + delta]), np.concatenate([Ta, Ta]), t0,
+                         rtol, atol_pos, dense=dense)
+        z = sol.y[:, -1]
+        na = act.size
+        m = 2 * na
+        xe, ye, pe = z[:m], z[m:2 * m], z[2 * m:]
+        rx, ry = xe[:na] - goal[0], ye[:na] - goal[1]
+        jx, jy = (xe[na:] - xe[:na]) / delta, (ye[na:] - ye[:na]) / delta
+        vx, vy, _ = zermelo_rhs(field_, xe[:na], ye[:na], pe[:na], t0 + Ta, speed)  # d position / dT
+        r = np.hypot(rx, ry)
+        done = r <= tol
+        for i in np.flatnonzero(done):
+            conv[act[i]] = True
+            records[act[i]] = (sol, int(i), float(r[i]))
+        det = jx * vy - jy * vx
+        scale = np.hypot(jx, jy) * np.hypot(vx, vy)
+        sing = np.abs(det) <= 1e-12 * np.maximum(scale, 1e-300)
+        det = np.where(sing, 1.0, det)
+        dpsi = -(vy * rx - vx * ry) / det
+        dT = -(-jy * rx + jx * ry) / det
+        # damping: at most 0.2 rad of heading and 30 % of the time per step
+        f = np.minimum(1.0, np.minimum(0.2 / np.maximum(np.abs(dpsi), 1e-300),
+                                       0.3 * Ta / np.maximum(np.abs(dT), 1e-300)))
+        new_T = Ta + f * dT
+        bad = sing | ~np.isfinite(new_T) | (new_T <= 0) | (new_T > T_max)
+        upd = ~done & ~bad
+        psi0[act[upd]] = pa[upd] + f[upd] * dpsi[upd]
+        T[act[upd]] = new_T[upd]
+        failed[act[~done & bad]] = True
+    return wrap_2pi(psi0), T, conv, failed, iters, records
+
+
+def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, dist, max_iter, T_max):
+    """Two-phase Newton: a cheap DOP853 (rtol 1e-6) gets within 1e-4 |d| of the goal, then the accurate one
+    (``rtol``, dense output) converges to 0.01 hit_tol; its converged evaluation is the verified path."""
+    rtol_a = max(rtol, 1e-6)
+    iters = 0
+    if rtol_a > rtol:
+        psi0, T, _, failed, it, _ = _newton(field_, speed, start, goal, psi0, T, t0, rtol_a, rtol_a * max(dist, 1.0),
+                                            max(1e-4 * dist, 0.01 * hit_tol), max_iter, T_max, False)
+        iters += it
+        psi0, T = psi0[~failed], T[~failed]
+    psi0, T, conv, _, it, rec = _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, 0.01 * hit_tol,
+                                        max_iter, T_max, True)
+    iters += it
+    return psi0[conv], T[conv], [r for r, c in zip(rec, conv, strict=True) if c], iters
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the solver
+
+
+def _horizon(field_, start, goal, speed, t0, horizon, margin, factor, dist, pn_dt):
+    refs: dict[str, float] = {}
+    if horizon is not None:
+        return _positive(horizon, "horizon", "s"), "user", refs
+    t_pn = pn_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt)
+    refs["pn"] = t_pn
+    if np.isfinite(t_pn):
+        return t_pn * (1.0 + margin), "pn", refs
+    t_tr = tracking_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt)
+    refs["tracking"] = t_tr
+    if np.isfinite(t_tr):
+        return t_tr * (1.0 + margin), "tracking", refs
+    return factor * dist / speed, "distance", refs
+
+
+def solve_min_time(
+    field,
+    start: Sequence[float],
+    goal: Sequence[float],
+    speed: float,
+    *,
+    method: str = "extremals",
+    horizon: float | None = None,
+    heading_step: float = np.deg2rad(0.5),
+    t0: float = 0.0,
+    valid: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    hit_tol: float | None = None,
+    sweep_dt: float | None = None,
+    sweep_steps: int = 128,
+    max_turn_per_step: float = 0.3,
+    refine_rounds: int = 4,
+    separation_tol: float | None = None,
+    max_candidates: int = 32,
+    newton_iter: int = 12,
+    rtol: float = 1e-10,
+    samples: int = 501,
+    horizon_margin: float = 0.05,
+    horizon_factor: float = 4.0,
+    reference_dt: float | None = None,
+) -> OptimalSolution:
+    """Minimum-time path from ``start`` to ``goal`` at constant ``speed`` through ``field`` (see module doc).
+
+    Parameters
+    ----------
+    field : a current field (``velocity(x, y, t)`` and ``gradient(x, y, t)``), steady or time-varying.
+    start, goal : (x, y) [m], finite and distinct.
+    speed : the vehicle's advance speed U0 [m/s], positive.
+    method : "extremals" (sweep, refine, Newton polish; verified hits) or "aren" (the paper's fixed sweep).
+    horizon : integration horizon [s]. Default (None): the reference-navigation rule --
+        the arrival time of kinematic pure pursuit (:func:`pn_arrival_time`) in the same field, times
+        ``1 + horizon_margin``, since t* <= t_PN by optimality (paper Sec. III-B); if pursuit never arrives,
+        the arrival time of kinematic straight-line tracking (also an upper bound on t*); if neither arrives,
+        ``horizon_factor * |goal - start| / speed`` -- a heuristic, not a bound: "unreachable" then means
+        "not reachable within that horizon".
+    heading_step : initial sweep resolution [rad] over [0, 2 pi) (the paper's 0.5 deg).
+    t0 : departure time [s] (matters in time-varying fields; the path's ``t`` is elapsed time).
+    valid : optional ``valid(x, y) -> bool array`` (False = land); extremals whose path enters land before
+        the goal are discarded; start and goal must be valid.
+    hit_tol : the largest miss [m] that counts as a hit; default max(1e-3 m, 1e-6 |goal - start|).
+    sweep_dt : RK4 step [s] of the sweep; default ``horizon / sweep_steps``, halved (up to 3 times) while a
+        heading turns more than ``max_turn_per_step`` rad in one step before its closest approach.
+    refine_rounds, separation_tol : adaptive refinement: up to ``refine_rounds`` times, a heading is
+        inserted between neighbours whose closest-approach points are more than ``separation_tol`` apart
+        (default 0.02 |goal - start|) and straddle the goal (the goal is nearer their joining segment than
+        their separation).
+    max_candidates : at most this many local minima of the miss (the least misses first) are polished.
+    newton_iter : Newton iterations per candidate.
+    rtol : relative tolerance of the DOP853 polish and path integration.
+    samples : points of the returned path.
+    reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (100 speed)).
+    """
+    wall0 = _time.perf_counter()
+    _check_field(field)
+    start = _vec2(start, "start")
+    goal = _vec2(goal, "goal")
+    speed = _positive(speed, "speed", "m/s")
+    t0 = _finite(t0, "t0")
+    if method not in ("extremals", "aren"):
+        raise ValueError(f"method must be 'extremals' or 'aren', got {method!r}")
+    dist = float(np.hypot(*(goal - start)))
+    if dist == 0.0:
+        raise ValueError("start and goal must differ (the minimum time is trivially 0)")
+    heading_step = _positive(heading_step, "heading_step", "rad")
+    if heading_step > np.pi / 4:
+        raise ValueError(f"heading_step must be at most pi/4 rad, got {heading_step!r}")
+    hit_tol = max(1e-3, 1e-6 * dist) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
+    separation_tol = 0.02 * dist if separation_tol is None else _positive(separation_tol, "separation_tol", "m")
+    horizon_margin = _finite(horizon_margin, "horizon_margin")
+    if horizon_margin < 0:
+        raise ValueError(f"horizon_margin must be >= 0, got {horizon_margin!r}")
+    horizon_factor = _positive(horizon_factor, "horizon_factor", "-")
+    rtol = _positive(rtol, "rtol", "-")
+    for name, val, lo in (("sweep_steps", sweep_steps, 8), ("samples", samples, 2), ("newton_iter", newton_iter, 1),
+                          ("max_candidates", max_candidates, 1), ("refine_rounds", refine_rounds, 0)):
+        if int(val) != val or val < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {val!r}")
+    if valid is not None:
+        if not callable(valid):
+            raise TypeError(f"valid must be a callable valid(x, y) -> bool array, got {valid!r}")
+        for name, pt in (("start", start), ("goal", goal)):
+            if not bool(np.all(valid(np.array([pt[0]]), np.array([pt[1]])))):
+                raise ValueError(f"{name} {tuple(pt)} is not in valid water (valid(x, y) is False there)")
+
+    H, source, refs = _horizon(field, start, goal, speed, t0, horizon, horizon_margin, horizon_factor, dist,
+                               reference_dt)
+    dt = H / sweep_steps if sweep_dt is None else _positive(sweep_dt, "sweep_dt", "s")
+    start_rel = start - goal
+    diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0}
+
+    def run_sweep(psi, dt_):
+        n_steps = max(1, int(math.ceil(H / dt_)))
+        return _sweep(field, speed, start_rel, psi, t0, H / n_steps, n_steps, valid, goal), n_steps
+
+    psi_grid = np.arange(0.0, TWO_PI - 1e-12, heading_step)
+    sw, n_steps = run_sweep(psi_grid, dt)
+    halvings = 0
+    while sw.max_turn > max_turn_per_step and halvings < 3 and sweep_dt is None:
+        dt *= 0.5
+        halvings += 1
+        sw, n_steps = run_sweep(psi_grid, dt)
+    diag.update(sweep_dt=H / n_steps, sweep_steps=n_steps, sweep_halvings=halvings,
+                max_turn_per_step=sw.max_turn)
+
+    def finish(status, psi0, T, sol, row, miss, cands, rejected):
+        """Build the result; ``sol`` is a dense DOP853 solution in normalised time, ``row`` the trajectory."""
+        if sol is None:
+            diag["wall_s"] = _time.perf_counter() - wall0
+            return OptimalSolution(np.inf, np.nan, np.nan, status, np.nan, None, None, None, None, tuple(cands),
+                                   tuple(rejected), H, source, refs, method, tuple(start), tuple(goal), speed,
+                                   t0, diag)
+        m = sol.y.shape[0] // 3
+        s = np.linspace(0.0, 1.0, samples)
+        z = sol.sol(s)
+        x, y, p = z[row], z[m + row], z[2 * m + row]
+        diag["wall_s"] = _time.perf_counter() - wall0
+        return OptimalSolution(float(T), float(wrap_2pi(psi0)), float(wrap_2pi(p[-1])), status, float(miss),
+                               s * T, x, y, p, tuple(cands), tuple(rejected), H, source, refs, method,
+                               tuple(start), tuple(goal), speed, t0, diag)
+
+    atol_pos = rtol * max(dist, 1.0)
+
+    if method == "aren":
+        # the paper's procedure: least miss on the fixed sweep, its closest-approach time; no refinement
+        usable = np.flatnonzero(sw.tca > 0)
+        pick = int(usable[np.argmin(sw.miss[usable])]) if usable.size else int(np.argmin(sw.miss))
+        psi0, T = float(sw.psi0[pick]), float(sw.tca[pick])
+        diag.update(headings=int(sw.psi0.size))
+        if T <= 0:
+            return finish("unreachable", psi0, T, None, 0, np.nan, [], [])
+        sol = _integrate(field, speed, start, [psi0], [T], t0, rtol, atol_pos, dense=True)
+        miss = float(np.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
+        return finish("aren", psi0, T, sol, 0, miss, [], [])
+
+    # Polish every interior local minimum of the miss over psi0; then refine where the closest-approach
+    # points of neighbours lie far apart on either side of the goal (their joining segment passes much closer
+    # to the goal than either of them: the bundle of extremals sweeps across the goal between the two
+    # samples) and no converged hit explains it; repeat on the new minima.
+    polished: set[float] = set()
+    hits: list[tuple[float, float, tuple]] = []  # (psi0, T, (dense solution, row, miss))
+    rounds = 0
+    iters_total = 0
+    n_minima = 0
+    for round_ in range(refine_rounds + 1):
+        sw = sw.take(np.argsort(sw.psi0))
+        n = sw.psi0.size
+        prv_i, nxt_i = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
+        miss = sw.miss
+        is_min = (miss <= miss[prv_i]) & (miss < miss[nxt_i]) & sw.interior
+        mins = [j for j in np.flatnonzero(is_min) if float(sw.psi0[j]) not in polished]
+        mins = sorted(mins, key=lambda j: miss[j])[:max_candidates]
+        n_minima += len(mins)
+        if mins:
+            g_psi, g_T = _initial_guesses(sw, np.array(mins, dtype=int))
+            polished.update(float(sw.psi0[j]) for j in mins)
+            psi_c, T_c, recs, iters = _polish(field, speed, start, goal, g_psi, g_T, t0, rtol, atol_pos, hit_tol,
+                                              dist, newton_iter, 2.0 * H)
+            iters_total += iters
+            for pc, tc, rc in zip(psi_c, T_c, recs, strict=True):
+                if tc <= H * (1 + 1e-9):
+                    hits.append((float(pc), float(tc), rc))
+        if round_ == refine_rounds:
+            break
+        sep = np.hypot(sw.px[nxt_i] - sw.px, sw.py[nxt_i] - sw.py)
+        gap = _cyclic_gap(sw.psi0)
+        seg = _segment_distance(sw.px, sw.py, sw.px[nxt_i], sw.py[nxt_i])
+        crossing = (sep > separation_tol) & (seg < 0.5 * np.minimum(miss, miss[nxt_i])) & (gap > 1e-7)
+        crossing &= sw.interior | sw.interior[nxt_i]
+        if hits and crossing.any():
+            hp = np.array([hh[0] for hh in hits])
+            rel = np.mod(hp[None, :] - sw.psi0[:, None] + gap[:, None], TWO_PI)  # hit within one gap each side
+            crossing &= ~np.any(rel <= 3.0 * gap[:, None], axis=1)
+        if not crossing.any():
+            break
+        rounds += 1
+        frac = np.arange(1, 8) / 8.0
+        new = wrap_2pi((sw.psi0[crossing][:, None] + gap[crossing][:, None] * frac[None, :]).ravel())
+        add, _ = run_sweep(new, H / n_steps)
+        sw = _Sweep.concat(sw, add)
+    diag.update(headings=int(sw.psi0.size), refine_rounds=rounds, local_minima=n_minima,
+                newton_iterations=iters_total, hits=len(hits))
+    if not hits:
+        return finish("unreachable", np.nan, np.inf, None, 0, np.nan, [], [])
+    # de-duplicate (several minima may converge to one extremal), fastest first
+    hits.sort(key=lambda hh: hh[1])
+    uniq: list[tuple[float, float, tuple]] = []
+    for hh in hits:
+        if not any(abs(hh[1] - u[1]) <= 1e-6 * u[1] + 1e-9
+                   and abs(((hh[0] - u[0]) + np.pi) % TWO_PI - np.pi) <= 1e-6 for u in uniq):
+            uniq.append(hh)
+    # each hit's converged evaluation is an accurate dense integration: check the miss, the land mask
+    s_dense = np.linspace(0.0, 1.0, max(4 * samples, 2001))
+    cands, rejected = [], []
+    for psi0_, T_, (sol_, row, miss_) in uniq:
+        if miss_ > hit_tol:  # pragma: no cover - Newton's own tolerance is 100 x tighter
+            continue
+        mm = sol_.y.shape[0] // 3
+        c = Candidate(T_, psi0_, float(wrap_2pi(sol_.y[2 * mm + row, -1])), miss_)
+        on_land = False
+        if valid is not None:
+            zs = sol_.sol(s_dense)
+            on_land = not bool(np.all(np.asarray(valid(zs[row], zs[mm + row]), dtype=bool)))
+        (rejected if on_land else cands).append((c, sol_, row))
+    if not cands:
+        return finish("blocked" if rejected else "unreachable", np.nan, np.inf, None, 0, np.nan, [],
+                      [c for c, _, _ in rejected])
+    best, sol_b, row_b = cands[0]
+    # the returned path is the fastest hit's own trajectory in that accurate integration
+    return finish("optimal", best.initial_heading, best.time, sol_b, row_b, best.miss, [c for c, _, _ in cands],
+                  [c for c, _, _ in rejected])
+
+
+# --------------------------------------------------------------------------------------------------------------
+# analytic references
+
+
+@dataclass(frozen=True, eq=False)
+class AnalyticSolution:
+    """A closed-form extremal: arrival ``time`` [s], headings [rad] in [0, 2 pi), and the sampled path."""
+
+    time: float
+    initial_heading: float
+    final_heading: float
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    psi: np.ndarray
+
+    def to_dict(self) -> dict:
+        return _clean({
+            "time": self.time,
+            "initial_heading": self.initial_heading,
+            "initial_heading_deg": _deg(self.initial_heading),
+            "final_heading": self.final_heading,
+            "final_heading_deg": _deg(self.final_heading),
+        })
+
+
+def shear_extremals(start, goal=(0.0, 0.0), speed: float = 1.544, h: float = 100.0, *,
+                    shear_speed: float | None = None, samples: int = 501) -> tuple[AnalyticSolution, ...]:
+    """Every extremal of the shear current (5.1) from ``start`` to ``goal``, sorted by time.
+
+    The field is ``u_c = 0, v_c = -U_c x / h`` (U_c = ``shear_speed``, default the vehicle's ``speed`` U0, as
+    in the paper). With k = U_c / h, (2.21) reduces to dpsi/dt = -k sin^2(psi), so d(cot psi)/dt = k and::
+
+        T = (cot psi_f - cot psi_0) / k                      (= (h/U0)(cot psi_f - cot psi_0) in the paper)
+
+    psi never crosses a multiple of pi (those are equilibria), so sin(psi) keeps its sign s. Integrating
+    (2.1) against psi (Bryson & Ho; the paper's (5.2) for a goal at the origin), with a = U0 / k::
+
+        x = x_f + a (csc psi - csc psi_f)                                                          (5.2a)
+        y = y_f - a [G(psi) - G(psi_f)],   G = 1/2 csc cot - 1/2 ln|csc + cot| - c cot,
+        c = csc psi_f - x_f / a                                                                    (5.2b)
+
+    which for x_f = y_f = 0 and U_c = U0 is exactly (5.2b). In u = cot psi: csc = s sqrt(1 + u^2) and
+    ln|csc + cot| = s asinh(u). The two boundary conditions at the start are solved for (psi_0, psi_f) by
+    eliminating csc psi_f with (5.2a) and bracketing the root of (5.2b) in psi_0 on a fine scan of each
+    branch (s = +-1, sign of cot psi_f), then Brent's method; only roots with T > 0 are kept.
+    """
+    start = _vec2(start, "start")
+    goal = _vec2(goal, "goal")
+    speed = _positive(speed, "speed", "m/s")
+    h = _finite(h, "h")
+    if h == 0.0:
+        raise ValueError("h must be non-zero, got 0")
+    uc = speed if shear_speed is None else _finite(shear_speed, "shear_speed")
+    if uc == 0.0:
+        raise ValueError("shear_speed must be non-zero (a zero shear is a uniform current: use uniform_analytic)")
+    if np.array_equal(start, goal):
+        raise ValueError("start and goal must differ")
+    k = uc / h
+    a = speed / k
+    X = (start[0] - goal[0]) / a
+    Yd = start[1] - goal[1]
+
+    def parts(w, s, branch):
+        u0 = np.sinh(w)
+        R = np.sqrt(1.0 + u0 * u0) - s * X  # = sqrt(1 + uf^2)
+        with np.errstate(invalid="ignore"):
+            uf = branch * np.sqrt(R * R - 1.0)
+        return u0, uf
+
+    def G(u, s, c):
+        return 0.5 * s * np.sqrt(1.0 + u * u) * u - 0.5 * s * np.arcsinh(u) - c * u
+
+    def resid(w, s, branch):
+        u0, uf = parts(w, s, branch)
+        c = s * np.sqrt(1.0 + uf * uf) - goal[0] / a
+        return Yd + a * (G(u0, s, c) - G(uf, s, c))
+
+    sols = []
+    wgrid = np.linspace(-12.0, 12.0, 4801)
+    for s in (1.0, -1.0):
+        for branch in (1.0, -1.0):
+            with np.errstate(invalid="ignore"):
+                f = resid(wgrid, s, branch)
+            ok = np.isfinite(f)
+            for i in np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(f[:-1]) * np.sign(f[1:]) <= 0)):
+                if f[i] == 0.0 and i > 0 and f[i - 1] == 0.0:
+                    continue
+                w = brentq(resid, wgrid[i], wgrid[i + 1], args=(s, branch), xtol=1e-15, rtol=1e-15)
+                u0, uf = parts(w, s, branch)
+                if abs(resid(w, s, branch)) > 1e-6 * max(abs(Yd), 1.0) + 1e-6:
+                    continue
+                T = (uf - u0) / k
+                if T <= 0:
+                    continue
+                sols.append((float(T), float(u0), float(uf), s))
+    out = []
+    for T, u0, uf, s in sorted(sols):
+        if out and abs(T - out[-1].time) <= 1e-9 * T:
+            continue
+        out.append(_shear_path(T, u0, uf, s, k, a, goal, samples))
+    return tuple(out)
+
+
+def _cot_to_psi(u, s):
+    """Heading with cot(psi) = u and sign(sin psi) = s: in (0, pi) for s > 0, (pi, 2 pi) for s < 0."""
+    p = np.arctan2(1.0, u)  # in (0, pi)
+    return p if s > 0 else p + np.pi
+
+
+def _shear_path(T, u0, uf, s, k, a, goal, samples):
+    t = np.linspace(0.0, T, samples)
+    u = u0 + k * t  # d(cot psi)/dt = k
+    csc = s * np.sqrt(1.0 + u * u)
+    cscf = s * np.sqrt(1.0 + uf * uf)
+    c = cscf - goal[0] / a
+
+    def G(uu, cc):
+        return 0.5 * s * np.sqrt(1.0 + uu * uu) * uu - 0.5 * s * np.arcsinh(uu) - cc * uu
+
+    x = goal[0] + a * (csc - cscf)  # (5.2a)
+    y = goal[1] - a * (G(u, c) - G(uf, c))  # (5.2b)
+    psi = _cot_to_psi(u, s)
+    return AnalyticSolution(float(T), float(_cot_to_psi(u0, s)), float(_cot_to_psi(uf, s)), t, x, y, psi)
+
+
+def shear_analytic(start, goal=(0.0, 0.0), speed: float = 1.544, h: float = 100.0, *,
+                   shear_speed: float | None = None, samples: int = 501) -> AnalyticSolution:
+    """The minimum-time solution in the shear current (5.1): the fastest of :func:`shear_extremals`.
+
+    Table II (start (-186, 366), goal (0, 0), U0 = 1.544 m/s, h = 100 m) gives t* = 353.489 s,
+    psi_0 = 344.981 deg, psi_f = 210.018 deg (the paper's Table III rounds to 353.8 s, 345 deg, 210 deg).
+    Raises ValueError when no extremal reaches the goal.
+    """
+    sols = shear_extremals(start, goal, speed, h, shear_speed=shear_speed, samples=samples)
+    if not sols:
+        raise ValueError(f"no extremal of the shear current reaches {tuple(goal)} from {tuple(start)}")
+    return sols[0]
+
+
+def uniform_analytic(current, start, goal, speed: float, *, samples: int = 201) -> tuple[AnalyticSolution, ...]:
+    """Every constant-heading extremal (5.4) in a uniform ``current`` (a UniformCurrent or (u, v) [m/s]).
+
+    From d = goal - start = (U0 e + c) T with |e| = 1: |d - c T| = U0 T, i.e.::
+
+        (U0^2 - |c|^2) T^2 + 2 (c . d) T - |d|^2 = 0,      heading e = (d - c T) / (U0 T)
+
+    One positive root when the vehicle is faster than the current; zero, one (tangent) or two when it is
+    slower (then the goal must lie in the downstream cone of half-angle asin(U0 / |c|)). Returned sorted by
+    time (possibly empty).
+    """
+    if hasattr(current, "u") and hasattr(current, "v"):
+        c = _vec2((current.u, current.v), "current")
+    else:
+        c = _vec2(current, "current")
+    start = _vec2(start, "start")
+    goal = _vec2(goal, "goal")
+    speed = _positive(speed, "speed", "m/s")
+    d = goal - start
+    dd = float(d @ d)
+    if dd == 0.0:
+        raise ValueError("start and goal must differ")
+    A = speed * speed - float(c @ c)
+    B = 2.0 * float(c @ d)
+    C = -dd
+    roots: list[float] = []
+    if abs(A) <= 1e-14 * speed * speed:
+        if B > 0:
+            roots = [-C / B]
+    else:
+        disc = B * B - 4.0 * A * C
+        if disc >= 0:
+            sq = math.sqrt(disc)
+            q = -0.5 * (B + math.copysign(sq, B))  # numerically stable pair
+            cand = [q / A]
+            if q != 0:
+                cand.append(C / q)
+            roots = sorted({r for r in cand if r > 0 and math.isfinite(r)})
+    out = []
+    for T in roots:
+        e = (d - c * T) / (speed * T)
+        psi = float(wrap_2pi(np.arctan2(e[1], e[0])))
+        t = np.linspace(0.0, T, samples)
+        vel = speed * np.array([np.cos(psi), np.sin(psi)]) + c
+        out.append(AnalyticSolution(float(T), psi, psi, t, start[0] + vel[0] * t, start[1] + vel[1] * t,
+                                    np.full(samples, psi)))
+    return tuple(out)
