@@ -25,7 +25,10 @@ Equations (``docs/r2d4-model.md``)::
 plus, in a non-uniform current, ``-G_b (u_r, v_r)`` on the surge/sway accelerations with
 ``G_b = R^T grad(V_c) R`` (the current the vehicle meets changes along its path through the water), and a hull
 that feels the yaw rate relative to the water, ``r - omega_c / 2`` with ``omega_c = dv_c/dx - du_c/dy`` the
-current's vorticity. A uniform current therefore enters only through the kinematics.
+current's vorticity. A uniform current therefore enters only through the kinematics; so does any current
+with ``R2D4Params(current_gradient_terms=False)``, the assumption behind the paper's kinematics (2.1). The
+terms are real and not small in the paper's fields: flying PN through the Table II shear they cost R2D4 about
+2 % of its water speed and 50 s (772 s against 722 s without them).
 
 Every function here works on arrays of any leading shape, so one vehicle, a batch of thousands and the
 solver's checks share one code path. The right-hand side :func:`rhs` uses only elementwise arithmetic, so the
@@ -87,6 +90,7 @@ class R2D4Params:
     deflection_lag: float = 0.5          # s, first-order actuator lag
     design_speed: float = 1.544          # m/s, given; energy counts thrust x design speed (paper, Table V)
     crossflow_nodes: int = 8             # Gauss-Legendre nodes for the cross-flow strip integral
+    current_gradient_terms: bool = True  # False: the current enters only through the kinematics (2.1)
 
     _POSITIVE = ("mass", "inertia_zz", "hull_half_length", "hull_radius", "water_density", "max_deflection",
                  "deflection_rate", "deflection_lag", "design_speed", "thrust")
@@ -96,6 +100,10 @@ class R2D4Params:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if f.name == "current_gradient_terms":
+                if not isinstance(value, (bool, np.bool_)):
+                    raise ValueError(f"current_gradient_terms must be True or False, got {value!r}")
+                continue
             if f.name == "crossflow_nodes":
                 if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not 1 <= value <= 64:
                     raise ValueError(f"crossflow_nodes must be an integer in [1, 64], got {value!r}")
@@ -162,6 +170,7 @@ class ModelConstants(NamedTuple):
     max_deflection: float
     deflection_rate: float
     inv_lag: float
+    gradient_coupling: float  # 1.0 with the non-uniform-current terms, 0.0 without
     quad_x: tuple           # cross-flow strip stations [m]
     quad_w: tuple           # 1/2 rho C_dc x Gauss weight x local diameter 2R(x) [kg/m^2 * m]
 
@@ -195,6 +204,7 @@ def _constants(p: R2D4Params) -> ModelConstants:
         max_deflection=p.max_deflection,
         deflection_rate=p.deflection_rate,
         inv_lag=1.0 / p.deflection_lag,
+        gradient_coupling=1.0 if p.current_gradient_terms else 0.0,
         quad_x=tuple(float(s) for s in stations),
         quad_w=tuple(float(w) for w in strip),
     )
@@ -219,7 +229,7 @@ def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstant
     ydot = wy + vc
 
     # The hull and fins feel the yaw rate relative to the water, which turns at half its vorticity.
-    r_rel = r - 0.5 * (vx - uy)
+    r_rel = r - (0.5 * c.gradient_coupling) * (vx - uy)
 
     # Stern fins/duct: lift proportional to the local angle of attack (v + x_f r) / u.
     fin_force = -c.fin_gain * np.abs(u) * (v + c.fin_x * r_rel)
@@ -242,8 +252,8 @@ def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstant
 
     # Non-uniform current: the water the vehicle moves through changes along its relative path,
     # -G_b (u_r, v_r) with G_b = R^T grad(V_c) R.
-    gx = ux * wx + uy * wy
-    gy = vx * wx + vy * wy
+    gx = c.gradient_coupling * (ux * wx + uy * wy)
+    gy = c.gradient_coupling * (vx * wx + vy * wy)
     udot = surge / c.m11 - (cos_psi * gx + sin_psi * gy)
     vdot = sway / c.m22 - (-sin_psi * gx + cos_psi * gy)
     rdot = yaw / c.m66

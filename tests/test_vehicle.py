@@ -116,6 +116,11 @@ def test_nonuniform_current_term_acts():
     shear = LinearCurrent(A=((0.0, 0.0), (-0.01544, 0.0)))
     assert derivative(state, 0.0, shear, 0.0)[R] != 0.0
     assert derivative(state, 0.0, UniformCurrent(0.3, 0.3), 0.0)[R] == 0.0
+    # Without the terms, the current enters only through the kinematics, as in (2.1).
+    kinematic = R2D4Params(current_gradient_terms=False)
+    d_kin = derivative(state, 0.0, shear, 0.0, kinematic)
+    d_still = derivative(state, 0.0, STILL, 0.0, kinematic)
+    np.testing.assert_array_equal(d_kin[2:], d_still[2:])
 
 
 def test_batch_matches_single():
@@ -164,7 +169,8 @@ def test_energy_as_the_paper_counts_it():
 
 @pytest.mark.parametrize(("name", "value"), [("mass", 0.0), ("thrust", -1.0), ("water_density", math.nan),
                                              ("surge_drag", 10.0), ("max_deflection", 2.0),
-                                             ("crossflow_nodes", 0), ("fin_area", -0.1)])
+                                             ("crossflow_nodes", 0), ("fin_area", -0.1),
+                                             ("current_gradient_terms", 1.0)])
 def test_params_validation_names_the_parameter(name, value):
     with pytest.raises(ValueError, match=name):
         dataclasses.replace(PARAMS, **{name: value})
