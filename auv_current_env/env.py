@@ -24,7 +24,7 @@ from auv_current_env.simulation import (
     observation_size,
     observe,
 )
-from auv_current_env.vehicle import DELTA, PSI, X, Y, R2D4Params, cruise_state, propulsive_energy
+from auv_current_env.vehicle import DELTA, PSI, R2D4Params, X, Y, cruise_state, propulsive_energy
 
 __all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES"]
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
 from auv_current_env.currents import CurrentField
-from auv_current_env.vehicle import DELTA, PSI, R, U, V, X, Y, ModelConstants, rk4_step
+from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rk4_step
 
 __all__ = ["ACTION_MODES", "StepResult", "action_to_command", "advance", "observe", "observation_size",
            "OBS_NAMES", "YAW_RATE_SCALE"]
