@@ -569,9 +569,9 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
 
     The Jacobian's columns are d position / d psi0 (forward difference, the companion trajectory in the same
     integration so both see one step sequence) and d position / dT = the ground velocity at T (exact).
-    Returns ``(psi0, T, converged, failed, iterations, records)``; ``records[i]`` is ``(sol, row, miss)`` of
-    the evaluation that converged (its dense output when ``dense``), else None. A candidate is only marked
-    failed when the Jacobian is singular or the step leaves 0 < T <= T_max.
+    Returns ``(psi0, T, converged, failed, iterations, records, last_residual)``; ``records[i]`` is
+    ``(sol, row, miss)`` of the evaluation that converged (its dense output when ``dense``), else None. A
+    candidate fails when the Jacobian is singular, the step leaves 0 < T <= T_max, or the residual stalls.
     """
     psi0 = np.asarray(psi0, dtype=float).copy()
     T = np.asarray(T, dtype=float).copy()
@@ -579,6 +579,9 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
     conv = np.zeros(k, dtype=bool)
     failed = np.zeros(k, dtype=bool)
     records: list = [None] * k
+    r_best = np.full(k, np.inf)
+    r_last = np.full(k, np.inf)
+    strikes = np.zeros(k, dtype=int)
     delta = 1e-6
     iters = 0
     for _ in range(max_iter):
@@ -597,6 +600,11 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
         jx, jy = (xe[na:] - xe[:na]) / delta, (ye[na:] - ye[:na]) / delta
         vx, vy, _ = zermelo_rhs(field_, xe[:na], ye[:na], pe[:na], t0 + Ta, speed)  # d position / dT
         r = np.hypot(rx, ry)
+        r_last[act] = r
+        # stagnation: three iterations in a row without a 10 % gain on the best residual -> give up
+        stalled = r > 0.9 * r_best[act]
+        strikes[act] = np.where(stalled, strikes[act] + 1, 0)
+        r_best[act] = np.minimum(r_best[act], r)
         done = r <= tol
         for i in np.flatnonzero(done):
             conv[act[i]] = True
@@ -611,12 +619,12 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
         f = np.minimum(1.0, np.minimum(0.2 / np.maximum(np.abs(dpsi), 1e-300),
                                        0.3 * Ta / np.maximum(np.abs(dT), 1e-300)))
         new_T = Ta + f * dT
-        bad = sing | ~np.isfinite(new_T) | (new_T <= 0) | (new_T > T_max)
+        bad = sing | ~np.isfinite(new_T) | (new_T <= 0) | (new_T > T_max) | (strikes[act] >= 3)
         upd = ~done & ~bad
         psi0[act[upd]] = pa[upd] + f[upd] * dpsi[upd]
         T[act[upd]] = new_T[upd]
         failed[act[~done & bad]] = True
-    return wrap_2pi(psi0), T, conv, failed, iters, records
+    return wrap_2pi(psi0), T, conv, failed, iters, records, r_last
 
 
 def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, dist, max_iter, T_max):
@@ -625,12 +633,16 @@ def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, di
     rtol_a = max(rtol, 1e-6)
     iters = 0
     if rtol_a > rtol:
-        psi0, T, _, failed, it, _ = _newton(field_, speed, start, goal, psi0, T, t0, rtol_a, rtol_a * max(dist, 1.0),
-                                            max(1e-4 * dist, 0.01 * hit_tol), max_iter, T_max, False)
+        psi0, T, conv, failed, it, _, r = _newton(field_, speed, start, goal, psi0, T, t0, rtol_a,
+                                                  rtol_a * max(dist, 1.0), max(1e-4 * dist, 0.01 * hit_tol),
+                                                  max_iter, T_max, False)
         iters += it
-        psi0, T = psi0[~failed], T[~failed]
-    psi0, T, conv, _, it, rec = _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, 0.01 * hit_tol,
-                                        max_iter, T_max, True)
+        # on to the accurate phase: those that converged, or came close (the cheap integration may be the
+        # limit there)
+        go = conv | (~failed & (r <= 1e-2 * dist))
+        psi0, T = psi0[go], T[go]
+    psi0, T, conv, _, it, rec, _ = _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos,
+                                           0.01 * hit_tol, max_iter, T_max, True)
     iters += it
     return psi0[conv], T[conv], [r for r, c in zip(rec, conv, strict=True) if c], iters
 
@@ -935,9 +947,9 @@ def shear_extremals(start, goal=(0.0, 0.0), speed: float = 1.544, h: float = 100
 
     def parts(w, s, branch):
         u0 = np.sinh(w)
-        R = np.sqrt(1.0 + u0 * u0) - s * X  # = sqrt(1 + uf^2)
+        R = np.sqrt(1.0 + u0 * u0) - s * X  # = sqrt(1 + uf^2), so it must be >= 1 (not merely R^2 >= 1)
         with np.errstate(invalid="ignore"):
-            uf = branch * np.sqrt(R * R - 1.0)
+            uf = np.where(R >= 1.0, branch * np.sqrt(R * R - 1.0), np.nan)
         return u0, uf
 
     def G(u, s, c):

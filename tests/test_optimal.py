@@ -1,0 +1,365 @@
+"""The minimum-time reference (baselines.optimal) against closed forms and independent integrations."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from auv_current_env.currents import DoubleGyre, UniformCurrent, VorticalSource, shear_current
+from baselines.guidance import pn_heading, wrap_2pi
+from baselines.optimal import (
+    OptimalSolution,
+    pn_arrival_time,
+    shear_analytic,
+    shear_extremals,
+    solve_min_time,
+    tracking_arrival_time,
+    uniform_analytic,
+)
+
+U0 = 1.544
+SHEAR_START, SHEAR_GOAL, SHEAR_H = (-186.0, 366.0), (0.0, 0.0), 100.0
+DEG = np.pi / 180.0
+
+
+def ang_err(a, b):
+    """Smallest angle between two headings [rad]."""
+    return abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+
+
+def reintegrate(field, start, psi0, T, speed, t0=0.0):
+    """Independent check: (2.1) + (2.21) written out here, scipy's RK45 at tight tolerance."""
+
+    def rhs(t, z):
+        x, y, p = z
+        u, v = field.velocity(np.array(x), np.array(y), t0 + t)
+        ux, uy, vx, vy = (float(g) for g in field.gradient(np.array(x), np.array(y), t0 + t))
+        c, s = np.cos(p), np.sin(p)
+        return [speed * c + float(u), speed * s + float(v), s * s * vx + (ux - vy) * s * c - c * c * uy]
+
+    sol = solve_ivp(rhs, (0.0, T), [start[0], start[1], psi0], method="RK45", rtol=1e-11, atol=1e-9)
+    return sol.y[:, -1]
+
+
+@pytest.fixture(scope="module")
+def shear_solution():
+    return solve_min_time(shear_current(U0, SHEAR_H), SHEAR_START, SHEAR_GOAL, U0)
+
+
+@pytest.fixture(scope="module")
+def vortex_pair():
+    # Table IV strengths and speed limits; positions chosen for the test
+    return (VorticalSource(-100.0, 50.0, m=-20.0, K=-25.0, speed_limit=0.8004)
+            + VorticalSource(100.0, -50.0, m=-20.0, K=20.0, speed_limit=0.7071))
+
+
+@pytest.fixture(scope="module")
+def vortex_solution(vortex_pair):
+    return solve_min_time(vortex_pair, (-400.0, 0.0), (400.0, 0.0), U0)
+
+
+# --- the analytic shear solution (5.2) ----------------------------------------------------------------------
+
+
+def test_shear_analytic_reproduces_table_ii():
+    a = shear_analytic(SHEAR_START, SHEAR_GOAL, U0, SHEAR_H)
+    assert a.time == pytest.approx(353.489, abs=5e-4)
+    assert np.rad2deg(a.initial_heading) == pytest.approx(344.981, abs=5e-4)
+    assert np.rad2deg(a.final_heading) == pytest.approx(210.018, abs=5e-4)
+    # paper Table III, analytic column, to its rounding
+    assert round(np.rad2deg(a.initial_heading)) == 345 and round(np.rad2deg(a.final_heading)) == 210
+    # the path starts at the start and ends at the goal
+    assert (a.x[0], a.y[0]) == pytest.approx(SHEAR_START, abs=1e-9)
+    assert (a.x[-1], a.y[-1]) == pytest.approx(SHEAR_GOAL, abs=1e-9)
+    # t = (h/U0)(cot psi_f - cot psi_0), since d(cot psi)/dt = U0/h under (2.21) in this field
+    cot = 1.0 / np.tan(a.psi)
+    np.testing.assert_allclose(cot - cot[0], U0 / SHEAR_H * a.t, atol=1e-9)
+    # (5.2a,b) is the solution of the ODEs: integrate (2.1) + (2.21) from psi_0 and compare the whole path
+    end = reintegrate(shear_current(U0, SHEAR_H), SHEAR_START, a.initial_heading, a.time, U0)
+    assert np.hypot(end[0], end[1]) < 1e-6
+    assert ang_err(end[2], a.final_heading) < 1e-9
+
+
+def test_shear_analytic_general_goal_and_all_extremals():
+    # a goal off the origin (the generalised (5.2)); every returned extremal must integrate to the goal
+    goal = (120.0, -80.0)
+    sols = shear_extremals((-150.0, 300.0), goal, U0, SHEAR_H)
+    assert len(sols) >= 1
+    assert all(s1.time <= s2.time for s1, s2 in zip(sols, sols[1:], strict=False))
+    for s in sols:
+        assert (s.x[0], s.y[0]) == pytest.approx((-150.0, 300.0), abs=1e-8)
+        end = reintegrate(shear_current(U0, SHEAR_H), (-150.0, 300.0), s.initial_heading, s.time, U0)
+        assert np.hypot(end[0] - goal[0], end[1] - goal[1]) < 1e-5
+    num = solve_min_time(shear_current(U0, SHEAR_H), (-150.0, 300.0), goal, U0)
+    assert abs(num.time - sols[0].time) < 0.01
+    assert ang_err(num.initial_heading, sols[0].initial_heading) < 0.01 * DEG
+
+
+# --- the numeric optimum on the shear case ------------------------------------------------------------------
+
+
+def test_shear_numeric_matches_analytic(shear_solution):
+    s, a = shear_solution, shear_analytic(SHEAR_START, SHEAR_GOAL, U0, SHEAR_H, samples=501)
+    assert s.status == "optimal" and s.method == "extremals"
+    assert abs(s.time - a.time) < 0.01
+    assert ang_err(s.initial_heading, a.initial_heading) < 0.01 * DEG
+    assert ang_err(s.final_heading, a.final_heading) < 0.01 * DEG
+    assert s.miss < 1e-3
+    # the path: same sampling (501 points uniform in time on [0, T]) -> compare point by point
+    assert s.t.shape == a.t.shape == (501,)
+    np.testing.assert_allclose(s.t, a.t, atol=1e-3)
+    assert np.max(np.hypot(s.x - a.x, s.y - a.y)) < 1e-3
+    assert np.max(np.abs(s.psi - a.psi)) < 1e-6
+    assert len(s.candidates) == 1
+    # the horizon came from proportional navigation, and the optimum is below it (t* <= t_PN)
+    assert s.horizon_source == "pn"
+    assert s.time < s.reference_times["pn"] < s.horizon
+
+
+def test_pn_reference_on_shear():
+    assert np.rad2deg(wrap_2pi(pn_heading(*SHEAR_START, SHEAR_GOAL))) == pytest.approx(296.94, abs=0.005)
+    t_pn = pn_arrival_time(shear_current(U0, SHEAR_H), SHEAR_START, SHEAR_GOAL, U0)
+    # kinematic pursuit; the paper's 739.17 s (Table III) was flown with the vehicle dynamics
+    assert t_pn == pytest.approx(739.17, abs=1.0)
+
+
+def test_aren_close_to_extremals_on_shear(shear_solution):
+    s = solve_min_time(shear_current(U0, SHEAR_H), SHEAR_START, SHEAR_GOAL, U0, method="aren")
+    assert s.status == "aren" and s.method == "aren" and s.candidates == ()
+    # it picks a guess on the 0.5 deg grid, within the resolution of the verified optimum
+    assert (np.rad2deg(s.initial_heading) / 0.5) == pytest.approx(round(np.rad2deg(s.initial_heading) / 0.5))
+    assert ang_err(s.initial_heading, shear_solution.initial_heading) <= 0.25 * DEG + 1e-12
+    assert abs(s.time - shear_solution.time) < 1.0
+    assert ang_err(s.final_heading, shear_solution.final_heading) < 0.5 * DEG
+    assert 0 < s.miss < 5.0  # an unverified pick: close, not a hit
+
+
+def test_reported_hit_reintegrates_independently(shear_solution):
+    s = shear_solution
+    end = reintegrate(shear_current(U0, SHEAR_H), SHEAR_START, s.initial_heading, s.time, U0)
+    assert np.hypot(end[0] - SHEAR_GOAL[0], end[1] - SHEAR_GOAL[1]) < 1e-3
+    assert ang_err(end[2], s.final_heading) < 1e-6
+
+
+# --- uniform currents ---------------------------------------------------------------------------------------
+
+
+def test_uniform_weak_current_one_extremal():
+    c = UniformCurrent(0.5, 0.3)
+    exact = uniform_analytic(c, (0.0, 0.0), (300.0, 100.0), 1.0)
+    assert len(exact) == 1
+    s = solve_min_time(c, (0.0, 0.0), (300.0, 100.0), 1.0)
+    assert s.status == "optimal" and len(s.candidates) == 1
+    assert s.time == pytest.approx(exact[0].time, abs=1e-6)
+    assert ang_err(s.initial_heading, exact[0].initial_heading) < 1e-8
+    np.testing.assert_allclose(s.psi, s.psi[0], atol=1e-9)  # (5.4): constant heading
+
+
+def test_uniform_strong_current_two_extremals_fastest_chosen():
+    c, start, goal = UniformCurrent(2.0, 0.0), (0.0, 0.0), (300.0, 100.0)
+    exact = uniform_analytic(c, start, goal, 1.0)
+    assert len(exact) == 2 and exact[0].time < exact[1].time
+    s = solve_min_time(c, start, goal, 1.0, horizon=400.0)
+    assert s.status == "optimal" and s.horizon_source == "user"
+    assert len(s.candidates) == 2
+    for cand, ex in zip(s.candidates, exact, strict=True):
+        assert cand.time == pytest.approx(ex.time, abs=1e-6)
+        assert ang_err(cand.initial_heading, ex.initial_heading) < 1e-8
+        assert cand.miss < 1e-3
+    assert s.time == pytest.approx(exact[0].time, abs=1e-6)
+    assert ang_err(s.initial_heading, exact[0].initial_heading) < 1e-8
+    # pursuit is swept away; straight-line tracking arrives and bounds the horizon by default
+    d = solve_min_time(c, start, goal, 1.0)
+    assert d.reference_times["pn"] == np.inf and d.horizon_source == "tracking"
+    assert d.time == pytest.approx(exact[0].time, abs=1e-6)
+
+
+def test_uniform_unreachable_goal():
+    c = UniformCurrent(2.0, 0.0)
+    assert uniform_analytic(c, (0.0, 0.0), (-300.0, 0.0), 1.0) == ()
+    s = solve_min_time(c, (0.0, 0.0), (-300.0, 0.0), 1.0)
+    assert s.status == "unreachable" and s.time == np.inf
+    assert s.t is None and s.x is None and s.psi is None and not s.has_path
+    assert s.candidates == () and np.isnan(s.initial_heading) and np.isnan(s.miss)
+    assert s.horizon_source == "distance" and s.horizon == pytest.approx(4 * 300.0 / 1.0)
+    with pytest.raises(ValueError, match="no path"):
+        s.heading_at(1.0)
+    json.dumps(s.to_dict(), allow_nan=False)  # JSON-clean: inf/NaN become null
+
+
+def test_uniform_analytic_root_cases():
+    # |c| == U0: one root from the linear equation; tangent to the reachable cone: a double root
+    (one,) = uniform_analytic((1.0, 0.0), (0.0, 0.0), (100.0, 50.0), 1.0)
+    d = np.array([100.0, 50.0])
+    assert one.time == pytest.approx(d @ d / (2 * d[0]))
+    # goal exactly on the edge of the cone of half-angle asin(U0/|c|) = 30 deg
+    g = 100.0 * np.array([np.cos(np.deg2rad(30.0)), np.sin(np.deg2rad(30.0))])
+    assert len(uniform_analytic((2.0, 0.0), (0.0, 0.0), g, 1.0)) in (1, 2)
+    for sol in uniform_analytic((0.3, -1.7), (5.0, 5.0), (-40.0, 90.0), 1.2):
+        vel = 1.2 * np.array([np.cos(sol.initial_heading), np.sin(sol.initial_heading)]) + [0.3, -1.7]
+        np.testing.assert_allclose(np.array([5.0, 5.0]) + vel * sol.time, [-40.0, 90.0], atol=1e-9)
+
+
+def test_zero_current_straight_line():
+    s = solve_min_time(UniformCurrent(0.0, 0.0), (10.0, -20.0), (310.0, 80.0), U0)
+    dist = np.hypot(300.0, 100.0)
+    assert s.status == "optimal"
+    assert s.time == pytest.approx(dist / U0, rel=1e-9)
+    assert ang_err(s.initial_heading, np.arctan2(100.0, 300.0)) < 1e-9
+    np.testing.assert_allclose(s.psi, s.psi[0], atol=1e-12)
+    # the path is the straight segment
+    np.testing.assert_allclose((s.y + 20.0) * 300.0 - (s.x - 10.0) * 100.0, 0.0, atol=1e-6)
+    # PN is optimal here: the horizon margin keeps the optimum inside the horizon
+    assert s.reference_times["pn"] == pytest.approx(s.time, rel=1e-6)
+
+
+# --- time-varying fields ------------------------------------------------------------------------------------
+
+
+class RampCurrent:
+    """A uniform current growing linearly in time: (u, v) = a + b t. No gradients, so psi is constant."""
+
+    steady = False
+
+    def __init__(self, a, b):
+        self.a, self.b = np.asarray(a, float), np.asarray(b, float)
+
+    def velocity(self, x, y, t=0.0):
+        x, t = np.broadcast_arrays(np.asarray(x, float), np.asarray(t, float))
+        return self.a[0] + self.b[0] * t, self.a[1] + self.b[1] * t
+
+    def gradient(self, x, y, t=0.0):
+        z = np.zeros(np.broadcast(np.asarray(x), np.asarray(y), np.asarray(t)).shape)
+        return z, z, z, z
+
+
+def test_time_varying_uniform_current_exact():
+    field, start, goal, t0 = RampCurrent((0.2, -0.3), (0.002, 0.001)), (0.0, 0.0), (400.0, 150.0), 50.0
+    d = np.array(goal) - np.array(start)
+
+    def drift(T):  # integral of the current from t0 to t0 + T
+        return field.a * T + field.b * (t0 * T + 0.5 * T * T)
+
+    T_exact = brentq(lambda T: np.linalg.norm(d - drift(T)) - U0 * T, 1.0, 1000.0)
+    e = (d - drift(T_exact)) / (U0 * T_exact)
+    s = solve_min_time(field, start, goal, U0, t0=t0)
+    assert s.status == "optimal" and s.t0 == t0
+    assert s.time == pytest.approx(T_exact, abs=1e-6)
+    assert ang_err(s.initial_heading, np.arctan2(e[1], e[0])) < 1e-8
+    # departing at another time gives another answer: the solver really passes t
+    other = solve_min_time(field, start, goal, U0, t0=0.0)
+    assert abs(other.time - s.time) > 1.0
+
+
+def test_double_gyre_hit_reintegrates():
+    field = DoubleGyre(amplitude=0.6, length=500.0, epsilon=0.25, omega=2 * np.pi / 300.0)
+    start, goal = (150.0, 250.0), (850.0, 300.0)
+    s = solve_min_time(field, start, goal, U0, t0=30.0)
+    assert s.status == "optimal"
+    end = reintegrate(field, start, s.initial_heading, s.time, U0, t0=30.0)
+    assert np.hypot(end[0] - goal[0], end[1] - goal[1]) < 1e-3
+    assert s.time <= s.reference_times["pn"]
+
+
+# --- a current of two vortical sources (Table IV) -----------------------------------------------------------
+
+
+def test_vortex_pair_beats_references(vortex_pair, vortex_solution):
+    s = vortex_solution
+    assert s.status == "optimal"
+    start, goal = (-400.0, 0.0), (400.0, 0.0)
+    t_pn = pn_arrival_time(vortex_pair, start, goal, U0)
+    t_tr = tracking_arrival_time(vortex_pair, start, goal, U0)
+    assert np.isfinite(t_pn) and np.isfinite(t_tr)
+    assert s.time <= t_pn and s.time <= t_tr
+    assert s.time == min(c.time for c in s.candidates)
+    # every hit listed is a true hit of (2.1) + (2.21)
+    for c in s.candidates:
+        end = reintegrate(vortex_pair, start, c.initial_heading, c.time, U0)
+        assert np.hypot(end[0] - goal[0], end[1] - goal[1]) < 1e-3
+
+
+# --- land -----------------------------------------------------------------------------------------------------
+
+
+def disc_island(cx, cy, r):
+    return lambda x, y: (np.asarray(x) - cx) ** 2 + (np.asarray(y) - cy) ** 2 > r * r
+
+
+def test_island_discards_the_faster_extremal(vortex_pair, vortex_solution):
+    # (in a uniform current both extremals run along the same segment, so use the vortex pair's routes)
+    free = vortex_solution
+    assert len(free.candidates) >= 2
+    i = free.t.size * 2 // 5  # a point on the fastest route, well away from the other routes
+    island = disc_island(free.x[i], free.y[i], 15.0)
+    assert not np.all(island(free.x, free.y))
+    s = solve_min_time(vortex_pair, (-400.0, 0.0), (400.0, 0.0), U0, valid=island)
+    assert s.status == "optimal"
+    assert s.time > free.time
+    # the fastest free route is gone (cut short at the coast in the sweep, or rejected after the polish)
+    assert not any(abs(c.time - free.time) < 1e-3 for c in s.candidates)
+    runner_up = free.candidates[1]  # and the next route of the free solve, clear of the island, wins
+    assert s.time == pytest.approx(runner_up.time, abs=1e-4)
+    assert ang_err(s.initial_heading, runner_up.initial_heading) < 1e-6
+    assert np.all(island(s.x, s.y))
+
+
+def test_island_blocking_the_only_extremal():
+    s = solve_min_time(UniformCurrent(0.0, 0.0), (0.0, 0.0), (300.0, 0.0), 1.0,
+                       valid=disc_island(150.0, 0.0, 20.0))
+    assert s.status == "blocked" and s.t is None and s.time == np.inf
+    assert len(s.rejected) == 1 and s.rejected[0].time == pytest.approx(300.0, rel=1e-9)
+    with pytest.raises(ValueError, match="valid water"):
+        solve_min_time(UniformCurrent(0.0, 0.0), (150.0, 0.0), (300.0, 0.0), 1.0, valid=disc_island(150, 0, 20))
+
+
+# --- the result object and the input checks -------------------------------------------------------------------
+
+
+def test_result_serialises(shear_solution):
+    s = shear_solution
+    assert isinstance(s, OptimalSolution)
+    d = s.to_dict()
+    json.dumps(d, allow_nan=False)
+    assert d["status"] == "optimal" and d["horizon_source"] == "pn"
+    assert d["initial_heading_deg"] == pytest.approx(np.rad2deg(s.initial_heading))
+    assert d["candidates"][0]["final_heading_deg"] == pytest.approx(np.rad2deg(s.final_heading))
+    assert "path" not in d and len(s.to_dict(include_path=True)["path"]["x"]) == s.x.size
+    assert "344.98" in s.summary()
+    assert s.heading_at(0.0) == pytest.approx(s.initial_heading)
+    assert np.cos(s.heading_at(s.time)) == pytest.approx(np.cos(s.final_heading))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"speed": 0.0}, "speed"),
+        ({"speed": np.nan}, "speed"),
+        ({"start": (np.nan, 0.0)}, "start"),
+        ({"goal": (1.0, 2.0, 3.0)}, "goal"),
+        ({"goal": (0.0, 0.0), "start": (0.0, 0.0)}, "differ"),
+        ({"method": "shooting"}, "method"),
+        ({"horizon": -5.0}, "horizon"),
+        ({"heading_step": 0.0}, "heading_step"),
+        ({"hit_tol": -1.0}, "hit_tol"),
+        ({"samples": 1}, "samples"),
+    ],
+)
+def test_invalid_inputs_raise(kwargs, match):
+    args = {"start": (0.0, 0.0), "goal": (100.0, 0.0), "speed": 1.0} | kwargs
+    with pytest.raises(ValueError, match=match):
+        solve_min_time(UniformCurrent(0.1, 0.0), args.pop("start"), args.pop("goal"), args.pop("speed"), **args)
+
+
+def test_field_must_be_a_current_field():
+    with pytest.raises(TypeError, match="field"):
+        solve_min_time(object(), (0.0, 0.0), (1.0, 0.0), 1.0)
+
+
+def test_pn_arrival_vectorised_over_starts():
+    starts = np.array([[0.0, 0.0], [100.0, 0.0], [0.0, -50.0]])
+    t = pn_arrival_time(UniformCurrent(0.0, 0.0), starts, (300.0, 0.0), 2.0)
+    assert t.shape == (3,)
+    np.testing.assert_allclose(t, np.hypot(*(np.array([300.0, 0.0]) - starts).T) / 2.0, rtol=1e-6)
