@@ -170,7 +170,7 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         raise ValueError(f"start must be a finite (x, y) pair or an (N, 2) array in m, got shape {starts.shape}")
     dist0 = np.hypot(*(goal - starts).T)
     scale = float(max(np.max(dist0), 1e-9))
-    dt = scale / (100.0 * speed) if dt is None else _positive(dt, "dt", "s")
+    dt = scale / (50.0 * speed) if dt is None else _positive(dt, "dt", "s")
     max_time = 10.0 * scale / speed if max_time is None else _positive(max_time, "max_time", "s")
     tol = 1e-6 * scale + 1e-9 if tol is None else _positive(tol, "tol", "m")
     max_distance = 10.0 * scale if max_distance is None else _positive(max_distance, "max_distance", "m")
@@ -182,25 +182,35 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
             psi = pn_heading(x, y, goal)
         else:
             psi = tracking_heading(x, y, line_start[idx], goal, u, v, speed, max_correction)
-        return speed * np.cos(psi) + u, speed * np.sin(psi) + v
+        return speed * np.cos(psi) + u, speed * np.sin(psi) + v, u, v
 
     n = starts.shape[0]
     x, y = starts[:, 0].copy(), starts[:, 1].copy()
     t = np.full(n, t0)
     out = np.full(n, np.inf)
     active = np.ones(n, dtype=bool)
+    finish_radius = 0.02 * speed * dt
     steps = 0
     while active.any() and steps < max_steps:
         steps += 1
         idx = np.flatnonzero(active)
         xa, ya, ta = x[idx], y[idx], t[idx]
-        r = np.hypot(goal[0] - xa, goal[1] - ya)
-        u1, v1 = velocity(xa, ya, ta, idx)
-        closing = ((goal[0] - xa) * u1 + (goal[1] - ya) * v1) / np.maximum(r, 1e-300)
+        rx, ry = xa - goal[0], ya - goal[1]
+        r = np.hypot(rx, ry)
+        u1, v1, cu, cv = velocity(xa, ya, ta, idx)
+        closing = -(rx * u1 + ry * v1) / np.maximum(r, 1e-300)
+        # the last stretch: within tol, at the present closing speed; for pursuit within a small radius, in
+        # closed form for the local current c taken as uniform there: d/dt (U0 |r| + c.r) = -(U0^2 - |c|^2)
+        # along a pure-pursuit path (r = position - goal), so it arrives after (U0 |r| + c.r) / (U0^2 - |c|^2)
+        extra = np.where(closing > 0, r / np.maximum(closing, 1e-300), 0.0)
         arrived = r <= tol
+        if law == "pn":
+            c2 = cu * cu + cv * cv
+            pursuit = (r <= finish_radius) & (c2 < (0.9 * speed) ** 2)
+            extra = np.where(pursuit, (speed * r + cu * rx + cv * ry) / (speed * speed - np.where(pursuit, c2, 0.0)),
+                             extra)
+            arrived |= pursuit
         if arrived.any():
-            # within tol: finish the last stretch at the present closing speed
-            extra = np.where(closing > 0, r / np.maximum(closing, 1e-300), 0.0)
             out[idx[arrived]] = (ta + extra)[arrived] - t0
         timeout = ((ta - t0 >= max_time) | (r > max_distance)) & ~arrived
         done = arrived | timeout
@@ -208,13 +218,14 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         keep = ~done
         if not keep.any():
             break
-        idx, xa, ya, ta, r, u1, v1 = idx[keep], xa[keep], ya[keep], ta[keep], r[keep], u1[keep], v1[keep]
+        if not keep.all():
+            idx, xa, ya, ta, r, u1, v1 = idx[keep], xa[keep], ya[keep], ta[keep], r[keep], u1[keep], v1[keep]
         # the step shrinks near the goal (pursuit turns fast there) and never passes max_time
         h = np.minimum(np.minimum(dt, 0.25 * r / speed), t0 + max_time - ta)
         h = np.maximum(h, 1e-12)
-        u2, v2 = velocity(xa + 0.5 * h * u1, ya + 0.5 * h * v1, ta + 0.5 * h, idx)
-        u3, v3 = velocity(xa + 0.5 * h * u2, ya + 0.5 * h * v2, ta + 0.5 * h, idx)
-        u4, v4 = velocity(xa + h * u3, ya + h * v3, ta + h, idx)
+        u2, v2, _, _ = velocity(xa + 0.5 * h * u1, ya + 0.5 * h * v1, ta + 0.5 * h, idx)
+        u3, v3, _, _ = velocity(xa + 0.5 * h * u2, ya + 0.5 * h * v2, ta + 0.5 * h, idx)
+        u4, v4, _, _ = velocity(xa + h * u3, ya + h * v3, ta + h, idx)
         x[idx] = xa + h / 6.0 * (u1 + 2.0 * u2 + 2.0 * u3 + u4)
         y[idx] = ya + h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
         t[idx] = ta + h
@@ -227,9 +238,11 @@ def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=Non
 
     The vehicle moves by (2.1) with the heading of :func:`baselines.guidance.pn_heading` at every RK4 stage.
     ``start`` may be one (x, y) pair (returns a float) or an (N, 2) array (returns N times, integrated
-    together). The step is ``dt`` (default |goal - start| / (100 speed)), shrunk near the goal to a quarter of
-    the remaining distance over speed; arrival is declared within ``tol`` metres (default 1e-6 |goal -
-    start|), the last stretch covered at the closing speed. Returns ``inf`` when the vehicle has not arrived
+    together). The step is ``dt`` (default |goal - start| / (50 speed)), shrunk near the goal to a quarter of
+    the remaining distance over speed; within 0.02 speed dt of the goal (if the local current is below 0.9
+    speed) the rest of the pursuit is done in closed form for a locally uniform current, else arrival is
+    declared within ``tol`` metres (default 1e-6 |goal - start|), the last stretch covered at the closing
+    speed. Returns ``inf`` when the vehicle has not arrived
     after ``max_time`` (default 10 |goal - start| / speed), or has been carried farther than ``max_distance``
     from the goal (default 10 |goal - start|), or after ``max_steps`` steps -- e.g. in a current stronger than
     the vehicle.
@@ -679,7 +692,7 @@ def solve_min_time(
     valid: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     hit_tol: float | None = None,
     sweep_dt: float | None = None,
-    sweep_steps: int = 128,
+    sweep_steps: int = 64,
     max_turn_per_step: float = 0.3,
     refine_rounds: int = 4,
     separation_tol: float | None = None,
@@ -710,8 +723,10 @@ def solve_min_time(
     valid : optional ``valid(x, y) -> bool array`` (False = land); extremals whose path enters land before
         the goal are discarded; start and goal must be valid.
     hit_tol : the largest miss [m] that counts as a hit; default max(1e-3 m, 1e-6 |goal - start|).
-    sweep_dt : RK4 step [s] of the sweep; default ``horizon / sweep_steps``, halved (up to 3 times) while a
-        heading turns more than ``max_turn_per_step`` rad in one step before its closest approach.
+    sweep_dt : RK4 step [s] of the sweep; default ``horizon / sweep_steps``, and the sweep is run again (up
+        to 3 times) with a proportionally smaller step while some heading turns more than
+        ``max_turn_per_step`` rad in one step before its closest approach (RK4 stays accurate enough to
+        locate the extremals; the polish does not depend on this step).
     refine_rounds, separation_tol : adaptive refinement: up to ``refine_rounds`` times, a heading is
         inserted between neighbours whose closest-approach points are more than ``separation_tol`` apart
         (default 0.02 |goal - start|) and straddle the goal (the goal is nearer their joining segment than
@@ -720,7 +735,7 @@ def solve_min_time(
     newton_iter : Newton iterations per candidate.
     rtol : relative tolerance of the DOP853 polish and path integration.
     samples : points of the returned path.
-    reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (100 speed)).
+    reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (50 speed)).
     """
     wall0 = _time.perf_counter()
     _check_field(field)
@@ -766,13 +781,13 @@ def solve_min_time(
 
     psi_grid = np.arange(0.0, TWO_PI - 1e-12, heading_step)
     sw, n_steps = run_sweep(psi_grid, dt)
-    halvings = 0
-    while sw.max_turn > max_turn_per_step and halvings < 3 and sweep_dt is None:
-        dt *= 0.5
-        halvings += 1
+    reruns = 0
+    while sw.max_turn > max_turn_per_step and reruns < 3 and sweep_dt is None:
+        # the turn per step scales with the step: shrink it in proportion (with 20 % to spare)
+        dt = H / n_steps * max(0.8 * max_turn_per_step / sw.max_turn, 0.1)
+        reruns += 1
         sw, n_steps = run_sweep(psi_grid, dt)
-    diag.update(sweep_dt=H / n_steps, sweep_steps=n_steps, sweep_halvings=halvings,
-                max_turn_per_step=sw.max_turn)
+    diag.update(sweep_dt=H / n_steps, sweep_steps=n_steps, sweep_reruns=reruns, max_turn_per_step=sw.max_turn)
 
     def finish(status, psi0, T, sol, row, miss, cands, rejected):
         """Build the result; ``sol`` is a dense DOP853 solution in normalised time, ``row`` the trajectory."""
