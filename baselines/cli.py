@@ -1,0 +1,185 @@
+"""``auv-eval``: evaluate guidance policies, solve the minimum-time reference, reproduce the seed paper.
+
+Commands::
+
+    auv-eval paper     [--out DIR]                     Tables III, V, VI beside the paper's, with the figures
+    auv-eval evaluate  --scenario NAME|FILE --policies pn,tracking,optimal,optimal-replan,model:PATH
+                       [--episodes N] [--seed S] [--out DIR] [--env-kwargs k=v ...] [--no-plots]
+    auv-eval solve     --scenario NAME|FILE [--method extremals|aren] [--seed S] [--json] [--out DIR]
+    auv-eval scenarios
+
+Loading a model (``model:PATH``) unpickles code: load only files you trust.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "build_parser", "parse_env_kwargs"]
+
+
+def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
+    """``["goal_radius=3", "action_mode=heading"]`` -> ``{"goal_radius": 3, "action_mode": "heading"}``.
+
+    Values are read as Python literals (numbers, True/False/None, quoted strings, lists, dicts) with
+    :func:`ast.literal_eval` -- never ``eval`` -- and fall back to plain strings.
+    """
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--env-kwargs entries must look like key=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        if not key.isidentifier():
+            raise ValueError(f"--env-kwargs key must be an option name, got {key!r}")
+        try:
+            value = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            value = raw
+        out[key] = value
+    return out
+
+
+def _policies(text: str) -> list[str]:
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise ValueError("--policies needs at least one policy name")
+    return names
+
+
+def cmd_scenarios(args) -> int:
+    from auv_current_env import env_id_for
+    from auv_current_env.scenarios import list_scenarios
+
+    width = max(len(n) for n, _ in list_scenarios())
+    for name, summary in list_scenarios():
+        print(f"{name:<{width}}  {summary}  [{env_id_for(name)}]")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from baselines.evaluate import evaluate, summary_table, write_evaluation
+
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    t0 = time.perf_counter()
+    ev = evaluate(args.scenario, _policies(args.policies), episodes=args.episodes, seed=args.seed,
+                  env_kwargs=env_kwargs, progress=None if not args.quiet else False)
+    print(summary_table(ev))
+    if args.out:
+        written = write_evaluation(ev, args.out, plots=not args.no_plots)
+        print(f"\nwrote {', '.join(str(p) for p in written)}")
+    print(f"\n({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    return 0
+
+
+def cmd_solve(args) -> int:
+    import gymnasium as gym
+
+    import auv_current_env
+    from auv_current_env.io import atomic_write_text
+    from baselines.optimal import solve_min_time
+
+    env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=args.scenario)
+    env.reset(seed=args.seed)
+    sc = env.unwrapped.scenario
+    t0 = time.perf_counter()
+    sol = solve_min_time(sc.field, sc.start, sc.goal, env.unwrapped.params.design_speed, method=args.method)
+    elapsed = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps(sol.to_dict(include_path=args.path), indent=2))
+    else:
+        print(f"scenario {sc.name}: {sc.description}")
+        print(sol.summary())
+        print(f"  solved in {elapsed:.3f} s")
+    if args.out:
+        from auv_current_env.render import plot_paths, save_figure
+
+        out = Path(args.out)
+        atomic_write_text(out / f"solve-{sc.name}.json", json.dumps(sol.to_dict(include_path=True), indent=2))
+        paths = {"minimum-time path": (sol.x, sol.y)} if sol.has_path else {}
+        fig = plot_paths(sc.field, sc.bounds, paths, start=sc.start, goal=sc.goal,
+                         title=f"{sc.name}: minimum-time reference"
+                               + (f" ({sol.time:.1f} s)" if sol.has_path else f" ({sol.status})"))
+        save_figure(fig, out / f"solve-{sc.name}.png")
+        print(f"wrote {out / f'solve-{sc.name}.json'}, {out / f'solve-{sc.name}.png'}", file=sys.stderr)
+    return 0 if sol.status in ("optimal", "aren") else 3
+
+
+def cmd_paper(args) -> int:
+    from baselines.paper import reproduce_paper
+
+    report = reproduce_paper(args.out, plots=not args.no_plots, progress=not args.quiet)
+    print(report)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="auv-eval",
+        description="Evaluate AUV guidance in ocean currents against the minimum-time reference, and reproduce "
+                    "the seed paper's tables and figures.",
+        epilog="Loading a model (model:PATH) unpickles code: load only files you trust.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("paper", help="recompute Tables III, V and VI beside the paper's numbers, with figures")
+    p.add_argument("--out", default="paper-results", help="folder for report.md, results.json and the figures "
+                                                          "(default: %(default)s)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("evaluate", help="fly policies on a scenario and score them against the reference")
+    p.add_argument("--scenario", required=True, help="built-in scenario name or a YAML scenario file")
+    p.add_argument("--policies", default="pn,tracking,optimal",
+                   help="comma-separated: pn, tracking, optimal, optimal-replan, model:PATH (default: %(default)s)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default: %(default)s)")
+    p.add_argument("--out", help="folder for episodes.csv, evaluation.json and figures")
+    p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="env options, e.g. goal_radius=3")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("solve", help="the minimum-time reference of a scenario, with its path drawn")
+    p.add_argument("--scenario", required=True, help="built-in scenario name or a YAML scenario file")
+    p.add_argument("--method", choices=("extremals", "aren"), default="extremals",
+                   help="extremals (refined, verified) or aren (the paper's fixed 0.5 deg sweep)")
+    p.add_argument("--seed", type=int, default=0, help="seed for random scenarios (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print the solution as JSON")
+    p.add_argument("--path", action="store_true", help="with --json: include the sampled path")
+    p.add_argument("--out", help="folder for the solution JSON and its figure")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=cmd_scenarios)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    for name in ("episodes",):
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            parser.error(f"--{name} must be a positive integer, got {value}")
+    if getattr(args, "seed", 0) is not None and getattr(args, "seed", 0) < 0:
+        parser.error(f"--seed must be a non-negative integer, got {args.seed}")
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"auv-eval: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("auv-eval: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+

@@ -1,0 +1,334 @@
+"""Run policies on scenarios and score them against the minimum-time reference.
+
+:func:`evaluate` flies every policy for a number of seeded episodes of one scenario and returns an
+:class:`Evaluation`: one :class:`EpisodeResult` per (policy, episode) with its metrics and time series, the
+reference of each episode's field, and per-policy summaries. Episode ``i`` uses seed ``seed + i`` for every
+policy, so on ``random-eddies`` all policies meet the same fields.
+
+Metrics: success, elapsed time [s], energy [kJ] as the paper counts it, final miss [m], path length [m], peak
+deflection [deg], and ``t / t*`` with ``t*`` the minimum-time reference of that episode's field
+(:func:`baselines.optimal.solve_min_time`, kinematic, from the start point to the goal itself). The env ends
+an episode at the 5 m goal radius, about 3 s before the point, so a perfect flight scores slightly under 1.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import auv_current_env  # noqa: F401  (registers the env ids)
+from auv_current_env.io import atomic_write_text
+from auv_current_env.scenarios import Scenario
+from baselines.optimal import OptimalSolution, solve_min_time
+from baselines.policies import Policy, make_policy
+
+__all__ = ["EpisodeResult", "Evaluation", "run_episode", "evaluate", "summarize", "markdown_table",
+           "write_evaluation", "field_fingerprint", "reference_for"]
+
+METRIC_FIELDS = ("policy", "scenario", "episode", "seed", "success", "reason", "time", "energy_kj", "final_miss",
+                 "path_length", "peak_deflection_deg", "t_star", "t_ratio")
+
+
+@dataclass
+class EpisodeResult:
+    """One flown episode: its metrics and its time series (1 sample per control step)."""
+
+    policy: str
+    scenario: str
+    episode: int
+    seed: int
+    success: bool
+    reason: str | None
+    time: float            # s
+    energy_kj: float       # kJ
+    final_miss: float      # m, distance to the goal at the end
+    path_length: float     # m
+    peak_deflection_deg: float
+    t_star: float          # s, minimum-time reference of this episode's field (inf if unreachable)
+    t_ratio: float         # time / t_star (NaN when it failed or there is no reference)
+    series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)   # t, x, y, heading, deflection
+
+    def row(self) -> dict[str, Any]:
+        d = asdict(self)
+        d.pop("series")
+        return d
+
+
+@dataclass
+class Evaluation:
+    """Everything :func:`evaluate` measured."""
+
+    scenario: str
+    episodes: list[EpisodeResult]
+    references: dict[int, OptimalSolution]     # by episode index
+    scenarios: dict[int, Scenario]             # the scenario each episode flew (random ones differ)
+
+    def rows(self) -> list[dict[str, Any]]:
+        return [e.row() for e in self.episodes]
+
+    def summary(self) -> list[dict[str, Any]]:
+        return summarize(self.episodes)
+
+
+def field_fingerprint(scenario: Scenario) -> str:
+    """A digest identifying a scenario's field and geometry by its values (not by object identity)."""
+    rng = np.random.default_rng(12345)
+    b = scenario.bounds
+    x = rng.uniform(b[0], b[1], 48)
+    y = rng.uniform(b[2], b[3], 48)
+    h = hashlib.sha1()
+    for t in (0.0, 317.0, 1733.0):
+        for arr in (*scenario.field.velocity(x, y, t), *scenario.field.gradient(x, y, t)):
+            h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    h.update(np.concatenate([scenario.start, scenario.goal, scenario.bounds]).tobytes())
+    return h.hexdigest()
+
+
+_REFERENCE_CACHE: dict[str, OptimalSolution] = {}
+
+
+def reference_for(scenario: Scenario, speed: float = 1.544) -> OptimalSolution:
+    """The minimum-time reference of a scenario, cached by :func:`field_fingerprint`."""
+    key = f"{field_fingerprint(scenario)}:{speed!r}"
+    sol = _REFERENCE_CACHE.get(key)
+    if sol is None:
+        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed)
+        if len(_REFERENCE_CACHE) >= 1024:
+            _REFERENCE_CACHE.clear()
+        _REFERENCE_CACHE[key] = sol
+    return sol
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int, episode: int = 0,
+                reference: OptimalSolution | None = None) -> EpisodeResult:
+    """Fly one episode of ``env`` (made with ``gymnasium.make``) with ``policy``."""
+    base = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    options = policy.reset_options(base.scenario)
+    if options:
+        # Same seed, so a random scenario is drawn again identically; only the options change.
+        obs, info = env.reset(seed=seed, options=options)
+    policy.reset(base)
+    ts, xs, ys, hs, ds = [0.0], [info["position"][0]], [info["position"][1]], [info["heading"]], \
+        [info["deflection"]]
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        done = terminated or truncated
+        ts.append(info["elapsed_time"])
+        xs.append(info["position"][0])
+        ys.append(info["position"][1])
+        hs.append(info["heading"])
+        ds.append(info["deflection"])
+    x, y = np.array(xs), np.array(ys)
+    t_star = reference.time if reference is not None else math.nan
+    success = bool(info["is_success"])
+    return EpisodeResult(
+        policy=policy.name, scenario=base.scenario.name, episode=episode, seed=seed, success=success,
+        reason=info["reason"], time=float(info["elapsed_time"]), energy_kj=float(info["energy_kj"]),
+        final_miss=float(info["distance_to_goal"]),
+        path_length=float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
+        peak_deflection_deg=float(np.degrees(np.max(np.abs(ds)))),
+        t_star=float(t_star),
+        t_ratio=float(info["elapsed_time"] / t_star) if success and math.isfinite(t_star) and t_star > 0
+        else math.nan,
+        series={"t": np.array(ts), "x": x, "y": y, "heading": np.unwrap(np.array(hs)),
+                "deflection": np.array(ds)},
+    )
+
+
+def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, episodes: int = 1, seed: int = 0,
+             env_kwargs: Mapping[str, Any] | None = None, progress: bool | None = None,
+             with_reference: bool = True) -> Evaluation:
+    """Fly each policy for ``episodes`` seeded episodes of ``scenario``.
+
+    ``env_kwargs`` are passed to ``gymnasium.make`` for every policy; a policy's own ``env_overrides`` (its
+    action mode, or the options a model was trained with) take precedence. ``progress`` shows a tqdm bar
+    (default: when there are more than 4 episodes in all).
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    resolved = [make_policy(p) if isinstance(p, str) else p for p in policies]
+    if not resolved:
+        raise ValueError("policies must name at least one policy")
+    env_kwargs = dict(env_kwargs or {})
+    env_kwargs.pop("scenario", None)
+    total = len(resolved) * episodes
+    show = progress if progress is not None else total > 4
+    bar = None
+    if show:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, desc="episodes", unit="ep", leave=False)
+    results: list[EpisodeResult] = []
+    references: dict[int, OptimalSolution] = {}
+    scenarios: dict[int, Scenario] = {}
+    try:
+        for policy in resolved:
+            env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=scenario,
+                           **{**env_kwargs, **policy.env_overrides})
+            for k in range(episodes):
+                env.reset(seed=seed + k)
+                sc = env.unwrapped.scenario
+                scenarios.setdefault(k, sc)
+                if with_reference and k not in references:
+                    references[k] = reference_for(sc, env.unwrapped.params.design_speed)
+                results.append(run_episode(env, policy, seed + k, k, references.get(k)))
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(policy.name)
+            env.close()
+    finally:
+        if bar is not None:
+            bar.close()
+    name = scenario if isinstance(scenario, str) else scenario.name
+    return Evaluation(scenario=name, episodes=results, references=references, scenarios=scenarios)
+
+
+def summarize(episodes: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
+    """Per-policy aggregates: success rate, mean time of the successes, mean and worst t/t*, mean energy."""
+    out = []
+    for name in dict.fromkeys(e.policy for e in episodes):
+        eps = [e for e in episodes if e.policy == name]
+        ok = [e for e in eps if e.success]
+        ratios = [e.t_ratio for e in ok if math.isfinite(e.t_ratio)]
+        out.append({
+            "policy": name,
+            "episodes": len(eps),
+            "success_rate": len(ok) / len(eps),
+            "mean_time": float(np.mean([e.time for e in ok])) if ok else math.nan,
+            "mean_t_ratio": float(np.mean(ratios)) if ratios else math.nan,
+            "worst_t_ratio": float(np.max(ratios)) if ratios else math.nan,
+            "mean_energy_kj": float(np.mean([e.energy_kj for e in ok])) if ok else math.nan,
+            "peak_deflection_deg": float(np.max([e.peak_deflection_deg for e in eps])),
+        })
+    return out
+
+
+def _fmt(value, digits=1) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "–"
+        if math.isinf(value):
+            return "∞"
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], digits: int | Sequence[int] = 1) -> str:
+    """A GitHub-flavoured Markdown table (floats to ``digits`` places; NaN as an en dash)."""
+    per_col = [digits] * len(headers) if isinstance(digits, int) else list(digits)
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    for row in rows:
+        lines.append("| " + " | ".join(_fmt(v, per_col[i]) for i, v in enumerate(row)) + " |")
+    return "\n".join(lines)
+
+
+def summary_table(evaluation: Evaluation) -> str:
+    """The per-policy summary of an evaluation as Markdown."""
+    rows = [[s["policy"], s["episodes"], f"{100 * s['success_rate']:.0f} %", s["mean_time"], s["mean_t_ratio"],
+             s["worst_t_ratio"], s["mean_energy_kj"], s["peak_deflection_deg"]] for s in evaluation.summary()]
+    refs = [r.time for r in evaluation.references.values() if r.has_path]
+    header = f"Scenario `{evaluation.scenario}`"
+    if refs:
+        header += f" — minimum-time reference t* = {np.mean(refs):.1f} s" + (" (mean)" if len(refs) > 1 else "")
+    return header + "\n\n" + markdown_table(
+        ["policy", "episodes", "success", "mean time (s)", "mean t/t*", "worst t/t*", "mean energy (kJ)",
+         "peak deflection (deg)"], rows, digits=[0, 0, 0, 1, 3, 3, 1, 1])
+
+
+def json_default(obj):
+    """``json.dumps`` default for numpy arrays and scalars."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def json_ready(obj):
+    """Replace NaN by None and infinities by "inf" / "-inf" so the JSON is standard."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    return obj
+
+
+def write_evaluation(evaluation: Evaluation, out_dir: str | os.PathLike, *, plots: bool = True) -> list[Path]:
+    """Write ``episodes.csv``, ``evaluation.json`` and (with ``plots``) the figures; returns the paths.
+
+    Figures (first episode of each policy): ``paths.png`` (the field with every path and the reference, as the
+    paper's Figs. 8-10), ``headings.png`` (Fig. 11) and ``deflections.png`` (Fig. 12). Every file is written
+    atomically.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(METRIC_FIELDS))
+    writer.writeheader()
+    for row in evaluation.rows():
+        writer.writerow(row)
+    atomic_write_text(out / "episodes.csv", buf.getvalue())
+    written.append(out / "episodes.csv")
+    payload = {
+        "scenario": evaluation.scenario,
+        "summary": evaluation.summary(),
+        "episodes": evaluation.rows(),
+        "references": {str(k): r.to_dict() for k, r in evaluation.references.items()},
+    }
+    atomic_write_text(out / "evaluation.json",
+                      json.dumps(json_ready(payload), indent=2, default=json_default) + "\n")
+    written.append(out / "evaluation.json")
+    if plots:
+        written += plot_evaluation(evaluation, out)
+    return written
+
+
+def plot_evaluation(evaluation: Evaluation, out_dir: str | os.PathLike, prefix: str = "",
+                    episode: int = 0) -> list[Path]:
+    """The paths, headings and deflections figures of one episode index of every policy."""
+    from auv_current_env.render import plot_paths, plot_time_series, save_figure
+
+    out = Path(out_dir)
+    eps = [e for e in evaluation.episodes if e.episode == episode]
+    if not eps:
+        return []
+    sc = evaluation.scenarios[episode]
+    paths = {e.policy: (e.series["x"], e.series["y"]) for e in eps}
+    ref = evaluation.references.get(episode)
+    if ref is not None and ref.has_path:
+        paths["minimum-time reference"] = (ref.x, ref.y)
+    written = []
+    fig = plot_paths(sc.field, sc.bounds, paths, start=sc.start, goal=sc.goal,
+                     title=f"{sc.name}: navigation trajectories")
+    save_figure(fig, out / f"{prefix}paths.png")
+    written.append(out / f"{prefix}paths.png")
+    headings = {e.policy: (e.series["t"], np.degrees(e.series["heading"])) for e in eps}
+    if ref is not None and ref.has_path:
+        headings["minimum-time reference"] = (ref.t, np.degrees(ref.psi))
+    fig = plot_time_series(headings, ylabel="heading (deg)", title=f"{sc.name}: headings")
+    save_figure(fig, out / f"{prefix}headings.png")
+    written.append(out / f"{prefix}headings.png")
+    fig = plot_time_series({e.policy: (e.series["t"], np.degrees(e.series["deflection"])) for e in eps},
+                           ylabel="thruster deflection (deg)", title=f"{sc.name}: actuator input",
+                           hlines={"±20° limit": 20.0, "": -20.0})
+    save_figure(fig, out / f"{prefix}deflections.png")
+    written.append(out / f"{prefix}deflections.png")
+    return written

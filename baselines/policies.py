@@ -1,0 +1,332 @@
+"""Fixed guidance policies and an adapter for saved stable-baselines3 models, behind one small protocol.
+
+A policy is prepared for an episode, then asked for actions in the env's own action space::
+
+    options = policy.reset_options(env.unwrapped.scenario)   # e.g. the optimal initial heading
+    obs, info = env.reset(seed=seed, options=options)
+    policy.reset(env.unwrapped)
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
+
+The fixed policies compute a heading command and express it in the env's action mode: in the heading modes the
+env's autopilot flies it at every physics substep (what the paper does, and what :attr:`env_overrides` asks
+for); in ``"deflection"`` mode the policy runs the same PID autopilot itself, once per control period.
+
+Fixed policies may read the scenario's field: the paper assumes the current is known a priori. Learned agents
+see only observations.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from auv_current_env.autopilot import pid_command, wrap_angle
+from auv_current_env.scenarios import Scenario
+from baselines.guidance import pn_heading, tracking_heading
+from baselines.optimal import OptimalSolution, solve_min_time
+
+__all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPolicy", "OptimalReplanPolicy",
+           "ModelPolicy", "make_policy", "POLICY_NAMES", "reference_solution"]
+
+POLICY_NAMES = ("pn", "tracking", "optimal", "optimal-replan")
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the evaluator needs of a policy."""
+
+    name: str
+    env_overrides: dict[str, Any]   # env options this policy is meant to fly with (e.g. its action mode)
+
+    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+        """Options for ``env.reset`` of an episode of ``scenario`` (e.g. a start heading); usually empty."""
+        ...
+
+    def reset(self, env) -> None:
+        """Prepare for an episode of the (unwrapped) ``env`` after it was reset."""
+        ...
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """The action for this observation, in ``env.action_space``."""
+        ...
+
+
+_SOLUTION_CACHE: dict[tuple, tuple[Any, OptimalSolution]] = {}
+
+
+def reference_solution(scenario: Scenario, speed: float = 1.544, **kwargs) -> OptimalSolution:
+    """The minimum-time reference of a scenario (cached per field object, start, goal, speed and options)."""
+    key = (id(scenario.field), tuple(scenario.start), tuple(scenario.goal), speed, tuple(sorted(kwargs.items())))
+    cached = _SOLUTION_CACHE.get(key)
+    # The field is kept beside the solution, so a reused id() of a collected field cannot match.
+    if cached is not None and cached[0] is scenario.field:
+        return cached[1]
+    sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed, **kwargs)
+    if len(_SOLUTION_CACHE) >= 256:
+        _SOLUTION_CACHE.clear()
+    _SOLUTION_CACHE[key] = (scenario.field, sol)
+    return sol
+
+
+class HeadingPolicy:
+    """Base of the fixed policies: a heading command, turned into the env's action."""
+
+    name = "heading"
+    env_overrides: dict[str, Any] = {"action_mode": "heading"}
+
+    def __init__(self) -> None:
+        self.env = None
+        self._integral = np.zeros(())
+        self._reference = np.full((), np.nan)
+
+    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+        return {}
+
+    def reset(self, env) -> None:
+        self.env = env
+        self._integral = np.zeros(())
+        self._reference = np.full((), np.nan)
+
+    def heading_command(self, obs: np.ndarray, info: dict[str, Any]) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self.env is None:
+            raise RuntimeError(f"{self.name}: call reset(env) before act()")
+        psi_cmd = float(self.heading_command(obs, info))
+        env = self.env
+        mode = env.config.action_mode
+        if mode == "heading":
+            a = wrap_angle(psi_cmd) / math.pi
+        elif mode == "heading-los":
+            x, y = info["position"]
+            goal = env.scenario.goal
+            a = wrap_angle(psi_cmd - math.atan2(goal[1] - y, goal[0] - x)) / math.pi
+        else:  # deflection: the policy runs the autopilot once per control period
+            state = env.state
+            cmd, self._integral, self._reference = pid_command(
+                psi_cmd, state[2], state[5], self._integral, self._reference, env.config.control_period,
+                env.gains)
+            a = float(cmd) / env.params.max_deflection
+        return np.array([np.clip(a, -1.0, 1.0)], dtype=np.float32)
+
+
+class PNPolicy(HeadingPolicy):
+    """Proportional navigation as the paper flies it: head for the goal (pure pursuit)."""
+
+    name = "pn"
+
+    def heading_command(self, obs, info):
+        x, y = info["position"]
+        return float(pn_heading(x, y, self.env.scenario.goal))
+
+
+class TrackingPolicy(HeadingPolicy):
+    """Straight-line tracking (paper Fig. 7): PN corrected to cancel the current normal to the start-goal line."""
+
+    name = "tracking"
+
+    def __init__(self, max_correction: float = math.pi / 2) -> None:
+        super().__init__()
+        self.max_correction = max_correction
+
+    def heading_command(self, obs, info):
+        x, y = info["position"]
+        s = self.env.scenario
+        u, v = info["current"]
+        return float(tracking_heading(x, y, s.start, s.goal, u, v, self.env.params.design_speed,
+                                      self.max_correction))
+
+
+class OptimalPolicy(HeadingPolicy):
+    """The paper's optimal guidance: open-loop tracking of the optimal heading series psi*(t).
+
+    The series comes from :func:`baselines.optimal.solve_min_time` on the scenario's field (known a priori,
+    as the paper assumes); the episode starts on the optimal initial heading. After the series ends
+    (the vehicle lags the kinematic optimum, so it may not have arrived yet) it flies PN to the goal.
+    """
+
+    name = "optimal"
+
+    def __init__(self, **solver_options) -> None:
+        super().__init__()
+        self.solver_options = solver_options
+        self.solution: OptimalSolution | None = None
+
+    def _solve(self, scenario: Scenario) -> OptimalSolution:
+        return reference_solution(scenario, 1.544, **self.solver_options)
+
+    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+        sol = self._solve(scenario)
+        return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self.solution = self._solve(env.scenario)
+
+    def heading_command(self, obs, info):
+        sol = self.solution
+        t = info["elapsed_time"]
+        if sol is None or not sol.has_path or t >= sol.time:
+            x, y = info["position"]
+            return float(pn_heading(x, y, self.env.scenario.goal))
+        return float(sol.heading_at(t))
+
+
+class OptimalReplanPolicy(HeadingPolicy):
+    """Optimal guidance re-solved from the present position every ``replan_interval`` seconds.
+
+    What one would fly on a real vehicle whose dynamics lag the kinematic optimum: each re-solve starts from
+    where the vehicle really is (and at the present time, for time-varying fields). Within
+    ``terminal_distance`` of the goal it flies PN, where the optimum and pursuit coincide.
+    """
+
+    name = "optimal-replan"
+
+    def __init__(self, replan_interval: float = 30.0, terminal_distance: float = 30.0, **solver_options) -> None:
+        super().__init__()
+        if not (math.isfinite(replan_interval) and replan_interval > 0):
+            raise ValueError(f"replan_interval must be a positive number of seconds, got {replan_interval!r}")
+        if not (math.isfinite(terminal_distance) and terminal_distance >= 0):
+            raise ValueError(f"terminal_distance must be >= 0 m, got {terminal_distance!r}")
+        self.replan_interval = replan_interval
+        self.terminal_distance = terminal_distance
+        self.solver_options = solver_options
+        self.plan: OptimalSolution | None = None
+        self._plan_time = -math.inf
+        self.replans = 0
+
+    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+        sol = reference_solution(scenario, 1.544, **self.solver_options)
+        return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self.plan = reference_solution(env.scenario, 1.544, **self.solver_options)
+        self._plan_time = 0.0
+        self.replans = 0
+
+    def heading_command(self, obs, info):
+        x, y = info["position"]
+        goal = self.env.scenario.goal
+        t = info["elapsed_time"]
+        if info["distance_to_goal"] <= self.terminal_distance:
+            return float(pn_heading(x, y, goal))
+        if t - self._plan_time >= self.replan_interval - 1e-9:
+            # Horizon: what is left of the previous plan, generously, so re-solves stay cheap.
+            remaining = None
+            if self.plan is not None and self.plan.has_path:
+                remaining = max(2.0 * (self.plan.time - (t - self._plan_time)), 60.0)
+            try:
+                new = solve_min_time(self.env.scenario.field, (x, y), goal, 1.544, t0=t, horizon=remaining,
+                                     **self.solver_options)
+                if not new.has_path and remaining is not None:
+                    new = solve_min_time(self.env.scenario.field, (x, y), goal, 1.544, t0=t,
+                                         **self.solver_options)
+            except ValueError:
+                new = None
+            if new is not None and new.has_path:
+                self.plan, self._plan_time = new, t
+                self.replans += 1
+        plan = self.plan
+        if plan is None or not plan.has_path or t - self._plan_time >= plan.time:
+            return float(pn_heading(x, y, goal))
+        return float(plan.heading_at(t - self._plan_time))
+
+
+class ModelPolicy:
+    """A saved stable-baselines3 model run through the :class:`Policy` protocol.
+
+    ``path`` is a model ``.zip`` or a run folder holding one (``best_model.zip`` preferred, then
+    ``final_model.zip``). The algorithm and the env options it was trained with are read from the
+    ``config.json`` beside it when present; otherwise the algorithm is guessed from the zip. Normalisation
+    statistics (``vecnormalize.pkl``) are applied to observations when present.
+
+    Loading a model unpickles code: load only files you trust.
+    """
+
+    env_overrides: dict[str, Any]
+
+    def __init__(self, path: str | os.PathLike, deterministic: bool = True) -> None:
+        try:
+            import stable_baselines3 as sb3
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError("model policies need stable-baselines3: pip install 'auv-current-env[rl]'") from exc
+        path = Path(path)
+        if path.is_dir():
+            for candidate in ("best_model.zip", "final_model.zip", "model.zip"):
+                if (path / candidate).exists():
+                    path = path / candidate
+                    break
+            else:
+                raise ValueError(f"model folder {str(path)!r} holds no best_model.zip, final_model.zip or model.zip")
+        if not path.exists():
+            raise ValueError(f"model file {str(path)!r} does not exist")
+        self.path = path
+        self.name = f"model:{path.parent.name}/{path.stem}" if path.parent.name else f"model:{path.stem}"
+        config: dict[str, Any] = {}
+        for folder in (path.parent, path.parent.parent):
+            cfg_file = folder / "config.json"
+            if cfg_file.exists():
+                config = json.loads(cfg_file.read_text(encoding="utf-8"))
+                break
+        self.config = config
+        self.env_overrides = dict(config.get("env_kwargs", {}))
+        algo_name = str(config.get("algo", "")).upper()
+        algos = {name: getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG")}
+        order = [algo_name] if algo_name in algos else list(algos)
+        last_error: Exception | None = None
+        for name in order:
+            try:
+                self.model = algos[name].load(str(path), device="cpu")
+                self.algo = name
+                break
+            except Exception as exc:  # noqa: BLE001 - try the next algorithm class
+                last_error = exc
+        else:
+            raise ValueError(f"cannot load {str(path)!r} as a stable-baselines3 model: {last_error}")
+        self.obs_rms = None
+        stats = path.parent / "vecnormalize.pkl"
+        if stats.exists():
+            import pickle
+
+            with open(stats, "rb") as fh:
+                vecnorm = pickle.load(fh)  # noqa: S301 - same trust as the model itself (documented)
+            self.obs_rms = vecnorm.obs_rms
+            self.clip_obs = vecnorm.clip_obs
+            self.epsilon = vecnorm.epsilon
+        self.deterministic = deterministic
+
+    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+        return {}
+
+    def reset(self, env) -> None:
+        self.env = env
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self.obs_rms is not None:
+            obs = np.clip((obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
+                          -self.clip_obs, self.clip_obs).astype(np.float32)
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return np.asarray(action, dtype=np.float32).reshape(1)
+
+
+def make_policy(spec: str) -> Policy:
+    """A policy from its name: ``pn``, ``tracking``, ``optimal``, ``optimal-replan`` or ``model:PATH``."""
+    if spec.startswith("model:"):
+        return ModelPolicy(spec[len("model:"):])
+    builders = {"pn": PNPolicy, "tracking": TrackingPolicy, "optimal": OptimalPolicy,
+                "optimal-replan": OptimalReplanPolicy}
+    if spec not in builders:
+        import difflib
+
+        close = difflib.get_close_matches(spec, list(builders), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown policy {spec!r}{hint} (known: {', '.join(POLICY_NAMES)}, model:PATH)")
+    return builders[spec]()
