@@ -682,8 +682,8 @@ def _grid_axis(name: str, values, min_points: int) -> np.ndarray:
     steps = np.diff(axis)
     if np.any(steps <= 0):
         i = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise ValueError(f"{name} must be strictly increasing, but {name}[{i}]={axis[i]!r} does not exceed "
-                         f"{name}[{i - 1}]={axis[i - 1]!r}")
+        raise ValueError(f"{name} must be strictly increasing, but {name}[{i}]={float(axis[i])!r} does not exceed "
+                         f"{name}[{i - 1}]={float(axis[i - 1])!r}")
     axis.setflags(write=False)
     return axis
 
