@@ -693,7 +693,7 @@ def solve_min_time(
     hit_tol: float | None = None,
     sweep_dt: float | None = None,
     sweep_steps: int = 64,
-    max_turn_per_step: float = 0.3,
+    max_turn_per_step: float = 0.45,
     refine_rounds: int = 4,
     separation_tol: float | None = None,
     max_candidates: int = 32,
@@ -722,7 +722,8 @@ def solve_min_time(
     t0 : departure time [s] (matters in time-varying fields; the path's ``t`` is elapsed time).
     valid : optional ``valid(x, y) -> bool array`` (False = land); extremals whose path enters land before
         the goal are discarded; start and goal must be valid.
-    hit_tol : the largest miss [m] that counts as a hit; default max(1e-3 m, 1e-6 |goal - start|).
+    hit_tol : the largest miss [m] that counts as a hit; default 1e-3 m, but at least 1e-6 |goal - start| (long
+        crossings) and at most 1e-3 |goal - start| (short ones).
     sweep_dt : RK4 step [s] of the sweep; default ``horizon / sweep_steps``, and the sweep is run again (up
         to 3 times) with a proportionally smaller step while some heading turns more than
         ``max_turn_per_step`` rad in one step before its closest approach (RK4 stays accurate enough to
@@ -751,7 +752,7 @@ def solve_min_time(
     heading_step = _positive(heading_step, "heading_step", "rad")
     if heading_step > np.pi / 4:
         raise ValueError(f"heading_step must be at most pi/4 rad, got {heading_step!r}")
-    hit_tol = max(1e-3, 1e-6 * dist) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
+    hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
     separation_tol = 0.02 * dist if separation_tol is None else _positive(separation_tol, "separation_tol", "m")
     horizon_margin = _finite(horizon_margin, "horizon_margin")
     if horizon_margin < 0:

@@ -72,12 +72,14 @@ def naive_aren(field, start, goal, speed, horizon, heading_step=HALF_DEGREE, rto
 
 
 def timed(fn, repeats):
-    out, times = None, []
+    """Median CPU time (process_time: robust to other processes on the machine) and median wall time."""
+    out, cpu, wall = None, [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        c, w = time.process_time(), time.perf_counter()
         out = fn()
-        times.append(time.perf_counter() - t)
-    return out, statistics.median(times)
+        cpu.append(time.process_time() - c)
+        wall.append(time.perf_counter() - w)
+    return out, statistics.median(cpu), statistics.median(wall)
 
 
 def ang(a, b):
@@ -87,39 +89,44 @@ def ang(a, b):
 def run_case(name, field, start, goal, reference, repeats, naive_repeats):
     """Rows of the table for one case; ``reference`` = (t*, psi0) to measure errors against, or None."""
     rows = []
-    ext, t_ext = timed(lambda: solve_min_time(field, start, goal, U0), repeats)
-    are, t_are = timed(lambda: solve_min_time(field, start, goal, U0, method="aren"), repeats)
+    ext, c_ext, w_ext = timed(lambda: solve_min_time(field, start, goal, U0), repeats)
+    are, c_are, w_are = timed(lambda: solve_min_time(field, start, goal, U0, method="aren"), repeats)
     ref_t, ref_psi = reference if reference is not None else (ext.time, ext.initial_heading)
     ref_label = "analytic" if reference is not None else "extremals"
-    horizon = 1.05 * pn_arrival_time(field, start, goal, U0)
-    nai, t_nai = timed(lambda: naive_aren(field, start, goal, U0, horizon), naive_repeats)
-    for label, res, wall in (
-        ("naive AREN (solve_ivp per guess)", nai, t_nai),
+
+    def naive():  # the reference navigation for the horizon is part of the procedure, as in the solver
+        return naive_aren(field, start, goal, U0, 1.05 * pn_arrival_time(field, start, goal, U0))
+
+    nai, c_nai, w_nai = timed(naive, naive_repeats)
+    for label, res, cpu, wall in (
+        ("naive AREN (solve_ivp per guess)", nai, c_nai, w_nai),
         ('solve_min_time(method="aren")', {"time": are.time, "initial_heading": are.initial_heading,
-                                          "miss": are.miss}, t_are),
+                                          "miss": are.miss}, c_are, w_are),
         ("solve_min_time() (extremals)", {"time": ext.time, "initial_heading": ext.initial_heading,
-                                          "miss": ext.miss}, t_ext),
+                                          "miss": ext.miss}, c_ext, w_ext),
     ):
         rows.append({
             "case": name,
             "method": label,
-            "ms": 1e3 * wall,
+            "ms": 1e3 * cpu,
+            "wall_ms": 1e3 * wall,
             "time": res["time"],
             "psi0_deg": float(np.rad2deg(res["initial_heading"])),
             "dt": abs(res["time"] - ref_t),
             "dpsi": ang(res["initial_heading"], ref_psi),
             "miss": res["miss"],
-            "speedup": t_nai / wall,
+            "speedup": c_nai / cpu,
             "ref": ref_label,
         })
     return rows, ext
 
 
 def markdown(rows, notes):
-    head = ("| case | method | time per solve [ms] | t* [s] | psi0 [deg] | abs err t* [s] | abs err psi0 [deg] "
-            "| miss [m] | speed-up vs naive |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n")
+    head = ("| case | method | CPU per solve [ms] | wall [ms] | t* [s] | psi0 [deg] | abs err t* [s] "
+            "| abs err psi0 [deg] | miss [m] | speed-up vs naive (CPU) |\n"
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n")
     body = "".join(
-        f"| {r['case']} | {r['method']} | {r['ms']:.1f} | {r['time']:.4f} | {r['psi0_deg']:.4f} "
+        f"| {r['case']} | {r['method']} | {r['ms']:.1f} | {r['wall_ms']:.1f} | {r['time']:.4f} | {r['psi0_deg']:.4f} "
         f"| {r['dt']:.2e} ({r['ref']}) | {r['dpsi']:.2e} | {r['miss']:.2e} | {r['speedup']:.0f}x |\n"
         for r in rows)
     return head + body + "\n" + "\n".join(f"- {n}" for n in notes) + "\n"
@@ -165,11 +172,14 @@ def main(argv=None) -> int:
                      "extremals solution (verified hit, miss shown).")
     notes += [
         "naive AREN: one solve_ivp (RK45, rtol 1e-8, dense output) per 0.5 deg guess up to 1.05 x the kinematic "
-        "PN time, closest approach by a 1 s scan + bounded minimisation; run once.",
+        "PN time (the PN simulation included in its time, as in the solver's), closest approach by a 1 s scan + "
+        "bounded minimisation; run once.",
         "The AREN rows (naive and vectorised) carry the 0.5 deg resolution error; the extremals row is a "
         "Newton-polished hit, so its speed-up is at better-than-equal accuracy.",
         f"Machine: {platform.platform()}, Python {platform.python_version()}, numpy {np.__version__}, "
-        f"scipy {scipy.__version__}, {os.cpu_count()} CPUs; medians of {args.repeats} runs; "
+        f"scipy {scipy.__version__}, {os.cpu_count()} CPUs; medians of {args.repeats} runs (vortex: "
+        f"{max(1, args.repeats // 2)}); CPU time is process_time (the machine is shared, wall time can be higher "
+        f"under load); "
         f"{_dt.date.today().isoformat()}.",
         "Reproduce: `python benchmarks/solver.py --write docs/benchmarks-solver.md`.",
     ]
