@@ -296,17 +296,19 @@ def _random_eddies(rng: np.random.Generator, difficulty: str | float = "medium",
     cores = rng.uniform(0.06, 0.18, size=n_eddies) * size
     signs = rng.choice([-1.0, 1.0], size=n_eddies)
     weights = rng.uniform(0.5, 1.0, size=n_eddies)
-    # Circulation so each eddy alone peaks at weight x 1 m/s (peak of a Lamb-Oseen vortex: 0.638 K / rc).
-    strengths = signs * weights * cores / 0.6381726863389
-    eddies = [cur.VorticalSource(cx, cy, 0.0, k, core_radius=rc) for (cx, cy), k, rc in zip(centres, strengths, cores,
-                                                                                            strict=True)]
+    # Each eddy alone peaks at weight x 1 m/s: a unit-strength eddy's peak speed sets the scale.
+    unit_peak = cur.VorticalSource(0.0, 0.0, 0.0, 1.0, core_radius=1.0).peak_speed
+    strengths = signs * weights * cores / unit_peak
+    eddies = [cur.VorticalSource(cx, cy, 0.0, k, core_radius=rc)
+              for (cx, cy), k, rc in zip(centres, strengths, cores, strict=True)]
     raw = cur.SumField(eddies)
     grid = np.linspace(-half - 0.1 * size, half + 0.1 * size, 97)
     gx, gy = np.meshgrid(grid, grid)
-    # Sample densely, and at every eddy's peak ring, so the measured maximum is the true one to ~1 %.
+    # Sample densely, and on every eddy's peak ring, so the measured maximum is the true one to ~1 %.
     ring = np.linspace(0, 2 * np.pi, 24, endpoint=False)
-    px = np.concatenate([gx.ravel(), (centres[:, :1] + 1.1209 * cores[:, None] * np.cos(ring)).ravel()])
-    py = np.concatenate([gy.ravel(), (centres[:, 1:] + 1.1209 * cores[:, None] * np.sin(ring)).ravel()])
+    radii = np.array([e.peak_radius for e in eddies])[:, None]
+    px = np.concatenate([gx.ravel(), (centres[:, :1] + radii * np.cos(ring)).ravel()])
+    py = np.concatenate([gy.ravel(), (centres[:, 1:] + radii * np.sin(ring)).ravel()])
     peak = float(np.max(raw.speed(px, py)))
     scale = 0.98 * fraction * DESIGN_SPEED / peak
     field = cur.SumField([cur.VorticalSource(e.x0, e.y0, 0.0, e.K * scale, core_radius=e.core_radius)
