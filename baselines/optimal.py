@@ -728,10 +728,12 @@ def solve_min_time(
         to 3 times) with a proportionally smaller step while some heading turns more than
         ``max_turn_per_step`` rad in one step before its closest approach (RK4 stays accurate enough to
         locate the extremals; the polish does not depend on this step).
-    refine_rounds, separation_tol : adaptive refinement: up to ``refine_rounds`` times, a heading is
+    refine_rounds, separation_tol : adaptive refinement: up to ``refine_rounds`` times, seven headings are
         inserted between neighbours whose closest-approach points are more than ``separation_tol`` apart
-        (default 0.02 |goal - start|) and straddle the goal (the goal is nearer their joining segment than
-        their separation).
+        (default 0.02 |goal - start|), near which no hit was found yet, and which either (a) lie on opposite
+        sides of the goal (the signed miss changes sign, so on a continuous branch a hit lies between them)
+        or (b) are a polished local minimum next to a guess that never closes in on the goal; the new local
+        minima are polished in turn. Gaps below heading_step / 100 are not split further.
     max_candidates : at most this many local minima of the miss (the least misses first) are polished.
     newton_iter : Newton iterations per candidate.
     rtol : relative tolerance of the DOP853 polish and path integration.
@@ -754,6 +756,7 @@ def solve_min_time(
         raise ValueError(f"heading_step must be at most pi/4 rad, got {heading_step!r}")
     hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
     separation_tol = 0.02 * dist if separation_tol is None else _positive(separation_tol, "separation_tol", "m")
+    min_gap = heading_step / 100.0
     horizon_margin = _finite(horizon_margin, "horizon_margin")
     if horizon_margin < 0:
         raise ValueError(f"horizon_margin must be >= 0, got {horizon_margin!r}")
@@ -820,10 +823,9 @@ def solve_min_time(
         miss = float(np.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
         return finish("aren", psi0, T, sol, 0, miss, [], [])
 
-    # Polish every interior local minimum of the miss over psi0; then refine where the closest-approach
-    # points of neighbours lie far apart on either side of the goal (their joining segment passes much closer
-    # to the goal than either of them: the bundle of extremals sweeps across the goal between the two
-    # samples) and no converged hit explains it; repeat on the new minima.
+    # Polish every interior local minimum of the miss over psi0; then refine between neighbours whose
+    # closest-approach points lie far apart (more than separation_tol) where a hit may hide (see the
+    # docstring) and no converged hit lies within one gap of them; repeat on the new minima.
     polished: set[float] = set()
     hits: list[tuple[float, float, tuple]] = []  # (psi0, T, (dense solution, row, miss))
     rounds = 0
@@ -851,9 +853,16 @@ def solve_min_time(
             break
         sep = np.hypot(sw.px[nxt_i] - sw.px, sw.py[nxt_i] - sw.py)
         gap = _cyclic_gap(sw.psi0)
-        seg = _segment_distance(sw.px, sw.py, sw.px[nxt_i], sw.py[nxt_i])
-        crossing = (sep > separation_tol) & (seg < 0.5 * np.minimum(miss, miss[nxt_i])) & (gap > 1e-7)
-        crossing &= sw.interior | sw.interior[nxt_i]
+        sigma = sw.sigma
+        inner, inner_n = sw.interior, sw.interior[nxt_i]
+        # (a) the signed miss changes sign between two interior neighbours, and they lie far enough apart
+        #     for the bundle between them to cross the goal: on a continuous branch there is a hit in between
+        a = inner & inner_n & (sigma * sigma[nxt_i] < 0) & (sep >= 0.5 * (miss + miss[nxt_i]))
+        # (b) a polished local minimum next to a guess that never closes in on the goal (the branch ends in
+        #     the gap, the optimum may lie beyond the last sample of the branch)
+        was_min = np.isin(sw.psi0, np.array(sorted(polished)))
+        b = (inner & ~inner_n & was_min) | (~inner & inner_n & was_min[nxt_i])
+        crossing = (a | b) & (sep > separation_tol) & (gap > min_gap)
         if hits and crossing.any():
             hp = np.array([hh[0] for hh in hits])
             rel = np.mod(hp[None, :] - sw.psi0[:, None] + gap[:, None], TWO_PI)  # hit within one gap each side

@@ -136,6 +136,19 @@ def test_aren_close_to_extremals_on_shear(shear_solution):
     assert 0 < s.miss < 5.0  # an unverified pick: close, not a hit
 
 
+def test_refinement_recovers_a_hit_the_coarse_sweep_cannot_polish():
+    # 45 deg sweep and a 2-iteration Newton: the one local minimum next to the optimum does not converge;
+    # the refinement inserts headings between it and its never-approaching neighbour and finds the hit
+    kw = {"heading_step": np.deg2rad(45.0), "newton_iter": 2}
+    coarse = solve_min_time(shear_current(U0, SHEAR_H), SHEAR_START, SHEAR_GOAL, U0, refine_rounds=0, **kw)
+    assert coarse.status == "unreachable"
+    s = solve_min_time(shear_current(U0, SHEAR_H), SHEAR_START, SHEAR_GOAL, U0, **kw)
+    assert s.status == "optimal" and s.diagnostics["refine_rounds"] >= 1
+    assert s.diagnostics["headings"] > 8
+    a = shear_analytic(SHEAR_START, SHEAR_GOAL, U0, SHEAR_H)
+    assert abs(s.time - a.time) < 0.01 and ang_err(s.initial_heading, a.initial_heading) < 0.01 * DEG
+
+
 def test_reported_hit_reintegrates_independently(shear_solution):
     s = shear_solution
     end = reintegrate(shear_current(U0, SHEAR_H), SHEAR_START, s.initial_heading, s.time, U0)
