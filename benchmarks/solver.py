@@ -170,6 +170,12 @@ def main(argv=None) -> int:
         notes.append(f"Vortex pair: sources at (-100, 50) and (100, -50), start (-400, 0), goal (400, 0); "
                      f"{len(ext_v.candidates)} extremals hit the goal; errors there are measured against the "
                      "extremals solution (verified hit, miss shown).")
+        aren_row = r[1]
+        if aren_row["dpsi"] > 1.0:
+            notes.append(f"Vortex pair: AREN's least-miss guess ({aren_row['psi0_deg']:.1f} deg, "
+                         f"{aren_row['time']:.3f} s) follows another extremal than the fastest one "
+                         f"({np.rad2deg(ext_v.initial_heading):.3f} deg, {ext_v.time:.3f} s): the smallest miss "
+                         "on the sweep is not the fastest path.")
     notes += [
         "naive AREN: one solve_ivp (RK45, rtol 1e-8, dense output) per 0.5 deg guess up to 1.05 x the kinematic "
         "PN time (the PN simulation included in its time, as in the solver's), closest approach by a 1 s scan + "
