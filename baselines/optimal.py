@@ -24,14 +24,17 @@ Method "extremals" (default)
        RK4 on arrays of shape (N,)), and for each the closest approach to the goal within the horizon is found
        to sub-step accuracy (cubic Hermite interpolation of the RK4 steps, which uses the derivatives already
        computed, then a parabola through the squared distance).
-    3. Refinement: headings are inserted between neighbours whose closest-approach points lie far apart and
-       straddle the goal (where a narrow bundle of extremals could pass through the goal unseen).
-    4. Polish: every local minimum of the miss distance over psi0 is refined to an exact hit by Newton's
+    3. Polish: every local minimum of the miss distance over psi0 is refined to an exact hit by Newton's
        method on position(T; psi0) = goal for (psi0, T); the columns of the Jacobian are the end velocity
-       (d position / dT, exact) and a forward difference in psi0, all candidates in one DOP853 integration
-       (scipy, rtol 1e-10 by default) in normalised time s = t / T so every candidate ends at its own T.
-    5. The fastest hit (miss below ``hit_tol``) whose path stays in valid water is re-integrated for the
-       returned path; every hit is listed in ``candidates``, sorted by time.
+       (d position / dT, exact) and a forward difference in psi0, all candidates in one scipy DOP853
+       integration per iteration, in normalised time s = t / T so every candidate ends at its own T. A cheap
+       phase (rtol 1e-6) brings each candidate within 1e-4 |goal - start|, the accurate phase (``rtol``,
+       1e-10 by default) to 0.01 ``hit_tol``; that converged accurate integration is the verified path.
+    4. Refinement: headings are inserted between neighbours whose closest-approach points lie far apart
+       where a hit may hide unpolished (the signed miss changes sign between them, or a minimum that did not
+       converge borders a guess that never closes in on the goal), and the new minima are polished.
+    5. The fastest hit (miss below ``hit_tol``) whose path stays in valid water is returned; every hit is
+       listed in ``candidates``, sorted by time.
 
 Method "aren"
     The paper's own procedure, for comparison: the same sweep at a fixed resolution, no refinement, no
@@ -293,8 +296,10 @@ class OptimalSolution:
 
     status
         ``"optimal"``: the fastest extremal found that hits the goal (``miss <= hit_tol``) within the horizon
-        and, if a ``valid`` mask was given, stays in valid water. ``"unreachable"``: no extremal of (2.21)
-        reaches the goal within the horizon (``time = inf``, no path). ``"blocked"``: extremals hit the goal
+        and, if a ``valid`` mask was given, stays in valid water (optimal among the extremals the sweep
+        resolves: a bundle narrower than the refined heading resolution could in principle go unseen).
+        ``"unreachable"``: no extremal of (2.21) reaches the goal within the horizon (``time = inf``, no
+        path). ``"blocked"``: extremals hit the goal
         but every one of them leaves valid water (listed in ``rejected``; ``time = inf``, no path) -- the
         true optimum then runs along the coast, which (2.21) alone does not describe. ``"aren"``: method
         "aren", the paper's unverified pick (least miss on the fixed sweep); ``miss`` says how close it came.
