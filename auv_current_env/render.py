@@ -468,7 +468,7 @@ class EnvRenderer:
         snapshot = 0.0 if self._steady else float(env.time)
         figure = self._figure
         figure.clear()
-        figure.subplots_adjust(left=0.1, right=0.91, bottom=0.06, top=0.95)
+        figure.subplots_adjust(left=0.12, right=0.9, bottom=0.08, top=0.95)
         ax = figure.add_subplot()
         self._axes = ax
         self._image, _, _ = _draw_field(ax, scenario.field, bounds, snapshot, self.resolution, self._steady,
@@ -592,7 +592,7 @@ class EnvRenderer:
             self._canvas.restore_region(self._background)
             self._draw_dynamic()
         else:
-            self._canvas.draw()
+            self._canvas.draw_idle()  # a canvas without blitting (some GUI backends): full redraw
         if self.render_mode == "rgb_array":
             return np.array(np.asarray(self._canvas.buffer_rgba())[:, :, :3])
         if self._blit:
