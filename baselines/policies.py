@@ -326,7 +326,7 @@ def make_policy(spec: str) -> Policy:
     if spec not in builders:
         import difflib
 
-        close = difflib.get_close_matches(spec, list(builders), n=1)
+        close = difflib.get_close_matches(spec, list(builders), n=1, cutoff=0.5)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ValueError(f"unknown policy {spec!r}{hint} (known: {', '.join(POLICY_NAMES)}, model:PATH)")
     return builders[spec]()

@@ -1,0 +1,65 @@
+"""The auv-eval command line."""
+
+import json
+
+import pytest
+
+from baselines.cli import main, parse_env_kwargs
+
+
+def test_scenarios_lists_every_builtin(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in ("shear", "vortex-pair-3", "arbitrary", "random-eddies"):
+        assert name in out
+    assert "auv_current_env/R2D4-Shear-v0" in out
+
+
+def test_solve_shear_json(capsys):
+    assert main(["solve", "--scenario", "shear", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "optimal"
+    assert data["time"] == pytest.approx(353.489, abs=0.01)
+    assert data["initial_heading_deg"] == pytest.approx(344.981, abs=0.01)
+
+
+def test_solve_writes_json_and_figure(tmp_path, capsys):
+    assert main(["solve", "--scenario", "uniform", "--out", str(tmp_path)]) == 0
+    assert "minimum-time solve" in capsys.readouterr().out
+    assert (tmp_path / "solve-uniform.json").exists()
+    assert (tmp_path / "solve-uniform.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_evaluate_writes_table_csv_json_and_figures(tmp_path, capsys):
+    code = main(["evaluate", "--scenario", "vortex-pair-1", "--policies", "pn,tracking", "--out", str(tmp_path),
+                 "--quiet"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "| pn |" in out and "| tracking |" in out
+    for name in ("episodes.csv", "evaluation.json", "paths.png", "headings.png", "deflections.png"):
+        assert (tmp_path / name).exists(), name
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["evaluate", "--scenario", "shear", "--policies", "pm"], "did you mean 'pn'"),
+    (["evaluate", "--scenario", "sheer", "--policies", "pn"], "did you mean 'shear'"),
+    (["evaluate", "--scenario", "shear", "--env-kwargs", "goal_radius"], "key=value"),
+    (["evaluate", "--scenario", "shear", "--env-kwargs", "goal_radus=3"], "did you mean 'goal_radius'"),
+])
+def test_bad_input_exits_2_with_a_clear_message(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bad_episode_count_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--scenario", "shear", "--episodes", "0"])
+    assert exc.value.code == 2
+    assert "--episodes" in capsys.readouterr().err
+
+
+def test_parse_env_kwargs_is_literal_only():
+    kw = parse_env_kwargs(["goal_radius=3", "action_mode=heading", "vehicle={'mass': 1000.0}",
+                           "x=__import__('os')"])
+    assert kw == {"goal_radius": 3, "action_mode": "heading", "vehicle": {"mass": 1000.0},
+                  "x": "__import__('os')"}

@@ -1,0 +1,152 @@
+"""Guidance policies flown in the environment, and the evaluator."""
+
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import auv_current_env  # noqa: F401
+from baselines.evaluate import evaluate, field_fingerprint, markdown_table, reference_for, run_episode, summarize
+from baselines.policies import (
+    OptimalPolicy,
+    OptimalReplanPolicy,
+    PNPolicy,
+    Policy,
+    TrackingPolicy,
+    make_policy,
+)
+
+
+def fly(scenario, policy, **env_kwargs):
+    env = gym.make("auv_current_env/R2D4-v0", scenario=scenario, **{**policy.env_overrides, **env_kwargs})
+    return run_episode(env, policy, seed=0, reference=reference_for(env.unwrapped.scenario))
+
+
+def test_policies_satisfy_the_protocol():
+    for name in ("pn", "tracking", "optimal", "optimal-replan"):
+        assert isinstance(make_policy(name), Policy)
+
+
+def test_unknown_policy_is_rejected_with_suggestion():
+    with pytest.raises(ValueError, match="did you mean 'tracking'"):
+        make_policy("trackin")
+    with pytest.raises(ValueError, match="does not exist"):
+        make_policy("model:/no/such/model.zip")
+
+
+def test_pn_starts_on_the_paper_heading_in_the_shear():
+    env = gym.make("auv_current_env/R2D4-Shear-v0", action_mode="heading")
+    policy = PNPolicy()
+    obs, info = env.reset(seed=0)
+    policy.reset(env.unwrapped)
+    action = policy.act(obs, info)
+    assert math.degrees(action[0] * math.pi) % 360 == pytest.approx(296.94, abs=0.01)
+
+
+@pytest.mark.parametrize("mode", ["heading", "heading-los", "deflection"])
+def test_pn_reaches_the_goal_in_every_action_mode(mode):
+    result = fly("vortex-pair-1", PNPolicy(), action_mode=mode)
+    assert result.success
+    assert result.t_ratio == pytest.approx(1.0, abs=0.05)
+
+
+def test_tracking_holds_the_line_in_a_uniform_cross_current():
+    result = fly("uniform", TrackingPolicy())
+    assert result.success
+    # Straight-line tracking is optimal in a uniform current (5.4): within a few seconds of t*.
+    assert result.time <= result.t_star + 10.0
+    # It starts facing the goal and drifts a few metres while it turns into the current; from then on the
+    # current is cancelled and only the pursuit term, slowly, brings it back onto the line.
+    y = np.abs(result.series["y"])
+    peak = int(np.argmax(y))
+    assert y[peak] < 8.0
+    assert np.all(np.diff(y[peak:]) <= 1e-9)
+    assert y[-1] < 0.5
+
+
+def test_optimal_policies_beat_pn_and_track_the_reference_on_vortex_pair_3():
+    pn = fly("vortex-pair-3", PNPolicy())
+    replan = fly("vortex-pair-3", OptimalReplanPolicy())
+    assert pn.success and replan.success
+    assert replan.time < pn.time
+    assert replan.t_ratio < 1.03
+    assert replan.peak_deflection_deg < 20.0
+
+
+def test_open_loop_optimal_reaches_the_goal_with_the_papers_current_model():
+    result = fly("vortex-pair-3", OptimalPolicy(), vehicle={"current_gradient_terms": False})
+    assert result.success
+    assert result.t_ratio < 1.02
+    assert result.peak_deflection_deg < 10.0
+
+
+@pytest.mark.parametrize("scenario", ["shear", "uniform", "vortex-pair-1", "double-gyre"])
+def test_reference_bounds_every_policy(scenario):
+    ev = evaluate(scenario, ["pn", "tracking", "optimal-replan"], episodes=1, progress=False)
+    t_star = ev.references[0].time
+    for e in ev.episodes:
+        if e.success:
+            # The env stops at the 5 m goal radius, which can save up to about 5 m / (U0 - current) of time.
+            assert t_star <= e.time + 5.0
+    assert next(e for e in ev.episodes if e.policy == "optimal-replan").success
+
+
+def test_evaluate_rows_and_summary():
+    ev = evaluate("vortex-pair-1", ["pn", "tracking"], episodes=2, seed=3, progress=False)
+    rows = ev.rows()
+    assert len(rows) == 4
+    assert {r["seed"] for r in rows} == {3, 4}
+    for r in rows:
+        assert r["success"]
+        assert r["energy_kj"] == pytest.approx(0.128 * 1.544 * r["time"], rel=0.01)
+        assert r["path_length"] >= 795.0
+        assert 0.0 <= r["peak_deflection_deg"] <= 20.0
+    summary = {s["policy"]: s for s in summarize(ev.episodes)}
+    assert summary["pn"]["success_rate"] == 1.0
+    assert summary["pn"]["mean_t_ratio"] >= summary["pn"]["mean_t_ratio"] - 1e-12
+    assert summary["pn"]["worst_t_ratio"] >= summary["pn"]["mean_t_ratio"]
+
+
+def test_random_eddies_episodes_share_fields_across_policies():
+    ev = evaluate("random-eddies", ["pn", "tracking"], episodes=2, seed=10, progress=False)
+    by_episode = {}
+    for e in ev.episodes:
+        by_episode.setdefault(e.episode, set()).add(round(e.t_star, 9))
+    assert all(len(v) == 1 for v in by_episode.values())  # one reference per field
+    assert len({next(iter(v)) for v in by_episode.values()}) == 2  # two different fields
+
+
+def test_field_fingerprint_tells_fields_apart():
+    from auv_current_env.scenarios import make_scenario
+
+    a, b = make_scenario("vortex-pair-1"), make_scenario("vortex-pair-2")
+    assert field_fingerprint(a) == field_fingerprint(make_scenario("vortex-pair-1"))
+    assert field_fingerprint(a) != field_fingerprint(b)
+
+
+def test_write_evaluation(tmp_path):
+    from baselines.evaluate import write_evaluation
+
+    ev = evaluate("uniform", ["pn"], episodes=1, progress=False)
+    written = write_evaluation(ev, tmp_path, plots=False)
+    assert {p.name for p in written} == {"episodes.csv", "evaluation.json"}
+    data = json.loads((tmp_path / "evaluation.json").read_text())
+    assert data["summary"][0]["policy"] == "pn"
+    assert (tmp_path / "episodes.csv").read_text().splitlines()[0].startswith("policy,scenario,episode")
+    assert not list(tmp_path.glob("*.tmp*"))
+
+
+def test_markdown_table():
+    text = markdown_table(["a", "b"], [["x", 1.23456], ["y", math.nan]], digits=2)
+    assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 1.23 |", "| y | – |"]
+
+
+def test_evaluate_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate("uniform", ["pn"], episodes=0)
+    with pytest.raises(ValueError, match="seed"):
+        evaluate("uniform", ["pn"], seed=-1)
+    with pytest.raises(ValueError, match="unknown scenario"):
+        evaluate("vortex", ["pn"])
