@@ -1,0 +1,215 @@
+"""Training callbacks: evaluation against the minimum-time reference, and periodic checkpoints.
+
+:class:`ReferenceEvalCallback` flies the model being trained on a separate env with fixed seeds (on a random
+scenario these are held-out seeds that training never uses) through the same evaluator as the baselines
+(:func:`baselines.evaluate.run_episode`), so success, arrival time and t / t* mean exactly what they mean in
+``auv-eval``. It logs the summary to the console and to the SB3 logger (TensorBoard when asked), appends it to
+the run's evaluation log, and saves the best model so far.
+
+:class:`PeriodicCallback` calls a function every ``freq`` environment steps (the checkpoints).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from auv_current_env.io import atomic_write_text
+
+__all__ = ["LivePolicy", "ReferenceEvalCallback", "PeriodicCallback", "EVAL_FIELDS", "score_of"]
+
+EVAL_FIELDS = ("timesteps", "wall_time_s", "episodes", "success_rate", "mean_time", "mean_t_ratio",
+               "worst_t_ratio", "mean_energy_kj", "is_best")
+
+
+class LivePolicy:
+    """The model being trained, behind the :class:`baselines.policies.Policy` protocol.
+
+    ``normalizer`` is the training ``VecNormalize`` (or None): observations are normalised with its current
+    statistics, as the saved model will be.
+    """
+
+    name = "agent"
+    env_overrides: dict[str, Any] = {}
+
+    def __init__(self, model, normalizer=None, deterministic: bool = True) -> None:
+        self.model = model
+        self.normalizer = normalizer
+        self.deterministic = deterministic
+
+    def reset_options(self, scenario) -> dict[str, Any]:
+        return {}
+
+    def reset(self, env) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs).astype(np.float32)
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return np.asarray(action, dtype=np.float32).reshape(1)
+
+
+def score_of(row: Mapping[str, Any]) -> tuple[float, float]:
+    """Ranking of an evaluation row: higher success first, then lower mean t / t* (then mean time)."""
+    ratio = row.get("mean_t_ratio")
+    if ratio is None or not math.isfinite(ratio):
+        ratio = row.get("mean_time")
+    if ratio is None or not math.isfinite(ratio):
+        ratio = math.inf
+    return (float(row["success_rate"]), -float(ratio))
+
+
+def _clean(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+class ReferenceEvalCallback(BaseCallback):
+    """Evaluate every ``eval_freq`` environment steps on ``seeds``; save the best model with ``save_best``.
+
+    ``make_env()`` builds the (single, unwrapped-by-VecEnv) evaluation env. ``log_path`` is the folder of
+    ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation); ``history`` holds
+    the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is called when an
+    evaluation beats every earlier one by :func:`score_of`.
+    """
+
+    def __init__(self, make_env: Callable[[], gym.Env], seeds: Sequence[int], eval_freq: int,
+                 log_path: str | Path, save_best: Callable[[Any], None] | None = None,
+                 normalizer=None, history: Sequence[Mapping[str, Any]] = (), wall_time_offset: float = 0.0,
+                 verbose: int = 1) -> None:
+        super().__init__(verbose)
+        if eval_freq < 1:
+            raise ValueError(f"eval_freq must be a positive number of environment steps, got {eval_freq!r}")
+        if not seeds:
+            raise ValueError("the evaluation needs at least one seed")
+        self.make_env = make_env
+        self.seeds = [int(s) for s in seeds]
+        self.eval_freq = int(eval_freq)
+        self.log_path = Path(log_path)
+        self.save_best = save_best
+        self.normalizer = normalizer
+        self.history: list[dict[str, Any]] = [dict(r) for r in history]
+        self.best_score = max((score_of(r) for r in self.history), default=None)
+        self.wall_time_offset = wall_time_offset
+        self._start = time.monotonic()
+        self._next = None
+        self._env: gym.Env | None = None
+        self._references: dict[int, Any] = {}
+
+    @property
+    def wall_time(self) -> float:
+        return self.wall_time_offset + time.monotonic() - self._start
+
+    def _on_training_start(self) -> None:
+        self._start = time.monotonic()
+        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+
+    def _on_step(self) -> bool:
+        if self._next is not None and self.num_timesteps >= self._next:
+            self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+            self.evaluate()
+        return True
+
+    def references(self, env: gym.Env) -> dict[int, Any]:
+        """The minimum-time reference of every evaluation seed's scenario (solved once, then cached)."""
+        from baselines.evaluate import reference_for
+
+        for seed in self.seeds:
+            if seed not in self._references:
+                env.reset(seed=seed)
+                base = env.unwrapped
+                self._references[seed] = reference_for(base.scenario, base.params.design_speed)
+        return self._references
+
+    def evaluate(self) -> dict[str, Any]:
+        """Run the evaluation now; log it, and save the model if it is the best so far. Returns the row."""
+        from baselines.evaluate import run_episode, summarize
+
+        if self._env is None:
+            self._env = self.make_env()
+        env = self._env
+        refs = self.references(env)
+        policy = LivePolicy(self.model, self.normalizer)
+        results = [run_episode(env, policy, seed, k, refs[seed]) for k, seed in enumerate(self.seeds)]
+        summary = summarize(results)[0]
+        row = {
+            "timesteps": int(self.model.num_timesteps),
+            "wall_time_s": round(self.wall_time, 1),
+            "episodes": len(results),
+            "success_rate": summary["success_rate"],
+            "mean_time": summary["mean_time"],
+            "mean_t_ratio": summary["mean_t_ratio"],
+            "worst_t_ratio": summary["worst_t_ratio"],
+            "mean_energy_kj": summary["mean_energy_kj"],
+        }
+        score = score_of(row)
+        row["is_best"] = self.best_score is None or score > self.best_score
+        if row["is_best"]:
+            self.best_score = score
+            if self.save_best is not None:
+                self.save_best(self.model)
+        self.history.append(row)
+        self._write_log()
+        for key in ("success_rate", "mean_time", "mean_t_ratio", "worst_t_ratio", "mean_energy_kj"):
+            if row[key] is not None and math.isfinite(row[key]):
+                self.logger.record(f"eval/{key}", row[key])
+        self.logger.dump(self.model.num_timesteps)
+        if self.verbose:
+            print(f"eval @ {row['timesteps']:>9d} steps: success {100 * row['success_rate']:5.1f} %, "
+                  f"mean time {row['mean_time']:7.1f} s, mean t/t* {row['mean_t_ratio']:.3f}, "
+                  f"worst t/t* {row['worst_t_ratio']:.3f}" + ("  (new best)" if row["is_best"] else ""),
+                  flush=True)
+        return row
+
+    def _write_log(self) -> None:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(EVAL_FIELDS))
+        writer.writeheader()
+        for row in self.history:
+            writer.writerow({k: _clean(row.get(k)) for k in EVAL_FIELDS})
+        atomic_write_text(self.log_path / "evaluations.csv", buf.getvalue())
+        payload = {"seeds": self.seeds, "evaluations": [{k: _clean(v) for k, v in r.items()} for r in self.history]}
+        atomic_write_text(self.log_path / "evaluations.json", json.dumps(payload, indent=1) + "\n")
+
+    def _on_training_end(self) -> None:
+        pass
+
+    def close(self) -> None:
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
+class PeriodicCallback(BaseCallback):
+    """Call ``fn(model)`` whenever the step count crosses a multiple of ``freq`` environment steps."""
+
+    def __init__(self, freq: int, fn: Callable[[Any], None]) -> None:
+        super().__init__(0)
+        if freq < 1:
+            raise ValueError(f"freq must be a positive number of environment steps, got {freq!r}")
+        self.freq = int(freq)
+        self.fn = fn
+        self._next: int | None = None
+
+    def _on_training_start(self) -> None:
+        self._next = (self.num_timesteps // self.freq + 1) * self.freq
+
+    def _on_step(self) -> bool:
+        if self._next is not None and self.num_timesteps >= self._next:
+            self._next = (self.num_timesteps // self.freq + 1) * self.freq
+            self.fn(self.model)
+        return True

@@ -1,0 +1,499 @@
+"""``auv-train``: an algorithm, an env id and a hyperparameter file in; a self-describing run folder out.
+
+::
+
+    auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --timesteps 200000 --seed 0 \\
+              --n-envs 2 --out runs/vp3-ppo [--hyperparams FILE] [--env-kwargs k=v ...] [--tensorboard]
+    auv-train --resume runs/vp3-ppo [--timesteps N]
+
+Run folder (every file written atomically; a checkpoint folder appears whole or not at all)::
+
+    RUN/config.json          algo, env id, scenario, env_kwargs, resolved hyperparameters, seed, timesteps,
+                             n_envs, evaluation seeds, versions, status
+    RUN/command.txt          the exact command line of every invocation (first line: the one that made it)
+    RUN/best_model.zip       best model by evaluation  } what ``ModelPolicy(RUN)`` / ``model:RUN`` loads
+    RUN/vecnormalize.pkl     its normalisation stats   } (when normalising)
+    RUN/final/final_model.zip, RUN/final/vecnormalize.pkl    the model at the end of training
+    RUN/checkpoints/<steps>/model.zip, vecnormalize.pkl, replay_buffer.pkl, config.json, state.json
+    RUN/evaluations.csv, RUN/evaluations.json                 the evaluation log
+    RUN/tb/                  TensorBoard events (with --tensorboard)
+
+Ctrl-C (SIGINT) or SIGTERM saves a checkpoint and exits (status 130 / 143); ``--resume RUN`` continues from
+the newest checkpoint with the step count running on (and the replay buffer and normalisation statistics
+restored), until the run's total ``--timesteps``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import platform
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "build_parser", "TrainingSetupError", "latest_checkpoint", "HYPERPARAMS_DIR"]
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+OFF_POLICY = ("sac", "td3")
+
+
+class TrainingSetupError(ValueError):
+    """A bad command line, hyperparameter file, env option or run folder (reported before training starts)."""
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C."""
+
+
+# -- small helpers --------------------------------------------------------------------------------------------
+def _positive_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}")
+        return value
+    return parse
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be a non-negative integer, got {text!r}")
+    return value
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import numpy
+    import stable_baselines3
+    import torch
+
+    import auv_current_env
+
+    out = {"python": platform.python_version(), "auv_current_env": auv_current_env.__version__,
+           "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+           "gymnasium": gymnasium.__version__, "numpy": numpy.__version__}
+    with contextlib.suppress(Exception):
+        repo = Path(__file__).resolve().parent.parent
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True,
+                                timeout=5, check=False).stdout.strip()
+        if commit:
+            out["git_commit"] = commit
+    return out
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    from auv_current_env.io import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
+
+
+def _append_command(run: Path, argv: list[str]) -> None:
+    from auv_current_env.io import atomic_write_text
+
+    path = run / "command.txt"
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    atomic_write_text(path, old + shlex.join(["auv-train", *argv]) + "\n")
+
+
+def latest_checkpoint(run: str | os.PathLike) -> Path | None:
+    """The newest complete checkpoint folder of a run (``RUN/checkpoints/<steps>/``), or None."""
+    folder = Path(run) / "checkpoints"
+    if not folder.is_dir():
+        return None
+    done = [p for p in folder.iterdir() if p.is_dir() and p.name.isdigit() and (p / "model.zip").exists()]
+    return max(done, key=lambda p: int(p.name)) if done else None
+
+
+# -- the command line -----------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="auv-train", description="Train a stable-baselines3 agent on an auv-current-env scenario.",
+        epilog="Example: auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --timesteps 200000 "
+               "--out runs/vp3-ppo")
+    p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
+    p.add_argument("--env", help="registered env id, e.g. auv_current_env/R2D4-VortexPair3-v0")
+    p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
+                   help="env options (Python literals), laid over the hyperparameter file's env_kwargs")
+    p.add_argument("--timesteps", type=_positive_int("--timesteps"),
+                   help="total environment steps of the run (default: the file's n_timesteps)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed (default: %(default)s)")
+    p.add_argument("--n-envs", type=_positive_int("--n-envs"), help="parallel envs (default: the file's n_envs)")
+    p.add_argument("--vec-env", choices=("auto", "dummy", "subproc", "native"), default="auto",
+                   help="how to run the parallel envs: auto = the package's native vector env when it exists, "
+                        "else subprocesses when --n-envs > 1 (default: %(default)s)")
+    p.add_argument("--hyperparams", help="hyperparameter YAML (default: agents/hyperparams/<algo>.yml)")
+    p.add_argument("--out", help="the run folder to create")
+    p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its newest checkpoint")
+    p.add_argument("--tensorboard", action="store_true", help="log to RUN/tb for TensorBoard")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity (default: 0)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    try:
+        setup = prepare(args, argv)
+    except TrainingSetupError as exc:
+        print(f"auv-train: error: {exc}", file=sys.stderr)
+        return 2
+    return run(setup)
+
+
+# -- setup ----------------------------------------------------------------------------------------------------
+def _check_env_id(env_id: str) -> None:
+    import difflib
+
+    import gymnasium as gym
+
+    import auv_current_env  # noqa: F401  (registers the ids)
+
+    if env_id not in gym.registry:
+        ours = [k for k in gym.registry if k.startswith("auv_current_env/")]
+        close = difflib.get_close_matches(env_id, ours, n=1, cutoff=0.4)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise TrainingSetupError(f"--env: unknown env id {env_id!r}{hint} (registered: {', '.join(sorted(ours))})")
+
+
+def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
+    """Validate the command line into a resolved setup (raises :class:`TrainingSetupError`)."""
+    from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams
+    from baselines.cli import parse_env_kwargs
+
+    if args.resume:
+        run = Path(args.resume)
+        cfg_path = run / "config.json"
+        if not cfg_path.exists():
+            raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
+        config = json.loads(cfg_path.read_text(encoding="utf-8"))
+        for flag, key in (("algo", "algo"), ("env", "env_id")):
+            given = getattr(args, flag)
+            if given is not None and given != config[key]:
+                raise TrainingSetupError(f"--{flag} {given!r} differs from the run's {config[key]!r}; "
+                                         f"a resumed run keeps its configuration")
+        for flag in ("hyperparams", "env_kwargs", "n_envs", "out"):
+            if getattr(args, flag):
+                raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
+                                         f"(the run keeps its configuration; start a new run instead)")
+        checkpoint = latest_checkpoint(run)
+        if checkpoint is None:
+            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from")
+        if args.timesteps:
+            config["timesteps"] = args.timesteps
+        return {"run": run, "config": config, "checkpoint": checkpoint, "args": args, "argv": argv}
+
+    for flag in ("algo", "env", "out"):
+        if not getattr(args, flag):
+            raise TrainingSetupError(f"--{flag} is required (unless --resume RUN)")
+    _check_env_id(args.env)
+    try:
+        env_kwargs_cli = parse_env_kwargs(args.env_kwargs)
+    except ValueError as exc:
+        raise TrainingSetupError(str(exc)) from exc
+    hp_file = Path(args.hyperparams) if args.hyperparams else HYPERPARAMS_DIR / f"{args.algo}.yml"
+    try:
+        table = load_hyperparams(hp_file)
+        hp = resolve_hyperparams(table, args.env, args.algo, source=str(hp_file))
+    except HyperparameterError as exc:
+        raise TrainingSetupError(str(exc)) from exc
+    env_kwargs = {**hp.pop("env_kwargs"), **env_kwargs_cli}
+    if "scenario" in env_kwargs and args.env != _generic_id():
+        raise TrainingSetupError(f"--env {args.env} fixes its scenario; pass scenario=... only with "
+                                 f"--env {_generic_id()}")
+    n_envs = args.n_envs or hp["n_envs"]
+    hp["n_envs"] = n_envs
+    timesteps = args.timesteps or hp["n_timesteps"]
+    # Build one env now so a bad env option fails here, with the env's own message.
+    import gymnasium as gym
+
+    from auv_current_env.scenarios import get_factory
+
+    try:
+        probe = gym.make(args.env, **env_kwargs)
+        scenario_spec = probe.unwrapped.config.scenario
+        scenario = probe.unwrapped.scenario.name if not isinstance(scenario_spec, str) else scenario_spec
+        randomized = bool(get_factory(scenario_spec).randomized)
+        probe.close()
+    except (ValueError, TypeError) as exc:
+        raise TrainingSetupError(f"--env-kwargs / env_kwargs: {exc}") from exc
+    # ModelPolicy lays env_kwargs over the scenario it is evaluated on: the scenario is kept apart.
+    env_kwargs.pop("scenario", None)
+    run = Path(args.out)
+    if (run / "config.json").exists():
+        raise TrainingSetupError(f"--out: {str(run)!r} already holds a run; pick a new folder or --resume it")
+    eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"]))
+    if randomized and hp["eval_seed"] < args.seed + 1000 * n_envs:
+        raise TrainingSetupError(
+            f"eval_seed ({hp['eval_seed']}) must be >= seed + 1000 * n_envs ({args.seed + 1000 * n_envs}) so the "
+            f"evaluation fields of a random scenario stay disjoint from the training ones")
+    config = {
+        "algo": args.algo, "env_id": args.env, "scenario": scenario, "env_kwargs": env_kwargs,
+        "hyperparameters": hp, "hyperparams_file": str(hp_file), "seed": args.seed, "timesteps": timesteps,
+        "n_envs": n_envs, "randomized_scenario": randomized, "eval_seeds": eval_seeds,
+        "versions": _versions(), "status": "created",
+    }
+    return {"run": run, "config": config, "checkpoint": None, "args": args, "argv": argv}
+
+
+def _generic_id() -> str:
+    import auv_current_env
+
+    return auv_current_env.GENERIC_ENV_ID
+
+
+# -- environments ---------------------------------------------------------------------------------------------
+def _make_kwargs(config: dict[str, Any]) -> dict[str, Any]:
+    kwargs = dict(config["env_kwargs"])
+    if config["env_id"] == _generic_id():
+        kwargs["scenario"] = config["scenario"]
+    return kwargs
+
+
+def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
+    def make():
+        import gymnasium as gym
+        from stable_baselines3.common.monitor import Monitor
+
+        import auv_current_env  # noqa: F401  (registers the ids in a fresh worker)
+
+        if in_subprocess:
+            # Ctrl-C reaches the whole process group: let the trainer handle it, not the workers.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return Monitor(gym.make(env_id, **kwargs), info_keywords=("is_success",))
+    return make
+
+
+def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int, seed: int):
+    """The package's native batched env as an SB3 VecEnv, when it exists (None otherwise)."""
+    try:
+        from auv_current_env import vector  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    maker = getattr(vector, "make_sb3_vec_env", None)
+    if maker is None:
+        return None
+    return maker(env_id, n_envs=n_envs, seed=seed, **kwargs)
+
+
+def build_vec_env(config: dict[str, Any], kind: str, seed: int):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    n = config["n_envs"]
+    kwargs = _make_kwargs(config)
+    if kind in ("auto", "native"):
+        venv = _native_vec_env(config["env_id"], kwargs, n, seed)
+        if venv is not None:
+            return VecMonitor(venv, info_keywords=("is_success",))
+        if kind == "native":
+            raise TrainingSetupError("--vec-env native: auv_current_env.vector.make_sb3_vec_env is not available")
+        kind = "subproc" if n > 1 else "dummy"
+    if kind == "subproc":
+        venv = SubprocVecEnv([_env_factory(config["env_id"], kwargs, True) for _ in range(n)],
+                             start_method="fork")
+    else:
+        venv = DummyVecEnv([_env_factory(config["env_id"], kwargs, False) for _ in range(n)])
+    venv.seed(seed)
+    return venv
+
+
+# -- saving ---------------------------------------------------------------------------------------------------
+def _save_model(model, path: Path) -> None:
+    from auv_current_env.io import atomic_path
+
+    with atomic_path(path) as tmp:
+        model.save(str(tmp))
+
+
+def _save_vecnorm(vecnorm, path: Path) -> None:
+    from auv_current_env.io import atomic_path
+
+    if vecnorm is None:
+        return
+    with atomic_path(path) as tmp:
+        vecnorm.save(str(tmp))
+
+
+class RunFolder:
+    """Writes the files of one run folder."""
+
+    def __init__(self, run: Path, config: dict[str, Any]) -> None:
+        self.run = run
+        self.config = config
+        self.vecnorm = None
+
+    def write_config(self) -> None:
+        _write_json(self.run / "config.json", self.config)
+
+    def save_best(self, model) -> None:
+        # The stats first: a crash between the two leaves the previous best model with newer stats for a
+        # moment; the model is what ModelPolicy looks for first.
+        _save_vecnorm(self.vecnorm, self.run / "vecnormalize.pkl")
+        _save_model(model, self.run / "best_model.zip")
+
+    def save_final(self, model) -> None:
+        final = self.run / "final"
+        final.mkdir(parents=True, exist_ok=True)
+        _save_vecnorm(self.vecnorm, final / "vecnormalize.pkl")
+        _save_model(model, final / "final_model.zip")
+
+    def save_checkpoint(self, model, state: dict[str, Any]) -> Path:
+        """Write ``checkpoints/<steps>/`` into a temporary folder and rename it into place."""
+        hp = self.config["hyperparameters"]
+        folder = self.run / "checkpoints"
+        folder.mkdir(parents=True, exist_ok=True)
+        steps = int(model.num_timesteps)
+        final = folder / f"{steps:012d}"
+        tmp = folder / f".tmp-{steps:012d}-{os.getpid()}"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        model.save(str(tmp / "model.zip"))
+        if self.vecnorm is not None:
+            self.vecnorm.save(str(tmp / "vecnormalize.pkl"))
+        if self.config["algo"] in OFF_POLICY and hp.get("save_replay_buffer", True):
+            model.save_replay_buffer(str(tmp / "replay_buffer.pkl"))
+        _write_json(tmp / "config.json", self.config)
+        _write_json(tmp / "state.json", {**state, "num_timesteps": steps})
+        for f in tmp.iterdir():
+            with open(f, "rb") as fh:
+                os.fsync(fh.fileno())
+        if final.exists():
+            shutil.rmtree(final)
+        os.rename(tmp, final)
+        for old in sorted((p for p in folder.iterdir() if p.is_dir() and p.name.isdigit()),
+                          key=lambda p: int(p.name))[:-hp.get("keep_checkpoints", 2)]:
+            shutil.rmtree(old, ignore_errors=True)
+        return final
+
+
+# -- training -------------------------------------------------------------------------------------------------
+def run(setup: dict[str, Any]) -> int:
+    import gymnasium as gym
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.callbacks import PeriodicCallback, ReferenceEvalCallback
+    from agents.config import build_algo_kwargs, normalize_kwargs
+
+    args, config, run_dir, checkpoint = setup["args"], setup["config"], setup["run"], setup["checkpoint"]
+    hp = config["hyperparameters"]
+    algo_cls = getattr(sb3, config["algo"].upper())
+    run_dir.mkdir(parents=True, exist_ok=True)
+    folder = RunFolder(run_dir, config)
+    _append_command(run_dir, setup["argv"])
+
+    state: dict[str, Any] = {"resumes": 0, "wall_time_s": 0.0}
+    history: list[dict[str, Any]] = []
+    if checkpoint is not None:
+        state = json.loads((checkpoint / "state.json").read_text(encoding="utf-8"))
+        state["resumes"] = int(state.get("resumes", 0)) + 1
+        log = run_dir / "evaluations.json"
+        if log.exists():
+            # All of it, also evaluations after the checkpoint: best_model.zip may come from one of them.
+            history = json.loads(log.read_text(encoding="utf-8"))["evaluations"]
+    # Each (re)start seeds its training envs afresh, on seeds that never reach the evaluation seeds.
+    train_seed = config["seed"] + config["n_envs"] * state["resumes"]
+    venv = build_vec_env(config, args.vec_env, train_seed)
+    norm = normalize_kwargs(hp["normalize"])
+    if norm is not None:
+        if checkpoint is not None and (checkpoint / "vecnormalize.pkl").exists():
+            venv = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), venv)
+            venv.training = True
+        else:
+            venv = VecNormalize(venv, **{"gamma": hp.get("gamma", 0.99), **norm})
+        folder.vecnorm = venv
+    tb = str(run_dir / "tb") if args.tensorboard else None
+    if checkpoint is None:
+        kwargs = build_algo_kwargs(hp, config["algo"], int(venv.action_space.shape[0]))
+        try:
+            model = algo_cls(hp["policy"], venv, seed=config["seed"], verbose=args.verbose, device="cpu",
+                             tensorboard_log=tb, **kwargs)
+        except (ValueError, TypeError, AssertionError) as exc:
+            venv.close()
+            print(f"auv-train: error: the hyperparameters do not fit {config['algo']}: {exc}", file=sys.stderr)
+            return 2
+    else:
+        model = algo_cls.load(str(checkpoint / "model.zip"), env=venv, device="cpu", tensorboard_log=tb,
+                              verbose=args.verbose)
+        if (checkpoint / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(str(checkpoint / "replay_buffer.pkl"))
+        print(f"resuming {run_dir} from {checkpoint.name} ({model.num_timesteps} steps)", flush=True)
+    config["status"] = "training"
+    folder.write_config()
+
+    def make_eval_env():
+        return gym.make(config["env_id"], **_make_kwargs(config))
+
+    eval_cb = ReferenceEvalCallback(make_eval_env, config["eval_seeds"], hp["eval_freq"], run_dir,
+                                    save_best=folder.save_best, normalizer=folder.vecnorm, history=history,
+                                    wall_time_offset=float(state.get("wall_time_s", 0.0)), verbose=1)
+    t_start = time.monotonic()
+
+    def checkpoint_now(model_) -> Path:
+        wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
+        return folder.save_checkpoint(model_, {"resumes": state["resumes"], "wall_time_s": round(wall, 1)})
+
+    callbacks = CallbackList([PeriodicCallback(hp["checkpoint_freq"], checkpoint_now), eval_cb])
+    remaining = int(config["timesteps"]) - int(model.num_timesteps)
+    if remaining <= 0:
+        print(f"{run_dir}: already at {model.num_timesteps} of {config['timesteps']} steps; nothing to do")
+        venv.close()
+        return 0
+
+    def on_term(signum, frame):
+        raise _Terminated()
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    status = 0
+    try:
+        model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=checkpoint is None,
+                    progress_bar=not args.no_progress, tb_log_name="tb")
+    except KeyboardInterrupt as exc:
+        # Ignore a second signal while the checkpoint is written.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        path = checkpoint_now(model)
+        status = 143 if isinstance(exc, _Terminated) else 130
+        config["status"] = f"interrupted at {model.num_timesteps} steps"
+        folder.write_config()
+        print(f"\ninterrupted: checkpoint saved to {path}; continue with: auv-train --resume {run_dir}",
+              file=sys.stderr, flush=True)
+    else:
+        checkpoint_now(model)
+        folder.save_final(model)
+        eval_cb.evaluate()
+        if not (run_dir / "best_model.zip").exists():
+            folder.save_best(model)
+        wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
+        config["status"] = "completed"
+        config["wall_time_s"] = round(wall, 1)
+        config["trained_timesteps"] = int(model.num_timesteps)
+        folder.write_config()
+        print(f"done: {model.num_timesteps} steps in {wall:.0f} s; best model {run_dir / 'best_model.zip'}",
+              flush=True)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        eval_cb.close()
+        venv.close()
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

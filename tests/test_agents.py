@@ -1,0 +1,311 @@
+"""The training pipeline (agents/): hyperparameter validation, the CLI, run folders, resume, kill-safety, and
+the shipped pretrained models.
+
+The training runs here are smoke runs (a few hundred steps on a 200 m test crossing with a coarse physics step)
+that check the plumbing, not learning; learning is measured by the runs documented in docs/results.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams  # noqa: E402
+from agents.train import HYPERPARAMS_DIR, latest_checkpoint, main  # noqa: E402
+from baselines.evaluate import evaluate  # noqa: E402
+from baselines.policies import ModelPolicy  # noqa: E402
+
+GENERIC = "auv_current_env/R2D4-v0"
+REPO = Path(__file__).resolve().parent.parent
+PRETRAINED = REPO / "agents" / "pretrained"
+
+SCENARIO = """\
+name: short-crossing
+description: 200 m across a 0.3 m/s cross current (test scenario)
+field: {type: uniform, u: 0.0, v: 0.3}
+start: [-100, 0]
+goal: [100, 0]
+bounds: [-300, 300, -300, 300]
+time_limit: 400
+"""
+
+# Tiny networks, short rollouts, a coarse physics step: the plumbing, fast.
+HYPERPARAMS = """\
+default:
+  env_kwargs: {action_mode: heading-los, physics_dt: 0.5, control_period: 5.0}
+  normalize: true
+  eval_freq: 100
+  eval_episodes: 1
+  checkpoint_freq: 100
+  policy_kwargs: {net_arch: [16]}
+"""
+ALGO_EXTRA = {
+    "ppo": "  n_steps: 64\n  batch_size: 32\n  n_epochs: 2\n  policy_kwargs: {net_arch: [16], log_std_init: -2.0}\n",
+    "sac": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n",
+    "td3": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n"
+           "  action_noise: {type: normal, sigma: 0.05}\n",
+}
+
+
+@pytest.fixture()
+def scenario_file(tmp_path: Path) -> Path:
+    path = tmp_path / "short.yml"
+    path.write_text(SCENARIO, encoding="utf-8")
+    return path
+
+
+def hyperparams_file(tmp_path: Path, algo: str, extra: str = "") -> Path:
+    path = tmp_path / f"{algo}.yml"
+    path.write_text(HYPERPARAMS + ALGO_EXTRA[algo] + extra, encoding="utf-8")
+    return path
+
+
+def train_args(algo, scenario_file, hp, out, timesteps=200, *extra):
+    return ["--algo", algo, "--env", GENERIC, "--env-kwargs", f"scenario={str(scenario_file)!r}",
+            "--timesteps", str(timesteps), "--hyperparams", str(hp), "--out", str(out), "--no-progress", *extra]
+
+
+# -- hyperparameter files ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_shipped_hyperparameter_files_resolve_for_every_entry(algo):
+    table = load_hyperparams(HYPERPARAMS_DIR / f"{algo}.yml")
+    assert "default" in table
+    for env_id in table:
+        hp = resolve_hyperparams(table, env_id, algo)
+        assert hp["policy"] == "MlpPolicy"
+        assert hp["eval_episodes"] >= 1
+
+
+def test_unknown_key_fails_naming_it_and_the_closest_valid_one(tmp_path):
+    path = tmp_path / "bad.yml"
+    path.write_text("default:\n  learning_rat: 0.001\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match=r"unknown hyperparameter 'learning_rat'.*did you mean "
+                                                  r"'learning_rate'"):
+        resolve_hyperparams(load_hyperparams(path), GENERIC, "ppo")
+
+
+def test_unknown_key_through_the_cli_exits_2_with_the_message(tmp_path, scenario_file, capsys):
+    path = tmp_path / "bad.yml"
+    path.write_text(f"{GENERIC}:\n  n_step: 64\n", encoding="utf-8")
+    assert main(train_args("ppo", scenario_file, path, tmp_path / "run")) == 2
+    err = capsys.readouterr().err
+    assert "unknown hyperparameter 'n_step'" in err and "did you mean 'n_steps'" in err
+    assert not (tmp_path / "run" / "config.json").exists()
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    ("gamma: 1.5", "gamma must be a number in (0, 1]"),
+    ("n_steps: -8", "n_steps must be a positive integer"),
+    ("batch_size: 64.0", "batch_size must be a positive integer"),
+    ("learning_rate: fast", "learning_rate must be a number > 0 or 'lin_<number>'"),
+    ("policy_kwargs: {activation_fn: tanhh}", "did you mean 'tanh'"),
+    ("policy_kwargs: {net_arch: '64'}", "net_arch must be a list of layer widths"),
+    ("policy_kwargs: {net_arc: [64]}", "unknown policy_kwargs key 'net_arc'"),
+    ("normalize: {norm_ob: true}", "unknown normalize option 'norm_ob'"),
+    ("normalize: 'yes'", "normalize must be true, false or a mapping"),
+    ("ent_coef: auto", "ent_coef must be a number >= 0"),   # 'auto' is SAC's, not PPO's
+])
+def test_bad_values_fail_clearly(tmp_path, entry, message):
+    path = tmp_path / "bad.yml"
+    path.write_text(f"default:\n  {entry}\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError) as info:
+        resolve_hyperparams(load_hyperparams(path), GENERIC, "ppo")
+    assert message in str(info.value)
+
+
+def test_sac_accepts_auto_entropy_and_td3_rejects_unknown_noise(tmp_path):
+    path = tmp_path / "ok.yml"
+    path.write_text("default:\n  ent_coef: auto_0.1\n  train_freq: [1, episode]\n", encoding="utf-8")
+    assert resolve_hyperparams(load_hyperparams(path), GENERIC, "sac")["ent_coef"] == "auto_0.1"
+    path.write_text("default:\n  action_noise: {type: pink, sigma: 0.1}\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match="action_noise must be null or a mapping"):
+        resolve_hyperparams(load_hyperparams(path), GENERIC, "td3")
+
+
+def test_yaml_that_is_not_a_mapping_fails(tmp_path):
+    path = tmp_path / "list.yml"
+    path.write_text("- a\n- b\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match="must map env ids"):
+        load_hyperparams(path)
+
+
+# -- command line -----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--algo", "ppo", "--env", "auv_current_env/R2D4-VortexPiar3-v0", "--out", "X"],
+     "did you mean 'auv_current_env/R2D4-VortexPair3-v0'"),
+    (["--algo", "ppo", "--env", GENERIC, "--env-kwargs", "goal_radus=3", "--out", "X"],
+     "did you mean 'goal_radius'"),
+    (["--algo", "ppo", "--env", GENERIC, "--env-kwargs", "action_mode=sideways", "--out", "X"],
+     "action_mode must be one of"),
+    (["--algo", "ppo", "--env", GENERIC, "--env-kwargs", "noequals", "--out", "X"], "key=value"),
+    (["--algo", "ppo", "--env", GENERIC], "--out is required"),
+    (["--algo", "ppo", "--env", "auv_current_env/R2D4-Shear-v0", "--env-kwargs", "scenario=uniform", "--out", "X"],
+     "fixes its scenario"),
+    (["--resume", "no/such/run"], "is not a run folder"),
+    (["--algo", "ppo", "--env", "auv_current_env/R2D4-RandomEddies-v0", "--hyperparams", "{hp}", "--out", "X"],
+     "disjoint from the training ones"),
+])
+def test_bad_cli_values_exit_2_with_a_clear_message(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    hp = tmp_path / "hp.yml"
+    hp.write_text("default:\n  eval_seed: 3\n", encoding="utf-8")
+    assert main([a.replace("{hp}", str(hp)) for a in argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--algo", "a2c"], "invalid choice: 'a2c'"),
+    (["--timesteps", "-5"], "--timesteps must be a positive integer, got '-5'"),
+    (["--n-envs", "two"], "--n-envs must be a positive integer, got 'two'"),
+    (["--seed", "-1"], "--seed must be a non-negative integer"),
+])
+def test_bad_argument_types_are_argparse_errors(capsys, argv, message):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+# -- training, saving, loading, evaluating ---------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_short_training_run_saves_loads_and_evaluates(tmp_path, scenario_file, algo):
+    run = tmp_path / "run"
+    hp = hyperparams_file(tmp_path, algo)
+    assert main(train_args(algo, scenario_file, hp, run, 200)) == 0
+    for name in ("config.json", "command.txt", "best_model.zip", "vecnormalize.pkl", "final/final_model.zip",
+                 "final/vecnormalize.pkl", "evaluations.csv", "evaluations.json"):
+        assert (run / name).is_file(), name
+    config = json.loads((run / "config.json").read_text())
+    assert config["algo"] == algo and config["env_id"] == GENERIC and config["scenario"] == str(scenario_file)
+    assert "scenario" not in config["env_kwargs"]   # ModelPolicy lays env_kwargs over the evaluated scenario
+    assert config["env_kwargs"]["action_mode"] == "heading-los"
+    assert config["status"] == "completed" and config["trained_timesteps"] >= 200
+    assert {"stable_baselines3", "torch", "auv_current_env"} <= set(config["versions"])
+    assert (run / "command.txt").read_text().startswith("auv-train --algo " + algo)
+    log = json.loads((run / "evaluations.json").read_text())["evaluations"]
+    assert [r["timesteps"] for r in log][:2] == [100, 200]
+    assert sum(r["is_best"] for r in log) >= 1
+    ckpt = latest_checkpoint(run)
+    assert ckpt is not None and int(ckpt.name) == config["trained_timesteps"]
+    assert (ckpt / "replay_buffer.pkl").exists() == (algo != "ppo")
+    # Through the evaluator, as `auv-eval evaluate --policies model:RUN` flies it.
+    policy = ModelPolicy(run)
+    assert policy.algo == algo.upper() and policy.obs_rms is not None
+    assert policy.env_overrides["control_period"] == 5.0
+    ev = evaluate(str(scenario_file), [policy], episodes=1, progress=False)
+    [row] = ev.summary()
+    # heading-los starts near pure pursuit, which crosses this field: the smoke agent arrives.
+    assert row["success_rate"] == 1.0 and 0.9 < row["mean_t_ratio"] < 1.5
+
+
+def test_resume_continues_the_step_count(tmp_path, scenario_file):
+    run = tmp_path / "run"
+    hp = hyperparams_file(tmp_path, "ppo")
+    assert main(train_args("ppo", scenario_file, hp, run, 128)) == 0
+    first = latest_checkpoint(run)
+    assert int(first.name) == 128
+    assert main(["--resume", str(run), "--timesteps", "256", "--no-progress"]) == 0
+    last = latest_checkpoint(run)
+    assert int(last.name) == 256
+    state = json.loads((last / "state.json").read_text())
+    assert state["resumes"] == 1 and state["num_timesteps"] == 256
+    log = json.loads((run / "evaluations.json").read_text())["evaluations"]
+    steps = [r["timesteps"] for r in log]
+    assert steps == sorted(steps) and steps[-1] == 256 and 100 in steps and 200 in steps
+    from stable_baselines3 import PPO
+
+    assert PPO.load(str(run / "final" / "final_model.zip"), device="cpu").num_timesteps == 256
+    assert (run / "command.txt").read_text().splitlines()[1].startswith("auv-train --resume")
+    # A finished run resumes to nothing; a run folder cannot be created twice.
+    assert main(["--resume", str(run), "--no-progress"]) == 0
+    assert main(train_args("ppo", scenario_file, hp, run, 128)) == 2
+
+
+def _spawn_training(tmp_path, scenario_file, algo, timesteps, checkpoint_freq):
+    run = tmp_path / "run"
+    hp = hyperparams_file(tmp_path, algo, f"  checkpoint_freq: {checkpoint_freq}\n  eval_freq: 100000\n")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "agents.train",
+                             *train_args(algo, scenario_file, hp, run, timesteps)],
+                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return run, proc
+
+
+def _wait_for_checkpoint(run: Path, proc: subprocess.Popen, minimum: int, timeout: float = 60.0) -> Path:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ckpt = latest_checkpoint(run)
+        if ckpt is not None and int(ckpt.name) >= minimum:
+            return ckpt
+        if proc.poll() is not None:
+            raise AssertionError(f"training ended early ({proc.returncode}): {proc.stderr.read()}")
+        time.sleep(0.1)
+    proc.kill()
+    raise AssertionError("no checkpoint appeared in time")
+
+
+def test_sigkill_leaves_a_loadable_last_checkpoint_that_resumes(tmp_path, scenario_file):
+    run, proc = _spawn_training(tmp_path, scenario_file, "sac", 100_000, 40)
+    try:
+        _wait_for_checkpoint(run, proc, 80)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    ckpt = latest_checkpoint(run)
+    assert {p.name for p in ckpt.iterdir()} == {"model.zip", "vecnormalize.pkl", "replay_buffer.pkl",
+                                                "config.json", "state.json"}
+    policy = ModelPolicy(ckpt)  # self-contained: config.json and vecnormalize.pkl beside the model
+    assert policy.algo == "SAC" and policy.obs_rms is not None
+    steps = int(ckpt.name)
+    assert policy.model.num_timesteps == steps
+    total = steps + 40
+    assert main(["--resume", str(run), "--timesteps", str(total), "--no-progress"]) == 0
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    assert SAC.load(str(run / "final" / "final_model.zip"), device="cpu").num_timesteps == total
+    # The replay buffer came back on resume: it holds the transitions from before the kill too, not only the
+    # 40 after it. (One fewer than the steps: SB3 calls callbacks, so the checkpoint, before it stores the
+    # step's transition.)
+    assert load_from_pkl(str(latest_checkpoint(run) / "replay_buffer.pkl")).size() == total - 1
+
+
+def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path, scenario_file):
+    run, proc = _spawn_training(tmp_path, scenario_file, "ppo", 100_000, 64)
+    try:
+        _wait_for_checkpoint(run, proc, 64)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "checkpoint saved" in err and "--resume" in err
+    config = json.loads((run / "config.json").read_text())
+    assert config["status"].startswith("interrupted at")
+    steps = int(config["status"].split()[2])
+    assert int(latest_checkpoint(run).name) == steps
+
+
+# -- shipped models ----------------------------------------------------------------------------------------------
+PRETRAINED_RUNS = sorted(p for p in PRETRAINED.glob("*") if (p / "config.json").exists()) \
+    if PRETRAINED.is_dir() else []
+
+
+@pytest.mark.parametrize("folder", PRETRAINED_RUNS, ids=[p.name for p in PRETRAINED_RUNS])
+def test_pretrained_model_loads_and_reaches_the_goal(folder):
+    config = json.loads((folder / "config.json").read_text())
+    size = sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
+    assert size < 5_000_000, f"{folder.name} ships {size / 1e6:.1f} MB"
+    policy = ModelPolicy(folder)
+    ev = evaluate(config["scenario"], [policy], episodes=1, seed=config.get("test_seed", 2_000_000),
+                  progress=False, with_reference=False)
+    assert ev.summary()[0]["success_rate"] == 1.0
