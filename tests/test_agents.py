@@ -207,6 +207,26 @@ def test_short_training_run_saves_loads_and_evaluates(tmp_path, scenario_file, a
     assert row["success_rate"] == 1.0 and 0.9 < row["mean_t_ratio"] < 1.5
 
 
+def test_export_and_learning_curve_of_a_run(tmp_path, scenario_file):
+    from agents.export import export_run
+    from agents.plot import plot_runs, read_log
+
+    run = tmp_path / "run"
+    assert main(train_args("ppo", scenario_file, hyperparams_file(tmp_path, "ppo"), run, 128)) == 0
+    shipped = export_run(run, tmp_path / "shipped", drop=("physics_dt",), test_seed=7)
+    assert {p.name for p in shipped.iterdir()} == {"best_model.zip", "vecnormalize.pkl", "config.json"}
+    config = json.loads((shipped / "config.json").read_text())
+    assert "physics_dt" not in config["env_kwargs"] and config["training_env_kwargs"]["physics_dt"] == 0.5
+    assert config["test_seed"] == 7 and config["best_evaluation"]["is_best"]
+    policy = ModelPolicy(shipped)
+    assert "physics_dt" not in policy.env_overrides and policy.obs_rms is not None
+    with pytest.raises(ValueError, match="not among the run's env_kwargs"):
+        export_run(run, tmp_path / "other", drop=("goal_radius",))
+    assert read_log(run)["timesteps"] == [100.0, 128.0]
+    png = plot_runs([run], tmp_path / "curve.png", baselines={"pn": 1.1}, target=1.05)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_resume_continues_the_step_count(tmp_path, scenario_file):
     run = tmp_path / "run"
     hp = hyperparams_file(tmp_path, "ppo")

@@ -21,15 +21,23 @@ default:
   checkpoint_freq: 10000
 
 auv_current_env/R2D4-VortexPair3-v0:
-  # One fixed field: a coarse control period keeps the horizon short (heading held 10 s, autopilot inside).
-  env_kwargs: {action_mode: heading-los, control_period: 10.0}
+  # One fixed field: a coarse control period keeps the horizon short (heading held 10 s, autopilot inside);
+  # physics_dt 0.5 s trains 5x faster and changes PN's arrival time by < 0.1 s (614.24 vs 614.26 s at 0.25 s).
+  n_timesteps: 150000
+  env_kwargs: {action_mode: heading-los, control_period: 10.0, physics_dt: 0.5}
   n_steps: 256
   batch_size: 64
   gamma: 0.99
+  eval_freq: 5000
 
 auv_current_env/R2D4-RandomEddies-v0:
-  env_kwargs: {action_mode: heading-los, control_period: 10.0, current_patch: 3, patch_spacing: 100.0}
-  n_steps: 256
-  batch_size: 64
+  # A new field every episode: the agent sees it through a 5 x 5 patch of current samples 100 m apart
+  # (400 m across, about two eddy core radii), evaluated on 20 held-out fields (seeds 1000000..1000019).
+  n_timesteps: 200000
+  env_kwargs: {action_mode: heading-los, control_period: 10.0, physics_dt: 0.5, current_patch: 5,
+               patch_spacing: 100.0}
+  n_steps: 512
+  batch_size: 128
   gamma: 0.99
+  eval_freq: 10000
   eval_episodes: 20
