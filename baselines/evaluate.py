@@ -14,7 +14,6 @@ an episode at the 5 m goal radius, about 3 s before the point, so a perfect flig
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import math
@@ -30,8 +29,9 @@ import numpy as np
 import auv_current_env  # noqa: F401  (registers the env ids)
 from auv_current_env.io import atomic_write_text
 from auv_current_env.scenarios import Scenario
-from baselines.optimal import OptimalSolution, solve_min_time
+from baselines.optimal import OptimalSolution
 from baselines.policies import Policy, make_policy
+from baselines.reference import field_fingerprint, reference_for
 
 __all__ = ["EpisodeResult", "Evaluation", "run_episode", "evaluate", "summarize", "markdown_table",
            "write_evaluation", "field_fingerprint", "reference_for"]
@@ -79,35 +79,6 @@ class Evaluation:
 
     def summary(self) -> list[dict[str, Any]]:
         return summarize(self.episodes)
-
-
-def field_fingerprint(scenario: Scenario) -> str:
-    """A digest identifying a scenario's field and geometry by its values (not by object identity)."""
-    rng = np.random.default_rng(12345)
-    b = scenario.bounds
-    x = rng.uniform(b[0], b[1], 48)
-    y = rng.uniform(b[2], b[3], 48)
-    h = hashlib.sha1()
-    for t in (0.0, 317.0, 1733.0):
-        for arr in (*scenario.field.velocity(x, y, t), *scenario.field.gradient(x, y, t)):
-            h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-    h.update(np.concatenate([scenario.start, scenario.goal, scenario.bounds]).tobytes())
-    return h.hexdigest()
-
-
-_REFERENCE_CACHE: dict[str, OptimalSolution] = {}
-
-
-def reference_for(scenario: Scenario, speed: float = 1.544) -> OptimalSolution:
-    """The minimum-time reference of a scenario, cached by :func:`field_fingerprint`."""
-    key = f"{field_fingerprint(scenario)}:{speed!r}"
-    sol = _REFERENCE_CACHE.get(key)
-    if sol is None:
-        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed)
-        if len(_REFERENCE_CACHE) >= 1024:
-            _REFERENCE_CACHE.clear()
-        _REFERENCE_CACHE[key] = sol
-    return sol
 
 
 def run_episode(env: gym.Env, policy: Policy, seed: int, episode: int = 0,

@@ -70,6 +70,7 @@ __all__ = [
     "pn_arrival_time",
     "tracking_arrival_time",
     "solve_min_time",
+    "refine_extremal",
     "shear_analytic",
     "shear_extremals",
     "uniform_analytic",
@@ -303,6 +304,7 @@ class OptimalSolution:
         but every one of them leaves valid water (listed in ``rejected``; ``time = inf``, no path) -- the
         true optimum then runs along the coast, which (2.21) alone does not describe. ``"aren"``: method
         "aren", the paper's unverified pick (least miss on the fixed sweep); ``miss`` says how close it came.
+        ``"local"``: :func:`refine_extremal`'s verified hit from a warm start, not compared with other extremals.
     time
         Arrival time [s] after departure (``inf`` when there is no path).
     initial_heading, final_heading
@@ -914,6 +916,43 @@ def solve_min_time(
 
 # --------------------------------------------------------------------------------------------------------------
 # analytic references
+
+
+def refine_extremal(field, start, goal, speed: float, initial_heading: float, time_guess: float, *,
+                    t0: float = 0.0, rtol: float = 1e-9, hit_tol: float | None = None, newton_iter: int = 12,
+                    samples: int = 201) -> OptimalSolution | None:
+    """Polish one guess ``(initial_heading, time_guess)`` to an extremal of (2.21) that hits ``goal``.
+
+    A warm start for re-planning: no sweep, only the Newton polish of :func:`solve_min_time` from the guess
+    (e.g. the previous plan's heading and remaining time). Returns a solution with status ``"local"`` -- a
+    verified hit, but not compared against other extremals, so not certified as the fastest -- or None when
+    Newton does not converge within ``2 * time_guess``.
+    """
+    start = _vec2(start, "start")
+    goal = _vec2(goal, "goal")
+    speed = _positive(speed, "speed", "m/s")
+    t0 = _finite(t0, "t0")
+    time_guess = _positive(time_guess, "time_guess", "s")
+    dist = float(np.hypot(*(goal - start)))
+    if dist == 0.0:
+        raise ValueError("start and goal must differ")
+    hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
+    wall0 = _time.perf_counter()
+    psi_c, T_c, recs, iters = _polish(field, speed, start, goal, np.array([float(initial_heading)]),
+                                      np.array([time_guess]), t0, rtol, rtol * max(dist, 1.0), hit_tol, dist,
+                                      newton_iter, 2.0 * time_guess)
+    if not recs or recs[0][2] > hit_tol:
+        return None
+    sol, row, miss = recs[0]
+    psi0, T = float(psi_c[0]), float(T_c[0])
+    m = sol.y.shape[0] // 3
+    s_ = np.linspace(0.0, 1.0, samples)
+    z = sol.sol(s_)
+    x, y, p = z[row], z[m + row], z[2 * m + row]
+    cand = Candidate(T, float(wrap_2pi(psi0)), float(wrap_2pi(p[-1])), float(miss))
+    return OptimalSolution(T, float(wrap_2pi(psi0)), float(wrap_2pi(p[-1])), "local", float(miss), s_ * T, x, y, p,
+                           (cand,), (), 2.0 * time_guess, "user", {}, "extremals", tuple(start), tuple(goal), speed,
+                           t0, {"newton_iterations": iters, "wall_s": _time.perf_counter() - wall0})
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,10 +29,11 @@ import numpy as np
 from auv_current_env.autopilot import pid_command, wrap_angle
 from auv_current_env.scenarios import Scenario
 from baselines.guidance import pn_heading, tracking_heading
-from baselines.optimal import OptimalSolution, solve_min_time
+from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
+from baselines.reference import reference_for
 
 __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPolicy", "OptimalReplanPolicy",
-           "ModelPolicy", "make_policy", "POLICY_NAMES", "reference_solution"]
+           "ModelPolicy", "make_policy", "POLICY_NAMES"]
 
 POLICY_NAMES = ("pn", "tracking", "optimal", "optimal-replan")
 
@@ -55,23 +56,6 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The action for this observation, in ``env.action_space``."""
         ...
-
-
-_SOLUTION_CACHE: dict[tuple, tuple[Any, OptimalSolution]] = {}
-
-
-def reference_solution(scenario: Scenario, speed: float = 1.544, **kwargs) -> OptimalSolution:
-    """The minimum-time reference of a scenario (cached per field object, start, goal, speed and options)."""
-    key = (id(scenario.field), tuple(scenario.start), tuple(scenario.goal), speed, tuple(sorted(kwargs.items())))
-    cached = _SOLUTION_CACHE.get(key)
-    # The field is kept beside the solution, so a reused id() of a collected field cannot match.
-    if cached is not None and cached[0] is scenario.field:
-        return cached[1]
-    sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed, **kwargs)
-    if len(_SOLUTION_CACHE) >= 256:
-        _SOLUTION_CACHE.clear()
-    _SOLUTION_CACHE[key] = (scenario.field, sol)
-    return sol
 
 
 class HeadingPolicy:
@@ -160,7 +144,7 @@ class OptimalPolicy(HeadingPolicy):
         self.solution: OptimalSolution | None = None
 
     def _solve(self, scenario: Scenario) -> OptimalSolution:
-        return reference_solution(scenario, 1.544, **self.solver_options)
+        return reference_for(scenario, 1.544, **self.solver_options)
 
     def reset_options(self, scenario: Scenario) -> dict[str, Any]:
         sol = self._solve(scenario)
@@ -183,8 +167,9 @@ class OptimalReplanPolicy(HeadingPolicy):
     """Optimal guidance re-solved from the present position every ``replan_interval`` seconds.
 
     What one would fly on a real vehicle whose dynamics lag the kinematic optimum: each re-solve starts from
-    where the vehicle really is (and at the present time, for time-varying fields). Within
-    ``terminal_distance`` of the goal it flies PN, where the optimum and pursuit coincide.
+    where the vehicle really is (and at the present time, for time-varying fields): a warm start from the
+    present plan (:func:`baselines.optimal.refine_extremal`) when it converges, the full sweep otherwise.
+    Within ``terminal_distance`` of the goal it flies PN, where the optimum and pursuit coincide.
     """
 
     name = "optimal-replan"
@@ -203,14 +188,35 @@ class OptimalReplanPolicy(HeadingPolicy):
         self.replans = 0
 
     def reset_options(self, scenario: Scenario) -> dict[str, Any]:
-        sol = reference_solution(scenario, 1.544, **self.solver_options)
+        sol = reference_for(scenario, 1.544, **self.solver_options)
         return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
 
     def reset(self, env) -> None:
         super().reset(env)
-        self.plan = reference_solution(env.scenario, 1.544, **self.solver_options)
+        self.plan = reference_for(env.scenario, 1.544, **self.solver_options)
         self._plan_time = 0.0
         self.replans = 0
+
+    def _replan(self, x: float, y: float, goal, t: float) -> OptimalSolution | None:
+        """Re-solve from the present position: first a warm start from the present plan (the Newton polish
+        of its heading now and its remaining time, cheap), else the full sweep."""
+        field_ = self.env.scenario.field
+        plan = self.plan
+        if plan is not None and plan.has_path:
+            elapsed = t - self._plan_time
+            remaining = plan.time - elapsed
+            if remaining > 1.0:
+                try:
+                    warm = refine_extremal(field_, (x, y), goal, 1.544, float(plan.heading_at(elapsed)), remaining,
+                                           t0=t)
+                except ValueError:
+                    warm = None
+                if warm is not None:
+                    return warm
+        try:
+            return solve_min_time(field_, (x, y), goal, 1.544, t0=t, **self.solver_options)
+        except ValueError:
+            return None
 
     def heading_command(self, obs, info):
         x, y = info["position"]
@@ -219,18 +225,7 @@ class OptimalReplanPolicy(HeadingPolicy):
         if info["distance_to_goal"] <= self.terminal_distance:
             return float(pn_heading(x, y, goal))
         if t - self._plan_time >= self.replan_interval - 1e-9:
-            # Horizon: what is left of the previous plan, generously, so re-solves stay cheap.
-            remaining = None
-            if self.plan is not None and self.plan.has_path:
-                remaining = max(2.0 * (self.plan.time - (t - self._plan_time)), 60.0)
-            try:
-                new = solve_min_time(self.env.scenario.field, (x, y), goal, 1.544, t0=t, horizon=remaining,
-                                     **self.solver_options)
-                if not new.has_path and remaining is not None:
-                    new = solve_min_time(self.env.scenario.field, (x, y), goal, 1.544, t0=t,
-                                         **self.solver_options)
-            except ValueError:
-                new = None
+            new = self._replan(x, y, goal, t)
             if new is not None and new.has_path:
                 self.plan, self._plan_time = new, t
                 self.replans += 1
