@@ -52,6 +52,8 @@ __all__ = [
     "M2_PERIOD",
     "FunctionField",
     "GriddedField",
+    "KernelComponent",
+    "kernel_components",
 ]
 
 
@@ -103,6 +105,41 @@ def _pair(name: str, value: Sequence[float], meaning: str) -> tuple[float, float
     return float(arr[0]), float(arr[1])
 
 
+class KernelComponent(NamedTuple):
+    """A compact numeric description of one field term, for the compiled kernels (:mod:`auv_current_env._kernels`).
+
+    ``kind`` is one of the ``KERNEL_*`` codes below, ``params`` the term's numbers in the order its kernel reads
+    them, ``arrays`` any data arrays (the gridded field's axes and nodal spline coefficients). The numpy
+    methods stay the reference: a test checks every kernel against them.
+    """
+
+    kind: int
+    params: tuple[float, ...]
+    arrays: tuple[np.ndarray, ...] = ()
+
+
+KERNEL_UNIFORM = 1       # (u, v)
+KERNEL_LINEAR = 2        # (v0_u, v0_v, A00, A01, A10, A11, r0_x, r0_y)
+KERNEL_VORTICAL = 3      # (x0, y0, m, K, core_radius), cored only
+KERNEL_RANKINE = 4       # (x0, y0, circulation, core_radius)
+KERNEL_DOUBLE_GYRE = 5   # (amplitude, length, epsilon, omega, x0, y0)
+KERNEL_TIDAL = 6         # (mean_u, mean_v, amplitude_u, amplitude_v, period, phase)
+KERNEL_GRIDDED = 7       # (outside, steady, x_uniform, x_cells_per_unit, y_..., t_...); arrays (x, y, t, nodal)
+
+
+def kernel_components(field: CurrentField) -> list[KernelComponent] | None:
+    """The kernel description of ``field`` (a flat list of terms), or None when it has no compiled kernel.
+
+    Fields without one (:class:`FunctionField`, a user's own protocol object, the singular
+    :class:`VorticalSource`, a :class:`GriddedField` with ``outside="raise"``, or a sum holding any of these)
+    run on the numpy path, which stays correct for every field.
+    """
+    describe = getattr(field, "_kernel_components", None)
+    if describe is None:
+        return None
+    return describe()
+
+
 class Field:
     """Base class of the built-in fields: addition, steadiness flag and a readable repr.
 
@@ -117,6 +154,10 @@ class Field:
 
     def gradient(self, x, y, t=0.0):  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _kernel_components(self) -> list[KernelComponent] | None:
+        """See :func:`kernel_components`; None: no compiled kernel, the numpy path serves this field."""
+        return None
 
     def vorticity(self, x, y, t=0.0) -> np.ndarray:
         """Vertical vorticity ``dv/dx - du/dy`` [1/s]."""
@@ -177,6 +218,15 @@ class SumField(Field):
             g = [a + b for a, b in zip(g, part.gradient(x, y, t), strict=True)]
         return tuple(g)
 
+    def _kernel_components(self):
+        out: list[KernelComponent] = []
+        for part in self.parts:
+            components = kernel_components(part)
+            if components is None:
+                return None
+            out.extend(components)
+        return out
+
     def __repr__(self) -> str:
         return " + ".join(repr(p) for p in self.parts)
 
@@ -200,6 +250,9 @@ class UniformCurrent(Field):
         x, _, _ = _broadcast(x, y, t)
         z = np.zeros(x.shape)
         return z, z.copy(), z.copy(), z.copy()
+
+    def _kernel_components(self):
+        return [KernelComponent(KERNEL_UNIFORM, (self.u, self.v))]
 
     def __repr__(self) -> str:
         return f"UniformCurrent(u={self.u:g}, v={self.v:g})"
@@ -236,6 +289,11 @@ class LinearCurrent(Field):
     def gradient(self, x, y, t=0.0):
         x, _, _ = _broadcast(x, y, t)
         return tuple(np.full(x.shape, a) for a in (self.A[0, 0], self.A[0, 1], self.A[1, 0], self.A[1, 1]))
+
+    def _kernel_components(self):
+        A = self.A
+        return [KernelComponent(KERNEL_LINEAR, (float(self.v0[0]), float(self.v0[1]), float(A[0, 0]), float(A[0, 1]),
+                                                float(A[1, 0]), float(A[1, 1]), float(self.r0[0]), float(self.r0[1])))]
 
     def __repr__(self) -> str:
         return f"LinearCurrent(v0={self.v0.tolist()}, A={self.A.tolist()}, r0={self.r0.tolist()})"
@@ -433,6 +491,13 @@ class VorticalSource(Field):
         return (self.m * h + u_num * dx, -self.K * h + u_num * dy,
                 self.K * h + v_num * dx, self.m * h + v_num * dy)
 
+    def _kernel_components(self):
+        if self.strength == 0.0:
+            return []  # the zero field
+        if self._core_radius is None:
+            return None  # the singular field raises at its centre: numpy path
+        return [KernelComponent(KERNEL_VORTICAL, (self.x0, self.y0, self.m, self.K, self._core_radius))]
+
     def __repr__(self) -> str:
         core = "singular" if self._core_radius is None else f"core_radius={self._core_radius:g}"
         return f"VorticalSource(x0={self.x0:g}, y0={self.y0:g}, m={self.m:g}, K={self.K:g}, {core})"
@@ -480,6 +545,9 @@ class RankineVortex(Field):
         h, dh = self._radial_factor(dx * dx + dy * dy)
         cross = 2.0 * dx * dy * dh
         return -cross, -h - 2.0 * dy * dy * dh, h + 2.0 * dx * dx * dh, cross
+
+    def _kernel_components(self):
+        return [KernelComponent(KERNEL_RANKINE, (self.x0, self.y0, self.circulation, self.core_radius))]
 
     def __repr__(self) -> str:
         return (f"RankineVortex(x0={self.x0:g}, y0={self.y0:g}, circulation={self.circulation:g}, "
@@ -556,6 +624,10 @@ class DoubleGyre(Field):
         dv_dy = U * k * cos_f * cos_y * df
         return du_dx, du_dy, dv_dx, dv_dy
 
+    def _kernel_components(self):
+        return [KernelComponent(KERNEL_DOUBLE_GYRE, (self.amplitude, self.length, self.epsilon, self.omega, self.x0,
+                                                     self.y0))]
+
     def __repr__(self) -> str:
         return (f"DoubleGyre(amplitude={self.amplitude:g}, length={self.length:g}, epsilon={self.epsilon:g}, "
                 f"omega={self.omega:g}, x0={self.x0:g}, y0={self.y0:g})")
@@ -591,6 +663,9 @@ class TidalCurrent(Field):
         x, _, _ = _broadcast(x, y, t)
         z = np.zeros(x.shape)
         return z, z.copy(), z.copy(), z.copy()
+
+    def _kernel_components(self):
+        return [KernelComponent(KERNEL_TIDAL, (*self.mean, *self.amplitude, self.period, self.phase))]
 
     def __repr__(self) -> str:
         return (f"TidalCurrent(mean={self.mean}, amplitude={self.amplitude}, period={self.period:g}, "
@@ -908,6 +983,18 @@ class GriddedField(Field):
 
     def gradient(self, x, y, t=0.0):
         return self._evaluate(x, y, t, with_gradient=True)
+
+    def _kernel_components(self):
+        if self.outside == "raise":
+            return None  # the detailed error message lives on the numpy path
+        t_cells = self._t_cells
+        t_axis = np.zeros(0) if t_cells is None else self.t
+        params = (float(("hold", "zero", "nan").index(self.outside)), 1.0 if t_cells is None else 0.0,
+                  float(self._x_cells.uniform), self._x_cells.cells_per_unit,
+                  float(self._y_cells.uniform), self._y_cells.cells_per_unit,
+                  0.0 if t_cells is None else float(t_cells.uniform),
+                  0.0 if t_cells is None else t_cells.cells_per_unit)
+        return [KernelComponent(KERNEL_GRIDDED, params, (self.x, self.y, t_axis, self._nodal.ravel()))]
 
     def __repr__(self) -> str:
         nt = "" if self.t is None else f", nt={self.t.size}, t=[{self.t[0]:g}, {self.t[-1]:g}]"
