@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,9 +25,10 @@ from auv_current_env.simulation import (
     observation_size,
     observe,
 )
-from auv_current_env.vehicle import DELTA, PSI, R2D4Params, X, Y, cruise_state, propulsive_energy
+from auv_current_env.vehicle import DELTA, PSI, R2D4Params, X, Y, cruise_state
 
-__all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES"]
+__all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "step_reward",
+           "kernels_enabled"]
 
 REWARD_MODES = ("time", "energy")
 RENDER_MODES = ("human", "rgb_array")
@@ -41,6 +43,20 @@ def _number(name: str, value, *, low: float | None = None, high: float | None = 
     if high is not None and value > high:
         raise ValueError(f"{name} must be <= {high:g}, got {value!r}")
     return float(value)
+
+
+def _action_value(action) -> float:
+    """The one action value, clipped to [-1, 1]; ValueError for a wrong shape or a non-finite value."""
+    if type(action) is np.ndarray and action.shape == (1,):
+        a = float(action[0])  # the common case, without the array round trip below
+    else:
+        arr = np.asarray(action, dtype=np.float64).reshape(-1)
+        if arr.size != 1:
+            raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {np.shape(action)}")
+        a = float(arr[0])
+    if not math.isfinite(a):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return min(max(a, -1.0), 1.0)
 
 
 @dataclass(frozen=True)
@@ -125,6 +141,48 @@ class EnvConfig:
                 hint = f"; did you mean {close[0]!r}?" if close else ""
                 raise ValueError(f"unknown AUVCurrentEnv option {key!r}{hint} (valid: {', '.join(names)})")
         return cls(**kwargs)
+
+
+def kernels_enabled() -> bool:
+    """Whether the envs use the compiled control step (:mod:`auv_current_env._kernels`) for fields that have one.
+
+    Set the environment variable ``AUV_CURRENT_ENV_NUMPY=1`` to run everything on the numpy path (slower, same
+    physics to rounding), e.g. to debug or to compare.
+    """
+    return os.environ.get("AUV_CURRENT_ENV_NUMPY", "") in ("", "0")
+
+
+def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvConfig, params: R2D4Params,
+                      rng: np.random.Generator, start_heading=None) -> tuple[Scenario, np.ndarray]:
+    """The scenario and start state of a new episode, drawn from ``rng`` (shared by the single and vector env).
+
+    A random factory draws a new scenario first, then the start-position and start-heading jitter.
+    """
+    if factory.randomized:
+        scenario = factory(rng, **config.scenario_options)
+    heading = scenario.initial_heading if start_heading is None else _number("start_heading", start_heading)
+    start = scenario.start.copy()
+    if config.start_position_noise > 0:
+        start = start + rng.normal(0.0, config.start_position_noise, size=2)
+        start = np.clip(start, scenario.bounds[[0, 2]], scenario.bounds[[1, 3]])
+    if config.start_heading_noise > 0:
+        heading = heading + float(rng.normal(0.0, config.start_heading_noise))
+    return scenario, cruise_state(start[0], start[1], heading, params)
+
+
+def step_reward(elapsed, distance_before, distance_after, arrived, left, time_limit, config: EnvConfig,
+                design_speed: float, unit: float):
+    """The reward of a step (see the env's Rewards section), on floats or on arrays of a batch alike.
+
+    ``arrived`` and ``left`` are 0.0 / 1.0 (floats or float arrays): written as arithmetic rather than
+    branches, so the single env (floats) and the vector env (arrays) compute the same bits.
+    """
+    tau = config.reward_time_scale
+    potential_before = -distance_before / (design_speed * tau)
+    potential_after = (1.0 - arrived) * (-distance_after / (design_speed * tau))  # Phi = 0 at the goal
+    reward = -elapsed / tau + config.shaping * (potential_after - potential_before)
+    reward = reward - left * (time_limit / tau + 1.0)
+    return reward * unit
 
 
 class AUVCurrentEnv(gym.Env):
@@ -250,6 +308,16 @@ class AUVCurrentEnv(gym.Env):
         self._done = False
         self._trajectory: list[tuple[float, float, float]] = []
         self._renderer = None
+        self._power_kw = self.params.propulsive_power / 1e3
+        self._unit = self._reward_unit()
+        self._time_limit = self.time_limit
+        # The compiled control step (one vehicle), made at the first reset whose field has a kernel; None until
+        # then, and _compiled False for episodes whose field has none (they run on the numpy path).
+        self._engine = None
+        self._compiled = False
+        self._action_buffer = np.zeros(1)
+        self._substeps = np.zeros(1, dtype=np.int64)
+        self._current = (0.0, 0.0)
 
     # -- helpers ------------------------------------------------------------------------------------------------
     @property
@@ -274,9 +342,6 @@ class AUVCurrentEnv(gym.Env):
     def _distance(self) -> float:
         return float(math.hypot(self._state[X] - self.scenario.goal[0], self._state[Y] - self.scenario.goal[1]))
 
-    def _potential(self, distance: float) -> float:
-        return -distance / (self.params.design_speed * self.config.reward_time_scale)
-
     def _reward_unit(self) -> float:
         # "time": dimensionless per tau seconds; "energy": kJ (P tau / 1000 per unit of the time reward).
         if self.config.reward == "energy":
@@ -290,17 +355,20 @@ class AUVCurrentEnv(gym.Env):
                       self.config.patch_spacing)
         return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
 
-    def _info(self, reason: str | None) -> dict[str, Any]:
-        s = self.scenario
-        uc, vc = s.field.velocity(self._state[X], self._state[Y], self._time)
+    def _current_here(self) -> tuple[float, float]:
+        uc, vc = self.scenario.field.velocity(self._state[X], self._state[Y], self._time)
+        return float(uc), float(vc)
+
+    def _info(self, reason: str | None, distance: float) -> dict[str, Any]:
+        state = self._state
         return {
             "elapsed_time": self._time,
-            "energy_kj": float(propulsive_energy(self._time, self.params)) / 1e3,
-            "distance_to_goal": self._distance(),
-            "deflection": float(self._state[DELTA]),
-            "current": np.array([float(uc), float(vc)]),
-            "position": self._state[[X, Y]].copy(),
-            "heading": float(self._state[PSI]),
+            "energy_kj": self._power_kw * self._time,
+            "distance_to_goal": distance,
+            "deflection": float(state[DELTA]),
+            "current": np.array(self._current),
+            "position": np.array((state[X], state[Y])),
+            "heading": float(state[PSI]),
             "is_success": reason == "goal",
             "reason": reason,
         }
@@ -312,68 +380,102 @@ class AUVCurrentEnv(gym.Env):
         start_heading = options.pop("start_heading", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading')")
-        cfg = self.config
-        if self._factory.randomized:
-            self.scenario = self._factory(self.np_random, **cfg.scenario_options)
-        s = self.scenario
-        heading = s.initial_heading if start_heading is None else _number("start_heading", start_heading)
-        start = s.start.copy()
-        if cfg.start_position_noise > 0:
-            start = start + self.np_random.normal(0.0, cfg.start_position_noise, size=2)
-            start = np.clip(start, s.bounds[[0, 2]], s.bounds[[1, 3]])
-        if cfg.start_heading_noise > 0:
-            heading = heading + float(self.np_random.normal(0.0, cfg.start_heading_noise))
-        self._state = cruise_state(start[0], start[1], heading, self.params)
+        self.scenario, state = initial_condition(self._factory, self.scenario, self.config, self.params,
+                                                 self.np_random, start_heading)
+        self._time_limit = self.time_limit
         self._integral, self._reference = initial_autopilot_state()
         self._time = 0.0
         self._done = False
-        self._trajectory = [(0.0, float(start[0]), float(start[1]))]
+        self._trajectory = [(0.0, float(state[X]), float(state[Y]))]
+        self._compiled = self._load_engine(state)
+        if self._compiled:
+            obs = np.empty((1, self.observation_space.shape[0]), dtype=np.float32)
+            self._engine.observe(np.ones(1, dtype=bool), obs)
+            obs = obs[0]
+            sim = self._engine.sim[0]
+            self._current = (float(sim[13]), float(sim[14]))
+            distance = float(sim[12])
+        else:
+            self._state = state
+            obs = self._observation()
+            self._current = self._current_here()
+            distance = self._distance()
         if self._renderer is not None:
             self._renderer.reset(self)
         if self.render_mode == "human":
             self.render()
-        return self._observation(), self._info(None)
+        return obs, self._info(None, distance)
+
+    def _load_engine(self, state: np.ndarray) -> bool:
+        """Hand the episode to the compiled control step if the field has a kernel (see :func:`kernels_enabled`)."""
+        if not kernels_enabled():
+            return False
+        s = self.scenario
+        if self._engine is None:
+            from auv_current_env.currents import kernel_components
+
+            if kernel_components(s.field) is None:
+                return False
+            from auv_current_env._kernels import BatchEngine
+
+            cfg = self.config
+            self._engine = BatchEngine(1, action_mode=cfg.action_mode, physics_dt=cfg.physics_dt,
+                                       goal_radius=cfg.goal_radius, params=self.params, gains=self.gains,
+                                       obs_low=self._obs_low, obs_high=self._obs_high, patch_size=cfg.current_patch,
+                                       patch_spacing=cfg.patch_spacing)
+        if not self._engine.load(0, s.field, s.goal, s.bounds, self._time_limit):
+            return False
+        self._engine.start(0, state)
+        self._state = self._engine.sim[0, :7]  # a view: the kernel updates it in place
+        return True
 
     def step(self, action):
         if self._done:
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != 1:
-            raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        a = float(np.clip(a[0], -1.0, 1.0))
-        cfg, s = self.config, self.scenario
-        command = action_to_command(a, cfg.action_mode, self._state, s.goal, self.params.max_deflection)
-        distance_before = self._distance()
-        period = min(cfg.control_period, self.time_limit - self._time)
+        a = _action_value(action)
+        cfg = self.config
         # The last step may be shorter than a control period so truncation falls on the time limit; it stays a
         # whole number of physics substeps.
+        period = min(cfg.control_period, self._time_limit - self._time)
         n_sub = max(1, round(period / cfg.physics_dt))
-        result = advance(self._state, self._integral, self._reference, command, cfg.action_mode, s.field,
-                         self._time, n_sub * cfg.physics_dt, cfg.physics_dt, self._constants, self.gains,
-                         s.goal, cfg.goal_radius, s.bounds)
-        self._state, self._integral, self._reference = result.state, result.integral, result.reference
-        dt = float(result.elapsed)
-        self._time += dt
-        arrived, left = bool(result.arrived), bool(result.left_domain)
-        distance_after = self._distance()
+        if self._compiled:
+            self._action_buffer[0] = a
+            self._substeps[0] = n_sub
+            obs = np.empty((1, self.observation_space.shape[0]), dtype=np.float32)
+            flags = int(self._engine.step(self._action_buffer, self._substeps, obs)[0])
+            obs = obs[0]
+            sim = self._engine.sim[0]
+            self._time = float(sim[9])
+            dt, distance_before, distance_after = float(sim[10]), float(sim[11]), float(sim[12])
+            self._current = (float(sim[13]), float(sim[14]))
+            arrived, left = bool(flags & 1), bool(flags & 2)
+        else:
+            s = self.scenario
+            command = action_to_command(a, cfg.action_mode, self._state, s.goal, self.params.max_deflection)
+            distance_before = self._distance()
+            result = advance(self._state, self._integral, self._reference, command, cfg.action_mode, s.field,
+                             self._time, n_sub * cfg.physics_dt, cfg.physics_dt, self._constants, self.gains,
+                             s.goal, cfg.goal_radius, s.bounds)
+            self._state, self._integral, self._reference = result.state, result.integral, result.reference
+            dt = float(result.elapsed)
+            self._time += dt
+            arrived, left = bool(result.arrived), bool(result.left_domain)
+            distance_after = self._distance()
+            obs = self._observation()
+            self._current = self._current_here()
         reason = "goal" if arrived else "left_domain" if left else None
         terminated = arrived or left
-        truncated = not terminated and self._time >= self.time_limit - 1e-9
+        truncated = not terminated and self._time >= self._time_limit - 1e-9
         if truncated:
             reason = "time_limit"
-        potential_after = 0.0 if arrived else self._potential(distance_after)
-        reward = -dt / cfg.reward_time_scale + cfg.shaping * (potential_after - self._potential(distance_before))
-        if left:
-            reward -= self.time_limit / cfg.reward_time_scale + 1.0
-        reward *= self._reward_unit()
+        reward = step_reward(dt, distance_before, distance_after, float(arrived), float(left), self._time_limit,
+                             cfg, self.params.design_speed, self._unit)
         self._done = terminated or truncated
         if self.render_mode is not None:
             self._trajectory.append((self._time, float(self._state[X]), float(self._state[Y])))
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward), terminated, truncated, self._info(reason)
+        return obs, float(reward), terminated, truncated, self._info(reason, distance_after)
 
     def render(self):
         if self.render_mode is None:

@@ -20,8 +20,8 @@ from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
 from auv_current_env.currents import CurrentField
 from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rk4_step
 
-__all__ = ["ACTION_MODES", "StepResult", "action_to_command", "advance", "observe", "observation_size",
-           "OBS_NAMES", "YAW_RATE_SCALE"]
+__all__ = ["ACTION_MODES", "StepResult", "action_to_command", "command_from_action", "advance", "observe",
+           "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE"]
 
 ACTION_MODES = ("deflection", "heading", "heading-los")
 
@@ -71,15 +71,24 @@ def action_to_command(action, mode: str, state: np.ndarray, goal: np.ndarray, ma
     * ``"heading-los"``: heading command relative to the line of sight to the goal, ``los + action * pi``
       (action 0 is pure pursuit, the paper's PN).
     """
+    if mode not in ACTION_MODES:
+        raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
     action = np.asarray(action, dtype=float)
-    if mode == "deflection":
+    return command_from_action(action, ACTION_MODES.index(mode), state[..., X], state[..., Y], goal[..., 0],
+                               goal[..., 1], max_deflection)
+
+
+def command_from_action(action, mode_code: int, x, y, goal_x, goal_y, max_deflection: float):
+    """:func:`action_to_command` on components, ``mode_code`` the index of the mode in :data:`ACTION_MODES`.
+
+    Elementwise only, like :func:`auv_current_env.vehicle.rhs`, so the compiled control step runs this source.
+    """
+    if mode_code == 0:
         return action * max_deflection
-    if mode == "heading":
+    if mode_code == 1:
         return wrap_angle(action * np.pi)
-    if mode == "heading-los":
-        los = np.arctan2(goal[..., 1] - state[..., Y], goal[..., 0] - state[..., X])
-        return wrap_angle(los + action * np.pi)
-    raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
+    los = np.arctan2(goal_y - y, goal_x - x)
+    return wrap_angle(los + action * np.pi)
 
 
 def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, command, mode: str,
@@ -146,6 +155,30 @@ def patch_offsets(patch_size: int, spacing: float) -> tuple[np.ndarray, np.ndarr
     return fwd.ravel(), port.ravel()
 
 
+def observation_terms(x, y, psi, u, v, r, delta, t, goal_x, goal_y, xmin, xmax, ymin, ymax, current_u, current_v,
+                      time_limit, speed_scale: float, max_deflection: float):
+    """The 14 entries of :data:`OBS_NAMES` from the state's components and the current at the vehicle.
+
+    Elementwise only, like :func:`auv_current_env.vehicle.rhs`: :func:`observe` calls it on arrays and the
+    compiled step on scalars, so both build the observation from this one source.
+    """
+    diagonal = np.hypot(xmax - xmin, ymax - ymin)
+    dx, dy = goal_x - x, goal_y - y
+    bearing = np.arctan2(dy, dx) - psi
+    cu, cv = _body_frame(current_u, current_v, psi)
+    return (
+        np.hypot(dx, dy) / diagonal,
+        np.sin(bearing), np.cos(bearing),
+        np.sin(psi), np.cos(psi),
+        u / speed_scale, v / speed_scale, r / YAW_RATE_SCALE,
+        cu / speed_scale, cv / speed_scale,
+        delta / max_deflection,
+        t / time_limit,
+        2.0 * (x - xmin) / (xmax - xmin) - 1.0,
+        2.0 * (y - ymin) / (ymax - ymin) - 1.0,
+    )
+
+
 def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds: np.ndarray,
             time_limit, speed_scale: float, max_deflection: float, patch_size: int = 0,
             patch_spacing: float = 50.0) -> np.ndarray:
@@ -155,24 +188,11 @@ def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds:
     (``patch_spacing`` metres apart), each as (forward, port) components / U0, forward rows first.
     """
     x, y, psi = state[..., X], state[..., Y], state[..., PSI]
-    gx, gy = goal[..., 0], goal[..., 1]
-    xmin, xmax, ymin, ymax = (bounds[..., k] for k in range(4))
-    diagonal = np.hypot(xmax - xmin, ymax - ymin)
-    dx, dy = gx - x, gy - y
-    bearing = np.arctan2(dy, dx) - psi
     uc, vc = field.velocity(x, y, t)
-    cu, cv = _body_frame(uc, vc, psi)
-    parts = [
-        np.hypot(dx, dy) / diagonal,
-        np.sin(bearing), np.cos(bearing),
-        np.sin(psi), np.cos(psi),
-        state[..., U] / speed_scale, state[..., V] / speed_scale, state[..., R] / YAW_RATE_SCALE,
-        cu / speed_scale, cv / speed_scale,
-        state[..., DELTA] / max_deflection,
-        np.asarray(t, dtype=float) / time_limit,
-        2.0 * (x - xmin) / (xmax - xmin) - 1.0,
-        2.0 * (y - ymin) / (ymax - ymin) - 1.0,
-    ]
+    parts = observation_terms(x, y, psi, state[..., U], state[..., V], state[..., R], state[..., DELTA],
+                              np.asarray(t, dtype=float), goal[..., 0], goal[..., 1], bounds[..., 0],
+                              bounds[..., 1], bounds[..., 2], bounds[..., 3], uc, vc, time_limit, speed_scale,
+                              max_deflection)
     obs = np.stack(np.broadcast_arrays(*parts), axis=-1)
     if patch_size:
         fwd, port = patch_offsets(patch_size, patch_spacing)

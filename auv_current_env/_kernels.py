@@ -1,0 +1,814 @@
+"""Compiled (numba) control step for one vehicle or a batch: the fast path of the single and the vector env.
+
+Nothing here is new physics. The kernels run the project's own sources, compiled:
+
+* :func:`auv_current_env.vehicle.rhs`, the R2D4 model, unchanged (it is written with elementwise arithmetic
+  for exactly this);
+* :func:`auv_current_env.autopilot.pid_command` and :func:`auv_current_env.autopilot.wrap_angle`, compiled
+  from their own code objects with ``np`` bound to :data:`_scalar_numpy`, scalar stand-ins for the handful of
+  numpy functions they call (``asarray``, ``where``, ``clip``, ...), so the autopilot has one source too;
+* :func:`auv_current_env.simulation.command_from_action` and
+  :func:`auv_current_env.simulation.observation_terms`, the action scaling and the observation.
+
+The control-step loop (:func:`_step_vehicle`) follows :func:`auv_current_env.simulation.advance` line by
+line (RK4 substeps with the command held, the autopilot at every substep in heading modes, goal and domain
+checks with the arrival time interpolated in the substep). The current fields are the exception: their numpy
+methods broadcast over arrays with ``np.where`` branches, so each built-in field has a scalar kernel here
+(:func:`_field_at`), fed by the compact description :func:`auv_current_env.currents.kernel_components`;
+``tests/test_kernels.py`` checks every one of them, and the whole control step, against the numpy path.
+
+No ``fastmath``: IEEE arithmetic in both paths, so they agree to rounding, and one compiled function serves
+the single and the vector env, which therefore agree bit for bit.
+
+This module is imported lazily (numba itself takes a few hundred milliseconds to import) and compiles on
+first use; ``cache=True`` keeps the machine code in ``__pycache__``. Numba keys a cached function on its own
+source file only, so :class:`_PackageCacheLocator` keys every kernel of the package on all the sources it
+is compiled from: editing ``rhs`` recompiles the control step instead of silently running the old physics.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import types
+from collections import namedtuple
+
+import numba
+import numpy as np
+from numba import njit, prange
+from numba.core import caching as _caching
+
+from auv_current_env import autopilot, currents, simulation, vehicle
+from auv_current_env.currents import (
+    KERNEL_DOUBLE_GYRE,
+    KERNEL_GRIDDED,
+    KERNEL_LINEAR,
+    KERNEL_RANKINE,
+    KERNEL_TIDAL,
+    KERNEL_UNIFORM,
+    KERNEL_VORTICAL,
+    kernel_components,
+)
+from auv_current_env.vehicle import ModelConstants
+
+__all__ = ["BatchEngine", "FieldTable", "SIM_SIZE", "PARALLEL_THRESHOLD", "QUAD_TUPLE", "field_eval", "pack_config",
+           "step_batch", "step_batch_parallel", "step_batch_wide", "step_batch_wide_parallel", "observe_batch"]
+
+# ---------------------------------------------------------------------------------------------------------------
+# Cache keyed on every source the kernels are compiled from
+# ---------------------------------------------------------------------------------------------------------------
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+_SOURCES = [os.path.join(_PACKAGE_DIR, name)
+            for name in ("_kernels.py", "vehicle.py", "autopilot.py", "simulation.py", "currents.py")]
+
+
+def _sources_stamp() -> str:
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in _SOURCES:
+        with open(path, "rb") as fh:
+            digest.update(fh.read())
+    return digest.hexdigest()
+
+
+_STAMP = _sources_stamp()
+
+
+class _PackageStampMixin:
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if os.path.dirname(os.path.abspath(py_file)) != _PACKAGE_DIR:
+            return None
+        return super().from_function(py_func, py_file)
+
+    def get_source_stamp(self):
+        return _STAMP
+
+
+class _PackageCacheLocator(_PackageStampMixin, _caching.InTreeCacheLocator):
+    """In-tree cache (``__pycache__``) invalidated when any kernel source of the package changes."""
+
+
+class _PackageUserWideCacheLocator(_PackageStampMixin, _caching.UserWideCacheLocator):
+    """The same, in the user-wide cache directory, for a read-only installation."""
+
+
+for _locator in (_PackageUserWideCacheLocator, _PackageCacheLocator):
+    if _locator not in _caching.CacheImpl._locator_classes:
+        _caching.CacheImpl._locator_classes.insert(0, _locator)
+
+# error_model="numpy": a division by zero gives inf / nan as on the numpy path, and costs no check.
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+# Numba-level inlining for the small functions of the hot loop, each inlined at one call site only (inlining a
+# body at many sites multiplies the compile time). Calls that stay calls pass arrays through reference counts.
+_INLINE = {"cache": True, "nogil": True, "error_model": "numpy", "inline": "always"}
+
+# ---------------------------------------------------------------------------------------------------------------
+# The project's sources, compiled
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _compile_with(fn, **globals_):
+    """``fn``'s own code object compiled by numba, with some of its global names bound to other objects."""
+    namespace = dict(fn.__globals__)
+    namespace.update(globals_)
+    clone = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    clone.__qualname__ = fn.__qualname__
+    clone.__module__ = fn.__module__
+    return njit(**_INLINE)(clone)
+
+
+@njit(**_INLINE)
+def _np_asarray(value, dtype=None):
+    return float(value)
+
+
+@njit(**_INLINE)
+def _np_where(condition, a, b):
+    return a if condition else b
+
+
+@njit(**_INLINE)
+def _np_isnan(value):
+    return math.isnan(value)
+
+
+@njit(**_INLINE)
+def _np_mod(a, b):
+    return a % b  # Python's float modulo has numpy's sign convention (that of the divisor)
+
+
+@njit(**_INLINE)
+def _np_clip(value, low, high):
+    return min(max(value, low), high)
+
+
+@njit(**_INLINE)
+def _np_abs(value):
+    return abs(value)
+
+
+@njit(**_INLINE)
+def _np_arctan2(y, x):
+    return math.atan2(y, x)
+
+
+#: Scalar stand-ins for the numpy calls of the autopilot and the action scaling (numpy returns 0-d arrays
+#: there, which numba would allocate on the heap at every substep).
+_scalar_numpy = types.ModuleType("auv_current_env._kernels.scalar_numpy")
+for _name, _value in {"asarray": _np_asarray, "where": _np_where, "isnan": _np_isnan, "mod": _np_mod,
+                      "clip": _np_clip, "abs": _np_abs, "arctan2": _np_arctan2, "pi": np.pi}.items():
+    setattr(_scalar_numpy, _name, _value)
+
+rhs = njit(**_INLINE)(vehicle.rhs)
+wrap_angle = _compile_with(autopilot.wrap_angle, np=_scalar_numpy)
+pid_command = _compile_with(autopilot.pid_command, np=_scalar_numpy, wrap_angle=wrap_angle)
+command_from_action = _compile_with(simulation.command_from_action, np=_scalar_numpy, wrap_angle=wrap_angle)
+_body_frame = njit(**_INLINE)(simulation._body_frame)
+observation_terms = _compile_with(simulation.observation_terms, _body_frame=_body_frame)
+
+#: What ``pid_command`` reads of its gains (attribute names of :class:`~auv_current_env.autopilot.PIDGains`).
+_Gains = namedtuple("_Gains", "kp ki kd setpoint_weight max_deflection")
+
+# ---------------------------------------------------------------------------------------------------------------
+# Current fields
+# ---------------------------------------------------------------------------------------------------------------
+
+PARAMS_PER_COMPONENT = 16   # 8 of the field's own numbers, then (offset, size) of up to 4 arrays in the blob
+_ARRAY_SLOTS = 8
+
+_PHI_SERIES = currents._PHI_SERIES
+_DPHI_SERIES = currents._DPHI_SERIES
+_SERIES_BELOW = currents._SERIES_BELOW
+
+
+@njit(**_INLINE)
+def _horner(coefficients, a):
+    out = coefficients[-1]
+    for k in range(len(coefficients) - 2, -1, -1):
+        out = out * a + coefficients[k]
+    return out
+
+
+@njit(**_INLINE)
+def _vortical(p, k, x, y):
+    x0, y0, m, K, rc = p[k, 0], p[k, 1], p[k, 2], p[k, 3], p[k, 4]
+    dx, dy = x - x0, y - y0
+    a = (dx * dx + dy * dy) / (rc * rc)
+    # currents._core_profile, with two shortcuts. Where exp(-a) - 1 loses nothing to cancellation (a >= 1) it
+    # replaces expm1, three times dearer than exp here (the result moves by an ulp or two); beyond a = 50
+    # exp(-a) no longer changes either sum, so phi = 1/a and phi' = -1/a^2 are the formula's exact values.
+    if a < _SERIES_BELOW:
+        phi = _horner(_PHI_SERIES, a)
+        dphi = _horner(_DPHI_SERIES, a)
+    elif a > 50.0:
+        phi = 1.0 / a
+        dphi = -1.0 / (a * a)
+    else:
+        decay = math.exp(-a)
+        exp_m1 = decay - 1.0 if a >= 1.0 else math.expm1(-a)
+        phi = -exp_m1 / a
+        dphi = (exp_m1 + a * decay) / (a * a)
+    h = phi / (rc * rc)
+    dh = dphi / (rc * rc) ** 2
+    u_num = (m * dx - K * dy) * 2.0 * dh
+    v_num = (m * dy + K * dx) * 2.0 * dh
+    return ((m * dx - K * dy) * h, (m * dy + K * dx) * h,
+            m * h + u_num * dx, -K * h + u_num * dy, K * h + v_num * dx, m * h + v_num * dy)
+
+
+@njit(**_INLINE)
+def _rankine(p, k, x, y):
+    x0, y0, circulation, radius = p[k, 0], p[k, 1], p[k, 2], p[k, 3]
+    scale = circulation / (2.0 * math.pi)
+    dx, dy = x - x0, y - y0
+    q = dx * dx + dy * dy
+    if q <= radius ** 2:
+        h = scale * (1.0 / radius ** 2)
+        dh = scale * 0.0
+    else:
+        h = scale * (1.0 / q)
+        dh = scale * (-1.0 / (q * q))
+    cross = 2.0 * dx * dy * dh
+    return -dy * h, dx * h, -cross, -h - 2.0 * dy * dy * dh, h + 2.0 * dx * dx * dh, cross
+
+
+@njit(**_INLINE)
+def _double_gyre(p, k, x, y, t):
+    U, length, epsilon, omega, x0, y0 = p[k, 0], p[k, 1], p[k, 2], p[k, 3], p[k, 4], p[k, 5]
+    xs = (x - x0) / length
+    ys = (y - y0) / length
+    a = epsilon * math.sin(omega * t)
+    f = a * xs * xs + (1.0 - 2.0 * a) * xs
+    df = 2.0 * a * xs + (1.0 - 2.0 * a)
+    sin_f, cos_f = math.sin(np.pi * f), math.cos(np.pi * f)
+    sin_y, cos_y = math.sin(np.pi * ys), math.cos(np.pi * ys)
+    k = np.pi / length
+    return (-U * sin_f * cos_y, U * cos_f * sin_y * df,
+            -U * k * cos_f * df * cos_y, U * k * sin_f * sin_y,
+            (U / length) * (-np.pi * sin_f * df * df + 2.0 * a * cos_f) * sin_y, U * k * cos_f * cos_y * df)
+
+
+@njit(**_JIT)
+def _locate(blob, offset, size, uniform, cells_per_unit, clamped):
+    """Cell index, local coordinate and width on a grid axis, as ``currents._CellLocator.locate``."""
+    last = size - 2
+    if uniform != 0.0:
+        estimate = (clamped - blob[offset]) * cells_per_unit
+        if estimate != estimate:
+            estimate = float(last)  # np.fmin / np.fmax drop NaN
+        estimate = max(min(estimate, float(last)), 0.0)
+        index = int(estimate)
+    else:
+        index = np.searchsorted(blob[offset:offset + size], clamped, side="right") - 1
+        index = min(max(index, 0), last)
+    lower = blob[offset + index]
+    step = blob[offset + index + 1] - lower
+    return index, (clamped - lower) / step, step
+
+
+@njit(**_JIT)
+def _hermite(s, step):
+    """Cubic Hermite basis ``[end][order]`` on a cell and its derivative, as ``currents._hermite_basis``."""
+    s2 = s * s
+    s3 = s2 * s
+    b00 = 2 * s3 - 3 * s2 + 1
+    b10 = 3 * s2 - 2 * s3
+    b01 = (s3 - 2 * s2 + s) * step
+    b11 = (s3 - s2) * step
+    d00 = (6 * s2 - 6 * s) / step
+    d10 = -d00
+    d01 = 3 * s2 - 4 * s + 1
+    d11 = 3 * s2 - 2 * s
+    return b00, b01, b10, b11, d00, d01, d10, d11
+
+
+@njit(**_JIT)
+def _bicubic_slice(nodal, base, nx, s_x, step_x, s_y, step_y):
+    """Velocity and its x and y derivatives on one time slice; ``base`` is the cell's lower-left node."""
+    bx00, bx01, bx10, bx11, dx00, dx01, dx10, dx11 = _hermite(s_x, step_x)
+    by00, by01, by10, by11, dy00, dy01, dy10, dy11 = _hermite(s_y, step_y)
+    u = v = u_x = v_x = u_y = v_y = 0.0
+    for f in range(2):
+        r0 = (base + f * nx) * 8       # x end 0
+        r1 = r0 + 8                     # x end 1
+        if f == 0:
+            wy0, wy1, dwy0, dwy1 = by00, by01, dy00, dy01
+        else:
+            wy0, wy1, dwy0, dwy1 = by10, by11, dy10, dy11
+        for b in range(2):
+            wy = wy0 if b == 0 else wy1
+            dwy = dwy0 if b == 0 else dwy1
+            for c in range(2):
+                k = b * 2 + c  # row layout (x order a, y order b, component c): a * 4 + b * 2 + c
+                along = (bx00 * nodal[r0 + k] + bx01 * nodal[r0 + 4 + k]
+                         + bx10 * nodal[r1 + k] + bx11 * nodal[r1 + 4 + k])
+                d_along = (dx00 * nodal[r0 + k] + dx01 * nodal[r0 + 4 + k]
+                           + dx10 * nodal[r1 + k] + dx11 * nodal[r1 + 4 + k])
+                if c == 0:
+                    u += wy * along
+                    u_x += wy * d_along
+                    u_y += dwy * along
+                else:
+                    v += wy * along
+                    v_x += wy * d_along
+                    v_y += dwy * along
+    return u, v, u_x, u_y, v_x, v_y
+
+
+@njit(**_JIT)
+def _gridded(p, blob, x, y, t):
+    outside = p[0]
+    ox, nx, oy, ny = int(p[8]), int(p[9]), int(p[10]), int(p[11])
+    ot, nt, on = int(p[12]), int(p[13]), int(p[14])
+    x_lo, x_hi = blob[ox], blob[ox + nx - 1]
+    y_lo, y_hi = blob[oy], blob[oy + ny - 1]
+    off_x = x < x_lo or x > x_hi
+    off_y = y < y_lo or y > y_hi
+    if outside != 0.0 and (off_x or off_y):
+        fill = 0.0 if outside == 1.0 else np.nan
+        return fill, fill, fill, fill, fill, fill
+    xc = x_lo if x < x_lo else (x_hi if x > x_hi else x)
+    yc = y_lo if y < y_lo else (y_hi if y > y_hi else y)
+    ix, s_x, step_x = _locate(blob, ox, nx, p[2], p[3], xc)
+    iy, s_y, step_y = _locate(blob, oy, ny, p[4], p[5], yc)
+    nodal = blob[on:]
+    cell = iy * nx + ix
+    if p[1] != 0.0:  # steady
+        u, v, u_x, u_y, v_x, v_y = _bicubic_slice(nodal, cell, nx, s_x, step_x, s_y, step_y)
+    else:
+        t_lo, t_hi = blob[ot], blob[ot + nt - 1]
+        tc = t_lo if t < t_lo else (t_hi if t > t_hi else t)
+        it, weight, _ = _locate(blob, ot, nt, p[6], p[7], tc)
+        base = cell + it * (nx * ny)
+        u0, v0, ux0, uy0, vx0, vy0 = _bicubic_slice(nodal, base, nx, s_x, step_x, s_y, step_y)
+        u1, v1, ux1, uy1, vx1, vy1 = _bicubic_slice(nodal, base + nx * ny, nx, s_x, step_x, s_y, step_y)
+        u, v = u0 + weight * (u1 - u0), v0 + weight * (v1 - v0)
+        u_x, u_y = ux0 + weight * (ux1 - ux0), uy0 + weight * (uy1 - uy0)
+        v_x, v_y = vx0 + weight * (vx1 - vx0), vy0 + weight * (vy1 - vy0)
+    if outside == 0.0:  # "hold": the clamped direction has no gradient
+        if off_x:
+            u_x = 0.0
+            v_x = 0.0
+        if off_y:
+            u_y = 0.0
+            v_y = 0.0
+    return u, v, u_x, u_y, v_x, v_y
+
+
+@njit(**_INLINE)
+def _field_at(kinds, params, count, blob, x, y, t):
+    """``(u, v, du/dx, du/dy, dv/dx, dv/dy)`` of a field's ``count`` terms at one point; terms add in order."""
+    u = v = u_x = u_y = v_x = v_y = 0.0
+    for k in range(count):
+        kind = kinds[k]
+        if kind == KERNEL_VORTICAL:
+            du, dv, dux, duy, dvx, dvy = _vortical(params, k, x, y)
+        elif kind == KERNEL_UNIFORM:
+            du, dv, dux, duy, dvx, dvy = params[k, 0], params[k, 1], 0.0, 0.0, 0.0, 0.0
+        elif kind == KERNEL_LINEAR:
+            dx, dy = x - params[k, 6], y - params[k, 7]
+            du = params[k, 0] + params[k, 2] * dx + params[k, 3] * dy
+            dv = params[k, 1] + params[k, 4] * dx + params[k, 5] * dy
+            dux, duy, dvx, dvy = params[k, 2], params[k, 3], params[k, 4], params[k, 5]
+        elif kind == KERNEL_RANKINE:
+            du, dv, dux, duy, dvx, dvy = _rankine(params, k, x, y)
+        elif kind == KERNEL_DOUBLE_GYRE:
+            du, dv, dux, duy, dvx, dvy = _double_gyre(params, k, x, y, t)
+        elif kind == KERNEL_TIDAL:
+            tide = math.cos(2.0 * np.pi * t / params[k, 4] + params[k, 5])
+            du, dv = params[k, 0] + params[k, 2] * tide, params[k, 1] + params[k, 3] * tide
+            dux, duy, dvx, dvy = 0.0, 0.0, 0.0, 0.0
+        elif kind == KERNEL_GRIDDED:
+            du, dv, dux, duy, dvx, dvy = _gridded(params[k], blob, x, y, t)
+        else:
+            continue
+        u += du
+        v += dv
+        u_x += dux
+        u_y += duy
+        v_x += dvx
+        v_y += dvy
+    return u, v, u_x, u_y, v_x, v_y
+
+
+@njit(**_JIT)
+def field_eval(kinds, params, count, blob, x, y, t, out):
+    """Evaluate one field at many points (for tests and benchmarks): ``out`` is ``(6, N)``."""
+    for n in range(x.size):
+        out[0, n], out[1, n], out[2, n], out[3, n], out[4, n], out[5, n] = _field_at(
+            kinds, params, count, blob, x[n], y[n], t[n])
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The control step
+# ---------------------------------------------------------------------------------------------------------------
+
+# Per-vehicle row of the simulation array.
+SIM_STATE = 0          # 0..6: x, y, psi, u_r, v_r, r, delta
+SIM_INTEGRAL = 7       # autopilot integrator
+SIM_REFERENCE = 8      # autopilot setpoint-filter state (NaN: unset)
+SIM_TIME = 9           # simulated time since reset [s]
+SIM_ELAPSED = 10       # time spent in the last control step [s]
+SIM_DIST_BEFORE = 11   # distance to the goal before the last step [m]
+SIM_DIST_AFTER = 12    # ... and after it
+SIM_CURRENT = 13       # 13, 14: current (u, v) at the vehicle now [m/s]
+SIM_SIZE = 16
+
+# Per-vehicle row of the geometry array.
+GEO_GOAL, GEO_BOUNDS, GEO_TIME_LIMIT, GEO_SIZE = 0, 2, 6, 7
+
+# The shared configuration vector.
+CFG_MODE, CFG_DT, CFG_RADIUS, CFG_SPEED, CFG_MAX_DEFLECTION, CFG_GAINS, CFG_MODEL = 0, 1, 2, 3, 4, 5, 10
+_MODEL_SCALARS = len(ModelConstants._fields) - 2   # all but quad_x, quad_w
+CFG_QUAD_COUNT = CFG_MODEL + _MODEL_SCALARS
+
+FLAG_ARRIVED, FLAG_LEFT = 1, 2
+
+#: Batches at least this large run on all cores (``prange``); smaller ones, the single env included, serially.
+PARALLEL_THRESHOLD = 128
+
+
+#: Cross-flow strips the fast kernels hold in registers (tuples); more (``crossflow_nodes > 8``) run from arrays.
+QUAD_TUPLE = 8
+
+
+def pack_config(action_mode: str, physics_dt: float, goal_radius: float, params: vehicle.R2D4Params,
+                gains: autopilot.PIDGains) -> np.ndarray:
+    """The flat configuration vector of the kernels.
+
+    The cross-flow stations and weights are padded with zeros to :data:`QUAD_TUPLE`: a strip of zero weight
+    adds exactly zero force and moment, so the padded sum has the same bits.
+    """
+    c = params.constants()
+    head = [float(simulation.ACTION_MODES.index(action_mode)), float(physics_dt), float(goal_radius),
+            float(params.design_speed), float(params.max_deflection),
+            gains.kp, gains.ki, gains.kd, gains.setpoint_weight, gains.max_deflection]
+    assert len(head) == CFG_MODEL
+    scalars = [float(value) for value in c[:_MODEL_SCALARS]]
+    pad = [0.0] * max(0, QUAD_TUPLE - len(c.quad_x))
+    stations, weights = list(c.quad_x) + pad, list(c.quad_w) + pad
+    return np.array(head + scalars + [float(len(stations))] + stations + weights, dtype=float)
+
+
+@njit(**_INLINE)
+def _model_arrays(cfg):
+    """The model constants with the strips as arrays (any number of them)."""
+    m = CFG_MODEL
+    nq = int(cfg[CFG_QUAD_COUNT])
+    q = CFG_QUAD_COUNT + 1
+    return ModelConstants(cfg[m], cfg[m + 1], cfg[m + 2], cfg[m + 3], cfg[m + 4], cfg[m + 5], cfg[m + 6],
+                          cfg[m + 7], cfg[m + 8], cfg[m + 9], cfg[m + 10], cfg[m + 11], cfg[m + 12], cfg[m + 13],
+                          cfg[m + 14], cfg[m + 15], cfg[m + 16], cfg[q:q + nq], cfg[q + nq:q + 2 * nq])
+
+
+@njit(**_INLINE)
+def _model_tuples(cfg):
+    """The model constants with :data:`QUAD_TUPLE` strips as tuples: ~25 % faster than arrays in the loop."""
+    m = CFG_MODEL
+    q = CFG_QUAD_COUNT + 1
+    w = q + QUAD_TUPLE
+    return ModelConstants(cfg[m], cfg[m + 1], cfg[m + 2], cfg[m + 3], cfg[m + 4], cfg[m + 5], cfg[m + 6],
+                          cfg[m + 7], cfg[m + 8], cfg[m + 9], cfg[m + 10], cfg[m + 11], cfg[m + 12], cfg[m + 13],
+                          cfg[m + 14], cfg[m + 15], cfg[m + 16],
+                          (cfg[q], cfg[q + 1], cfg[q + 2], cfg[q + 3], cfg[q + 4], cfg[q + 5], cfg[q + 6], cfg[q + 7]),
+                          (cfg[w], cfg[w + 1], cfg[w + 2], cfg[w + 3], cfg[w + 4], cfg[w + 5], cfg[w + 6], cfg[w + 7]))
+
+
+@njit(**_INLINE)
+def _gains(cfg):
+    g = CFG_GAINS
+    return _Gains(cfg[g], cfg[g + 1], cfg[g + 2], cfg[g + 3], cfg[g + 4])
+
+
+@njit(**_INLINE)
+def _derivative(x, y, psi, u, v, r, delta, command, t, c, kinds, params, count, blob):
+    """``vehicle.derivative`` for one vehicle."""
+    uc, vc, ux, uy, vx, vy = _field_at(kinds, params, count, blob, x, y, t)
+    return rhs(psi, u, v, r, delta, command, uc, vc, ux, uy, vx, vy, c)
+
+
+@njit(**_INLINE)
+def _rk4(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, blob):
+    """``vehicle.rk4_step`` for one vehicle, in the same order of operations (stages in a loop, so the
+    derivative is inlined once)."""
+    h = 0.5 * dt
+    y0, y1, y2, y3, y4, y5, y6, time = s0, s1, s2, s3, s4, s5, s6, t
+    a0 = a1 = a2 = a3 = a4 = a5 = a6 = 0.0
+    for stage in range(4):
+        k0, k1, k2, k3, k4, k5, k6 = _derivative(y0, y1, y2, y3, y4, y5, y6, command, time, c, kinds, params,
+                                                 count, blob)
+        if stage == 0:
+            a0, a1, a2, a3, a4, a5, a6 = k0, k1, k2, k3, k4, k5, k6
+        elif stage == 3:
+            a0, a1, a2, a3, a4, a5, a6 = a0 + k0, a1 + k1, a2 + k2, a3 + k3, a4 + k4, a5 + k5, a6 + k6
+        else:
+            a0, a1, a2, a3 = a0 + 2.0 * k0, a1 + 2.0 * k1, a2 + 2.0 * k2, a3 + 2.0 * k3
+            a4, a5, a6 = a4 + 2.0 * k4, a5 + 2.0 * k5, a6 + 2.0 * k6
+        step = h if stage < 2 else dt  # k2 and k3 are taken half-way, k4 at the end
+        time = t + step
+        y0, y1, y2, y3, y4, y5, y6 = (s0 + step * k0, s1 + step * k1, s2 + step * k2, s3 + step * k3,
+                                      s4 + step * k4, s5 + step * k5, s6 + step * k6)
+    w = dt / 6.0
+    return (s0 + w * a0, s1 + w * a1, s2 + w * a2, s3 + w * a3, s4 + w * a4, s5 + w * a5, s6 + w * a6)
+
+
+@njit(**_INLINE)
+def _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
+    """Current at vehicle ``i`` and its distance to the goal into ``sim``, its observation into ``obs[i]``
+    (clipped, float32)."""
+    s = sim[i]
+    g = geo[i]
+    x, y, psi, t = s[0], s[1], s[2], s[SIM_TIME]
+    speed = cfg[CFG_SPEED]
+    uc, vc, _, _, _, _ = _field_at(kinds[i], params[i], counts[i], blob, x, y, t)
+    s[SIM_CURRENT] = uc
+    s[SIM_CURRENT + 1] = vc
+    s[SIM_DIST_AFTER] = math.hypot(x - g[0], y - g[1])
+    terms = observation_terms(x, y, psi, s[3], s[4], s[5], s[6], t, g[0], g[1], g[2], g[3], g[4], g[5], uc, vc,
+                              g[GEO_TIME_LIMIT], speed, cfg[CFG_MAX_DEFLECTION])
+    row = obs[i]
+    low, high = obs_bounds[0], obs_bounds[1]
+    k = 0
+    for value in terms:
+        row[k] = min(max(value, low[k]), high[k]) if value == value else value
+        k += 1
+    if patch.shape[1]:
+        cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+        for j in range(patch.shape[1]):
+            fwd, port = patch[0, j], patch[1, j]
+            pu, pv, _, _, _, _ = _field_at(kinds[i], params[i], counts[i], blob, x + cos_psi * fwd - sin_psi * port,
+                                           y + sin_psi * fwd + cos_psi * port, t)
+            bu, bv = _body_frame(pu, pv, psi)
+            for value in (bu / speed, bv / speed):
+                row[k] = min(max(value, low[k]), high[k]) if value == value else value
+                k += 1
+
+
+@njit(**_INLINE)
+def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                  flags):
+    """One control step of vehicle ``i``: ``simulation.advance`` for one vehicle, then its observation."""
+    n_sub = substeps[i]
+    if n_sub <= 0:
+        return
+    s = sim[i]
+    g = geo[i]
+    gains = _gains(cfg)
+    kinds_i, params_i, count = kinds[i], params[i], counts[i]
+    dt, radius = cfg[CFG_DT], cfg[CFG_RADIUS]
+    mode = int(cfg[CFG_MODE])
+    s0, s1, s2, s3, s4, s5, s6 = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
+    integral, reference, t = s[SIM_INTEGRAL], s[SIM_REFERENCE], s[SIM_TIME]
+    gx, gy, xmin, xmax, ymin, ymax = g[0], g[1], g[2], g[3], g[4], g[5]
+    command = command_from_action(actions[i], mode, s0, s1, gx, gy, cfg[CFG_MAX_DEFLECTION])
+    dist = math.hypot(s0 - gx, s1 - gy)
+    s[SIM_DIST_BEFORE] = dist
+    elapsed = 0.0
+    arrived = False
+    left = False
+    for _ in range(n_sub):
+        if arrived or left:
+            break
+        if mode != 0:
+            deflection_cmd, integral, reference = pid_command(command, s2, s5, integral, reference, dt, gains)
+        else:
+            deflection_cmd = command
+        n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c, kinds_i,
+                                          params_i, count, blob)
+        new_dist = math.hypot(n0 - gx, n1 - gy)
+        hit = new_dist <= radius
+        outside = (not hit) and (n0 < xmin or n0 > xmax or n1 < ymin or n1 > ymax)
+        fraction = 1.0
+        if hit:
+            fraction = min(max((dist - radius) / max(dist - new_dist, 1e-12), 0.0), 1.0)
+        elapsed = elapsed + fraction * dt
+        s0, s1, s2, s3, s4, s5, s6 = n0, n1, n2, n3, n4, n5, n6
+        dist = new_dist
+        arrived = arrived or hit
+        left = left or outside
+    s[0], s[1], s[2], s[3], s[4], s[5], s[6] = s0, s1, s2, s3, s4, s5, s6
+    s[SIM_INTEGRAL], s[SIM_REFERENCE] = integral, reference
+    s[SIM_TIME] = t + elapsed
+    s[SIM_ELAPSED] = elapsed
+    flags[i] = (FLAG_ARRIVED if arrived else 0) | (FLAG_LEFT if left else 0)
+    _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
+
+
+@njit(**_JIT)
+def _step_range(lo, hi, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                flags):
+    for i in range(lo, hi):
+        _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                      flags)
+
+
+@njit(**_JIT)
+def _step_range_tuples(lo, hi, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                       flags):
+    _step_range(lo, hi, _model_tuples(cfg), actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                obs_bounds, obs, flags)
+
+
+@njit(**_JIT)
+def _step_range_arrays(lo, hi, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                       flags):
+    _step_range(lo, hi, _model_arrays(cfg), actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                obs_bounds, obs, flags)
+
+
+_CHUNK = 16
+
+
+@njit(**_JIT)
+def step_batch(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs, flags):
+    """One control step of every vehicle with ``substeps[i] > 0``, one after another.
+
+    ``cfg`` from :func:`pack_config` with at most :data:`QUAD_TUPLE` strips; see :func:`step_batch_wide`.
+    """
+    _step_range_tuples(0, actions.shape[0], actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                       obs_bounds, obs, flags)
+
+
+@njit(parallel=True, **_JIT)
+def step_batch_parallel(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                        flags):
+    """:func:`step_batch` over all cores, in chunks; every vehicle runs the same compiled code, so the results
+    do not depend on the thread."""
+    n = actions.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        _step_range_tuples(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK), actions, substeps, sim, geo, cfg, kinds,
+                           params, counts, blob, patch, obs_bounds, obs, flags)
+
+
+@njit(**_JIT)
+def step_batch_wide(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs, flags):
+    """:func:`step_batch` for more than :data:`QUAD_TUPLE` cross-flow strips (compiled only if used)."""
+    _step_range_arrays(0, actions.shape[0], actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                       obs_bounds, obs, flags)
+
+
+@njit(parallel=True, **_JIT)
+def step_batch_wide_parallel(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                             flags):
+    """:func:`step_batch_parallel` for more than :data:`QUAD_TUPLE` cross-flow strips."""
+    n = actions.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        _step_range_arrays(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK), actions, substeps, sim, geo, cfg, kinds,
+                           params, counts, blob, patch, obs_bounds, obs, flags)
+
+
+@njit(**_JIT)
+def observe_batch(mask, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
+    """Observation (and current at the vehicle) of every vehicle with ``mask[i]``."""
+    for i in range(mask.shape[0]):
+        if mask[i]:
+            _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The arrays the kernels work on
+# ---------------------------------------------------------------------------------------------------------------
+
+
+class FieldTable:
+    """The current field of each of ``n`` vehicles as kernel arrays (padded to the longest sum of terms).
+
+    ``kinds`` ``(n, C)``, ``params`` ``(n, C, 16)`` and ``counts`` ``(n,)``; data arrays (gridded fields) live
+    in one shared ``blob``, rebuilt from the fields in use whenever a new one appears, so it never grows
+    beyond what the live fields hold.
+    """
+
+    def __init__(self, n: int, capacity: int = 2):
+        self.n = n
+        self.kinds = np.zeros((n, capacity), dtype=np.int64)
+        self.params = np.zeros((n, capacity, PARAMS_PER_COMPONENT))
+        self.counts = np.zeros(n, dtype=np.int64)
+        self.blob = np.zeros(1)
+        self._fields: list = [None] * n
+        self._blob_offsets: dict[int, list[list[int]]] = {}   # id(field) -> per component (offset, size) pairs
+        self._last: tuple | None = None                        # (field, components) of the last field set
+
+    def _components(self, field):
+        if self._last is not None and self._last[0] is field:
+            return self._last[1]
+        components = kernel_components(field)
+        self._last = (field, components)
+        return components
+
+    def set(self, i: int, field) -> bool:
+        """Describe ``field`` for vehicle ``i``; False (and nothing changed) if it has no kernel."""
+        components = self._components(field)
+        if components is None:
+            return False
+        if len(components) > self.kinds.shape[1]:
+            self._grow(len(components))
+        self._fields[i] = field
+        has_arrays = any(comp.arrays for comp in components)
+        if has_arrays and id(field) not in self._blob_offsets:
+            self._rebuild_blob(extra=field)
+        self._write_row(i, field, components)
+        return True
+
+    def _grow(self, capacity: int) -> None:
+        n, old = self.kinds.shape
+        kinds = np.zeros((n, capacity), dtype=np.int64)
+        params = np.zeros((n, capacity, PARAMS_PER_COMPONENT))
+        kinds[:, :old], params[:, :old] = self.kinds, self.params
+        self.kinds, self.params = kinds, params
+
+    def _write_row(self, i: int, field, components) -> None:
+        offsets = self._blob_offsets.get(id(field))
+        self.counts[i] = len(components)
+        for k, comp in enumerate(components):
+            row = self.params[i, k]
+            row[:] = 0.0
+            row[:len(comp.params)] = comp.params
+            if comp.arrays:
+                row[_ARRAY_SLOTS:_ARRAY_SLOTS + 2 * len(comp.arrays)] = offsets[k]
+            self.kinds[i, k] = comp.kind
+
+    def _rebuild_blob(self, extra) -> None:
+        live = {id(f): f for f in self._fields if f is not None}
+        live[id(extra)] = extra
+        chunks, offsets, position = [np.zeros(1)], {}, 1
+        for key, field in live.items():
+            components = kernel_components(field)
+            if components is None or not any(comp.arrays for comp in components):
+                continue
+            per_component = []
+            for comp in components:
+                pairs = []
+                for array in comp.arrays:
+                    flat = np.ascontiguousarray(array, dtype=float).ravel()
+                    pairs += [position, flat.size]
+                    chunks.append(flat)
+                    position += flat.size
+                per_component.append(pairs)
+            offsets[key] = per_component
+        self.blob = np.concatenate(chunks)
+        self._blob_offsets = offsets
+        for j, field in enumerate(self._fields):
+            if field is not None and id(field) in offsets:
+                self._write_row(j, field, kernel_components(field))
+
+
+class BatchEngine:
+    """The compiled control step of ``n`` vehicles, with the arrays it reads and writes.
+
+    The single env holds one with ``n = 1`` and the vector env one with ``n = num_envs``; both call the same
+    kernels, so their trajectories agree bit for bit.
+    """
+
+    def __init__(self, n: int, *, action_mode: str, physics_dt: float, goal_radius: float,
+                 params: vehicle.R2D4Params, gains: autopilot.PIDGains, obs_low: np.ndarray, obs_high: np.ndarray,
+                 patch_size: int = 0, patch_spacing: float = 50.0):
+        self.n = n
+        self.sim = np.zeros((n, SIM_SIZE))
+        self.geo = np.zeros((n, GEO_SIZE))
+        self.cfg = pack_config(action_mode, physics_dt, goal_radius, params, gains)
+        self.fields = FieldTable(n)
+        if patch_size:
+            self.patch = np.ascontiguousarray(np.stack(simulation.patch_offsets(patch_size, patch_spacing)))
+        else:
+            self.patch = np.zeros((2, 0))
+        self.obs_bounds = np.ascontiguousarray(np.stack([obs_low, obs_high]).astype(float))
+        self.flags = np.zeros(n, dtype=np.int8)
+        parallel = n >= PARALLEL_THRESHOLD
+        if params.crossflow_nodes <= QUAD_TUPLE:
+            self._step = step_batch_parallel if parallel else step_batch
+        else:
+            self._step = step_batch_wide_parallel if parallel else step_batch_wide
+
+    def load(self, i: int, field, goal, bounds, time_limit: float) -> bool:
+        """Vehicle ``i`` now crosses ``field`` to ``goal`` within ``bounds``; False if the field has no kernel."""
+        if not self.fields.set(i, field):
+            return False
+        g = self.geo[i]
+        g[0], g[1] = goal[0], goal[1]
+        g[2:6] = bounds
+        g[GEO_TIME_LIMIT] = time_limit
+        return True
+
+    def start(self, i: int, state: np.ndarray) -> None:
+        """Put vehicle ``i`` at ``state`` with a fresh autopilot at time 0."""
+        s = self.sim[i]
+        s[:7] = state
+        s[SIM_INTEGRAL] = 0.0
+        s[SIM_REFERENCE] = np.nan
+        s[SIM_TIME] = 0.0
+        s[SIM_ELAPSED] = 0.0
+
+    def step(self, actions: np.ndarray, substeps: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Advance every vehicle with ``substeps[i] > 0`` by one control step; observations into ``obs``."""
+        f = self.fields
+        self._step(actions, substeps, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob, self.patch,
+                   self.obs_bounds, obs, self.flags)
+        return self.flags
+
+    def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:
+        """Observations (and the current at the vehicle) of the vehicles in ``mask`` into ``obs``."""
+        f = self.fields
+        observe_batch(mask, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob, self.patch,
+                      self.obs_bounds, obs)
