@@ -6,6 +6,12 @@ scenario and the generic ``auv_current_env/R2D4-v0`` that takes ``scenario=``::
     import gymnasium as gym
     import auv_current_env  # noqa: F401  (registers the ids)
     env = gym.make("auv_current_env/R2D4-VortexPair3-v0")
+    envs = gym.make_vec("auv_current_env/R2D4-VortexPair3-v0", num_envs=1024,
+                        vectorization_mode="vector_entry_point")   # the native batched env
+
+Every id's ``vector_entry_point`` is :class:`auv_current_env.vector.AUVCurrentVectorEnv`, the same physics
+stepped for all sub-envs at once (compiled with numba on first use, cached in ``__pycache__``); importing the
+package imports neither numba nor the kernels.
 """
 
 from __future__ import annotations
@@ -37,11 +43,12 @@ def env_id_for(scenario: str) -> str | None:
 
 def _register() -> None:
     entry = "auv_current_env.env:AUVCurrentEnv"
+    vector_entry = "auv_current_env.vector:AUVCurrentVectorEnv"
     for env_id, scenario in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry, kwargs={"scenario": scenario})
+            gym.register(id=env_id, entry_point=entry, vector_entry_point=vector_entry, kwargs={"scenario": scenario})
     if GENERIC_ENV_ID not in gym.registry:
-        gym.register(id=GENERIC_ENV_ID, entry_point=entry)
+        gym.register(id=GENERIC_ENV_ID, entry_point=entry, vector_entry_point=vector_entry)
 
 
 _register()

@@ -1,0 +1,329 @@
+"""AUVCurrentVectorEnv: ``num_envs`` R2D4 environments stepped together, on the single env's physics.
+
+Registered as the ``vector_entry_point`` of every env id, so::
+
+    import gymnasium as gym
+    import auv_current_env  # noqa: F401
+    envs = gym.make_vec("auv_current_env/R2D4-VortexPair3-v0", num_envs=1024,
+                        vectorization_mode="vector_entry_point")
+
+It is :class:`~auv_current_env.env.AUVCurrentEnv` ``num_envs`` times, as ``gymnasium.vector.SyncVectorEnv``
+would run it, only without the Python loop: the same config, the same compiled control step
+(:mod:`auv_current_env._kernels`, which runs :func:`auv_current_env.vehicle.rhs`), the same reward function
+and the same random draws (sub-env ``i`` owns its generator, seeded ``seed + i``; ``random-eddies`` draws each
+sub-env's own field at its reset, kept in a padded per-env table of the field's terms). Same seeds and actions
+give the single env's trajectories bit for bit (``tests/test_vector.py``).
+
+Autoreset is Gymnasium's default, ``NEXT_STEP``: the step after a sub-env ends resets it (reward 0, not
+terminated or truncated) instead of stepping it. ``infos`` is a dict of arrays, each key with its ``_key``
+mask, as ``SyncVectorEnv`` returns them. :meth:`AUVCurrentVectorEnv.to_sb3` wraps the env as a
+stable-baselines3 ``VecEnv`` (:mod:`auv_current_env.sb3`: same-step autoreset with ``terminal_observation``,
+as SB3 expects).
+
+Fields without a compiled kernel (:class:`~auv_current_env.currents.FunctionField`, user objects) run on
+the batched numpy path (:func:`auv_current_env.simulation.advance` over the envs that share a field).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from auv_current_env.env import AUVCurrentEnv, EnvConfig, initial_condition, kernels_enabled, step_reward
+from auv_current_env.simulation import advance, initial_autopilot_state, observe
+
+__all__ = ["AUVCurrentVectorEnv"]
+
+# Columns of the per-env simulation array (the layout of the compiled engine's ``sim``).
+_TIME, _ELAPSED, _DIST_BEFORE, _DIST_AFTER, _CURRENT = 9, 10, 11, 12, 13
+_REASONS = np.array([None, "goal", "left_domain", "time_limit"], dtype=object)
+_INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "current", "position", "heading",
+              "is_success", "reason")
+
+
+class _NumpyBatch:
+    """The numpy path for a batch: the same arrays as the compiled engine, advanced by ``simulation.advance``."""
+
+    def __init__(self, n: int, env: AUVCurrentEnv):
+        cfg = env.config
+        self.env = env
+        self.sim = np.zeros((n, 16))
+        self.fields: list = [None] * n
+        self.goal = np.zeros((n, 2))
+        self.bounds = np.zeros((n, 4))
+        self.time_limit = np.ones(n)
+        self.integral = np.zeros(n)
+        self.reference = np.full(n, np.nan)
+        self.flags = np.zeros(n, dtype=np.int8)
+        self.mode = cfg.action_mode
+
+    def load(self, i, field, goal, bounds, time_limit) -> bool:
+        self.fields[i], self.goal[i], self.bounds[i], self.time_limit[i] = field, goal, bounds, time_limit
+        return True
+
+    def start(self, i, state) -> None:
+        self.sim[i, :7] = state
+        self.sim[i, _TIME] = 0.0
+        self.integral[i], self.reference[i] = initial_autopilot_state()
+
+    def _groups(self, mask):
+        groups: dict[int, list[int]] = {}
+        for i in np.flatnonzero(mask):
+            groups.setdefault(id(self.fields[i]), []).append(int(i))
+        return [np.array(g) for g in groups.values()]
+
+    def observe(self, mask, obs) -> None:
+        env = self.env
+        cfg, p = env.config, env.params
+        for idx in self._groups(mask):
+            field = self.fields[idx[0]]
+            state, t = self.sim[idx, :7], self.sim[idx, _TIME]
+            o = observe(state, t, self.goal[idx], field, self.bounds[idx], self.time_limit[idx], p.design_speed,
+                        p.max_deflection, cfg.current_patch, cfg.patch_spacing)
+            obs[idx] = np.clip(o, env._obs_low, env._obs_high).astype(np.float32)
+            uc, vc = field.velocity(state[:, 0], state[:, 1], t)
+            self.sim[idx, _CURRENT], self.sim[idx, _CURRENT + 1] = uc, vc
+            self.sim[idx, _DIST_AFTER] = np.hypot(state[:, 0] - self.goal[idx, 0], state[:, 1] - self.goal[idx, 1])
+
+    def step(self, actions, substeps, obs):
+        from auv_current_env.simulation import action_to_command
+
+        env = self.env
+        cfg = env.config
+        self.flags[:] = 0
+        active = substeps > 0
+        for idx in self._groups(active):
+            for n_sub in np.unique(substeps[idx]):
+                sub = idx[substeps[idx] == n_sub]
+                state, t = self.sim[sub, :7], self.sim[sub, _TIME]
+                goal = self.goal[sub]
+                command = action_to_command(actions[sub], self.mode, state, goal, env.params.max_deflection)
+                self.sim[sub, _DIST_BEFORE] = np.hypot(state[:, 0] - goal[:, 0], state[:, 1] - goal[:, 1])
+                r = advance(state, self.integral[sub], self.reference[sub], command, self.mode, self.fields[sub[0]], t,
+                            int(n_sub) * cfg.physics_dt, cfg.physics_dt, env._constants, env.gains, goal,
+                            cfg.goal_radius, self.bounds[sub])
+                self.sim[sub, :7] = r.state
+                self.integral[sub], self.reference[sub] = r.integral, r.reference
+                self.sim[sub, _TIME] = t + r.elapsed
+                self.sim[sub, _ELAPSED] = r.elapsed
+                self.flags[sub] = r.arrived.astype(np.int8) | (2 * r.left_domain.astype(np.int8))
+        self.observe(active, obs)
+        return self.flags
+
+
+class AUVCurrentVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`~auv_current_env.env.AUVCurrentEnv` stepped as one batch.
+
+    Arguments: ``num_envs`` and every field of :class:`~auv_current_env.env.EnvConfig` (or ``config=``), as
+    for the single env. Rendering is not supported (``render_mode`` must be None).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, **kwargs):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        template = AUVCurrentEnv(config, **kwargs)
+        self.config = template.config
+        if self.config.render_mode is not None:
+            raise ValueError("AUVCurrentVectorEnv does not render; use render_mode=None (or a single env to watch)")
+        self._template = template
+        self.num_envs = int(num_envs)
+        self.single_observation_space = template.observation_space
+        self.single_action_space = template.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = None
+        self.params, self.gains = template.params, template.gains
+        self._factory = template._factory
+        self.scenarios = [template.scenario] * self.num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        n, cfg = self.num_envs, self.config
+        self._time_limit = np.full(n, template.time_limit)
+        self._unit = template._unit
+        self._power_kw = template._power_kw
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._engine = None
+        if kernels_enabled():
+            from auv_current_env._kernels import BatchEngine
+
+            self._engine = BatchEngine(n, action_mode=cfg.action_mode, physics_dt=cfg.physics_dt,
+                                       goal_radius=cfg.goal_radius, params=self.params, gains=self.gains,
+                                       obs_low=template._obs_low, obs_high=template._obs_high,
+                                       patch_size=cfg.current_patch, patch_spacing=cfg.patch_spacing)
+        self._numpy: _NumpyBatch | None = None
+        self._backend = self._engine
+        self._substeps = np.zeros(n, dtype=np.int64)
+        self._obs_size = self.single_observation_space.shape[0]
+        self._all = np.ones(n, dtype=bool)
+        # Until the first reset every sub-env sits at the start of the template's scenario.
+        self._last_obs = np.empty((n, self._obs_size), np.float32)
+        self._reset_envs(np.ones(n, dtype=bool), [None] * n, None, self._last_obs, draw=False)
+
+    # -- the two paths ------------------------------------------------------------------------------------------
+    def _use_numpy(self) -> None:
+        """Move every sub-env to the numpy path (a field without a kernel appeared)."""
+        if self._numpy is not None:
+            return
+        self._numpy = _NumpyBatch(self.num_envs, self._template)
+        for i, s in enumerate(self.scenarios):
+            self._numpy.load(i, s.field, s.goal, s.bounds, self._time_limit[i])
+        if self._engine is not None:
+            self._numpy.sim[:] = self._engine.sim
+            self._numpy.integral[:] = self._engine.sim[:, 7]
+            self._numpy.reference[:] = self._engine.sim[:, 8]
+        self._backend = self._numpy
+
+    def _load(self, i: int, scenario) -> None:
+        self.scenarios[i] = scenario
+        tl = self.config.time_limit if self.config.time_limit is not None else scenario.time_limit
+        self._time_limit[i] = tl
+        if self._backend is self._engine and self._engine is not None:
+            if self._engine.load(i, scenario.field, scenario.goal, scenario.bounds, tl):
+                return
+            self._use_numpy()
+        elif self._backend is None:
+            self._use_numpy()
+        self._numpy.load(i, scenario.field, scenario.goal, scenario.bounds, tl)
+
+    @property
+    def sim(self) -> np.ndarray:
+        """Per-env simulation rows ``[x, y, psi, u_r, v_r, r, delta, integral, reference, time, ...]`` (a view)."""
+        return self._backend.sim
+
+    @property
+    def states(self) -> np.ndarray:
+        """A copy of the vehicle states, shape ``(num_envs, 7)``."""
+        return self._backend.sim[:, :7].copy()
+
+    @property
+    def times(self) -> np.ndarray:
+        """Simulated time since each sub-env's reset [s]."""
+        return self._backend.sim[:, _TIME].copy()
+
+    # -- resets -------------------------------------------------------------------------------------------------
+    def _reset_envs(self, mask, seeds, options, obs, draw: bool = True) -> None:
+        start_heading = None
+        if options:
+            options = dict(options)
+            start_heading = options.pop("start_heading", None)
+            if options:
+                raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading', "
+                                 "'reset_mask')")
+        for i in np.flatnonzero(mask):
+            if draw and (seeds[i] is not None or self._rngs[i] is None):
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+            if draw:
+                scenario, state = initial_condition(self._factory, self.scenarios[i], self.config, self.params,
+                                                    self._rngs[i], start_heading)
+            else:
+                scenario = self.scenarios[i]
+                state = self._template.state
+            self._load(int(i), scenario)
+            self._backend.start(int(i), state)
+        self._backend.observe(mask, obs)
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"a list of seeds must have num_envs={n} entries, got {len(seeds)}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        obs = np.empty((n, self._obs_size), dtype=np.float32)
+        if mask is None:
+            mask = self._all
+            self._autoreset[:] = False
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) with a True entry")
+            self._autoreset[mask] = False
+            obs[:] = self._last_obs
+        self._reset_envs(mask, seeds, options, obs)
+        self._last_obs = obs
+        reasons = np.zeros(n, dtype=np.int64)
+        return obs.copy(), self._infos(reasons)
+
+    # -- steps --------------------------------------------------------------------------------------------------
+    def _actions(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.size != self.num_envs:
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {np.shape(actions)}")
+        a = a.reshape(self.num_envs)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"actions must be finite, got non-finite values at {np.flatnonzero(~np.isfinite(a))}")
+        return np.clip(a, -1.0, 1.0)
+
+    def _advance(self, actions, skip):
+        """Step every sub-env not in ``skip``; returns observations, rewards, terminated, truncated, reasons."""
+        cfg = self.config
+        sim = self._backend.sim
+        t = sim[:, _TIME]
+        period = np.minimum(cfg.control_period, self._time_limit - t)
+        substeps = np.maximum(1, np.round(period / cfg.physics_dt)).astype(np.int64)
+        if skip is not None:
+            substeps[skip] = 0
+        obs = np.empty((self.num_envs, self._obs_size), dtype=np.float32)
+        flags = self._backend.step(actions, substeps, obs)
+        arrived = (flags & 1).astype(bool)
+        left = (flags & 2).astype(bool)
+        terminated = arrived | left
+        truncated = ~terminated & (sim[:, _TIME] >= self._time_limit - 1e-9)
+        reward = step_reward(sim[:, _ELAPSED], sim[:, _DIST_BEFORE], sim[:, _DIST_AFTER], arrived.astype(float),
+                             left.astype(float), self._time_limit, cfg, self.params.design_speed, self._unit)
+        reasons = np.where(arrived, 1, np.where(left, 2, np.where(truncated, 3, 0)))
+        if skip is not None:
+            reward[skip] = 0.0
+            terminated[skip] = False
+            truncated[skip] = False
+            reasons[skip] = 0
+        return obs, reward, terminated, truncated, reasons
+
+    def step(self, actions):
+        a = self._actions(actions)
+        skip = self._autoreset if self._autoreset.any() else None
+        obs, reward, terminated, truncated, reasons = self._advance(a, skip)
+        if skip is not None:
+            self._reset_envs(skip, [None] * self.num_envs, None, obs)
+        self._autoreset = terminated | truncated
+        self._last_obs = obs
+        return obs.copy(), reward, terminated, truncated, self._infos(reasons)
+
+    def _infos(self, reasons: np.ndarray) -> dict[str, Any]:
+        sim = self._backend.sim
+        time = sim[:, _TIME].copy()
+        mask = np.ones(self.num_envs, dtype=bool)
+        info = {
+            "elapsed_time": time,
+            "energy_kj": self._power_kw * time,
+            "distance_to_goal": sim[:, _DIST_AFTER].copy(),
+            "deflection": sim[:, 6].copy(),
+            "current": sim[:, _CURRENT:_CURRENT + 2].copy(),
+            "position": sim[:, 0:2].copy(),
+            "heading": sim[:, 2].copy(),
+            "is_success": reasons == 1,
+            "reason": _REASONS[reasons],
+        }
+        for key in _INFO_KEYS:
+            info["_" + key] = mask
+        return info
+
+    def to_sb3(self):
+        """This env as a stable-baselines3 ``VecEnv`` (:class:`auv_current_env.sb3.SB3VecEnv`; needs the ``rl``
+        extra)."""
+        from auv_current_env.sb3 import SB3VecEnv
+
+        return SB3VecEnv(self)
+
+    def close_extras(self, **kwargs) -> None:
+        self._template.close()
