@@ -859,6 +859,12 @@ class GriddedField(Field):
         * ``"raise"``: a ``ValueError`` if any query point lies outside.
 
         Before ``t[0]`` and after ``t[-1]`` the end slices hold, whatever ``outside`` says.
+    land:
+        Optional boolean mask ``(ny, nx)``, True at land nodes (ocean products mark them NaN; see
+        :mod:`auv_current_env.ocean`). The velocities there should be given as zero. :meth:`is_land` says
+        whether points lie on land: a point is land when the node nearest to it is (so the coastline is
+        resolved to half a grid cell). The environment ends an episode that enters land, and scenarios and
+        the solver reject starts, goals and paths on land.
 
     Interpolation: in space each slice is the bicubic tensor-product interpolating spline with not-a-knot
     ends (the spline of :class:`scipy.interpolate.RectBivariateSpline` with ``kx = ky = 3, s = 0``), C2 in x
@@ -870,9 +876,19 @@ class GriddedField(Field):
     derivative jumps at the slice times.
     """
 
-    def __init__(self, x, y, u, v, t=None, outside: str = "hold"):
+    def __init__(self, x, y, u, v, t=None, outside: str = "hold", land=None):
         self.x = _grid_axis("x", x, min_points=2)
         self.y = _grid_axis("y", y, min_points=2)
+        self.metadata: dict = {}
+        self.land = None
+        if land is not None:
+            mask = np.asarray(land)
+            if mask.shape != (self.y.size, self.x.size) or mask.dtype != bool:
+                raise ValueError(f"land must be a boolean mask shaped (ny, nx) = ({self.y.size}, {self.x.size}), "
+                                 f"got dtype {mask.dtype} and shape {mask.shape}")
+            if mask.all():
+                raise ValueError("land marks every grid node: there is no water")
+            self.land = mask.copy()
         self.t = None if t is None else _grid_axis("t", t, min_points=1)
         if not isinstance(outside, str) or outside not in _OUTSIDE_MODES:
             raise ValueError(f"outside must be one of {', '.join(map(repr, _OUTSIDE_MODES))}, got {outside!r}")
@@ -902,6 +918,33 @@ class GriddedField(Field):
         self._corners = np.array([[0, nx], [1, nx + 1]])
         # ... and of the following time slice
         self._slice_offsets = np.array([0, nx * ny])
+
+    def is_land(self, x, y) -> np.ndarray:
+        """Boolean array: True where ``(x, y)`` [m] lies on land (nearest grid node is land). Points off the
+        grid are water (the domain bounds are the scenario's business)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if self.land is None:
+            return np.zeros(x.shape, dtype=bool)
+        inside = (x >= self.x[0]) & (x <= self.x[-1]) & (y >= self.y[0]) & (y <= self.y[-1])
+        ix = np.clip(np.searchsorted(self.x, x), 1, self.x.size - 1)
+        ix = np.where(np.abs(x - self.x[ix - 1]) <= np.abs(self.x[ix] - x), ix - 1, ix)
+        iy = np.clip(np.searchsorted(self.y, y), 1, self.y.size - 1)
+        iy = np.where(np.abs(y - self.y[iy - 1]) <= np.abs(self.y[iy] - y), iy - 1, iy)
+        return inside & self.land[iy, ix]
+
+    @classmethod
+    def from_netcdf(cls, path, **options) -> GriddedField:
+        """Load an ocean-model NetCDF file: see :func:`auv_current_env.ocean.field_from_netcdf`."""
+        from auv_current_env.ocean import field_from_netcdf
+
+        return field_from_netcdf(path, **options)
+
+    @classmethod
+    def from_xarray(cls, dataset, **options) -> GriddedField:
+        """Build from an xarray Dataset: see :func:`auv_current_env.ocean.field_from_xarray`."""
+        from auv_current_env.ocean import field_from_xarray
+
+        return field_from_xarray(dataset, **options)
 
     @classmethod
     def from_field(cls, field: CurrentField, x, y, t=None, outside: str = "hold") -> GriddedField:
