@@ -426,7 +426,7 @@ CFG_QUAD_COUNT = CFG_MODEL + _MODEL_SCALARS
 
 FLAG_ARRIVED, FLAG_LEFT = 1, 2
 
-#: Batches at least this large run on all cores (``prange``); smaller ones, the single env included, serially.
+#: Smallest batch for which ``parallel=True`` uses the prange kernel (below it threads cost more than they give).
 PARALLEL_THRESHOLD = 128
 
 
@@ -763,7 +763,7 @@ class BatchEngine:
 
     def __init__(self, n: int, *, action_mode: str, physics_dt: float, goal_radius: float,
                  params: vehicle.R2D4Params, gains: autopilot.PIDGains, obs_low: np.ndarray, obs_high: np.ndarray,
-                 patch_size: int = 0, patch_spacing: float = 50.0):
+                 patch_size: int = 0, patch_spacing: float = 50.0, parallel: bool | None = None):
         self.n = n
         self.sim = np.zeros((n, SIM_SIZE))
         self.geo = np.zeros((n, GEO_SIZE))
@@ -775,7 +775,8 @@ class BatchEngine:
             self.patch = np.zeros((2, 0))
         self.obs_bounds = np.ascontiguousarray(np.stack([obs_low, obs_high]).astype(float))
         self.flags = np.zeros(n, dtype=np.int8)
-        parallel = n >= PARALLEL_THRESHOLD
+        # One core unless asked: on a busy machine the parallel region waits for descheduled threads.
+        parallel = bool(parallel) and n >= PARALLEL_THRESHOLD
         if params.crossflow_nodes <= QUAD_TUPLE:
             self._step = step_batch_parallel if parallel else step_batch
         else:

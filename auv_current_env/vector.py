@@ -119,12 +119,17 @@ class AUVCurrentVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`~auv_current_env.env.AUVCurrentEnv` stepped as one batch.
 
     Arguments: ``num_envs`` and every field of :class:`~auv_current_env.env.EnvConfig` (or ``config=``), as
-    for the single env. Rendering is not supported (``render_mode`` must be None).
+    for the single env; ``parallel=True`` runs the compiled step on all cores (numba ``prange``; the results
+    are the same bits either way). The default is one core: on a machine busy with other work (training,
+    tests) the parallel region waits for descheduled threads and was several times slower in our runs
+    (docs/benchmarks.md); on an idle multi-core machine ``parallel=True`` is the faster choice for large
+    batches. Rendering is not supported (``render_mode`` must be None).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, **kwargs):
+    def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *, parallel: bool | None = None,
+                 **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         template = AUVCurrentEnv(config, **kwargs)
@@ -154,7 +159,8 @@ class AUVCurrentVectorEnv(VectorEnv):
             self._engine = BatchEngine(n, action_mode=cfg.action_mode, physics_dt=cfg.physics_dt,
                                        goal_radius=cfg.goal_radius, params=self.params, gains=self.gains,
                                        obs_low=template._obs_low, obs_high=template._obs_high,
-                                       patch_size=cfg.current_patch, patch_spacing=cfg.patch_spacing)
+                                       patch_size=cfg.current_patch, patch_spacing=cfg.patch_spacing,
+                                       parallel=parallel)
         self._numpy: _NumpyBatch | None = None
         self._backend = self._engine
         self._substeps = np.zeros(n, dtype=np.int64)

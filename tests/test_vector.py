@@ -79,7 +79,7 @@ def test_vector_env_equals_single_envs_bit_for_bit(env_id, kwargs, num_envs, ste
 def test_parallel_kernel_equals_serial_bit_for_bit():
     n = _kernels.PARALLEL_THRESHOLD + 5
     actions = np.random.default_rng(0).uniform(-1, 1, (30, n, 1)).astype(np.float32)
-    big = AUVCurrentVectorEnv(num_envs=n, scenario="random-eddies")
+    big = AUVCurrentVectorEnv(num_envs=n, scenario="random-eddies", parallel=True)
     assert big._engine._step is _kernels.step_batch_parallel
     big_obs, _ = big.reset(seed=2)
     outs = [big.step(a) for a in actions]
