@@ -28,6 +28,7 @@ ENV_IDS: dict[str, str] = {
     "auv_current_env/R2D4-Arbitrary-v0": "arbitrary",
     "auv_current_env/R2D4-Uniform-v0": "uniform",
     "auv_current_env/R2D4-DoubleGyre-v0": "double-gyre",
+    "auv_current_env/R2D4-OceanSample-v0": "ocean-sample",
     "auv_current_env/R2D4-RandomEddies-v0": "random-eddies",
 }
 GENERIC_ENV_ID = "auv_current_env/R2D4-v0"

@@ -258,7 +258,9 @@ class AUVCurrentEnv(gym.Env):
     * Terminated with success (``info["is_success"] = True``, ``info["reason"] = "goal"``) when the vehicle
       comes within ``goal_radius`` (5 m) of the goal; the check runs at every physics substep and the arrival
       time is interpolated inside it.
-    * Terminated with failure (``reason = "left_domain"``) when it leaves the scenario's bounds.
+    * Terminated with failure (``reason = "left_domain"``) when it leaves the scenario's bounds, or
+      (``reason = "land"``) when it runs aground: a field with a land mask (NaN cells of an ocean product,
+      :mod:`auv_current_env.ocean`) is checked at the end of every control step. Both cost the same penalty.
     * Truncated (``reason = "time_limit"``) when the simulated time reaches the time limit.
 
     ``info`` always carries ``elapsed_time`` [s], ``energy_kj`` [kJ], ``distance_to_goal`` [m],
@@ -311,6 +313,7 @@ class AUVCurrentEnv(gym.Env):
         self._power_kw = self.params.propulsive_power / 1e3
         self._unit = self._reward_unit()
         self._time_limit = self.time_limit
+        self._land = self.scenario.land
         # The compiled control step (one vehicle), made at the first reset whose field has a kernel; None until
         # then, and _compiled False for episodes whose field has none (they run on the numpy path).
         self._engine = None
@@ -383,6 +386,7 @@ class AUVCurrentEnv(gym.Env):
         self.scenario, state = initial_condition(self._factory, self.scenario, self.config, self.params,
                                                  self.np_random, start_heading)
         self._time_limit = self.time_limit
+        self._land = self.scenario.land
         self._integral, self._reference = initial_autopilot_state()
         self._time = 0.0
         self._done = False
@@ -463,7 +467,11 @@ class AUVCurrentEnv(gym.Env):
             distance_after = self._distance()
             obs = self._observation()
             self._current = self._current_here()
-        reason = "goal" if arrived else "left_domain" if left else None
+        on_land = False
+        if self._land is not None and not arrived and not left:
+            on_land = bool(self._land(np.array([self._state[X]]), np.array([self._state[Y]]))[0])
+            left = on_land  # a grounding costs what leaving the domain costs
+        reason = "goal" if arrived else "land" if on_land else "left_domain" if left else None
         terminated = arrived or left
         truncated = not terminated and self._time >= self._time_limit - 1e-9
         if truncated:

@@ -154,6 +154,9 @@ def _speed_scale(speeds: np.ndarray) -> tuple[Normalize, str]:
     return Normalize(0.0, peak), "neither"
 
 
+LAND_RGBA = (0.82, 0.74, 0.55, 1.0)  # land drawn in a sand colour
+
+
 def _draw_field(ax: Axes, field, bounds, t: float, resolution: int, streamlines: bool, cmap,
                 norm: Normalize | None = None):
     """Speed image and streamlines of ``field`` at time ``t`` [s]; returns (image, streamplot set or None, extend)."""
@@ -166,6 +169,16 @@ def _draw_field(ax: Axes, field, bounds, t: float, resolution: int, streamlines:
         norm, extend = _speed_scale(speed)
     image = ax.imshow(np.ma.masked_invalid(speed), origin="lower", extent=(xmin, xmax, ymin, ymax), cmap=cmap,
                       norm=norm, interpolation="bilinear", zorder=0)
+    from auv_current_env.scenarios import land_check
+
+    land = land_check(field)
+    if land is not None:
+        on_land = np.asarray(land(*np.meshgrid(x, y)), dtype=bool)
+        if on_land.any():
+            # Land in a sand colour over the speed image (ocean products mark it with NaN cells).
+            rgba = np.zeros(on_land.shape + (4,))
+            rgba[on_land] = LAND_RGBA
+            ax.imshow(rgba, origin="lower", extent=(xmin, xmax, ymin, ymax), interpolation="nearest", zorder=2)
     stream = None
     if streamlines and np.any(np.nan_to_num(speed) > 0.0):
         stream = ax.streamplot(x, y, u, v, density=STREAMLINE_DENSITY, color=STREAMLINE_COLOR, linewidth=0.7,

@@ -12,6 +12,7 @@ The built-in scenarios reproduce the seed paper's cases (section V) and add the 
                   round it (Fig. 10).
 ``uniform``       A uniform cross current: the straight line is optimal (5.4).
 ``double-gyre``   The classic time-periodic double gyre scaled to a 2 km x 1 km basin.
+``ocean-sample``  The shipped NetCDF sample in Copernicus layout: tide, jet, eddy, a coast with a headland.
 ``random-eddies`` A new field of random eddies at every reset, drawn from the env's ``np_random``, with a
                   random start and goal and a guarantee that the goal is reachable.
 ================  ============================================================================================
@@ -39,7 +40,7 @@ import numpy as np
 from auv_current_env import currents as cur
 
 __all__ = ["Scenario", "ScenarioFactory", "SCENARIOS", "make_scenario", "list_scenarios", "load_scenario_file",
-           "scenario_from_dict", "field_from_config", "DESIGN_SPEED"]
+           "scenario_from_dict", "field_from_config", "land_check", "DESIGN_SPEED"]
 
 DESIGN_SPEED = 1.544  # m/s, R2D4's designed speed (Table I)
 
@@ -49,6 +50,17 @@ def _point(name: str, value) -> np.ndarray:
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be two finite numbers (x, y) in metres, got {value!r}")
     return arr
+
+
+def land_check(field_: cur.CurrentField) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
+    """``land(x, y) -> bool array`` from the parts of a field that mark land, or None when none does."""
+    parts = field_.parts if isinstance(field_, cur.SumField) else (field_,)
+    masks = [p.is_land for p in parts if getattr(p, "land", None) is not None and hasattr(p, "is_land")]
+    if not masks:
+        return None
+    if len(masks) == 1:
+        return masks[0]
+    return lambda x, y: np.logical_or.reduce([m(x, y) for m in masks])
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,10 +97,20 @@ class Scenario:
                 raise ValueError(f"{label} {tuple(p)} lies outside the domain bounds {tuple(bounds)}")
         if np.array_equal(self.start, self.goal):
             raise ValueError(f"start and goal must differ, both are {tuple(self.start)}")
+        land = land_check(self.field)
+        if land is not None:
+            for label, p in (("start", self.start), ("goal", self.goal)):
+                if bool(land(np.array([p[0]]), np.array([p[1]]))[0]):
+                    raise ValueError(f"{label} {tuple(p)} lies on land")
         if self.start_heading is not None:
             if not math.isfinite(self.start_heading):
                 raise ValueError(f"start_heading must be finite (radians) or None, got {self.start_heading!r}")
             object.__setattr__(self, "start_heading", float(self.start_heading))
+
+    @property
+    def land(self) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
+        """``land(x, y) -> bool array`` when the field marks land (a gridded field with a land mask), else None."""
+        return land_check(self.field)
 
     @property
     def distance(self) -> float:
@@ -146,14 +168,21 @@ def _shear() -> Scenario:
     )
 
 
-# Reconstructed geometry of Figs. 9a-c: the two Table IV sources on either side of the 800 m start-goal
-# line, moving closer to each other (and to the line) from case 1 to case 3. Positions in metres.
+# Reconstructed geometry of Figs. 9a-c (the paper gives neither the source positions nor the start and goal;
+# see docs/scenarios.md and scripts/reconstruct_scenarios.py). The 800 m leg is the same in all three cases
+# (518.1 s in still water at 1.544 m/s). Case 1: the sources sit on the leg's axis 100 m beyond its ends, No. 1
+# past the goal and No. 2 behind the start, so the middle region sees only their weak far field, a near-uniform
+# cross current of about 0.09 m/s. Case 2: both have moved in, No. 1 north of the goal's approach and No. 2
+# 100 m south of the middle of the leg; the optimum detours round No. 2 on its south side. Case 3: closest
+# (145 m apart), straddling the leg in its downstream half, No. 1 50 m north of it and No. 2 55 m south: the
+# leg runs through the adverse flow between the two vortices and the optimum passes on the opposite (north)
+# side of No. 1. Positions in metres.
 VORTEX_PAIR_START = (-400.0, 0.0)
 VORTEX_PAIR_GOAL = (400.0, 0.0)
 VORTEX_PAIR_SOURCES: Mapping[int, tuple[tuple[float, float], tuple[float, float]]] = {
-    1: ((0.0, 400.0), (0.0, -400.0)),
-    2: ((-60.0, 160.0), (60.0, -160.0)),
-    3: ((-40.0, 60.0), (40.0, -60.0)),
+    1: ((500.0, 0.0), (-500.0, 0.0)),
+    2: ((470.0, 70.0), (30.0, -100.0)),
+    3: ((300.0, 50.0), (200.0, -55.0)),
 }
 # The paper's Table V: elapsed time [s] and energy [kJ] for PN, tracking and optimal guidance.
 PAPER_TABLE_V = {
@@ -202,12 +231,18 @@ ARBITRARY_GOAL = (450.0, 0.0)
 def arbitrary_field_analytic() -> cur.FunctionField:
     """The analytic pattern behind the ``arbitrary`` grid: an adverse jet in the middle, favourable flanks.
 
-    A jet flowing in -x along the start-goal line, ``-J exp(-(y/w)^2) exp(-(x/l)^2)``, with a favourable
-    return flow ``+F`` on each flank at ``|y| ~ y_f``; a weak meander makes it asymmetric so the optimum has a
-    preferred side. Sampled onto a grid by :func:`_arbitrary`, so the gridded path is exercised end to end.
+    A jet flowing in -x along the start-goal line, ``u = -1.05 exp(-(yc/110)^2) exp(-(x/330)^2)`` m/s (yc = y
+    minus a 40 m sinusoidal meander, which makes the pattern asymmetric so the optimum has a preferred side),
+    with a cross-flow ``v = 0.44 cos(pi x / 600)`` m/s in its core that straight-line tracking must cancel,
+    and favourable return flows of 0.72 m/s (north, ``yc ~ +300`` m) and 0.58 m/s (south, ``yc ~ -300`` m) on
+    the flanks. The strengths were tuned (``scripts/reconstruct_scenarios.py``, ``docs/scenarios.md``) so the
+    kinematic times match Table VI's ratios: PN 979 s, tracking 1125 s (1.15 x PN), optimal 630.5 s round the
+    north flank (0.64 x PN). Sampled onto a grid by :func:`_arbitrary`, so the gridded path is exercised end to
+    end.
     """
-    jet, width, length = 1.35, 110.0, 330.0
-    flank, flank_y, flank_w = 0.9, 300.0, 120.0
+    jet, width, length = 1.05, 110.0, 330.0
+    cross = 0.44
+    flank, flank_y, flank_w = 0.72, 300.0, 120.0
 
     def velocity(x, y, t=0.0):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
@@ -216,14 +251,19 @@ def arbitrary_field_analytic() -> cur.FunctionField:
         core = np.exp(-(yc / width) ** 2) * np.exp(-(x / length) ** 2)
         flanks = (np.exp(-((yc - flank_y) / flank_w) ** 2) + 0.8 * np.exp(-((yc + flank_y) / flank_w) ** 2))
         u = -jet * core + flank * flanks * np.exp(-(x / (1.6 * length)) ** 2)
-        v = 0.25 * np.cos(np.pi * x / 600.0) * core
+        v = cross * np.cos(np.pi * x / 600.0) * core
         return u, v
 
     return cur.FunctionField(velocity, steady=True)
 
 
-def _arbitrary(resolution: float = 20.0) -> Scenario:
-    """Table VI's arbitrarily distributed current, reconstructed as a gridded field (20 m cells)."""
+def _arbitrary(resolution: float = 40.0) -> Scenario:
+    """Table VI's arbitrarily distributed current, reconstructed as a gridded field (40 m cells by default).
+
+    The analytic pattern (:func:`arbitrary_field_analytic`) sampled on a 40 m grid over the domain and
+    interpolated bicubically; its features are 110 m wide or more, so the grid reproduces the analytic velocity
+    to 1e-3 m/s and gives the same PN, tracking and optimal times to 0.1 s.
+    """
     xs = np.arange(-700.0, 700.0 + 0.5 * resolution, resolution)
     ys = np.arange(-600.0, 600.0 + 0.5 * resolution, resolution)
     field = cur.GriddedField.from_field(arbitrary_field_analytic(), xs, ys)
@@ -234,7 +274,7 @@ def _arbitrary(resolution: float = 20.0) -> Scenario:
         bounds=(-700.0, 700.0, -600.0, 600.0),
         time_limit=2500.0,
         description=("Seed paper Table VI pattern (reconstructed): a strong adverse jet in the middle region "
-                     "with favourable flows round it, sampled on a 20 m grid (bicubic interpolation)."),
+                     f"with favourable flows round it, sampled on a {resolution:g} m grid (bicubic interpolation)."),
         paper={"table": "VI", **PAPER_TABLE_VI},
     )
 
@@ -329,6 +369,21 @@ def _random_eddies(rng: np.random.Generator, difficulty: str | float = "medium",
     )
 
 
+OCEAN_SAMPLE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "ocean_sample.nc")
+
+
+def _ocean_sample(depth: float | None = None) -> Scenario:
+    """The shipped synthetic ocean-model file (Copernicus layout, NaN land): a headland to pass."""
+    field = cur.GriddedField.from_netcdf(OCEAN_SAMPLE, depth=depth)
+    b = (float(field.x[0]), float(field.x[-1]), float(field.y[0]), float(field.y[-1]))
+    return Scenario(
+        name="ocean-sample", field=field, start=(-2000.0, -300.0), goal=(1800.0, 300.0), bounds=b,
+        time_limit=6000.0,
+        description=("Synthetic ocean-model sample (auv_current_env/data/ocean_sample.nc, Copernicus layout): a "
+                     "coastal jet, an eddy and a tide off a coast with a headland; land from the file's NaN cells."),
+    )
+
+
 SCENARIOS: dict[str, ScenarioFactory] = {
     "shear": ScenarioFactory("shear", _shear, "Table II shearing current (5.1); analytic optimum 353.49 s"),
     "vortex-pair-1": ScenarioFactory("vortex-pair-1", _vortex_pair(1),
@@ -343,6 +398,9 @@ SCENARIOS: dict[str, ScenarioFactory] = {
                                options=("u", "v")),
     "double-gyre": ScenarioFactory("double-gyre", _double_gyre, "Time-periodic double gyre, 2 km x 1 km",
                                    options=("amplitude", "epsilon", "period")),
+    "ocean-sample": ScenarioFactory("ocean-sample", _ocean_sample,
+                                    "Sample NetCDF ocean product (Copernicus layout) with a coastline",
+                                    options=("depth",)),
     "random-eddies": ScenarioFactory("random-eddies", _random_eddies,
                                      "New random eddy field, start and goal at every reset (reachable)",
                                      randomized=True, options=("difficulty", "n_eddies", "size")),
@@ -419,15 +477,21 @@ _FIELD_TYPES: dict[str, tuple[dict[str, Any], Callable[..., cur.CurrentField]]] 
               lambda **k: cur.TidalCurrent(**k)),
     "gridded": ({"x": _REQUIRED, "y": _REQUIRED, "u": _REQUIRED, "v": _REQUIRED, "t": None, "outside": "hold"},
                 lambda **k: cur.GriddedField(**k)),
+    "netcdf": ({"path": _REQUIRED, "u_var": None, "v_var": None, "origin": None, "depth": None,
+                "depth_method": "nearest", "region": None, "time_window": None, "time_origin": None,
+                "outside": "hold"},
+               lambda path, **k: cur.GriddedField.from_netcdf(path, **k)),
 }
 
 
-def field_from_config(cfg: Mapping) -> cur.CurrentField:
+def field_from_config(cfg: Mapping, base_dir: str | os.PathLike | None = None) -> cur.CurrentField:
     """Build a current field from plain data: ``{"type": ..., parameters}``; ``"sum"`` takes ``parts``.
 
     Types: ``uniform``, ``linear``, ``shear``, ``vortical-source``, ``rankine-vortex``, ``double-gyre``,
-    ``tidal``, ``gridded`` (inline arrays) and ``sum``. Lengths in metres, speeds in m/s, times in seconds,
-    the tidal phase in radians.
+    ``tidal``, ``gridded`` (inline arrays), ``netcdf`` (an ocean-model file, options of
+    :func:`auv_current_env.ocean.field_from_netcdf`; a relative ``path`` is taken relative to ``base_dir``, the
+    YAML file's folder) and ``sum``. Lengths in metres, speeds in m/s, times in seconds, the tidal phase in
+    radians.
     """
     if not isinstance(cfg, Mapping) or "type" not in cfg:
         raise ValueError(f"a field must be a mapping with a 'type' key, got {cfg!r}")
@@ -437,7 +501,7 @@ def field_from_config(cfg: Mapping) -> cur.CurrentField:
         parts = cfg["parts"]
         if not isinstance(parts, list) or not parts:
             raise ValueError("field 'sum' needs 'parts', a non-empty list of fields")
-        return cur.SumField([field_from_config(p) for p in parts])
+        return cur.SumField([field_from_config(p, base_dir) for p in parts])
     if kind not in _FIELD_TYPES:
         close = difflib.get_close_matches(str(kind), [*_FIELD_TYPES, "sum"], n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
@@ -448,6 +512,12 @@ def field_from_config(cfg: Mapping) -> cur.CurrentField:
         for key in ("x", "y", "u", "v", "t"):
             if kwargs[key] is not None:
                 kwargs[key] = np.asarray(kwargs[key], dtype=float)
+    if kind == "netcdf":
+        path = os.fspath(kwargs["path"])
+        if base_dir is not None and not os.path.isabs(path):
+            path = os.path.join(os.fspath(base_dir), path)
+        kwargs["path"] = path
+        kwargs = {k: v for k, v in kwargs.items() if v is not None or k == "path"}
     try:
         return build(**kwargs)
     except TypeError as exc:  # a wrong value type reaching a constructor
@@ -458,14 +528,15 @@ _SCENARIO_KEYS = {"name": None, "description": "", "field": _REQUIRED, "start": 
                   "bounds": _REQUIRED, "time_limit": _REQUIRED, "start_heading_deg": None}
 
 
-def scenario_from_dict(cfg: Mapping, default_name: str = "custom") -> Scenario:
+def scenario_from_dict(cfg: Mapping, default_name: str = "custom",
+                       base_dir: str | os.PathLike | None = None) -> Scenario:
     """Build a scenario from plain data (the YAML layout; ``start_heading_deg`` in degrees)."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"a scenario must be a mapping of keys to values, got {type(cfg).__name__}")
     kw = _take(cfg, _SCENARIO_KEYS, "scenario")
     heading = kw["start_heading_deg"]
     return Scenario(
-        name=str(kw["name"] or default_name), field=field_from_config(kw["field"]),
+        name=str(kw["name"] or default_name), field=field_from_config(kw["field"], base_dir),
         start=kw["start"], goal=kw["goal"], bounds=kw["bounds"], time_limit=kw["time_limit"],
         start_heading=None if heading is None else math.radians(float(heading)),
         description=str(kw["description"]),
@@ -494,6 +565,7 @@ def load_scenario_file(path: str | os.PathLike) -> Scenario:
     except yaml.YAMLError as exc:
         raise ValueError(f"scenario file {path!r} is not valid YAML: {exc}") from exc
     try:
-        return scenario_from_dict(data, default_name=os.path.splitext(os.path.basename(path))[0])
+        return scenario_from_dict(data, default_name=os.path.splitext(os.path.basename(path))[0],
+                                  base_dir=os.path.dirname(os.path.abspath(path)))
     except ValueError as exc:
         raise ValueError(f"scenario file {path!r}: {exc}") from exc

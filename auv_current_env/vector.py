@@ -40,7 +40,7 @@ __all__ = ["AUVCurrentVectorEnv"]
 
 # Columns of the per-env simulation array (the layout of the compiled engine's ``sim``).
 _TIME, _ELAPSED, _DIST_BEFORE, _DIST_AFTER, _CURRENT = 9, 10, 11, 12, 13
-_REASONS = np.array([None, "goal", "left_domain", "time_limit"], dtype=object)
+_REASONS = np.array([None, "goal", "left_domain", "time_limit", "land"], dtype=object)
 _INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "current", "position", "heading",
               "is_success", "reason")
 
@@ -146,6 +146,9 @@ class AUVCurrentVectorEnv(VectorEnv):
         self.params, self.gains = template.params, template.gains
         self._factory = template._factory
         self.scenarios = [template.scenario] * self.num_envs
+        # Land masks (ocean fields) per sub-env, looked up once per episode rather than per step.
+        self._land_fns = [template.scenario.land] * self.num_envs
+        self._has_land = np.array([f is not None for f in self._land_fns], dtype=bool)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         n, cfg = self.num_envs, self.config
         self._time_limit = np.full(n, template.time_limit)
@@ -186,6 +189,8 @@ class AUVCurrentVectorEnv(VectorEnv):
 
     def _load(self, i: int, scenario) -> None:
         self.scenarios[i] = scenario
+        self._land_fns[i] = scenario.land
+        self._has_land[i] = self._land_fns[i] is not None
         tl = self.config.time_limit if self.config.time_limit is not None else scenario.time_limit
         self._time_limit[i] = tl
         if self._backend is self._engine and self._engine is not None:
@@ -283,17 +288,29 @@ class AUVCurrentVectorEnv(VectorEnv):
         flags = self._backend.step(actions, substeps, obs)
         arrived = (flags & 1).astype(bool)
         left = (flags & 2).astype(bool)
+        landed = self._landed(~arrived & ~left if skip is None else ~arrived & ~left & ~skip)
+        left |= landed  # a grounding costs what leaving the domain costs (as in the single env)
         terminated = arrived | left
         truncated = ~terminated & (sim[:, _TIME] >= self._time_limit - 1e-9)
         reward = step_reward(sim[:, _ELAPSED], sim[:, _DIST_BEFORE], sim[:, _DIST_AFTER], arrived.astype(float),
                              left.astype(float), self._time_limit, cfg, self.params.design_speed, self._unit)
-        reasons = np.where(arrived, 1, np.where(left, 2, np.where(truncated, 3, 0)))
+        reasons = np.where(arrived, 1, np.where(landed, 4, np.where(left, 2, np.where(truncated, 3, 0))))
         if skip is not None:
             reward[skip] = 0.0
             terminated[skip] = False
             truncated[skip] = False
             reasons[skip] = 0
         return obs, reward, terminated, truncated, reasons
+
+    def _landed(self, candidates: np.ndarray) -> np.ndarray:
+        """Which sub-envs among ``candidates`` stand on land after this step (fields with a land mask only)."""
+        landed = np.zeros(self.num_envs, dtype=bool)
+        if not self._has_land.any():
+            return landed
+        sim = self._backend.sim
+        for i in np.flatnonzero(candidates & self._has_land):
+            landed[i] = bool(self._land_fns[i](sim[i:i + 1, 0], sim[i:i + 1, 1])[0])
+        return landed
 
     def step(self, actions):
         a = self._actions(actions)

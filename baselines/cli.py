@@ -6,6 +6,7 @@ Commands::
     auv-eval evaluate  --scenario NAME|FILE --policies pn,tracking,optimal,optimal-replan,model:PATH
                        [--episodes N] [--seed S] [--out DIR] [--env-kwargs k=v ...] [--no-plots]
     auv-eval solve     --scenario NAME|FILE [--method extremals|aren] [--seed S] [--json] [--out DIR]
+    auv-eval plot-field --scenario NAME|FILE|NETCDF [--time T] [--out FILE]
     auv-eval scenarios
 
 Loading a model (``model:PATH``) unpickles code: load only files you trust.
@@ -111,6 +112,39 @@ def cmd_solve(args) -> int:
     return 0 if sol.status in ("optimal", "aren") else 3
 
 
+def cmd_plot_field(args) -> int:
+    from pathlib import Path as _Path
+
+    from auv_current_env.render import plot_paths, save_figure
+
+    spec = args.scenario
+    if spec.endswith((".nc", ".nc4", ".netcdf")):
+        from auv_current_env.currents import GriddedField
+
+        field = GriddedField.from_netcdf(spec)
+        bounds = (float(field.x[0]), float(field.x[-1]), float(field.y[0]), float(field.y[-1]))
+        name, start, goal = _Path(spec).stem, None, None
+    else:
+        import gymnasium as gym
+
+        import auv_current_env
+
+        env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=spec)
+        env.reset(seed=args.seed)
+        sc = env.unwrapped.scenario
+        field, bounds, name, start, goal = sc.field, sc.bounds, sc.name, sc.start, sc.goal
+    t = float(args.time)
+    steady = getattr(field, "steady", False)
+    title = f"{name}: current speed" + ("" if steady else f" at t = {t:g} s")
+    centre = ((bounds[0] + bounds[1]) / 2, (bounds[2] + bounds[3]) / 2)
+    fig = plot_paths(field, bounds, {}, start=start if start is not None else centre,
+                     goal=goal if goal is not None else centre, title=title, t=t)
+    out = args.out or f"field-{name}.png"
+    save_figure(fig, out)
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_paper(args) -> int:
     from baselines.paper import reproduce_paper
 
@@ -155,6 +189,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--path", action="store_true", help="with --json: include the sampled path")
     p.add_argument("--out", help="folder for the solution JSON and its figure")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("plot-field", help="draw a field: speed colour, streamlines, land")
+    p.add_argument("--scenario", required=True, help="built-in scenario name, YAML scenario file or NetCDF file")
+    p.add_argument("--time", type=float, default=0.0, help="time [s] for unsteady fields (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed for random scenarios (default: %(default)s)")
+    p.add_argument("--out", help="image file (.png, .pdf, .svg; default: field-NAME.png)")
+    p.set_defaults(func=cmd_plot_field)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=cmd_scenarios)

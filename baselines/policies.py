@@ -30,7 +30,7 @@ from auv_current_env.autopilot import pid_command, wrap_angle
 from auv_current_env.scenarios import Scenario
 from baselines.guidance import pn_heading, tracking_heading
 from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
-from baselines.reference import reference_for
+from baselines.reference import reference_for, water_mask
 
 __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPolicy", "OptimalReplanPolicy",
            "ModelPolicy", "make_policy", "POLICY_NAMES"]
@@ -211,10 +211,12 @@ class OptimalReplanPolicy(HeadingPolicy):
                                            t0=t)
                 except ValueError:
                     warm = None
-                if warm is not None:
+                land = self.env.scenario.land
+                if warm is not None and (land is None or not np.any(land(warm.x, warm.y))):
                     return warm
         try:
-            return solve_min_time(field_, (x, y), goal, 1.544, t0=t, **self.solver_options)
+            return solve_min_time(field_, (x, y), goal, 1.544, t0=t,
+                                  **{"valid": water_mask(self.env.scenario), **self.solver_options})
         except ValueError:
             return None
 

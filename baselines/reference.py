@@ -2,7 +2,8 @@
 
 Random scenarios build a new field object at every reset, so two envs flying the same seed hold equal but
 distinct fields; the cache key is therefore a digest of the field's velocities and gradients at fixed sample
-points (and of the start, goal and bounds), not the object's identity.
+points (and of the start, goal and bounds), not the object's identity. Fields that mark land (ocean products)
+are solved with the land as invalid water, so extremals that cross it are discarded.
 """
 
 from __future__ import annotations
@@ -14,7 +15,15 @@ import numpy as np
 from auv_current_env.scenarios import Scenario
 from baselines.optimal import OptimalSolution, solve_min_time
 
-__all__ = ["field_fingerprint", "reference_for"]
+__all__ = ["field_fingerprint", "reference_for", "water_mask"]
+
+
+def water_mask(scenario: Scenario):
+    """``valid(x, y)`` for the solver: True in water, or None when the scenario's field marks no land."""
+    land = scenario.land
+    if land is None:
+        return None
+    return lambda x, y: ~land(x, y)
 
 
 def field_fingerprint(scenario: Scenario) -> str:
@@ -39,7 +48,8 @@ def reference_for(scenario: Scenario, speed: float = 1.544, **solver_options) ->
     key = f"{field_fingerprint(scenario)}:{speed!r}:{sorted(solver_options.items())!r}"
     sol = _REFERENCE_CACHE.get(key)
     if sol is None:
-        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed, **solver_options)
+        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed,
+                             **{"valid": water_mask(scenario), **solver_options})
         if len(_REFERENCE_CACHE) >= 1024:
             _REFERENCE_CACHE.clear()
         _REFERENCE_CACHE[key] = sol

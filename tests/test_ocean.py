@@ -182,3 +182,112 @@ def test_gridded_field_classmethods_delegate():
 def test_land_mask_validation():
     with pytest.raises(ValueError, match="land must be a boolean mask"):
         GriddedField([0, 1, 2], [0, 1], np.zeros((2, 3)), np.zeros((2, 3)), land=np.zeros((3, 2), bool))
+
+
+# ---- land in scenarios, the environment, the solver and the CLI ---------------------------------------------
+
+def test_ocean_sample_scenario_is_registered_and_checked():
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import auv_current_env  # noqa: F401
+
+    env = gym.make("auv_current_env/R2D4-OceanSample-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert env.unwrapped.scenario.land is not None
+
+
+def test_entering_land_ends_the_episode_as_a_failure():
+    import gymnasium as gym
+
+    import auv_current_env  # noqa: F401
+
+    env = gym.make("auv_current_env/R2D4-OceanSample-v0", action_mode="heading")
+    env.reset(seed=0, options={"start_heading": np.pi / 2})
+    for _ in range(3000):
+        _, reward, terminated, truncated, info = env.step(np.array([0.5], np.float32))  # due north
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    assert info["reason"] == "land" and not info["is_success"]
+    assert env.unwrapped.scenario.land(*info["position"][:, None])[0]
+    assert reward < -50.0  # the same penalty as leaving the domain (time limit / tau + 1)
+
+
+def test_vector_env_ends_land_crossings_too():
+    import gymnasium as gym
+
+    import auv_current_env  # noqa: F401
+
+    envs = gym.make_vec("auv_current_env/R2D4-OceanSample-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        action_mode="heading")
+    envs.reset(seed=0)
+    actions = np.array([[0.5], [0.0]], dtype=np.float32)  # one north into the coast, one east along the water
+    for _ in range(3000):
+        _, _, terminated, truncated, info = envs.step(actions)
+        if terminated[0]:
+            break
+    assert terminated[0] and info["reason"][0] == "land"
+    assert not terminated[1] or info["reason"][1] != "land"
+
+
+def test_start_or_goal_on_land_is_rejected():
+    from auv_current_env.scenarios import Scenario, make_scenario
+
+    s = make_scenario("ocean-sample")
+    with pytest.raises(ValueError, match="start .* lies on land"):
+        Scenario(name="x", field=s.field, start=(0.0, 1800.0), goal=s.goal, bounds=s.bounds, time_limit=100.0)
+    with pytest.raises(ValueError, match="goal .* lies on land"):
+        Scenario(name="x", field=s.field, start=s.start, goal=(0.0, 2000.0), bounds=s.bounds, time_limit=100.0)
+
+
+def test_yaml_scenario_can_point_at_a_netcdf_file(tmp_path):
+    import shutil
+
+    from auv_current_env.scenarios import load_scenario_file
+
+    shutil.copy(SAMPLE, tmp_path / "currents.nc")
+    (tmp_path / "harbour.yml").write_text(
+        "name: harbour\n"
+        "field: {type: netcdf, path: currents.nc, depth: 9.0, outside: hold}\n"
+        "start: [-2000, -300]\ngoal: [1800, 300]\nbounds: [-2400, 2400, -2200, 2200]\ntime_limit: 6000\n")
+    s = load_scenario_file(tmp_path / "harbour.yml")
+    assert s.field.metadata["depth"] == pytest.approx(9.573, abs=1e-3)
+    assert s.land is not None
+    (tmp_path / "bad.yml").write_text((tmp_path / "harbour.yml").read_text().replace("currents.nc", "none.nc"))
+    with pytest.raises(ValueError, match="does not exist"):
+        load_scenario_file(tmp_path / "bad.yml")
+
+
+def test_solver_discards_extremals_through_land():
+    from auv_current_env.scenarios import make_scenario
+    from baselines.optimal import solve_min_time
+
+    s = make_scenario("ocean-sample")
+    # From the west of the headland to its east, close under the coast: the straight line crosses land.
+    start, goal = (-700.0, 900.0), (700.0, 900.0)
+    assert s.land(np.linspace(start[0], goal[0], 50), np.full(50, 900.0)).any()
+    sol = solve_min_time(s.field, start, goal, 1.544, valid=lambda x, y: ~s.land(x, y), horizon=3000.0,
+                         heading_step=np.radians(1.0))
+    assert sol.status in ("optimal", "blocked")
+    if sol.has_path:
+        assert not s.land(sol.x, sol.y).any()
+    else:
+        assert sol.rejected  # every hit crossed land, and none is returned as a path
+
+
+def test_plot_field_draws_land(tmp_path, capsys):
+    from baselines.cli import main
+
+    out = tmp_path / "field.png"
+    assert main(["plot-field", "--scenario", str(SAMPLE), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.image
+
+    img = matplotlib.image.imread(out)
+    sand = np.all(np.abs(img[..., :3] - np.array([0.82, 0.74, 0.55])) < 0.02, axis=-1)
+    assert sand.sum() > 1000  # land is drawn
