@@ -134,8 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed (default: %(default)s)")
     p.add_argument("--n-envs", type=_positive_int("--n-envs"), help="parallel envs (default: the file's n_envs)")
     p.add_argument("--vec-env", choices=("auto", "dummy", "subproc", "native"), default="auto",
-                   help="how to run the parallel envs: auto = the package's native vector env when it exists, "
-                        "else subprocesses when --n-envs > 1 (default: %(default)s)")
+                   help="how to run the parallel envs: auto = the package's native batched env "
+                        "(auv_current_env.vector) when available, else subprocesses when --n-envs > 1 "
+                        "(default: %(default)s)")
     p.add_argument("--hyperparams", help="hyperparameter YAML (default: agents/hyperparams/<algo>.yml)")
     p.add_argument("--out", help="the run folder to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its newest checkpoint")
@@ -279,16 +280,13 @@ def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
     return make
 
 
-def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int, seed: int):
-    """The package's native batched env as an SB3 VecEnv, when it exists (None otherwise)."""
+def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int):
+    """The package's native batched env (:mod:`auv_current_env.vector`) as an SB3 VecEnv, or None."""
     try:
-        from auv_current_env import vector  # type: ignore[attr-defined]
+        from auv_current_env.sb3 import SB3VecEnv
     except ImportError:
         return None
-    maker = getattr(vector, "make_sb3_vec_env", None)
-    if maker is None:
-        return None
-    return maker(env_id, n_envs=n_envs, seed=seed, **kwargs)
+    return SB3VecEnv.make(env_id, num_envs=n_envs, **kwargs)
 
 
 def build_vec_env(config: dict[str, Any], kind: str, seed: int):
@@ -297,11 +295,13 @@ def build_vec_env(config: dict[str, Any], kind: str, seed: int):
     n = config["n_envs"]
     kwargs = _make_kwargs(config)
     if kind in ("auto", "native"):
-        venv = _native_vec_env(config["env_id"], kwargs, n, seed)
+        venv = _native_vec_env(config["env_id"], kwargs, n)
         if venv is not None:
-            return VecMonitor(venv, info_keywords=("is_success",))
+            venv = VecMonitor(venv, info_keywords=("is_success",))
+            venv.seed(seed)
+            return venv
         if kind == "native":
-            raise TrainingSetupError("--vec-env native: auv_current_env.vector.make_sb3_vec_env is not available")
+            raise TrainingSetupError("--vec-env native: auv_current_env.sb3 (the native vector env) is not available")
         kind = "subproc" if n > 1 else "dummy"
     if kind == "subproc":
         venv = SubprocVecEnv([_env_factory(config["env_id"], kwargs, True) for _ in range(n)],

@@ -2,15 +2,16 @@
 # Keys: see agents/config.py. Strings are never evaluated: "lin_<x>" is a linear decay from x to 0.
 default:
   policy: MlpPolicy
-  n_timesteps: 200000
-  n_envs: 2
+  n_timesteps: 300000
+  n_envs: 8
   normalize: {norm_obs: true, norm_reward: false}
-  # heading-los: action 0 is pure pursuit (PN), a strong prior the policy starts near.
-  env_kwargs: {action_mode: heading-los}
-  n_steps: 512
-  batch_size: 128
+  # heading-los: action 0 is pure pursuit (PN), a strong prior the policy starts near (mean 0, small std).
+  # A heading held for 10 s (the autopilot flies it at every 0.1 s physics step) keeps the horizon short.
+  env_kwargs: {action_mode: heading-los, control_period: 10.0}
+  n_steps: 256
+  batch_size: 256
   n_epochs: 10
-  gamma: 0.995
+  gamma: 0.99
   gae_lambda: 0.95
   learning_rate: 3.0e-4
   clip_range: 0.2
@@ -18,26 +19,20 @@ default:
   policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -1.5}
   eval_freq: 10000
   eval_episodes: 1
-  checkpoint_freq: 10000
+  checkpoint_freq: 50000
 
 auv_current_env/R2D4-VortexPair3-v0:
-  # One fixed field: a coarse control period keeps the horizon short (heading held 10 s, autopilot inside);
-  # physics_dt 0.5 s trains 5x faster and changes PN's arrival time by < 0.1 s (614.24 vs 614.26 s at 0.25 s).
-  n_timesteps: 150000
-  env_kwargs: {action_mode: heading-los, control_period: 10.0, physics_dt: 0.5}
-  n_steps: 256
-  batch_size: 64
-  gamma: 0.99
-  eval_freq: 5000
+  # One fixed field, so one deterministic evaluation episode says it all; a decaying step size to settle.
+  n_timesteps: 300000
+  learning_rate: lin_3.0e-4
 
 auv_current_env/R2D4-RandomEddies-v0:
   # A new field every episode: the agent sees it through a 5 x 5 patch of current samples 100 m apart
-  # (400 m across, about two eddy core radii), evaluated on 20 held-out fields (seeds 1000000..1000019).
-  n_timesteps: 200000
-  env_kwargs: {action_mode: heading-los, control_period: 10.0, physics_dt: 0.5, current_patch: 5,
-               patch_spacing: 100.0}
+  # (400 m across, about two eddy core radii); evaluated on 50 held-out fields (seeds 1000000..1000049).
+  n_timesteps: 2000000
+  env_kwargs: {action_mode: heading-los, control_period: 10.0, current_patch: 5, patch_spacing: 100.0}
+  policy_kwargs: {net_arch: {pi: [128, 128], vf: [128, 128]}, activation_fn: tanh, log_std_init: -1.5}
   n_steps: 512
-  batch_size: 128
-  gamma: 0.99
-  eval_freq: 10000
-  eval_episodes: 20
+  batch_size: 512
+  eval_freq: 50000
+  eval_episodes: 50
