@@ -169,7 +169,7 @@ def _check(where: str, key: str, value, ok: bool, expected: str) -> None:
 _POSITIVE_INTS = {"n_steps", "batch_size", "n_epochs", "buffer_size", "policy_delay", "target_update_interval",
                   "n_timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "keep_checkpoints",
                   "stats_window_size"}
-_NONNEG_INTS = {"learning_starts", "eval_seed", "sde_sample_freq"}
+_NONNEG_INTS = {"learning_starts", "eval_seed"}
 _UNIT_FLOATS = {"gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "tau": (0.0, 1.0)}
 _NONNEG_FLOATS = {"vf_coef", "target_policy_noise", "target_noise_clip"}
 _POSITIVE_FLOATS = {"max_grad_norm", "target_kl"}
@@ -211,6 +211,9 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
                                                             else ""))
         elif key == "target_entropy":
             _check(where, key, value, value == "auto" or _is_number(value), "'auto' or a number")
+        elif key == "sde_sample_freq":
+            _check(where, key, value, _is_int(value) and value >= -1,
+                   "an integer >= -1 (-1: one noise draw per rollout)")
         elif key == "gradient_steps":
             _check(where, key, value, _is_int(value) and (value > 0 or value == -1), "a positive integer or -1")
         elif key == "train_freq":

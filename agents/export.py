@@ -41,6 +41,16 @@ def export_run(run: str | Path, out: str | Path, drop: tuple[str, ...] = (), tes
     exported["training_env_kwargs"] = dict(config["env_kwargs"])
     exported["env_kwargs"] = {k: v for k, v in config["env_kwargs"].items() if k not in drop}
     exported["exported_from"] = str(run)
+    if not config.get("randomized_scenario") and not config.get("scenario_fingerprint"):
+        # Runs made before auv-train recorded it: the scenario as it is at export time.
+        import gymnasium as gym
+
+        import auv_current_env
+        from baselines.evaluate import field_fingerprint
+
+        env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=config["scenario"])
+        exported["scenario_fingerprint"] = field_fingerprint(env.unwrapped.scenario)
+        env.close()
     if test_seed is not None:
         exported["test_seed"] = int(test_seed)
     log = run / "evaluations.json"

@@ -224,12 +224,15 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     import gymnasium as gym
 
     from auv_current_env.scenarios import get_factory
+    from baselines.evaluate import field_fingerprint
 
     try:
         probe = gym.make(args.env, **env_kwargs)
         scenario_spec = probe.unwrapped.config.scenario
         scenario = probe.unwrapped.scenario.name if not isinstance(scenario_spec, str) else scenario_spec
         randomized = bool(get_factory(scenario_spec).randomized)
+        # A fixed scenario's field and geometry by value: a model trained on another geometry is detectable.
+        fingerprint = None if randomized else field_fingerprint(probe.unwrapped.scenario)
         probe.close()
     except (ValueError, TypeError) as exc:
         raise TrainingSetupError(f"--env-kwargs / env_kwargs: {exc}") from exc
@@ -246,7 +249,8 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     config = {
         "algo": args.algo, "env_id": args.env, "scenario": scenario, "env_kwargs": env_kwargs,
         "hyperparameters": hp, "hyperparams_file": str(hp_file), "seed": args.seed, "timesteps": timesteps,
-        "n_envs": n_envs, "randomized_scenario": randomized, "eval_seeds": eval_seeds,
+        "n_envs": n_envs, "randomized_scenario": randomized, "scenario_fingerprint": fingerprint,
+        "eval_seeds": eval_seeds,
         "versions": _versions(), "status": "created",
     }
     return {"run": run, "config": config, "checkpoint": None, "args": args, "argv": argv}

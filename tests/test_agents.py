@@ -15,13 +15,14 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 
 pytest.importorskip("stable_baselines3")
 
 from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams  # noqa: E402
 from agents.train import HYPERPARAMS_DIR, latest_checkpoint, main  # noqa: E402
-from baselines.evaluate import evaluate  # noqa: E402
+from baselines.evaluate import evaluate, field_fingerprint  # noqa: E402
 from baselines.policies import ModelPolicy  # noqa: E402
 
 GENERIC = "auv_current_env/R2D4-v0"
@@ -113,6 +114,7 @@ def test_unknown_key_through_the_cli_exits_2_with_the_message(tmp_path, scenario
     ("normalize: {norm_ob: true}", "unknown normalize option 'norm_ob'"),
     ("normalize: 'yes'", "normalize must be true, false or a mapping"),
     ("ent_coef: auto", "ent_coef must be a number >= 0"),   # 'auto' is SAC's, not PPO's
+    ("sde_sample_freq: -2", "sde_sample_freq must be an integer >= -1"),
 ])
 def test_bad_values_fail_clearly(tmp_path, entry, message):
     path = tmp_path / "bad.yml"
@@ -325,6 +327,10 @@ def test_pretrained_model_loads_and_reaches_the_goal(folder):
     config = json.loads((folder / "config.json").read_text())
     size = sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
     assert size < 5_000_000, f"{folder.name} ships {size / 1e6:.1f} MB"
+    if not config["randomized_scenario"]:
+        scenario = gym.make(GENERIC, scenario=config["scenario"]).unwrapped.scenario
+        assert field_fingerprint(scenario) == config["scenario_fingerprint"], \
+            f"{config['scenario']} changed since {folder.name} was trained: retrain and re-export it"
     policy = ModelPolicy(folder)
     ev = evaluate(config["scenario"], [policy], episodes=1, seed=config.get("test_seed", 2_000_000),
                   progress=False, with_reference=False)

@@ -23,7 +23,10 @@ default:
 
 auv_current_env/R2D4-VortexPair3-v0:
   # One fixed field, so one deterministic evaluation episode says it all; a decaying step size to settle.
+  # The optimum passes on the far side of source No. 1, away from PN's path: a heading held 30 s makes each
+  # exploratory deviation last long enough to find it (with 10 s, PPO stayed on PN's side at t/t* ~1.14).
   n_timesteps: 300000
+  env_kwargs: {action_mode: heading-los, control_period: 30.0}
   learning_rate: lin_3.0e-4
 
 auv_current_env/R2D4-RandomEddies-v0:
