@@ -132,14 +132,27 @@ class OptimalPolicy(HeadingPolicy):
     """The paper's optimal guidance: open-loop tracking of the optimal heading series psi*(t).
 
     The series comes from :func:`baselines.optimal.solve_min_time` on the scenario's field (known a priori,
-    as the paper assumes); the episode starts on the optimal initial heading. After the series ends
-    (the vehicle lags the kinematic optimum, so it may not have arrived yet) it flies PN to the goal.
+    as the paper assumes); the episode starts on the optimal initial heading. Two details make a real
+    vehicle fly it:
+
+    * ``lead`` [s]: the command is the series ``lead`` seconds ahead, ``psi*(t + lead)``. The autopilot lags a
+      ramped heading command by about 7 s (measured at 0.1-0.5 deg/s), and without the lead the vehicle ends
+      the series 5-23 m from the goal in the vortex-pair and arbitrary scenarios, misses the 5 m circle and
+      loops back;
+    * ``homing_distance`` [m]: within it of the goal, or once the series is used up, it homes by straight-line
+      tracking, the optimal law where the current is locally uniform (5.4), which keeps the optimum's crab.
     """
 
     name = "optimal"
 
-    def __init__(self, **solver_options) -> None:
+    def __init__(self, lead: float = 6.0, homing_distance: float = 50.0, **solver_options) -> None:
         super().__init__()
+        if not (math.isfinite(lead) and lead >= 0):
+            raise ValueError(f"lead must be a non-negative number of seconds, got {lead!r}")
+        if not (math.isfinite(homing_distance) and homing_distance >= 0):
+            raise ValueError(f"homing_distance must be >= 0 m, got {homing_distance!r}")
+        self.lead = lead
+        self.homing_distance = homing_distance
         self.solver_options = solver_options
         self.solution: OptimalSolution | None = None
 
@@ -156,10 +169,12 @@ class OptimalPolicy(HeadingPolicy):
 
     def heading_command(self, obs, info):
         sol = self.solution
-        t = info["elapsed_time"]
-        if sol is None or not sol.has_path or t >= sol.time:
+        t = info["elapsed_time"] + self.lead
+        if sol is None or not sol.has_path or t >= sol.time or info["distance_to_goal"] <= self.homing_distance:
             x, y = info["position"]
-            return float(pn_heading(x, y, self.env.scenario.goal))
+            s = self.env.scenario
+            u, v = info["current"]
+            return float(tracking_heading(x, y, s.start, s.goal, u, v, self.env.params.design_speed))
         return float(sol.heading_at(t))
 
 

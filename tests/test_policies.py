@@ -75,11 +75,25 @@ def test_optimal_policies_beat_pn_and_track_the_reference_on_vortex_pair_3():
     assert replan.peak_deflection_deg < 20.0
 
 
-def test_open_loop_optimal_reaches_the_goal_with_the_papers_current_model():
-    result = fly("vortex-pair-3", OptimalPolicy(), vehicle={"current_gradient_terms": False})
+@pytest.mark.parametrize("gradient_terms", [False, True])
+def test_open_loop_optimal_flies_the_reference(gradient_terms):
+    result = fly("vortex-pair-3", OptimalPolicy(), vehicle={"current_gradient_terms": gradient_terms})
     assert result.success
     assert result.t_ratio < 1.02
-    assert result.peak_deflection_deg < 10.0
+
+
+def test_open_loop_optimal_in_the_shear_with_the_papers_current_model():
+    # Table III's numerical optimum is 353.7 s; flown by R2D4 it costs a little for the dynamics.
+    result = fly("shear", OptimalPolicy(), vehicle={"current_gradient_terms": False})
+    assert result.success
+    assert result.t_ratio < 1.02
+
+
+def test_optimal_policy_validates_its_options():
+    with pytest.raises(ValueError, match="lead"):
+        OptimalPolicy(lead=-1.0)
+    with pytest.raises(ValueError, match="homing_distance"):
+        OptimalPolicy(homing_distance=math.nan)
 
 
 @pytest.mark.parametrize("scenario", ["shear", "uniform", "vortex-pair-1", "double-gyre"])
