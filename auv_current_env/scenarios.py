@@ -169,14 +169,17 @@ def _shear() -> Scenario:
 
 
 # Reconstructed geometry of Figs. 9a-c (the paper gives neither the source positions nor the start and goal;
-# see docs/scenarios.md and scripts/reconstruct_scenarios.py). The 800 m leg is the same in all three cases
-# (518.1 s in still water at 1.544 m/s). Case 1: the sources sit on the leg's axis 100 m beyond its ends, No. 1
-# past the goal and No. 2 behind the start, so the middle region sees only their weak far field, a near-uniform
-# cross current of about 0.09 m/s. Case 2: both have moved in, No. 1 north of the goal's approach and No. 2
-# 100 m south of the middle of the leg; the optimum detours round No. 2 on its south side. Case 3: closest
-# (145 m apart), straddling the leg in its downstream half, No. 1 50 m north of it and No. 2 55 m south: the
-# leg runs through the adverse flow between the two vortices and the optimum passes on the opposite (north)
-# side of No. 1. Positions in metres.
+# docs/scenarios.md explains the choice, scripts/reconstruct_scenarios.py reproduces and checks it). The same
+# 800 m leg in all three cases (518.1 s in still water at 1.544 m/s); the sources close in from case to case
+# (1000 m, 470 m and 145 m apart):
+#   case 1: on the leg's axis 100 m beyond its ends, No. 1 past the goal and No. 2 behind the start. The middle
+#           region sees only their far field, a near-uniform cross current of 0.09-0.11 m/s.
+#   case 2: No. 1 70 m north of the axis just past the goal, No. 2 100 m south of the middle of the leg; the
+#           optimum detours round No. 2 on its south side.
+#   case 3: straddling the downstream half of the leg, No. 1 50 m north of it and No. 2 55 m south. The leg runs
+#           through the adverse flow between the two vortices; the optimum passes on the opposite (north) side
+#           of No. 1.
+# Positions in metres.
 VORTEX_PAIR_START = (-400.0, 0.0)
 VORTEX_PAIR_GOAL = (400.0, 0.0)
 VORTEX_PAIR_SOURCES: Mapping[int, tuple[tuple[float, float], tuple[float, float]]] = {
@@ -228,21 +231,20 @@ ARBITRARY_START = (-450.0, 0.0)
 ARBITRARY_GOAL = (450.0, 0.0)
 
 
-def arbitrary_field_analytic() -> cur.FunctionField:
+def arbitrary_field_analytic(jet: float = 1.05, cross: float = 0.44, flank: float = 0.72) -> cur.FunctionField:
     """The analytic pattern behind the ``arbitrary`` grid: an adverse jet in the middle, favourable flanks.
 
-    A jet flowing in -x along the start-goal line, ``u = -1.05 exp(-(yc/110)^2) exp(-(x/330)^2)`` m/s (yc = y
-    minus a 40 m sinusoidal meander, which makes the pattern asymmetric so the optimum has a preferred side),
-    with a cross-flow ``v = 0.44 cos(pi x / 600)`` m/s in its core that straight-line tracking must cancel,
-    and favourable return flows of 0.72 m/s (north, ``yc ~ +300`` m) and 0.58 m/s (south, ``yc ~ -300`` m) on
-    the flanks. The strengths were tuned (``scripts/reconstruct_scenarios.py``, ``docs/scenarios.md``) so the
-    kinematic times match Table VI's ratios: PN 979 s, tracking 1125 s (1.15 x PN), optimal 630.5 s round the
-    north flank (0.64 x PN). Sampled onto a grid by :func:`_arbitrary`, so the gridded path is exercised end to
-    end.
+    A jet flowing in -x along the start-goal line, ``u = -jet exp(-(yc/110)^2) exp(-(x/330)^2)`` (yc = y minus
+    a 40 m sinusoidal meander, which makes the pattern asymmetric so the optimum has a preferred side), with a
+    cross-flow ``v = cross cos(pi x / 600)`` in its core that straight-line tracking must cancel, and favourable
+    return flows of ``flank`` (north, ``yc ~ +300`` m) and ``0.8 flank`` (south, ``yc ~ -300`` m) on the
+    flanks, fading beyond ``|x| ~ 530`` m. Speeds in m/s. The defaults (1.05, 0.44, 0.72 m/s) were tuned
+    (``scripts/reconstruct_scenarios.py --search arbitrary``, ``docs/scenarios.md``) so the kinematic times
+    match Table VI: PN 979 s, tracking 1125 s (1.15 x PN), optimal 630.5 s round the north flank (0.64 x PN).
+    Sampled onto a grid by :func:`_arbitrary`, so the gridded path is exercised end to end.
     """
-    jet, width, length = 1.05, 110.0, 330.0
-    cross = 0.44
-    flank, flank_y, flank_w = 0.72, 300.0, 120.0
+    width, length = 110.0, 330.0
+    flank_y, flank_w = 300.0, 120.0
 
     def velocity(x, y, t=0.0):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
@@ -257,12 +259,12 @@ def arbitrary_field_analytic() -> cur.FunctionField:
     return cur.FunctionField(velocity, steady=True)
 
 
-def _arbitrary(resolution: float = 40.0) -> Scenario:
-    """Table VI's arbitrarily distributed current, reconstructed as a gridded field (40 m cells by default).
+def _arbitrary(resolution: float = 25.0) -> Scenario:
+    """Table VI's arbitrarily distributed current, reconstructed as a gridded field (25 m cells by default).
 
-    The analytic pattern (:func:`arbitrary_field_analytic`) sampled on a 40 m grid over the domain and
+    The analytic pattern (:func:`arbitrary_field_analytic`) sampled on a 25 m grid over the domain and
     interpolated bicubically; its features are 110 m wide or more, so the grid reproduces the analytic velocity
-    to 1e-3 m/s and gives the same PN, tracking and optimal times to 0.1 s.
+    to 1e-4 m/s and gives the same PN, tracking and optimal times to 0.1 s.
     """
     xs = np.arange(-700.0, 700.0 + 0.5 * resolution, resolution)
     ys = np.arange(-600.0, 600.0 + 0.5 * resolution, resolution)
