@@ -46,10 +46,18 @@ DESIGN_SPEED = 1.544  # m/s, R2D4's designed speed (Table I)
 
 
 def _point(name: str, value) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (2,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be two finite numbers (x, y) in metres, got {value!r}")
     return arr
+
+
+def _real(value) -> bool:
+    """A real number (not a bool)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
 def land_check(field_: cur.CurrentField) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
@@ -80,7 +88,10 @@ class Scenario:
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _point("start", self.start))
         object.__setattr__(self, "goal", _point("goal", self.goal))
-        bounds = np.asarray(self.bounds, dtype=float)
+        try:
+            bounds = np.asarray(self.bounds, dtype=float)
+        except (TypeError, ValueError):
+            bounds = np.zeros(0)
         if bounds.shape != (4,) or not np.all(np.isfinite(bounds)) or bounds[0] >= bounds[1] \
                 or bounds[2] >= bounds[3]:
             raise ValueError(f"bounds must be four finite numbers (xmin, xmax, ymin, ymax) with xmin < xmax and "
@@ -88,7 +99,7 @@ class Scenario:
         object.__setattr__(self, "bounds", bounds)
         if not isinstance(self.field, cur.CurrentField):
             raise ValueError(f"field must be a current field (velocity and gradient methods), got {self.field!r}")
-        if not (isinstance(self.time_limit, (int, float)) and math.isfinite(self.time_limit)
+        if not (_real(self.time_limit) and math.isfinite(self.time_limit)
                 and self.time_limit > 0):
             raise ValueError(f"time_limit must be a positive number of seconds, got {self.time_limit!r}")
         object.__setattr__(self, "time_limit", float(self.time_limit))
@@ -103,7 +114,7 @@ class Scenario:
                 if bool(land(np.array([p[0]]), np.array([p[1]]))[0]):
                     raise ValueError(f"{label} {tuple(p)} lies on land")
         if self.start_heading is not None:
-            if not math.isfinite(self.start_heading):
+            if not (_real(self.start_heading) and math.isfinite(self.start_heading)):
                 raise ValueError(f"start_heading must be finite (radians) or None, got {self.start_heading!r}")
             object.__setattr__(self, "start_heading", float(self.start_heading))
 
@@ -140,7 +151,9 @@ class ScenarioFactory:
         unknown = [k for k in options if k not in self.options]
         if unknown:
             allowed = ", ".join(self.options) if self.options else "none"
-            raise ValueError(f"unknown option(s) {unknown} for scenario {self.name!r} (allowed: {allowed})")
+            close = difflib.get_close_matches(str(unknown[0]), self.options, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(f"unknown option(s) {unknown} for scenario {self.name!r}{hint} (allowed: {allowed})")
         if self.randomized:
             if rng is None:
                 raise ValueError(f"scenario {self.name!r} is random: pass rng (a numpy Generator)")
@@ -158,7 +171,7 @@ def _shear() -> Scenario:
         name="shear",
         field=cur.shear_current(DESIGN_SPEED, 100.0),
         start=(-186.0, 366.0), goal=(0.0, 0.0),
-        bounds=(-600.0, 400.0, -400.0, 1400.0),
+        bounds=(-450.0, 350.0, -250.0, 750.0),
         time_limit=1500.0,
         description="Seed paper Table II: shearing current v = -U0 x / h, h = 100 m (analytic optimum, (5.2)).",
         paper={"table": "III", "optimal_time": 353.8, "optimal_initial_heading_deg": 345.0,
@@ -292,6 +305,8 @@ def _uniform(u: float = 0.0, v: float = 0.6) -> Scenario:
 
 def _double_gyre(amplitude: float = 0.6, epsilon: float = 0.25, period: float = 1000.0) -> Scenario:
     """The time-periodic double gyre (Shadden et al. 2005) on a 2 km x 1 km basin."""
+    if not (_real(period) and math.isfinite(period) and period > 0):
+        raise ValueError(f"period must be a positive finite number of seconds, got {period!r}")
     return Scenario(
         name="double-gyre",
         field=cur.DoubleGyre(amplitude=amplitude, length=1000.0, epsilon=epsilon, omega=2 * math.pi / period),
@@ -324,7 +339,7 @@ def _random_eddies(rng: np.random.Generator, difficulty: str | float = "medium",
                              f"got {difficulty!r}")
         fraction = RANDOM_EDDY_DIFFICULTY[difficulty]
     else:
-        fraction = float(difficulty)
+        fraction = float(difficulty) if _real(difficulty) else math.nan
         if not 0.0 < fraction < 1.0:
             raise ValueError(f"difficulty must be in (0, 1) (peak current / vehicle speed), got {difficulty!r}")
     if not (isinstance(size, (int, float)) and 200.0 <= size <= 1e5):
@@ -513,7 +528,11 @@ def field_from_config(cfg: Mapping, base_dir: str | os.PathLike | None = None) -
     if kind == "gridded":
         for key in ("x", "y", "u", "v", "t"):
             if kwargs[key] is not None:
-                kwargs[key] = np.asarray(kwargs[key], dtype=float)
+                try:
+                    kwargs[key] = np.asarray(kwargs[key], dtype=float)
+                except (TypeError, ValueError):
+                    raise ValueError(f"field 'gridded': {key} must be an array of numbers (nested lists), got "
+                                     f"{kwargs[key]!r}") from None
     if kind == "netcdf":
         path = os.fspath(kwargs["path"])
         if base_dir is not None and not os.path.isabs(path):
@@ -537,6 +556,8 @@ def scenario_from_dict(cfg: Mapping, default_name: str = "custom",
         raise ValueError(f"a scenario must be a mapping of keys to values, got {type(cfg).__name__}")
     kw = _take(cfg, _SCENARIO_KEYS, "scenario")
     heading = kw["start_heading_deg"]
+    if heading is not None and not (_real(heading) and math.isfinite(heading)):
+        raise ValueError(f"start_heading_deg must be a finite number of degrees (or absent), got {heading!r}")
     return Scenario(
         name=str(kw["name"] or default_name), field=field_from_config(kw["field"], base_dir),
         start=kw["start"], goal=kw["goal"], bounds=kw["bounds"], time_limit=kw["time_limit"],
@@ -566,6 +587,8 @@ def load_scenario_file(path: str | os.PathLike) -> Scenario:
         raise ValueError(f"cannot read scenario file {path!r}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
         raise ValueError(f"scenario file {path!r} is not valid YAML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"scenario file {path!r} is not UTF-8 text: {exc.reason} at byte {exc.start}") from exc
     try:
         return scenario_from_dict(data, default_name=os.path.splitext(os.path.basename(path))[0],
                                   base_dir=os.path.dirname(os.path.abspath(path)))
