@@ -29,7 +29,8 @@ Method "extremals" (default)
        (d position / dT, exact) and a forward difference in psi0, all candidates in one scipy DOP853
        integration per iteration, in normalised time s = t / T so every candidate ends at its own T. A cheap
        phase (rtol 1e-6) brings each candidate within 1e-4 |goal - start|, the accurate phase (``rtol``,
-       1e-10 by default) to 0.01 ``hit_tol``; that converged accurate integration is the verified path.
+       1e-10 by default, 1e-12 on gridded fields) to 0.01 ``hit_tol``; that converged accurate integration is
+       the verified path.
     4. Refinement: headings are inserted between neighbours whose closest-approach points lie far apart
        where a hit may hide unpolished (the signed miss changes sign between them, or a minimum that did not
        converge borders a guess that never closes in on the goal), and the new minima are polished.
@@ -74,6 +75,7 @@ __all__ = [
     "shear_analytic",
     "shear_extremals",
     "uniform_analytic",
+    "GRIDDED_RTOL",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -648,9 +650,15 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
 
 
 def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, dist, max_iter, T_max):
-    """Two-phase Newton: a cheap DOP853 (rtol 1e-6) gets within 1e-4 |d| of the goal, then the accurate one
-    (``rtol``, dense output) converges to 0.01 hit_tol; its converged evaluation is the verified path."""
-    rtol_a = max(rtol, 1e-6)
+    """Two-phase Newton: a cheap DOP853 (rtol 1e-6, 1e-8 on a gridded field) gets within 1e-4 |d| of the goal,
+    then the accurate one (``rtol``, dense output) converges to 0.01 hit_tol; its converged evaluation is the
+    verified path.
+
+    A candidate of the accurate phase that stops within ``hit_tol`` of the goal without converging (Newton
+    stalls when the integration's error varies with psi0 and T by more than its tolerance, as across the cells
+    of a gridded field) is tried again at 100 x tighter rtol, down to :data:`RTOL_FLOOR`.
+    """
+    rtol_a = max(rtol, 1e-8 if _has_gridded_term(field_) else 1e-6)
     iters = 0
     if rtol_a > rtol:
         psi0, T, conv, failed, it, _, r = _newton(field_, speed, start, goal, psi0, T, t0, rtol_a,
@@ -661,14 +669,46 @@ def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, di
         # limit there)
         go = conv | (~failed & (r <= 1e-2 * dist))
         psi0, T = psi0[go], T[go]
-    psi0, T, conv, _, it, rec, _ = _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos,
+    psi0, T, conv, _, it, rec, r = _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos,
                                            0.01 * hit_tol, max_iter, T_max, True)
     iters += it
+    while rtol > RTOL_FLOOR:
+        retry = np.flatnonzero(~conv & (r <= hit_tol))
+        if retry.size == 0:
+            break
+        tighter = max(0.01 * rtol, RTOL_FLOOR)
+        atol_pos, rtol = atol_pos * tighter / rtol, tighter
+        p_, T_, c_, _, it, rec_, r_ = _newton(field_, speed, start, goal, psi0[retry], T[retry], t0, rtol,
+                                              atol_pos, 0.01 * hit_tol, max_iter, T_max, True)
+        iters += it
+        psi0[retry], T[retry], conv[retry], r[retry] = p_, T_, c_, r_
+        for k, j in enumerate(retry):
+            rec[j] = rec_[k]
     return psi0[conv], T[conv], [r for r, c in zip(rec, conv, strict=True) if c], iters
 
 
 # --------------------------------------------------------------------------------------------------------------
 # the solver
+
+
+#: The polish's default rtol on a field with a gridded term (see :func:`solve_min_time`).
+GRIDDED_RTOL = 1e-12
+#: The tightest rtol a stalled candidate is retried at (scipy's DOP853 accepts down to 100 machine epsilons).
+RTOL_FLOOR = 1e-13
+
+
+def _has_gridded_term(field_) -> bool:
+    """Whether ``field_`` is, or sums, a GriddedField (a C2 spline: not smooth across its cell boundaries)."""
+    from auv_current_env.currents import GriddedField, SumField
+
+    parts = field_.parts if isinstance(field_, SumField) else (field_,)
+    return any(isinstance(p, GriddedField) for p in parts)
+
+
+def _polish_rtol(field_, rtol, smooth_default: float) -> float:
+    if rtol is None:
+        return GRIDDED_RTOL if _has_gridded_term(field_) else smooth_default
+    return _positive(rtol, "rtol", "-")
 
 
 def _horizon(field_, start, goal, speed, t0, horizon, margin, factor, dist, pn_dt):
@@ -705,7 +745,7 @@ def solve_min_time(
     separation_tol: float | None = None,
     max_candidates: int = 32,
     newton_iter: int = 12,
-    rtol: float = 1e-10,
+    rtol: float | None = None,
     samples: int = 501,
     horizon_margin: float = 0.05,
     horizon_factor: float = 4.0,
@@ -743,7 +783,13 @@ def solve_min_time(
         minima are polished in turn. Gaps below heading_step / 100 are not split further.
     max_candidates : at most this many local minima of the miss (the least misses first) are polished.
     newton_iter : Newton iterations per candidate.
-    rtol : relative tolerance of the DOP853 polish and path integration.
+    rtol : relative tolerance of the DOP853 polish and path integration. Default (None): 1e-10, or
+        :data:`GRIDDED_RTOL` (1e-12) when the field has a :class:`~auv_current_env.currents.GriddedField` term.
+        There the bicubic spline's third derivative jumps at every cell boundary; DOP853's error estimate
+        misses most of the error of the steps that cross one, so the computed end point carries ~1e-4 m
+        (at 1e-10, over ~1 km) of noise that changes with the step sequence, i.e. with psi0 and T: more than
+        Newton's tolerance (0.01 ``hit_tol``), which then stalls and loses extremals. At 1e-12 the noise is
+        ~1e-6 m (``docs/benchmarks-solver.md``).
     samples : points of the returned path.
     reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (50 speed)).
     """
@@ -768,7 +814,7 @@ def solve_min_time(
     if horizon_margin < 0:
         raise ValueError(f"horizon_margin must be >= 0, got {horizon_margin!r}")
     horizon_factor = _positive(horizon_factor, "horizon_factor", "-")
-    rtol = _positive(rtol, "rtol", "-")
+    rtol = _polish_rtol(field, rtol, 1e-10)
     for name, val, lo in (("sweep_steps", sweep_steps, 8), ("samples", samples, 2), ("newton_iter", newton_iter, 1),
                           ("max_candidates", max_candidates, 1), ("refine_rounds", refine_rounds, 0)):
         if int(val) != val or val < lo:
@@ -784,7 +830,7 @@ def solve_min_time(
                                reference_dt)
     dt = H / sweep_steps if sweep_dt is None else _positive(sweep_dt, "sweep_dt", "s")
     start_rel = start - goal
-    diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0}
+    diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0, "rtol": rtol}
 
     def run_sweep(psi, dt_):
         n_steps = max(1, int(math.ceil(H / dt_)))
@@ -919,20 +965,22 @@ def solve_min_time(
 
 
 def refine_extremal(field, start, goal, speed: float, initial_heading: float, time_guess: float, *,
-                    t0: float = 0.0, rtol: float = 1e-9, hit_tol: float | None = None, newton_iter: int = 12,
+                    t0: float = 0.0, rtol: float | None = None, hit_tol: float | None = None, newton_iter: int = 12,
                     samples: int = 201) -> OptimalSolution | None:
     """Polish one guess ``(initial_heading, time_guess)`` to an extremal of (2.21) that hits ``goal``.
 
     A warm start for re-planning: no sweep, only the Newton polish of :func:`solve_min_time` from the guess
     (e.g. the previous plan's heading and remaining time). Returns a solution with status ``"local"`` -- a
     verified hit, but not compared against other extremals, so not certified as the fastest -- or None when
-    Newton does not converge within ``2 * time_guess``.
+    Newton does not converge within ``2 * time_guess``. ``rtol`` defaults to 1e-9, or :data:`GRIDDED_RTOL` on a
+    field with a gridded term (see :func:`solve_min_time`).
     """
     start = _vec2(start, "start")
     goal = _vec2(goal, "goal")
     speed = _positive(speed, "speed", "m/s")
     t0 = _finite(t0, "t0")
     time_guess = _positive(time_guess, "time_guess", "s")
+    rtol = _polish_rtol(field, rtol, 1e-9)
     dist = float(np.hypot(*(goal - start)))
     if dist == 0.0:
         raise ValueError("start and goal must differ")

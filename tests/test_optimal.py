@@ -7,9 +7,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from auv_current_env.currents import DoubleGyre, UniformCurrent, VorticalSource, shear_current
+from auv_current_env.currents import DoubleGyre, GriddedField, UniformCurrent, VorticalSource, shear_current
 from baselines.guidance import pn_heading, wrap_2pi
 from baselines.optimal import (
+    GRIDDED_RTOL,
     OptimalSolution,
     pn_arrival_time,
     shear_analytic,
@@ -358,6 +359,7 @@ def test_result_serialises(shear_solution):
         ({"heading_step": 0.0}, "heading_step"),
         ({"hit_tol": -1.0}, "hit_tol"),
         ({"samples": 1}, "samples"),
+        ({"rtol": 0.0}, "rtol"),
     ],
 )
 def test_invalid_inputs_raise(kwargs, match):
@@ -376,3 +378,30 @@ def test_pn_arrival_vectorised_over_starts():
     t = pn_arrival_time(UniformCurrent(0.0, 0.0), starts, (300.0, 0.0), 2.0)
     assert t.shape == (3,)
     np.testing.assert_allclose(t, np.hypot(*(np.array([300.0, 0.0]) - starts).T) / 2.0, rtol=1e-6)
+
+
+# --- gridded fields ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gridded_pair(vortex_pair):
+    """The vortex pair sampled on a 40 m grid: cores of ~25 m over a few cells, a hard case for the polish."""
+    return GriddedField.from_field(vortex_pair, np.arange(-520.0, 520.1, 40.0), np.arange(-400.0, 400.1, 40.0))
+
+
+def test_gridded_polish_finds_every_extremal(vortex_pair, gridded_pair):
+    """On a gridded field DOP853's error varies with psi0 and T (the spline is only C2 across its cells); the
+    default rtol there (GRIDDED_RTOL) and the retry of stalled candidates keep Newton below that noise, so the
+    solve finds the extremals of a much tighter integration, and the fastest hit re-integrates."""
+    start, goal = (-400.0, 0.0), (400.0, 0.0)
+    s = solve_min_time(gridded_pair, start, goal, U0)
+    tight = solve_min_time(gridded_pair, start, goal, U0, rtol=1e-13)
+    assert s.diagnostics["rtol"] == GRIDDED_RTOL and s.status == "optimal"
+    assert len(s.candidates) == len(tight.candidates) >= 5
+    # Newton stops within 0.01 hit_tol = 1e-5 m of the goal, i.e. within ~1e-5 m / U0 of the time
+    for a, b in zip(s.candidates, tight.candidates, strict=True):
+        assert abs(a.time - b.time) < 2e-5 and ang_err(a.initial_heading, b.initial_heading) < 1e-6
+    # the grid resolves the pair's fastest route: within 2 s of the analytic field's
+    assert abs(s.time - solve_min_time(vortex_pair, start, goal, U0).time) < 2.0
+    end = reintegrate(gridded_pair, start, s.initial_heading, s.time, U0)
+    assert np.hypot(end[0] - goal[0], end[1] - goal[1]) < 1e-3
