@@ -42,6 +42,13 @@ Method "aren"
     polish; the guess of least miss is reported with its closest-approach time (status "aren": it is not a
     verified hit, its ``miss`` says how close it came).
 
+Compiled path: for a field with a compiled kernel (:func:`auv_current_env.currents.kernel_components`: every
+built-in field but FunctionField) the sweep, the polish's integrations and the end velocities run in
+:mod:`auv_current_env._kernels` (the kernels' own scalar field code; scipy's DOP853 algorithm, tableau and
+dense output compiled), ~100x faster on gridded fields; everything else (the reference navigation, the closest
+approach, Newton, the land check) is this module's numpy code. The compiled code is imported and compiled on
+first use, and cached. ``compiled=False`` (or ``AUV_CURRENT_ENV_NUMPY=1``) runs numpy throughout.
+
 Analytic references: :func:`shear_analytic` (the shear current (5.1) and its solution (5.2), Bryson & Ho)
 and :func:`uniform_analytic` (a uniform current, where (2.21) gives a constant heading (5.4)).
 
@@ -52,7 +59,9 @@ sampled ``psi`` of a path is continuous (not wrapped), starting at the initial h
 from __future__ import annotations
 
 import math
+import os
 import time as _time
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -159,15 +168,175 @@ def zermelo_rhs(field_, x, y, psi, t, speed: float):
     return dx, dy, dpsi
 
 
+def _kernels_enabled() -> bool:
+    """The switch of :func:`auv_current_env.env.kernels_enabled` (``AUV_CURRENT_ENV_NUMPY=1``: numpy only), read
+    here without importing the env."""
+    return os.environ.get("AUV_CURRENT_ENV_NUMPY", "") in ("", "0")
+
+
+class _Dynamics:
+    """(2.1) + (2.21) in one field at one speed, on the numpy path (any field): the right-hand side on arrays,
+    the fixed-step RK4 of the sweep, and the accurate DOP853 integration of the polish (scipy's solve_ivp)."""
+
+    compiled = False
+
+    def __init__(self, field_, speed: float):
+        self.field = field_
+        self.speed = speed
+        self.smooth = not _has_gridded_term(field_)  # a gridded field is only C2 across its cell boundaries
+
+    def velocity(self, x, y, t):
+        return self.field.velocity(x, y, t)
+
+    def rhs(self, x, y, psi, t):
+        return zermelo_rhs(self.field, x, y, psi, t, self.speed)
+
+    def sweep(self, start_rel, psi0, t0, h, n_steps, origin):
+        """RK4 from ``start_rel`` (relative to ``origin``) for every heading of ``psi0``: position, heading and
+        ground velocity at every step, each ``(n_steps + 1, N)``."""
+        n = psi0.size
+        X = np.empty((n_steps + 1, n))
+        Y = np.empty_like(X)
+        VX = np.empty_like(X)
+        VY = np.empty_like(X)
+        P = np.empty_like(X)
+        ox, oy = origin
+
+        def rhs(x, y, p, t):
+            return self.rhs(x + ox, y + oy, p, t)
+
+        x = np.full(n, start_rel[0])
+        y = np.full(n, start_rel[1])
+        p = np.asarray(psi0, dtype=float).copy()
+        k1 = rhs(x, y, p, t0)
+        for i in range(n_steps):
+            X[i], Y[i], P[i], VX[i], VY[i] = x, y, p, k1[0], k1[1]
+            t = t0 + i * h
+            k2 = rhs(x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], p + 0.5 * h * k1[2], t + 0.5 * h)
+            k3 = rhs(x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], p + 0.5 * h * k2[2], t + 0.5 * h)
+            k4 = rhs(x + h * k3[0], y + h * k3[1], p + h * k3[2], t + h)
+            x = x + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            y = y + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            p = p + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            k1 = rhs(x, y, p, t + h)
+        X[n_steps], Y[n_steps], P[n_steps], VX[n_steps], VY[n_steps] = x, y, p, k1[0], k1[1]
+        return X, Y, P, VX, VY
+
+    def integrate(self, start, psi0, T, t0, rtol, atol_pos, dense):
+        """DOP853 of all ``(psi0[j], T[j])`` at once in normalised time s = (t - t0) / T_j in [0, 1]; the
+        result has ``y`` (3m, steps + 1: x rows, then y, then psi) and, when ``dense``, ``sol(s)``."""
+        m = psi0.size
+        z0 = np.concatenate([np.full(m, start[0]), np.full(m, start[1]), psi0])
+
+        def fun(s, z):
+            dx, dy, dp = self.rhs(z[:m], z[m:2 * m], z[2 * m:], t0 + T * s)
+            return np.concatenate([T * dx, T * dy, T * dp])
+
+        atol = np.concatenate([np.full(2 * m, atol_pos), np.full(m, rtol)])
+        sol = solve_ivp(fun, (0.0, 1.0), z0, method="DOP853", rtol=rtol, atol=atol, dense_output=dense)
+        if not sol.success:  # pragma: no cover - DOP853 on smooth fields
+            raise RuntimeError(f"integration failed: {sol.message}")
+        return sol
+
+
+class _DenseSolution:
+    """The compiled integration's result, read like solve_ivp's: ``t``, ``y`` (n, steps + 1) and ``sol(s)``."""
+
+    def __init__(self, kernels, ts, ys, F, nfev):
+        self._kernels = kernels
+        self.t = ts
+        self._ys = ys
+        self.y = ys.T
+        self._F = F
+        self.nfev = nfev
+
+    def sol(self, s):
+        return self._kernels.dop853_evaluate(self.t, self._ys, self._F, s)
+
+
+class _CompiledDynamics(_Dynamics):
+    """The same on the compiled kernels (:mod:`auv_current_env._kernels`) for fields that have one: the field
+    from the kernels' scalar field code, the RK4 sweep and scipy's DOP853 algorithm compiled."""
+
+    compiled = True
+
+    def __init__(self, field_, speed: float, kernels, arrays):
+        super().__init__(field_, speed)
+        self._k = kernels
+        self._arrays = arrays  # kinds, params, count, blob
+
+    def velocity(self, x, y, t):
+        x, y, t = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float),
+                                      np.asarray(t, dtype=float))
+        shape = x.shape
+        x, y, t = (np.ascontiguousarray(a).ravel() for a in (x, y, t))
+        out = np.empty((6, x.size))
+        self._k.field_eval(*self._arrays, x, y, t, out)
+        return out[0].reshape(shape), out[1].reshape(shape)
+
+    def rhs(self, x, y, psi, t):
+        x, y, psi, t = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, psi, t))
+        out = np.empty((3, x.size))
+        self._k.zermelo_eval(*self._arrays, self.speed, x, y, psi, t, out)
+        return out[0], out[1], out[2]
+
+    def sweep(self, start_rel, psi0, t0, h, n_steps, origin):
+        psi0 = np.ascontiguousarray(psi0, dtype=float)
+        X, Y, P, VX, VY = (np.empty((n_steps + 1, psi0.size)) for _ in range(5))
+        self._k.zermelo_sweep(*self._arrays, self.speed, float(start_rel[0]), float(start_rel[1]), psi0, float(t0),
+                              float(h), float(origin[0]), float(origin[1]), X, Y, P, VX, VY)
+        return X, Y, P, VX, VY
+
+    def integrate(self, start, psi0, T, t0, rtol, atol_pos, dense):
+        status, ts, ys, F, nfev = self._k.zermelo_dop853(
+            *self._arrays, self.speed, float(start[0]), float(start[1]), np.ascontiguousarray(psi0, dtype=float),
+            np.ascontiguousarray(T, dtype=float), float(t0), float(rtol), float(atol_pos), bool(dense))
+        if status != 0:  # pragma: no cover - as on the numpy path
+            raise RuntimeError("integration failed: Required step size is less than spacing between numbers.")
+        return _DenseSolution(self._k, ts, ys, F, nfev)
+
+
+_last_arrays: list = [None, None]  # weak reference to the last field given a compiled path, and its kernel arrays
+
+
+def _dynamics(field_, speed: float, compiled: bool | None) -> _Dynamics:
+    """The compiled path when the field has a kernel (and ``compiled`` is not False, nor the kernels switched
+    off by ``AUV_CURRENT_ENV_NUMPY=1`` when it is None), else numpy. ``compiled=True`` insists."""
+    if compiled is False or (compiled is None and not _kernels_enabled()):
+        return _Dynamics(field_, speed)
+    ref, arrays = _last_arrays
+    if ref is None or ref() is not field_:
+        from auv_current_env.currents import kernel_components
+
+        if kernel_components(field_) is None:
+            if compiled:
+                raise ValueError(f"compiled=True, but {field_!r} has no compiled kernel (see "
+                                 "auv_current_env.currents.kernel_components); use compiled=None or False")
+            return _Dynamics(field_, speed)
+        from auv_current_env import _kernels
+
+        table = _kernels.FieldTable(1)
+        table.set(0, field_)
+        arrays = (table.kinds[0].copy(), table.params[0].copy(), table.counts[0], table.blob)
+        try:
+            _last_arrays[:] = [weakref.ref(field_), arrays]
+        except TypeError:  # not weakly referenceable: no cache
+            _last_arrays[:] = [None, None]
+    from auv_current_env import _kernels
+
+    return _CompiledDynamics(field_, speed, _kernels, arrays)
+
+
 # --------------------------------------------------------------------------------------------------------------
 # reference navigations (kinematic: the vehicle points where the law says, at the given speed)
 
 
 def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time, tol, max_correction,
-                       max_steps, max_distance):
+                       max_steps, max_distance, compiled):
     _check_field(field_)
     goal = _vec2(goal, "goal")
     speed = _positive(speed, "speed", "m/s")
+    current = _dynamics(field_, speed, compiled).velocity
     t0 = _finite(t0, "t0")
     starts = np.asarray(start, dtype=float)
     single = starts.shape == (2,)
@@ -183,7 +352,7 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
     line_start = starts
 
     def velocity(x, y, t, idx):
-        u, v = field_.velocity(x, y, t)
+        u, v = current(x, y, t)
         if law == "pn":
             psi = pn_heading(x, y, goal)
         else:
@@ -239,7 +408,7 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
 
 
 def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=None, tol=None,
-                    max_distance=None, max_steps=200_000):
+                    max_distance=None, max_steps=200_000, compiled=None):
     """Arrival time [s] of kinematic proportional navigation (pure pursuit) from ``start`` to ``goal``.
 
     The vehicle moves by (2.1) with the heading of :func:`baselines.guidance.pn_heading` at every RK4 stage.
@@ -251,14 +420,16 @@ def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=Non
     speed. Returns ``inf`` when the vehicle has not arrived
     after ``max_time`` (default 10 |goal - start| / speed), or has been carried farther than ``max_distance``
     from the goal (default 10 |goal - start|), or after ``max_steps`` steps -- e.g. in a current stronger than
-    the vehicle.
+    the vehicle. ``compiled``: the current from the field's compiled kernel (None: when it has one, as in
+    :func:`solve_min_time`; the same values to rounding).
     """
     return _reference_arrival(field_, start, goal, speed, "pn", t0=t0, dt=dt, max_time=max_time, tol=tol,
-                              max_correction=np.pi / 2, max_steps=max_steps, max_distance=max_distance)
+                              max_correction=np.pi / 2, max_steps=max_steps, max_distance=max_distance,
+                              compiled=compiled)
 
 
 def tracking_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=None, tol=None,
-                          max_correction=np.pi / 2, max_distance=None, max_steps=200_000):
+                          max_correction=np.pi / 2, max_distance=None, max_steps=200_000, compiled=None):
     """Arrival time [s] of kinematic straight-line tracking (:func:`baselines.guidance.tracking_heading`).
 
     Same integration, arrival rule and defaults as :func:`pn_arrival_time`; the line runs from each start to
@@ -266,7 +437,7 @@ def tracking_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_ti
     """
     return _reference_arrival(field_, start, goal, speed, "tracking", t0=t0, dt=dt, max_time=max_time,
                               tol=tol, max_correction=max_correction, max_steps=max_steps,
-                              max_distance=max_distance)
+                              max_distance=max_distance, compiled=compiled)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -442,35 +613,12 @@ def _hermite(p0, v0, p1, v1, h, s):
     return pos, vel
 
 
-def _sweep(field_, speed, start_rel, psi0, t0, dt, n_steps, valid, origin) -> _Sweep:
+def _sweep(dyn: _Dynamics, start_rel, psi0, t0, dt, n_steps, valid, origin) -> _Sweep:
     """Integrate (2.1) + (2.21) for all ``psi0`` at once; coordinates relative to the goal (goal = 0)."""
     n = psi0.size
-    X = np.empty((n_steps + 1, n))
-    Y = np.empty_like(X)
-    VX = np.empty_like(X)
-    VY = np.empty_like(X)
-    P = np.empty_like(X)
     ox, oy = origin
-
-    def rhs(x, y, p, t):
-        return zermelo_rhs(field_, x + ox, y + oy, p, t, speed)
-
-    x = np.full(n, start_rel[0])
-    y = np.full(n, start_rel[1])
-    p = np.asarray(psi0, dtype=float).copy()
     h = dt
-    k1 = rhs(x, y, p, t0)
-    for i in range(n_steps):
-        X[i], Y[i], P[i], VX[i], VY[i] = x, y, p, k1[0], k1[1]
-        t = t0 + i * h
-        k2 = rhs(x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], p + 0.5 * h * k1[2], t + 0.5 * h)
-        k3 = rhs(x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], p + 0.5 * h * k2[2], t + 0.5 * h)
-        k4 = rhs(x + h * k3[0], y + h * k3[1], p + h * k3[2], t + h)
-        x = x + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        y = y + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        p = p + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        k1 = rhs(x, y, p, t + h)
-    X[n_steps], Y[n_steps], P[n_steps], VX[n_steps], VY[n_steps] = x, y, p, k1[0], k1[1]
+    X, Y, P, VX, VY = dyn.sweep(start_rel, psi0, t0, h, n_steps, origin)
 
     D2 = X * X + Y * Y
     last = np.full(n, n_steps)  # last grid index of valid water
@@ -551,21 +699,9 @@ def _cyclic_gap(psi_sorted):
 # accurate integration in normalised time (each trajectory ends at its own T)
 
 
-def _integrate(field_, speed, start, psi0, T, t0, rtol, atol_pos, dense=False):
-    psi0 = np.asarray(psi0, dtype=float)
-    T = np.asarray(T, dtype=float)
-    m = psi0.size
-    z0 = np.concatenate([np.full(m, start[0]), np.full(m, start[1]), psi0])
-
-    def fun(s, z):
-        dx, dy, dp = zermelo_rhs(field_, z[:m], z[m:2 * m], z[2 * m:], t0 + T * s, speed)
-        return np.concatenate([T * dx, T * dy, T * dp])
-
-    atol = np.concatenate([np.full(2 * m, atol_pos), np.full(m, rtol)])
-    sol = solve_ivp(fun, (0.0, 1.0), z0, method="DOP853", rtol=rtol, atol=atol, dense_output=dense)
-    if not sol.success:  # pragma: no cover - DOP853 on smooth fields
-        raise RuntimeError(f"integration failed: {sol.message}")
-    return sol
+def _integrate(dyn: _Dynamics, start, psi0, T, t0, rtol, atol_pos, dense=False):
+    return dyn.integrate(start, np.asarray(psi0, dtype=float), np.asarray(T, dtype=float), t0, rtol, atol_pos,
+                         dense)
 
 
 def _initial_guesses(sw: _Sweep, mins: np.ndarray):
@@ -586,7 +722,7 @@ def _initial_guesses(sw: _Sweep, mins: np.ndarray):
     return g_psi, np.maximum(g_T, 1e-9 * max(float(np.max(sw.tca)), 1.0))
 
 
-def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_iter, T_max, dense):
+def _newton(dyn, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_iter, T_max, dense):
     """Newton on position(T; psi0) = goal for (psi0, T), all candidates in one integration per iteration.
 
     The Jacobian's columns are d position / d psi0 (forward difference, the companion trajectory in the same
@@ -612,15 +748,15 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
             break
         iters += 1
         pa, Ta = psi0[act], T[act]
-        sol = _integrate(field_, speed, start, np.concatenate([pa, pa + delta]), np.concatenate([Ta, Ta]), t0,
-                         rtol, atol_pos, dense=dense)
+        sol = _integrate(dyn, start, np.concatenate([pa, pa + delta]), np.concatenate([Ta, Ta]), t0, rtol,
+                         atol_pos, dense=dense)
         z = sol.y[:, -1]
         na = act.size
         m = 2 * na
         xe, ye, pe = z[:m], z[m:2 * m], z[2 * m:]
         rx, ry = xe[:na] - goal[0], ye[:na] - goal[1]
         jx, jy = (xe[na:] - xe[:na]) / delta, (ye[na:] - ye[:na]) / delta
-        vx, vy, _ = zermelo_rhs(field_, xe[:na], ye[:na], pe[:na], t0 + Ta, speed)  # d position / dT
+        vx, vy, _ = dyn.rhs(xe[:na], ye[:na], pe[:na], t0 + Ta)  # d position / dT
         r = np.hypot(rx, ry)
         r_last[act] = r
         # stagnation: three iterations in a row without a 10 % gain on the best residual -> give up
@@ -649,7 +785,7 @@ def _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, tol, max_it
     return wrap_2pi(psi0), T, conv, failed, iters, records, r_last
 
 
-def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, dist, max_iter, T_max):
+def _polish(dyn, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, dist, max_iter, T_max):
     """Two-phase Newton: a cheap DOP853 (rtol 1e-6, 1e-8 on a gridded field) gets within 1e-4 |d| of the goal,
     then the accurate one (``rtol``, dense output) converges to 0.01 hit_tol; its converged evaluation is the
     verified path.
@@ -658,10 +794,10 @@ def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, di
     stalls when the integration's error varies with psi0 and T by more than its tolerance, as across the cells
     of a gridded field) is tried again at 100 x tighter rtol, down to :data:`RTOL_FLOOR`.
     """
-    rtol_a = max(rtol, 1e-8 if _has_gridded_term(field_) else 1e-6)
+    rtol_a = max(rtol, 1e-6 if dyn.smooth else 1e-8)
     iters = 0
     if rtol_a > rtol:
-        psi0, T, conv, failed, it, _, r = _newton(field_, speed, start, goal, psi0, T, t0, rtol_a,
+        psi0, T, conv, failed, it, _, r = _newton(dyn, start, goal, psi0, T, t0, rtol_a,
                                                   rtol_a * max(dist, 1.0), max(1e-4 * dist, 0.01 * hit_tol),
                                                   max_iter, T_max, False)
         iters += it
@@ -669,7 +805,7 @@ def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, di
         # limit there)
         go = conv | (~failed & (r <= 1e-2 * dist))
         psi0, T = psi0[go], T[go]
-    psi0, T, conv, _, it, rec, r = _newton(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos,
+    psi0, T, conv, _, it, rec, r = _newton(dyn, start, goal, psi0, T, t0, rtol, atol_pos,
                                            0.01 * hit_tol, max_iter, T_max, True)
     iters += it
     while rtol > RTOL_FLOOR:
@@ -678,8 +814,8 @@ def _polish(field_, speed, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, di
             break
         tighter = max(0.01 * rtol, RTOL_FLOOR)
         atol_pos, rtol = atol_pos * tighter / rtol, tighter
-        p_, T_, c_, _, it, rec_, r_ = _newton(field_, speed, start, goal, psi0[retry], T[retry], t0, rtol,
-                                              atol_pos, 0.01 * hit_tol, max_iter, T_max, True)
+        p_, T_, c_, _, it, rec_, r_ = _newton(dyn, start, goal, psi0[retry], T[retry], t0, rtol, atol_pos,
+                                              0.01 * hit_tol, max_iter, T_max, True)
         iters += it
         psi0[retry], T[retry], conv[retry], r[retry] = p_, T_, c_, r_
         for k, j in enumerate(retry):
@@ -705,21 +841,21 @@ def _has_gridded_term(field_) -> bool:
     return any(isinstance(p, GriddedField) for p in parts)
 
 
-def _polish_rtol(field_, rtol, smooth_default: float) -> float:
+def _polish_rtol(dyn: _Dynamics, rtol, smooth_default: float) -> float:
     if rtol is None:
-        return GRIDDED_RTOL if _has_gridded_term(field_) else smooth_default
+        return smooth_default if dyn.smooth else GRIDDED_RTOL
     return _positive(rtol, "rtol", "-")
 
 
-def _horizon(field_, start, goal, speed, t0, horizon, margin, factor, dist, pn_dt):
+def _horizon(field_, start, goal, speed, t0, horizon, margin, factor, dist, pn_dt, compiled):
     refs: dict[str, float] = {}
     if horizon is not None:
         return _positive(horizon, "horizon", "s"), "user", refs
-    t_pn = pn_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt)
+    t_pn = pn_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt, compiled=compiled)
     refs["pn"] = t_pn
     if np.isfinite(t_pn):
         return t_pn * (1.0 + margin), "pn", refs
-    t_tr = tracking_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt)
+    t_tr = tracking_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt, compiled=compiled)
     refs["tracking"] = t_tr
     if np.isfinite(t_tr):
         return t_tr * (1.0 + margin), "tracking", refs
@@ -750,6 +886,7 @@ def solve_min_time(
     horizon_margin: float = 0.05,
     horizon_factor: float = 4.0,
     reference_dt: float | None = None,
+    compiled: bool | None = None,
 ) -> OptimalSolution:
     """Minimum-time path from ``start`` to ``goal`` at constant ``speed`` through ``field`` (see module doc).
 
@@ -792,6 +929,12 @@ def solve_min_time(
         ~1e-6 m (``docs/benchmarks-solver.md``).
     samples : points of the returned path.
     reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (50 speed)).
+    compiled : where the sweep and the polish run. None (default): on the compiled kernels
+        (:mod:`auv_current_env._kernels`, the field's own scalar kernel, the RK4 sweep and scipy's DOP853
+        algorithm compiled) when the field has one (:func:`auv_current_env.currents.kernel_components`) and
+        ``AUV_CURRENT_ENV_NUMPY`` is not set, else on numpy (any field, e.g. a FunctionField). True: compiled
+        (ValueError if the field has no kernel). False: numpy. The two agree to the integration's accuracy
+        (the same steps to rounding on smooth fields); ``diagnostics["compiled"]`` says which ran.
     """
     wall0 = _time.perf_counter()
     _check_field(field)
@@ -814,7 +957,8 @@ def solve_min_time(
     if horizon_margin < 0:
         raise ValueError(f"horizon_margin must be >= 0, got {horizon_margin!r}")
     horizon_factor = _positive(horizon_factor, "horizon_factor", "-")
-    rtol = _polish_rtol(field, rtol, 1e-10)
+    if rtol is not None:
+        rtol = _positive(rtol, "rtol", "-")
     for name, val, lo in (("sweep_steps", sweep_steps, 8), ("samples", samples, 2), ("newton_iter", newton_iter, 1),
                           ("max_candidates", max_candidates, 1), ("refine_rounds", refine_rounds, 0)):
         if int(val) != val or val < lo:
@@ -826,15 +970,17 @@ def solve_min_time(
             if not bool(np.all(valid(np.array([pt[0]]), np.array([pt[1]])))):
                 raise ValueError(f"{name} {tuple(pt)} is not in valid water (valid(x, y) is False there)")
 
+    dyn = _dynamics(field, speed, compiled)
+    rtol = _polish_rtol(dyn, rtol, 1e-10)
     H, source, refs = _horizon(field, start, goal, speed, t0, horizon, horizon_margin, horizon_factor, dist,
-                               reference_dt)
+                               reference_dt, dyn.compiled)
     dt = H / sweep_steps if sweep_dt is None else _positive(sweep_dt, "sweep_dt", "s")
     start_rel = start - goal
-    diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0, "rtol": rtol}
+    diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0, "compiled": dyn.compiled, "rtol": rtol}
 
     def run_sweep(psi, dt_):
         n_steps = max(1, int(math.ceil(H / dt_)))
-        return _sweep(field, speed, start_rel, psi, t0, H / n_steps, n_steps, valid, goal), n_steps
+        return _sweep(dyn, start_rel, psi, t0, H / n_steps, n_steps, valid, goal), n_steps
 
     psi_grid = np.arange(0.0, TWO_PI - 1e-12, heading_step)
     sw, n_steps = run_sweep(psi_grid, dt)
@@ -872,7 +1018,7 @@ def solve_min_time(
         diag.update(headings=int(sw.psi0.size))
         if T <= 0:
             return finish("unreachable", psi0, T, None, 0, np.nan, [], [])
-        sol = _integrate(field, speed, start, [psi0], [T], t0, rtol, atol_pos, dense=True)
+        sol = _integrate(dyn, start, [psi0], [T], t0, rtol, atol_pos, dense=True)
         miss = float(np.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
         return finish("aren", psi0, T, sol, 0, miss, [], [])
 
@@ -896,7 +1042,7 @@ def solve_min_time(
         if mins:
             g_psi, g_T = _initial_guesses(sw, np.array(mins, dtype=int))
             polished.update(float(sw.psi0[j]) for j in mins)
-            psi_c, T_c, recs, iters = _polish(field, speed, start, goal, g_psi, g_T, t0, rtol, atol_pos, hit_tol,
+            psi_c, T_c, recs, iters = _polish(dyn, start, goal, g_psi, g_T, t0, rtol, atol_pos, hit_tol,
                                               dist, newton_iter, 2.0 * H)
             iters_total += iters
             for pc, tc, rc in zip(psi_c, T_c, recs, strict=True):
@@ -966,27 +1112,28 @@ def solve_min_time(
 
 def refine_extremal(field, start, goal, speed: float, initial_heading: float, time_guess: float, *,
                     t0: float = 0.0, rtol: float | None = None, hit_tol: float | None = None, newton_iter: int = 12,
-                    samples: int = 201) -> OptimalSolution | None:
+                    samples: int = 201, compiled: bool | None = None) -> OptimalSolution | None:
     """Polish one guess ``(initial_heading, time_guess)`` to an extremal of (2.21) that hits ``goal``.
 
     A warm start for re-planning: no sweep, only the Newton polish of :func:`solve_min_time` from the guess
     (e.g. the previous plan's heading and remaining time). Returns a solution with status ``"local"`` -- a
     verified hit, but not compared against other extremals, so not certified as the fastest -- or None when
     Newton does not converge within ``2 * time_guess``. ``rtol`` defaults to 1e-9, or :data:`GRIDDED_RTOL` on a
-    field with a gridded term (see :func:`solve_min_time`).
+    field with a gridded term (see :func:`solve_min_time`); ``compiled`` as there.
     """
     start = _vec2(start, "start")
     goal = _vec2(goal, "goal")
     speed = _positive(speed, "speed", "m/s")
     t0 = _finite(t0, "t0")
     time_guess = _positive(time_guess, "time_guess", "s")
-    rtol = _polish_rtol(field, rtol, 1e-9)
     dist = float(np.hypot(*(goal - start)))
     if dist == 0.0:
         raise ValueError("start and goal must differ")
     hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
     wall0 = _time.perf_counter()
-    psi_c, T_c, recs, iters = _polish(field, speed, start, goal, np.array([float(initial_heading)]),
+    dyn = _dynamics(field, speed, compiled)
+    rtol = _polish_rtol(dyn, rtol, 1e-9)
+    psi_c, T_c, recs, iters = _polish(dyn, start, goal, np.array([float(initial_heading)]),
                                       np.array([time_guess]), t0, rtol, rtol * max(dist, 1.0), hit_tol, dist,
                                       newton_iter, 2.0 * time_guess)
     if not recs or recs[0][2] > hit_tol:
@@ -1000,7 +1147,8 @@ def refine_extremal(field, start, goal, speed: float, initial_heading: float, ti
     cand = Candidate(T, float(wrap_2pi(psi0)), float(wrap_2pi(p[-1])), float(miss))
     return OptimalSolution(T, float(wrap_2pi(psi0)), float(wrap_2pi(p[-1])), "local", float(miss), s_ * T, x, y, p,
                            (cand,), (), 2.0 * time_guess, "user", {}, "extremals", tuple(start), tuple(goal), speed,
-                           t0, {"newton_iterations": iters, "wall_s": _time.perf_counter() - wall0})
+                           t0, {"newton_iterations": iters, "compiled": dyn.compiled,
+                                "wall_s": _time.perf_counter() - wall0})
 
 
 @dataclass(frozen=True, eq=False)

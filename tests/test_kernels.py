@@ -240,3 +240,83 @@ def test_kernel_cache_is_keyed_on_every_kernel_source():
     locator = K._PackageCacheLocator.from_function(K.step_batch.py_func, K.__file__)
     assert locator is not None and locator.get_source_stamp() == K._sources_stamp()
     assert K._PackageCacheLocator.from_function(test_kernel_cache_is_keyed_on_every_kernel_source, __file__) is None
+
+
+# --- the minimum-time solver's kernels (baselines.optimal) ---------------------------------------------------
+
+
+def field_arrays(field):
+    table = K.FieldTable(1)
+    assert table.set(0, field)
+    return table.kinds[0], table.params[0], table.counts[0], table.blob
+
+
+@pytest.mark.parametrize("name", FIELDS)
+def test_zermelo_kernel_is_zermelo_rhs(name):
+    from baselines.optimal import zermelo_rhs
+
+    field = FIELDS[name]
+    rng = np.random.default_rng(len(name) + 1)
+    x, y = rng.uniform(-420.0, 420.0, 300), rng.uniform(-320.0, 320.0, 300)
+    psi, t = rng.uniform(-7.0, 7.0, 300), rng.uniform(-100.0, 800.0, 300)
+    expected = np.vstack([np.broadcast_to(a, x.shape) for a in zermelo_rhs(field, x, y, psi, t, 1.544)])
+    got = np.zeros((3, x.size))
+    K.zermelo_eval(*field_arrays(field), 1.544, x, y, psi, t, got)
+    np.testing.assert_allclose(got, expected, rtol=RTOL, atol=ATOL * max(1.0, np.nanmax(np.abs(expected))))
+    assert np.array_equal(np.isnan(got), np.isnan(expected))
+
+
+@pytest.mark.parametrize("name", ["vortical", "double-gyre", "gridded-time"])
+def test_sweep_kernel_is_the_numpy_sweep(name):
+    from baselines import optimal
+
+    field = FIELDS[name]
+    psi = np.linspace(0.0, 2 * np.pi, 48, endpoint=False)
+    args = (np.array([-250.0, 30.0]), psi, 5.0, 7.0, 40, (20.0, -10.0))
+    numpy_path = optimal._Dynamics(field, 1.544).sweep(*args)
+    compiled = optimal._dynamics(field, 1.544, True).sweep(*args)
+    for a, b in zip(numpy_path, compiled, strict=True):
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["vortical", "double-gyre", "sum", "linear"])
+def test_dop853_kernel_is_scipys_dop853(name):
+    """The steps of scipy's DOP853 on a smooth field, the same end point and dense output.
+
+    The step sizes agree to ~1e-6 only, not to rounding: the error estimate is a difference of stage
+    derivatives that cancels to ~1e-10 of them, so rounding in the right-hand side moves it by ~1e-6.
+    """
+    from baselines import optimal
+
+    field = FIELDS[name]
+    psi0, T = np.array([0.3, 0.3 + 1e-6, 2.0, 4.5]), np.array([300.0, 300.0, 250.0, 420.0])
+    args = ((-200.0, 50.0), psi0, T, 12.0, 1e-10, 1e-10 * 400.0)
+    a = optimal._Dynamics(field, 1.544).integrate(*args, dense=True)
+    b = optimal._dynamics(field, 1.544, True).integrate(*args, dense=True)
+    assert b.t.shape == a.t.shape
+    np.testing.assert_allclose(b.t, a.t, rtol=0, atol=1e-5)
+    # ... which moves the solution by far less than its global error (metres and radians)
+    np.testing.assert_allclose(b.y[:, -1], a.y[:, -1], rtol=0, atol=1e-9)
+    s = np.concatenate([np.linspace(0.0, 1.0, 333), a.t[1:-1]])   # at the step boundaries too
+    np.testing.assert_allclose(b.sol(s), a.sol(s), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.sol(0.37), a.sol(0.37), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.sol(b.t), b.y, rtol=0, atol=1e-9)   # the interpolant passes through the steps
+    assert b.sol(0.37).shape == (12,)
+    # without dense output: the same steps, no interpolant
+    c = optimal._dynamics(field, 1.544, True).integrate(*args, dense=False)
+    np.testing.assert_array_equal(c.y, b.y)
+
+
+def test_dop853_kernel_on_a_gridded_field_agrees_to_its_accuracy():
+    """On a gridded field the step sequence is sensitive to rounding (the spline is only C2 across cells), so
+    the two integrations agree to the integration's accuracy, not bit for bit."""
+    from baselines import optimal
+
+    field = FIELDS["gridded-time"]
+    psi0, T = np.array([0.3, 0.3 + 1e-6, 2.0]), np.array([300.0, 300.0, 250.0])
+    args = ((-200.0, 50.0), psi0, T, 12.0, 1e-12, 1e-12 * 400.0)
+    a = optimal._Dynamics(field, 1.544).integrate(*args, dense=True)
+    b = optimal._dynamics(field, 1.544, True).integrate(*args, dense=True)
+    np.testing.assert_allclose(b.y[:, -1], a.y[:, -1], rtol=0, atol=1e-5)
+    s = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(b.sol(s), a.sol(s), rtol=0, atol=1e-5)

@@ -7,12 +7,20 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from auv_current_env.currents import DoubleGyre, GriddedField, UniformCurrent, VorticalSource, shear_current
+from auv_current_env.currents import (
+    DoubleGyre,
+    FunctionField,
+    GriddedField,
+    UniformCurrent,
+    VorticalSource,
+    shear_current,
+)
 from baselines.guidance import pn_heading, wrap_2pi
 from baselines.optimal import (
     GRIDDED_RTOL,
     OptimalSolution,
     pn_arrival_time,
+    refine_extremal,
     shear_analytic,
     shear_extremals,
     solve_min_time,
@@ -405,3 +413,78 @@ def test_gridded_polish_finds_every_extremal(vortex_pair, gridded_pair):
     assert abs(s.time - solve_min_time(vortex_pair, start, goal, U0).time) < 2.0
     end = reintegrate(gridded_pair, start, s.initial_heading, s.time, U0)
     assert np.hypot(end[0] - goal[0], end[1] - goal[1]) < 1e-3
+
+
+# --- the compiled path against the numpy path -----------------------------------------------------------------
+
+
+def agreement_case(name, vortex_pair, gridded_pair):
+    pair_route = ((-400.0, 0.0), (400.0, 0.0))
+    if name == "shear":
+        return shear_current(U0, SHEAR_H), SHEAR_START, SHEAR_GOAL, {}
+    if name == "vortex-pair":
+        return vortex_pair, *pair_route, {}
+    if name == "double-gyre":
+        field = DoubleGyre(amplitude=0.6, length=500.0, epsilon=0.25, omega=2 * np.pi / 300.0)
+        return field, (150.0, 250.0), (850.0, 300.0), {"t0": 30.0}
+    if name == "island":
+        return vortex_pair, *pair_route, {"valid": disc_island(-150.0, 120.0, 40.0)}
+    # the numpy path is slow on a gridded field: few candidates, no refinement
+    return gridded_pair, *pair_route, {"heading_step": np.deg2rad(2.0), "max_candidates": 3, "refine_rounds": 0}
+
+
+@pytest.mark.parametrize("name", ["shear", "vortex-pair", "double-gyre", "island", "gridded"])
+def test_compiled_and_numpy_solvers_agree(name, vortex_pair, gridded_pair):
+    field, start, goal, kw = agreement_case(name, vortex_pair, gridded_pair)
+    fast = solve_min_time(field, start, goal, U0, compiled=True, **kw)
+    ref = solve_min_time(field, start, goal, U0, compiled=False, **kw)
+    assert fast.diagnostics["compiled"] and not ref.diagnostics["compiled"]
+    assert fast.status == ref.status == "optimal"
+    assert len(fast.candidates) == len(ref.candidates) >= 1
+    # smooth fields: the same steps to rounding; gridded: the same extremals, each within Newton's tolerance
+    # (0.01 hit_tol = 1e-5 m, ~1e-5 m / U0 in time) as the integrations differ by their accuracy
+    tol_t, tol_psi, tol_path = (2e-5, 1e-6, 1e-4) if name == "gridded" else (1e-8, 1e-9, 1e-6)
+    for a, b in zip(fast.candidates, ref.candidates, strict=True):
+        assert abs(a.time - b.time) < tol_t
+        assert ang_err(a.initial_heading, b.initial_heading) < tol_psi
+    assert np.max(np.hypot(fast.x - ref.x, fast.y - ref.y)) < tol_path
+    assert fast.horizon == pytest.approx(ref.horizon, rel=1e-12)  # the reference navigation too
+    assert fast.diagnostics["headings"] == ref.diagnostics["headings"]
+
+
+def test_refine_extremal_compiled_and_numpy_agree(vortex_pair, vortex_solution):
+    s = vortex_solution
+    args = (vortex_pair, (-400.0, 0.0), (400.0, 0.0), U0, s.initial_heading + 0.01, s.time + 2.0)
+    fast, ref = refine_extremal(*args, compiled=True), refine_extremal(*args, compiled=False)
+    assert fast.status == ref.status == "local"
+    assert fast.diagnostics["compiled"] and not ref.diagnostics["compiled"]
+    assert abs(fast.time - ref.time) < 1e-8 and abs(fast.time - s.time) < 1e-6
+    assert np.max(np.hypot(fast.x - ref.x, fast.y - ref.y)) < 1e-6
+
+
+def test_fields_without_a_kernel_run_on_numpy(monkeypatch):
+    field = FunctionField(lambda x, y, t: (np.full_like(x, 0.3), np.zeros_like(x)))
+    s = solve_min_time(field, (0.0, 0.0), (300.0, 100.0), 1.0)
+    assert s.status == "optimal" and not s.diagnostics["compiled"]
+    (exact,) = uniform_analytic((0.3, 0.0), (0.0, 0.0), (300.0, 100.0), 1.0)
+    assert abs(s.time - exact.time) < 1e-6
+    with pytest.raises(ValueError, match="no compiled kernel"):
+        solve_min_time(field, (0.0, 0.0), (300.0, 100.0), 1.0, compiled=True)
+    # the env's switch turns the compiled path off here too
+    monkeypatch.setenv("AUV_CURRENT_ENV_NUMPY", "1")
+    assert not solve_min_time(UniformCurrent(0.3, 0.0), (0.0, 0.0), (300.0, 100.0), 1.0).diagnostics["compiled"]
+
+
+@pytest.mark.slow
+def test_compiled_and_numpy_solvers_agree_on_the_gridded_scenarios():
+    from auv_current_env.scenarios import make_scenario
+
+    for name in ("arbitrary", "ocean-sample"):
+        sc = make_scenario(name)
+        kw = {} if sc.land is None else {"valid": lambda x, y, sc=sc: ~sc.land(x, y)}
+        fast = solve_min_time(sc.field, sc.start, sc.goal, U0, **kw)
+        ref = solve_min_time(sc.field, sc.start, sc.goal, U0, compiled=False, **kw)
+        assert fast.diagnostics["compiled"] and fast.status == ref.status == "optimal"
+        assert len(fast.candidates) == len(ref.candidates)
+        for a, b in zip(fast.candidates, ref.candidates, strict=True):
+            assert abs(a.time - b.time) < 1e-4 and ang_err(a.initial_heading, b.initial_heading) < 1e-6
