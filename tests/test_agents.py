@@ -252,7 +252,22 @@ def test_resume_continues_the_step_count(tmp_path, scenario_file):
     assert main(train_args("ppo", scenario_file, hp, run, 128)) == 2
 
 
+def _warm_kernel_cache(scenario_file) -> None:
+    """Compile (or load) the env's kernels in this process first, so the training subprocess finds them in the
+    on-disk numba cache: on a fresh clone the first compilation takes ~30 s, more on a loaded machine, and a
+    signal arriving during it would test the compiler rather than the training loop."""
+    import gymnasium as gym
+
+    import auv_current_env  # noqa: F401
+
+    env = gym.make("auv_current_env/R2D4-v0", scenario=str(scenario_file))
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
+
+
 def _spawn_training(tmp_path, scenario_file, algo, timesteps, checkpoint_freq):
+    _warm_kernel_cache(scenario_file)
     run = tmp_path / "run"
     hp = hyperparams_file(tmp_path, algo, f"  checkpoint_freq: {checkpoint_freq}\n  eval_freq: 100000\n")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -262,7 +277,7 @@ def _spawn_training(tmp_path, scenario_file, algo, timesteps, checkpoint_freq):
     return run, proc
 
 
-def _wait_for_checkpoint(run: Path, proc: subprocess.Popen, minimum: int, timeout: float = 60.0) -> Path:
+def _wait_for_checkpoint(run: Path, proc: subprocess.Popen, minimum: int, timeout: float = 240.0) -> Path:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         ckpt = latest_checkpoint(run)
@@ -308,7 +323,7 @@ def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path, scenario_file):
         _wait_for_checkpoint(run, proc, 64)
     finally:
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=240)
     assert proc.returncode == 130, err
     assert "checkpoint saved" in err and "--resume" in err
     config = json.loads((run / "config.json").read_text())
