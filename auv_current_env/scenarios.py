@@ -279,6 +279,8 @@ def _arbitrary(resolution: float = 25.0) -> Scenario:
     interpolated bicubically; its features are 110 m wide or more, so the grid reproduces the analytic velocity
     to 1e-4 m/s and gives the same PN, tracking and optimal times to 0.1 s.
     """
+    if not (_real(resolution) and 1.0 <= resolution <= 600.0):
+        raise ValueError(f"resolution must be a grid spacing in metres within [1, 600], got {resolution!r}")
     xs = np.arange(-700.0, 700.0 + 0.5 * resolution, resolution)
     ys = np.arange(-600.0, 600.0 + 0.5 * resolution, resolution)
     field = cur.GriddedField.from_field(arbitrary_field_analytic(), xs, ys)
