@@ -305,7 +305,7 @@ def shear_current(speed: float = 1.544, h: float = 100.0) -> LinearCurrent:
     ``speed`` is the vehicle's advance speed U0 [m/s] and ``h`` [m] the proportional constant (Table II:
     1.544 m/s, 100 m).
     """
-    speed = _finite("speed", speed)
+    speed = _positive("speed", speed, "m/s (the vehicle's advance speed U0)")
     h = _finite("h", h)
     if h == 0.0:
         raise ValueError("h must be non-zero (the shear is -speed/h per metre), got 0")
