@@ -17,6 +17,11 @@ methods broadcast over arrays with ``np.where`` branches, so each built-in field
 (:func:`_field_at`), fed by the compact description :func:`auv_current_env.currents.kernel_components`;
 ``tests/test_kernels.py`` checks every one of them, and the whole control step, against the numpy path.
 
+The minimum-time solver (:mod:`baselines.optimal`) runs on the same field kernels: :func:`zermelo_sweep`
+(its fixed-step RK4 sweep over initial headings), :func:`zermelo_dop853` (scipy's DOP853 algorithm, compiled,
+for its Newton polish; :func:`dop853_evaluate` reads the dense output) and :func:`zermelo_eval`, all on
+(2.1) + (2.21) as ``baselines.optimal.zermelo_rhs`` writes them.
+
 No ``fastmath``: IEEE arithmetic in both paths, so they agree to rounding, and one compiled function serves
 the single and the vector env, which therefore agree bit for bit.
 

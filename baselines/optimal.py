@@ -923,10 +923,10 @@ def solve_min_time(
     rtol : relative tolerance of the DOP853 polish and path integration. Default (None): 1e-10, or
         :data:`GRIDDED_RTOL` (1e-12) when the field has a :class:`~auv_current_env.currents.GriddedField` term.
         There the bicubic spline's third derivative jumps at every cell boundary; DOP853's error estimate
-        misses most of the error of the steps that cross one, so the computed end point carries ~1e-4 m
-        (at 1e-10, over ~1 km) of noise that changes with the step sequence, i.e. with psi0 and T: more than
-        Newton's tolerance (0.01 ``hit_tol``), which then stalls and loses extremals. At 1e-12 the noise is
-        ~1e-6 m (``docs/benchmarks-solver.md``).
+        misses most of the error of the steps that cross one, so over ~1 km at 1e-10 the computed end point
+        carries 1e-5 to 1e-4 m of error that changes with the step sequence, i.e. with psi0 and T: noise of
+        the order of Newton's tolerance (0.01 ``hit_tol``), which then stalls and loses extremals. At 1e-12
+        it is 1e-7 to 1e-5 m (``docs/benchmarks-solver.md``), and stalled candidates are retried tighter.
     samples : points of the returned path.
     reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (50 speed)).
     compiled : where the sweep and the polish run. None (default): on the compiled kernels
