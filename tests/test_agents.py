@@ -271,9 +271,12 @@ def _spawn_training(tmp_path, scenario_file, algo, timesteps, checkpoint_freq):
     run = tmp_path / "run"
     hp = hyperparams_file(tmp_path, algo, f"  checkpoint_freq: {checkpoint_freq}\n  eval_freq: 100000\n")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # A shell starts background jobs with SIGINT ignored, and a child inherits that; restore the default so
+    # the test sends Ctrl-C to the training loop whatever started pytest (CI runs it without a terminal).
     proc = subprocess.Popen([sys.executable, "-m", "agents.train",
                              *train_args(algo, scenario_file, hp, run, timesteps)],
-                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     return run, proc
 
 
