@@ -96,16 +96,10 @@ def valid_keys(algo: str) -> set[str]:
 
 def load_hyperparams(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     """Read a hyperparameter file: a mapping of env id (or ``default``) to a mapping of hyperparameters."""
-    import yaml
+    from auv_current_env.io import read_yaml
 
     path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
-    except OSError as exc:
-        raise HyperparameterError(f"cannot read hyperparameter file {path!r}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise HyperparameterError(f"hyperparameter file {path!r} is not valid YAML: {exc}") from exc
+    data = read_yaml(path, "hyperparameter file", HyperparameterError)
     if data is None:
         data = {}
     if not isinstance(data, Mapping):

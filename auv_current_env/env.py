@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import os
 from collections.abc import Mapping
@@ -15,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from auv_current_env.autopilot import PIDGains
+from auv_current_env.io import unknown_name_error
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import (
     ACTION_MODES,
@@ -122,9 +122,7 @@ class EnvConfig:
             names = [f.name for f in dataclasses.fields(PIDGains)]
             for key in self.autopilot:
                 if key not in names:
-                    close = difflib.get_close_matches(key, names, n=1)
-                    hint = f"; did you mean {close[0]!r}?" if close else ""
-                    raise ValueError(f"unknown autopilot gain {key!r}{hint} (valid: {', '.join(names)})")
+                    raise unknown_name_error(key, names, "autopilot gain")
             set_("autopilot", PIDGains(**self.autopilot))
         elif not isinstance(self.autopilot, PIDGains):
             raise ValueError(f"autopilot must be PIDGains or a mapping of its fields, got {self.autopilot!r}")
@@ -137,9 +135,7 @@ class EnvConfig:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in kwargs:
             if key not in names:
-                close = difflib.get_close_matches(key, names, n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise ValueError(f"unknown AUVCurrentEnv option {key!r}{hint} (valid: {', '.join(names)})")
+                raise unknown_name_error(key, names, "AUVCurrentEnv option")
         return cls(**kwargs)
 
 

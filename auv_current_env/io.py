@@ -1,4 +1,5 @@
-"""Atomic file writes: a result, figure or model is either whole on disk or not there at all."""
+"""File and input helpers: atomic writes (a result, figure or model is whole on disk or not there at all),
+safe YAML reading, and the one "unknown name, did you mean" error every reader uses."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "read_yaml", "unknown_name_error"]
 
 
 @contextlib.contextmanager
@@ -45,3 +46,31 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = ValueError):
+    """Read a YAML file with ``yaml.safe_load`` only; unreadable or malformed files raise ``error`` naming
+    ``what`` (e.g. "scenario file") and the path."""
+    import yaml
+
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return yaml.safe_load(fh)
+    except OSError as exc:
+        raise error(f"cannot read {what} {path!r}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise error(f"{what} {path!r} is not valid YAML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {path!r} is not UTF-8 text: {exc.reason} at byte {exc.start}") from exc
+
+
+def unknown_name_error(name, valid, what: str, cutoff: float = 0.6) -> ValueError:
+    """``ValueError`` for an unknown ``name`` of kind ``what`` (e.g. "vehicle parameter"), suggesting the closest
+    of ``valid`` and listing them all."""
+    import difflib
+
+    valid = [str(v) for v in valid]
+    close = difflib.get_close_matches(str(name), valid, n=1, cutoff=cutoff)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return ValueError(f"unknown {what} {name!r}{hint} (valid: {', '.join(valid)})")

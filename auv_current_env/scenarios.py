@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from auv_current_env import currents as cur
+from auv_current_env.io import read_yaml, unknown_name_error
 
 __all__ = ["Scenario", "ScenarioFactory", "SCENARIOS", "make_scenario", "list_scenarios", "load_scenario_file",
            "scenario_from_dict", "field_from_config", "land_check", "DESIGN_SPEED"]
@@ -466,10 +467,7 @@ def make_scenario(spec: str | Scenario, rng: np.random.Generator | None = None, 
 def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:
     unknown = [k for k in cfg if k not in allowed and k != "type"]
     if unknown:
-        key = unknown[0]
-        close = difflib.get_close_matches(key, list(allowed), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown key {key!r} in {what}{hint} (allowed: {', '.join(allowed)})")
+        raise unknown_name_error(unknown[0], list(allowed), f"{what} key")
     out = dict(allowed)
     out.update({k: v for k, v in cfg.items() if k != "type"})
     missing = [k for k, v in out.items() if v is _REQUIRED]
@@ -522,9 +520,7 @@ def field_from_config(cfg: Mapping, base_dir: str | os.PathLike | None = None) -
             raise ValueError("field 'sum' needs 'parts', a non-empty list of fields")
         return cur.SumField([field_from_config(p, base_dir) for p in parts])
     if kind not in _FIELD_TYPES:
-        close = difflib.get_close_matches(str(kind), [*_FIELD_TYPES, "sum"], n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown field type {kind!r}{hint} (known: {', '.join([*_FIELD_TYPES, 'sum'])})")
+        raise unknown_name_error(kind, [*_FIELD_TYPES, "sum"], "field type")
     defaults, build = _FIELD_TYPES[kind]
     kwargs = _take(cfg, defaults, f"field {kind!r}")
     if kind == "gridded":
@@ -579,18 +575,8 @@ def load_scenario_file(path: str | os.PathLike) -> Scenario:
         bounds: [-800, 800, -800, 800]
         time_limit: 1500
     """
-    import yaml
-
     path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
-    except OSError as exc:
-        raise ValueError(f"cannot read scenario file {path!r}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ValueError(f"scenario file {path!r} is not valid YAML: {exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"scenario file {path!r} is not UTF-8 text: {exc.reason} at byte {exc.start}") from exc
+    data = read_yaml(path, "scenario file")
     try:
         return scenario_from_dict(data, default_name=os.path.splitext(os.path.basename(path))[0],
                                   base_dir=os.path.dirname(os.path.abspath(path)))

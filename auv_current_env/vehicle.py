@@ -126,14 +126,12 @@ class R2D4Params:
     @classmethod
     def from_dict(cls, values: dict) -> R2D4Params:
         """Build from a mapping, rejecting unknown keys with the closest valid name."""
-        import difflib
+        from auv_current_env.io import unknown_name_error
 
         names = [f.name for f in dataclasses.fields(cls)]
         for key in values:
             if key not in names:
-                close = difflib.get_close_matches(key, names, n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
-                raise ValueError(f"unknown vehicle parameter {key!r}{hint} (valid: {', '.join(names)})")
+                raise unknown_name_error(key, names, "vehicle parameter")
         return cls(**values)
 
     @property

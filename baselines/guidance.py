@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from auv_current_env.autopilot import wrap_angle  # one wrapping rule for the autopilot and the laws
+
 __all__ = [
     "wrap_angle",
     "wrap_2pi",
@@ -27,10 +29,6 @@ __all__ = [
 ]
 
 
-def wrap_angle(a):
-    """Wrap angles [rad] to the half-open interval (-pi, pi]."""
-    a = np.asarray(a, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
 def wrap_2pi(a):
