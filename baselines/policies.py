@@ -38,6 +38,11 @@ __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPoli
 POLICY_NAMES = ("pn", "tracking", "optimal", "optimal-replan")
 
 
+def _real(value) -> bool:
+    """A real number (not a bool)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 @runtime_checkable
 class Policy(Protocol):
     """What the evaluator needs of a policy."""
@@ -118,7 +123,9 @@ class TrackingPolicy(HeadingPolicy):
 
     def __init__(self, max_correction: float = math.pi / 2) -> None:
         super().__init__()
-        self.max_correction = max_correction
+        if not (_real(max_correction) and 0.0 <= max_correction <= math.pi / 2):
+            raise ValueError(f"max_correction must lie in [0, pi/2] rad, got {max_correction!r}")
+        self.max_correction = float(max_correction)
 
     def heading_command(self, obs, info):
         x, y = info["position"]
@@ -191,9 +198,9 @@ class OptimalReplanPolicy(HeadingPolicy):
 
     def __init__(self, replan_interval: float = 30.0, terminal_distance: float = 30.0, **solver_options) -> None:
         super().__init__()
-        if not (math.isfinite(replan_interval) and replan_interval > 0):
+        if not (_real(replan_interval) and math.isfinite(replan_interval) and replan_interval > 0):
             raise ValueError(f"replan_interval must be a positive number of seconds, got {replan_interval!r}")
-        if not (math.isfinite(terminal_distance) and terminal_distance >= 0):
+        if not (_real(terminal_distance) and math.isfinite(terminal_distance) and terminal_distance >= 0):
             raise ValueError(f"terminal_distance must be >= 0 m, got {terminal_distance!r}")
         self.replan_interval = replan_interval
         self.terminal_distance = terminal_distance
@@ -286,7 +293,13 @@ class ModelPolicy:
         for folder in (path.parent, path.parent.parent):
             cfg_file = folder / "config.json"
             if cfg_file.exists():
-                config = json.loads(cfg_file.read_text(encoding="utf-8"))
+                try:
+                    config = json.loads(cfg_file.read_text(encoding="utf-8"))
+                except (OSError, ValueError) as exc:
+                    raise ValueError(f"cannot read the model's run configuration {str(cfg_file)!r}: {exc}") from exc
+                if not isinstance(config, dict):
+                    raise ValueError(f"the model's run configuration {str(cfg_file)!r} must hold a JSON object, "
+                                     f"got {type(config).__name__}")
                 break
         self.config = config
         self.env_overrides = dict(config.get("env_kwargs", {}))
