@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -171,7 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="fly policies on a scenario and score them against the reference")
     p.add_argument("--scenario", required=True, help="built-in scenario name or a YAML scenario file")
     p.add_argument("--policies", default="pn,tracking,optimal",
-                   help="comma-separated: pn, tracking, optimal, optimal-replan, model:PATH (default: %(default)s)")
+                   help="comma-separated: pn, tracking, optimal, optimal-replan, model:PATH (default: %(default)s); "
+                        "model:PATH unpickles code: load only files you trust")
     p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default: %(default)s)")
     p.add_argument("--out", help="folder for episodes.csv, evaluation.json and figures")
@@ -211,11 +213,23 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--{name} must be a positive integer, got {value}")
     if getattr(args, "seed", 0) is not None and getattr(args, "seed", 0) < 0:
         parser.error(f"--seed must be a non-negative integer, got {args.seed}")
+    if not math.isfinite(getattr(args, "time", 0.0)):
+        parser.error(f"--time must be a finite number of seconds, got {args.time}")
+    out = getattr(args, "out", None)
+    if out:
+        # checked before the work: a long evaluation must not end in a failed write
+        if args.command == "plot-field" and Path(out).is_dir():
+            parser.error(f"--out must be an image file, but {out!r} is a folder")
+        if args.command != "plot-field" and Path(out).exists() and not Path(out).is_dir():
+            parser.error(f"--out must be a folder, but {out!r} is a file")
     try:
         return args.func(args)
     except ValueError as exc:
         print(f"auv-eval: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"auv-eval: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("auv-eval: interrupted", file=sys.stderr)
         return 130
