@@ -207,6 +207,7 @@ class OptimalReplanPolicy(HeadingPolicy):
         self.solver_options = solver_options
         self.plan: OptimalSolution | None = None
         self._plan_time = -math.inf
+        self._attempt_time = -math.inf  # the last re-solve, successful or not
         self.replans = 0
 
     def reset_options(self, scenario: Scenario) -> dict[str, Any]:
@@ -216,7 +217,7 @@ class OptimalReplanPolicy(HeadingPolicy):
     def reset(self, env) -> None:
         super().reset(env)
         self.plan = reference_for(env.scenario, 1.544, **self.solver_options)
-        self._plan_time = 0.0
+        self._plan_time = self._attempt_time = 0.0
         self.replans = 0
 
     def _replan(self, x: float, y: float, goal, t: float) -> OptimalSolution | None:
@@ -248,7 +249,9 @@ class OptimalReplanPolicy(HeadingPolicy):
         t = info["elapsed_time"]
         if info["distance_to_goal"] <= self.terminal_distance:
             return float(pn_heading(x, y, goal))
-        if t - self._plan_time >= self.replan_interval - 1e-9:
+        # a failed re-solve (no path from here) is retried one interval later, not at every step
+        if t - max(self._plan_time, self._attempt_time) >= self.replan_interval - 1e-9:
+            self._attempt_time = t
             new = self._replan(x, y, goal, t)
             if new is not None and new.has_path:
                 self.plan, self._plan_time = new, t
