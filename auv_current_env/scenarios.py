@@ -106,14 +106,15 @@ class Scenario:
         object.__setattr__(self, "time_limit", float(self.time_limit))
         for label, p in (("start", self.start), ("goal", self.goal)):
             if not (bounds[0] <= p[0] <= bounds[1] and bounds[2] <= p[1] <= bounds[3]):
-                raise ValueError(f"{label} {tuple(p)} lies outside the domain bounds {tuple(bounds)}")
+                raise ValueError(f"{label} {tuple(p.tolist())} lies outside the domain bounds "
+                                 f"{tuple(bounds.tolist())}")
         if np.array_equal(self.start, self.goal):
-            raise ValueError(f"start and goal must differ, both are {tuple(self.start)}")
+            raise ValueError(f"start and goal must differ, both are {tuple(self.start.tolist())}")
         land = land_check(self.field)
         if land is not None:
             for label, p in (("start", self.start), ("goal", self.goal)):
                 if bool(land(np.array([p[0]]), np.array([p[1]]))[0]):
-                    raise ValueError(f"{label} {tuple(p)} lies on land")
+                    raise ValueError(f"{label} {tuple(p.tolist())} lies on land")
         if self.start_heading is not None:
             if not (_real(self.start_heading) and math.isfinite(self.start_heading)):
                 raise ValueError(f"start_heading must be finite (radians) or None, got {self.start_heading!r}")
