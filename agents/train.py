@@ -270,6 +270,17 @@ def _make_kwargs(config: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
+@contextlib.contextmanager
+def _signals_deferred():
+    """Block SIGINT and SIGTERM in this thread for the duration; pending ones are delivered on exit."""
+    signals = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
     def make():
         import gymnasium as gym
@@ -452,7 +463,10 @@ def run(setup: dict[str, Any]) -> int:
 
     def checkpoint_now(model_) -> Path:
         wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
-        return folder.save_checkpoint(model_, {"resumes": state["resumes"], "wall_time_s": round(wall, 1)})
+        # A Ctrl-C or SIGTERM arriving mid-write would raise inside torch's zip writer and leave it unable to
+        # finish; hold the signals until the checkpoint is on disk, then they interrupt at a safe point.
+        with _signals_deferred():
+            return folder.save_checkpoint(model_, {"resumes": state["resumes"], "wall_time_s": round(wall, 1)})
 
     callbacks = CallbackList([PeriodicCallback(hp["checkpoint_freq"], checkpoint_now), eval_cb])
     remaining = int(config["timesteps"]) - int(model.num_timesteps)

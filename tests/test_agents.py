@@ -353,3 +353,19 @@ def test_pretrained_model_loads_and_reaches_the_goal(folder):
     ev = evaluate(config["scenario"], [policy], episodes=1, seed=config.get("test_seed", 2_000_000),
                   progress=False, with_reference=False)
     assert ev.summary()[0]["success_rate"] == 1.0
+
+
+def test_checkpoint_writes_hold_signals_until_they_finish():
+    # A Ctrl-C arriving while torch writes a checkpoint must wait until the write is done (it once broke
+    # torch's zip writer mid-file and the run died with a RuntimeError instead of saving and exiting 130).
+    import os
+
+    from agents.train import _signals_deferred
+
+    finished = False
+    with pytest.raises(KeyboardInterrupt):
+        with _signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            finished = True  # reached: the signal was held
+    assert finished
