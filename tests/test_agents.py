@@ -363,9 +363,13 @@ def test_checkpoint_writes_hold_signals_until_they_finish():
     from agents.train import _signals_deferred
 
     finished = False
-    with pytest.raises(KeyboardInterrupt):
-        with _signals_deferred():
+    # pytest may run with SIGINT ignored (a background shell's job); give it Python's usual handler here.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt), _signals_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.05)
             finished = True  # reached: the signal was held
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert finished
