@@ -272,13 +272,30 @@ def _make_kwargs(config: dict[str, Any]) -> dict[str, Any]:
 
 @contextlib.contextmanager
 def _signals_deferred():
-    """Block SIGINT and SIGTERM in this thread for the duration; pending ones are delivered on exit."""
-    signals = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    """Hold SIGINT and SIGTERM for the duration: a signal that arrives is recorded and, on exit, handed to the
+    handler that was installed before (Python runs signal handlers in the main thread, so swapping the
+    handlers works whatever threads torch has started; a thread signal mask would not)."""
+    pending: list[int] = []
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def record(signum, frame):
+        pending.append(signum)
+
+    for sig in previous:
+        signal.signal(sig, record)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for signum in pending[:1]:
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                if signum == signal.SIGINT:
+                    raise KeyboardInterrupt
+                signal.raise_signal(signum)
 
 
 def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
