@@ -46,14 +46,19 @@ def _number(name: str, value, *, low: float | None = None, high: float | None = 
 
 
 def _action_value(action) -> float:
-    """The one action value, clipped to [-1, 1]; ValueError for a wrong shape or a non-finite value."""
-    if type(action) is np.ndarray and action.shape == (1,):
-        a = float(action[0])  # the common case, without the array round trip below
-    else:
-        arr = np.asarray(action, dtype=np.float64).reshape(-1)
-        if arr.size != 1:
+    """The one action value, clipped to [-1, 1]; ValueError for a wrong shape, a non-number or a non-finite value."""
+    values = action  # the common case, an array of shape (1,), skips the array round trip below
+    if type(action) is not np.ndarray or action.shape != (1,):
+        try:
+            values = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be one real number (shape (1,)), got {action!r}") from None
+        if values.size != 1:
             raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {np.shape(action)}")
-        a = float(arr[0])
+    try:
+        a = float(values[0])
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be one real number (shape (1,)), got {action!r}") from None
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {action!r}")
     return min(max(a, -1.0), 1.0)

@@ -267,7 +267,10 @@ class AUVCurrentVectorEnv(VectorEnv):
 
     # -- steps --------------------------------------------------------------------------------------------------
     def _actions(self, actions) -> np.ndarray:
-        a = np.asarray(actions, dtype=np.float64)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions must be real numbers shaped ({self.num_envs}, 1), got {actions!r}") from None
         if a.size != self.num_envs:
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {np.shape(actions)}")
         a = a.reshape(self.num_envs)
