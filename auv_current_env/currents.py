@@ -772,9 +772,10 @@ def _grid_values(name: str, values, shape: tuple[int, ...], order: str) -> np.nd
         raise ValueError(f"{name} must be shaped {order} = {shape} to match the coordinates, got {arr.shape}")
     bad = ~np.isfinite(arr)
     if np.any(bad):
-        # NaN is how ocean products mark land; until land masking exists every node must carry a current
+        # NaN is how ocean products mark land: give land as the land= mask with zero velocities there (the
+        # NetCDF loaders of auv_current_env.ocean do this)
         first = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(f"{name} must be finite everywhere (land masks are not supported yet), got "
+        raise ValueError(f"{name} must be finite everywhere (mark land with land= and zero velocities), got "
                          f"{int(np.count_nonzero(bad))} non-finite value(s), the first at index {first}")
     arr.setflags(write=False)
     return arr
