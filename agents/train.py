@@ -124,7 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auv-train", description="Train a stable-baselines3 agent on an auv-current-env scenario.",
         epilog="Example: auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --timesteps 200000 "
-               "--out runs/vp3-ppo")
+               "--out runs/vp3-ppo. --resume loads a checkpoint, which unpickles code: resume only run folders "
+               "you trust.")
     p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
     p.add_argument("--env", help="registered env id, e.g. auv_current_env/R2D4-VortexPair3-v0")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
