@@ -277,9 +277,11 @@ def _reintegrated_miss(field, start, goal, psi0, T) -> float:
     return float(math.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
 
 
-# The baselines' own integration (fixed-step RK4, arrival within 1e-6 of the distance) is accurate to about
-# 1e-6 relative; the solver's time may not exceed theirs by more.
-BASELINE_TOL = 1e-5
+# The baselines' own integration (fixed-step RK4, the last metres of pursuit in closed form for a locally
+# uniform current) is accurate to about 1e-6 relative in smooth fields, but only to about 1e-5 when the goal
+# sits inside a strong eddy core a few metres wide (the exploration run found pn_arrival_time 1.3 ms early
+# there, against an independent tight integration of pursuit); the solver's time may not exceed theirs by more.
+BASELINE_TOL = 1e-4
 
 
 @fuzz(60)

@@ -573,6 +573,22 @@ def test_every_hit_in_a_strong_field_truly_hits(name):
         assert sol.time <= t_ref * (1 + 1e-6)
 
 
+@pytest.mark.xfail(strict=False, reason="baselines/optimal.py (the solver's owner has the report): at the default "
+                   "0.5 deg sweep the bundle of extremals that reaches a goal 2.2 m from a strong 3.3 m eddy core "
+                   "is missed and the solver says 'unreachable' although PN arrives (118.5 s); heading_step 0.1 deg "
+                   "finds the optimum, 113.84 s")
+def test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core():
+    # found by tests/test_fuzz.py in exploration mode (AUV_FUZZ_EXPLORE=1)
+    core = cur.VorticalSource(150, 3, 3, -5, core_radius=3.30769) + cur.VorticalSource(148, 3, 3, -5,
+                                                                                          core_radius=3.30769)
+    start, goal = (0.0, 0.0), (150.0, 2.0)
+    assert pn_arrival_time(core, start, goal, U0) == pytest.approx(118.5, abs=0.1)
+    sol = solve_min_time(core, start, goal, U0)
+    assert sol.status == "optimal"
+    assert sol.time == pytest.approx(113.842, abs=0.01)
+    assert reintegrate_miss(core, start, goal, sol.initial_heading, sol.time) < 1e-3
+
+
 def test_policies_fly_an_unreachable_goal_without_exceptions():
     # The goal lies outside the reachable cone: the reference is "unreachable", OptimalPolicy falls back to
     # PN, and every policy ends the episode without reaching it and without NaN.
@@ -768,10 +784,7 @@ def test_auv_train_help_says_to_load_only_trusted_checkpoints():
     from agents.train import build_parser
 
     text = " ".join(build_parser().format_help().split())
-    if "trust" not in text:
-        pytest.xfail("agents/train.py (the training engineer's file): --resume unpickles a checkpoint, but "
-                     "auv-train --help does not yet say to resume only trusted run folders")
-    assert "trust" in text
+    assert "unpickles code: resume only run folders you trust" in text
 
 
 def test_docs_say_to_load_only_trusted_files():
