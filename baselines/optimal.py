@@ -444,6 +444,13 @@ def tracking_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_ti
 # result types
 
 
+def _timing_fields(result) -> dict:
+    """Arrival time and headings of a result, the headings in radians and degrees (for ``to_dict``)."""
+    return {"time": result.time,
+            "initial_heading": result.initial_heading, "initial_heading_deg": _deg(result.initial_heading),
+            "final_heading": result.final_heading, "final_heading_deg": _deg(result.final_heading)}
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One extremal of (2.21) that reaches the goal: its arrival ``time`` [s], headings [rad] and ``miss`` [m]."""
@@ -455,11 +462,7 @@ class Candidate:
 
     def to_dict(self) -> dict:
         return _clean({
-            "time": self.time,
-            "initial_heading": self.initial_heading,
-            "initial_heading_deg": _deg(self.initial_heading),
-            "final_heading": self.final_heading,
-            "final_heading_deg": _deg(self.final_heading),
+            **_timing_fields(self),
             "miss": self.miss,
         })
 
@@ -533,11 +536,7 @@ class OptimalSolution:
         d = {
             "method": self.method,
             "status": self.status,
-            "time": self.time,
-            "initial_heading": self.initial_heading,
-            "initial_heading_deg": _deg(self.initial_heading),
-            "final_heading": self.final_heading,
-            "final_heading_deg": _deg(self.final_heading),
+            **_timing_fields(self),
             "miss": self.miss,
             "horizon": self.horizon,
             "horizon_source": self.horizon_source,
@@ -1165,11 +1164,7 @@ class AnalyticSolution:
 
     def to_dict(self) -> dict:
         return _clean({
-            "time": self.time,
-            "initial_heading": self.initial_heading,
-            "initial_heading_deg": _deg(self.initial_heading),
-            "final_heading": self.final_heading,
-            "final_heading_deg": _deg(self.final_heading),
+            **_timing_fields(self),
         })
 
 
