@@ -43,6 +43,9 @@ import numba
 import numpy as np
 from numba import njit, prange
 from numba.core import caching as _caching
+from numba.core import cgutils
+from numba.core import types as _nbtypes
+from numba.extending import intrinsic
 from scipy.integrate import DOP853
 
 from auv_current_env import autopilot, currents, simulation, vehicle
@@ -110,6 +113,30 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Numba-level inlining for the small functions of the hot loop, each inlined at one call site only (inlining a
 # body at many sites multiplies the compile time). Calls that stay calls pass arrays through reference counts.
 _INLINE = {"cache": True, "nogil": True, "error_model": "numpy", "inline": "always"}
+
+@intrinsic
+def _borrow(typingctx, array):
+    """A view of ``array`` that holds no reference count (its meminfo is null), for the hot loops.
+
+    Numba reference-counts every array a function binds, and in the control step those counts (atomic
+    increments and decrements at every inlined call, ~200 per env-step) cost 40 % of the serial kernel's time;
+    with a null meminfo each is a null check. It is what numba's own ``prange`` workers get, and why the
+    parallel kernel ran 1.4x faster per thread than the serial one (``docs/benchmarks.md``). Safe because the
+    caller's array outlives the call and no borrowed view is stored or returned.
+    """
+    if not isinstance(array, _nbtypes.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        source = context.make_array(array)(context, builder, value=args[0])
+        view = context.make_array(array)(context, builder)
+        for name in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
+            setattr(view, name, getattr(source, name))
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        return view._getvalue()
+
+    return array(array), codegen
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # The project's sources, compiled
@@ -606,6 +633,9 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
 @njit(**_JIT)
 def _step_range(lo, hi, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
                 flags):
+    actions, substeps, sim, geo, cfg = _borrow(actions), _borrow(substeps), _borrow(sim), _borrow(geo), _borrow(cfg)
+    kinds, params, counts, blob, patch = _borrow(kinds), _borrow(params), _borrow(counts), _borrow(blob), _borrow(patch)
+    obs_bounds, obs, flags = _borrow(obs_bounds), _borrow(obs), _borrow(flags)
     for i in range(lo, hi):
         _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
                       flags)
@@ -669,6 +699,9 @@ def step_batch_wide_parallel(actions, substeps, sim, geo, cfg, kinds, params, co
 @njit(**_JIT)
 def observe_batch(mask, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
     """Observation (and current at the vehicle) of every vehicle with ``mask[i]``."""
+    mask, sim, geo, cfg, kinds = _borrow(mask), _borrow(sim), _borrow(geo), _borrow(cfg), _borrow(kinds)
+    params, counts, blob, patch = _borrow(params), _borrow(counts), _borrow(blob), _borrow(patch)
+    obs_bounds, obs = _borrow(obs_bounds), _borrow(obs)
     for i in range(mask.shape[0]):
         if mask[i]:
             _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
@@ -873,6 +906,8 @@ def zermelo_sweep(kinds, params, count, blob, speed, x0, y0, psi0, t0, h, ox, oy
     ``(n_steps + 1, N)``: position, heading and ground velocity at every step (the same operations in the
     same order as the numpy sweep).
     """
+    kinds, params, blob, psi0 = _borrow(kinds), _borrow(params), _borrow(blob), _borrow(psi0)
+    X, Y, P, VX, VY = _borrow(X), _borrow(Y), _borrow(P), _borrow(VX), _borrow(VY)
     n_steps = X.shape[0] - 1
     for j in range(psi0.size):
         x, y, p = x0, y0, psi0[j]
@@ -897,6 +932,8 @@ def zermelo_sweep(kinds, params, count, blob, speed, x0, y0, psi0, t0, h, ox, oy
 def _zermelo_scaled(kinds, params, count, blob, speed, T, t0, s, z, out):
     """(2.1) + (2.21) in normalised time ``s = (t - t0) / T_j``: ``out = T_j * f(z, t0 + T_j s)``, the state
     ``z`` laid out ``(x_0..x_m-1, y_0.., psi_0..)`` as in ``baselines.optimal._integrate``."""
+    kinds, params, blob = _borrow(kinds), _borrow(params), _borrow(blob)
+    T, z, out = _borrow(T), _borrow(z), _borrow(out)
     m = T.size
     for j in range(m):
         dx, dy, dp = _zermelo_at(kinds, params, count, blob, speed, z[j], z[m + j], z[2 * m + j], t0 + T[j] * s)
