@@ -229,23 +229,27 @@ def _horner(coefficients, a):
 def _vortical(p, k, x, y):
     x0, y0, m, K, rc = p[k, 0], p[k, 1], p[k, 2], p[k, 3], p[k, 4]
     dx, dy = x - x0, y - y0
-    a = (dx * dx + dy * dy) / (rc * rc)
-    # currents._core_profile, with two shortcuts. Where exp(-a) - 1 loses nothing to cancellation (a >= 1) it
-    # replaces expm1, three times dearer than exp here (the result moves by an ulp or two); beyond a = 50
-    # exp(-a) no longer changes either sum, so phi = 1/a and phi' = -1/a^2 are the formula's exact values.
+    q = dx * dx + dy * dy
+    rc2 = rc * rc
+    a = q / rc2
+    # currents._core_profile scaled to h = phi(a) / rc^2 and dh = phi'(a) / rc^4, with three shortcuts (each
+    # moves the result by an ulp or two). Where exp(-a) - 1 loses nothing to cancellation (a >= 1) it replaces
+    # expm1, three times dearer than exp here; beyond a = 50 exp(-a) no longer changes either sum, so phi = 1/a
+    # and phi' = -1/a^2 are the formula's exact values, i.e. h = 1/q and dh = -h^2; and outside the series the
+    # rc^2 and a factors cancel into 1/q, one division where there were five (divisions were the largest cost of
+    # the control step after the trigonometry).
     if a < _SERIES_BELOW:
-        phi = _horner(_PHI_SERIES, a)
-        dphi = _horner(_DPHI_SERIES, a)
+        h = _horner(_PHI_SERIES, a) / rc2
+        dh = _horner(_DPHI_SERIES, a) / (rc2 * rc2)
     elif a > 50.0:
-        phi = 1.0 / a
-        dphi = -1.0 / (a * a)
+        h = 1.0 / q
+        dh = -h * h
     else:
         decay = math.exp(-a)
         exp_m1 = decay - 1.0 if a >= 1.0 else math.expm1(-a)
-        phi = -exp_m1 / a
-        dphi = (exp_m1 + a * decay) / (a * a)
-    h = phi / (rc * rc)
-    dh = dphi / (rc * rc) ** 2
+        inv_q = 1.0 / q
+        h = -exp_m1 * inv_q
+        dh = (exp_m1 + a * decay) * (inv_q * inv_q)
     u_num = (m * dx - K * dy) * 2.0 * dh
     v_num = (m * dy + K * dx) * 2.0 * dh
     return ((m * dx - K * dy) * h, (m * dy + K * dx) * h,
@@ -1014,7 +1018,7 @@ def zermelo_dop853(kinds, params, count, blob, speed, x0, y0, psi0, T, t0, rtol,
         h = 0.0
         t_new = t
         while not accepted:
-            if h_abs < min_step:
+            if not h_abs >= min_step:  # also a NaN step (a NaN state or field): scipy's "step size" failure
                 return -1, ts[:k + 1].copy(), ys[:k + 1].copy(), Fs[:0].copy(), nfev
             h = h_abs
             t_new = t + h

@@ -152,9 +152,9 @@ class R2D4Params:
 class ModelConstants(NamedTuple):
     """Precomputed coefficients for :func:`rhs`; a flat tuple so the kernel can be compiled as is."""
 
-    m11: float
-    m22: float
-    m66: float
+    inv_m11: float          # 1 / (m + A11)
+    inv_m22: float          # 1 / (m + A22)
+    inv_m66: float          # 1 / (Iz + A66)
     coriolis_surge: float   # m + A22
     coriolis_sway: float    # m + A11
     munk: float             # A22 - A11
@@ -186,9 +186,9 @@ def _constants(p: R2D4Params) -> ModelConstants:
     diameter = 2.0 * p.hull_radius * np.sqrt(np.clip(1.0 - nodes**2, 0.0, None))  # prolate spheroid
     strip = 0.5 * p.water_density * p.crossflow_drag * a * weights * diameter
     c = ModelConstants(
-        m11=p.mass + p.added_mass_surge,
-        m22=p.mass + p.added_mass_sway,
-        m66=p.inertia_zz + p.added_inertia_yaw,
+        inv_m11=1.0 / (p.mass + p.added_mass_surge),
+        inv_m22=1.0 / (p.mass + p.added_mass_sway),
+        inv_m66=1.0 / (p.inertia_zz + p.added_inertia_yaw),
         coriolis_surge=p.mass + p.added_mass_sway,
         coriolis_sway=p.mass + p.added_mass_surge,
         munk=p.added_mass_sway - p.added_mass_surge,
@@ -252,9 +252,9 @@ def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstant
     # -G_b (u_r, v_r) with G_b = R^T grad(V_c) R.
     gx = c.gradient_coupling * (ux * wx + uy * wy)
     gy = c.gradient_coupling * (vx * wx + vy * wy)
-    udot = surge / c.m11 - (cos_psi * gx + sin_psi * gy)
-    vdot = sway / c.m22 - (-sin_psi * gx + cos_psi * gy)
-    rdot = yaw / c.m66
+    udot = surge * c.inv_m11 - (cos_psi * gx + sin_psi * gy)
+    vdot = sway * c.inv_m22 - (-sin_psi * gx + cos_psi * gy)
+    rdot = yaw * c.inv_m66
 
     command = np.minimum(np.maximum(delta_cmd, -c.max_deflection), c.max_deflection)
     ddot = np.minimum(np.maximum((command - delta) * c.inv_lag, -c.deflection_rate), c.deflection_rate)

@@ -188,6 +188,10 @@ class _Dynamics:
     def velocity(self, x, y, t):
         return self.field.velocity(x, y, t)
 
+    def flow(self, x, y, t):
+        """Velocity and gradient: ``(u, v, du/dx, du/dy, dv/dx, dv/dy)``."""
+        return (*self.field.velocity(x, y, t), *self.field.gradient(x, y, t))
+
     def rhs(self, x, y, psi, t):
         return zermelo_rhs(self.field, x, y, psi, t, self.speed)
 
@@ -274,6 +278,12 @@ class _CompiledDynamics(_Dynamics):
         self._k.field_eval(*self._arrays, x, y, t, out)
         return out[0].reshape(shape), out[1].reshape(shape)
 
+    def flow(self, x, y, t):
+        x, y, t = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, t))
+        out = np.empty((6, x.size))
+        self._k.field_eval(*self._arrays, x, y, t, out)
+        return tuple(out)
+
     def rhs(self, x, y, psi, t):
         x, y, psi, t = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, psi, t))
         out = np.empty((3, x.size))
@@ -336,7 +346,8 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
     _check_field(field_)
     goal = _vec2(goal, "goal")
     speed = _positive(speed, "speed", "m/s")
-    current = _dynamics(field_, speed, compiled).velocity
+    dyn = _dynamics(field_, speed, compiled)
+    current = dyn.velocity
     t0 = _finite(t0, "t0")
     starts = np.asarray(start, dtype=float)
     single = starts.shape == (2,)
@@ -351,13 +362,16 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
     max_distance = 10.0 * scale if max_distance is None else _positive(max_distance, "max_distance", "m")
     line_start = starts
 
-    def velocity(x, y, t, idx):
-        u, v = current(x, y, t)
+    def heading_velocity(x, y, u, v, idx):
         if law == "pn":
             psi = pn_heading(x, y, goal)
         else:
             psi = tracking_heading(x, y, line_start[idx], goal, u, v, speed, max_correction)
-        return speed * np.cos(psi) + u, speed * np.sin(psi) + v, u, v
+        return speed * np.cos(psi) + u, speed * np.sin(psi) + v
+
+    def velocity(x, y, t, idx):
+        u, v = current(x, y, t)
+        return (*heading_velocity(x, y, u, v, idx), u, v)
 
     n = starts.shape[0]
     x, y = starts[:, 0].copy(), starts[:, 1].copy()
@@ -372,7 +386,9 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         xa, ya, ta = x[idx], y[idx], t[idx]
         rx, ry = xa - goal[0], ya - goal[1]
         r = np.hypot(rx, ry)
-        u1, v1, cu, cv = velocity(xa, ya, ta, idx)
+        cu, cv, ux, uy, vx, vy = dyn.flow(xa, ya, ta)
+        u1, v1 = heading_velocity(xa, ya, cu, cv, idx)
+        gradient = np.sqrt(ux * ux + uy * uy + vx * vx + vy * vy)
         closing = -(rx * u1 + ry * v1) / np.maximum(r, 1e-300)
         # the last stretch: within tol, at the present closing speed; for pursuit within a small radius, in
         # closed form for the local current c taken as uniform there: d/dt (U0 |r| + c.r) = -(U0^2 - |c|^2)
@@ -381,7 +397,11 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         arrived = r <= tol
         if law == "pn":
             c2 = cu * cu + cv * cv
-            pursuit = (r <= finish_radius) & (c2 < (0.9 * speed) ** 2)
+            # ... where "locally uniform" holds: the current changes by less than 1e-3 of the closing-speed
+            # margin U0 - |c| over the rest (beside a small strong eddy core it did not at finish_radius, and
+            # the closed form was 10 ms off)
+            margin = speed - np.sqrt(c2)
+            pursuit = (r <= finish_radius) & (c2 < (0.9 * speed) ** 2) & (gradient * r <= 1e-3 * margin)
             extra = np.where(pursuit, (speed * r + cu * rx + cv * ry) / (speed * speed - np.where(pursuit, c2, 0.0)),
                              extra)
             arrived |= pursuit
@@ -395,8 +415,12 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
             break
         if not keep.all():
             idx, xa, ya, ta, r, u1, v1 = idx[keep], xa[keep], ya[keep], ta[keep], r[keep], u1[keep], v1[keep]
-        # the step shrinks near the goal (pursuit turns fast there) and never passes max_time
+            gradient = gradient[keep]
+        # the step shrinks near the goal (pursuit turns fast there), where the current changes on a short time
+        # scale (|grad V| h <= GRADIENT_STEP: in a small strong eddy core the fixed step alone erred by 1e-4
+        # relative) and never passes max_time
         h = np.minimum(np.minimum(dt, 0.25 * r / speed), t0 + max_time - ta)
+        h = np.minimum(h, GRADIENT_STEP / np.maximum(gradient, 1e-300))
         h = np.maximum(h, 1e-12)
         u2, v2, _, _ = velocity(xa + 0.5 * h * u1, ya + 0.5 * h * v1, ta + 0.5 * h, idx)
         u3, v3, _, _ = velocity(xa + 0.5 * h * u2, ya + 0.5 * h * v2, ta + 0.5 * h, idx)
@@ -405,6 +429,10 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         y[idx] = ya + h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
         t[idx] = ta + h
     return float(out[0]) if single else out
+
+
+#: Largest ``|grad V| h`` of a step of the reference navigations (the current's own time scale over the step).
+GRADIENT_STEP = 0.05
 
 
 def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=None, tol=None,
@@ -613,13 +641,24 @@ def _hermite(p0, v0, p1, v1, h, s):
 
 
 def _sweep(dyn: _Dynamics, start_rel, psi0, t0, dt, n_steps, valid, origin) -> _Sweep:
-    """Integrate (2.1) + (2.21) for all ``psi0`` at once; coordinates relative to the goal (goal = 0)."""
+    """Integrate (2.1) + (2.21) for all ``psi0`` at once; coordinates relative to the goal (goal = 0).
+
+    A step too long for the field (e.g. the first sweep in a fast solid-body rotation, 16 rad per step) makes
+    RK4 blow up to inf / nan: those samples count as infinitely far, and their heading change per step as
+    infinite, so :func:`solve_min_time` sweeps again with a shorter step -- without overflow warnings.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _sweep_unguarded(dyn, start_rel, psi0, t0, dt, n_steps, valid, origin)
+
+
+def _sweep_unguarded(dyn: _Dynamics, start_rel, psi0, t0, dt, n_steps, valid, origin) -> _Sweep:
     n = psi0.size
     ox, oy = origin
     h = dt
     X, Y, P, VX, VY = dyn.sweep(start_rel, psi0, t0, h, n_steps, origin)
 
     D2 = X * X + Y * Y
+    D2[~np.isfinite(D2)] = np.inf
     last = np.full(n, n_steps)  # last grid index of valid water
     if valid is not None:
         ok = np.asarray(valid(X + ox, Y + oy), dtype=bool)
@@ -675,6 +714,7 @@ def _sweep(dyn: _Dynamics, start_rel, psi0, t0, dt, n_steps, valid, origin) -> _
     interior = (tca > 1e-9 * h) & (tca < t_last - 1e-9 * h) & (last > 0)
     # the largest heading change per step up to the closest approach (step-size check)
     dP = np.abs(np.diff(P, axis=0))
+    dP[~np.isfinite(dP)] = np.inf
     dP = np.where(np.arange(n_steps)[:, None] < np.maximum(k, 1)[None, :], dP, 0.0)
     return _Sweep(np.asarray(psi0, dtype=float), np.hypot(cx, cy), tca, cx, cy, cvx, cvy, cpsi, interior,
                   float(dP.max()) if dP.size else 0.0)
@@ -912,11 +952,14 @@ def solve_min_time(
         ``max_turn_per_step`` rad in one step before its closest approach (RK4 stays accurate enough to
         locate the extremals; the polish does not depend on this step).
     refine_rounds, separation_tol : adaptive refinement: up to ``refine_rounds`` times, seven headings are
-        inserted between neighbours whose closest-approach points are more than ``separation_tol`` apart
-        (default 0.02 |goal - start|), near which no hit was found yet, and which either (a) lie on opposite
-        sides of the goal (the signed miss changes sign, so on a continuous branch a hit lies between them)
-        or (b) are a polished local minimum next to a guess that never closes in on the goal; the new local
-        minima are polished in turn. Gaps below heading_step / 100 are not split further.
+        inserted between neighbours near which no hit was found yet and which either (a) lie on opposite
+        sides of the goal (the signed miss changes sign, so on a continuous branch a hit lies between them,
+        however close the two closest approaches are) or (b) are a polished local minimum next to a guess
+        that never closes in on the goal, with closest-approach points more than ``separation_tol`` apart
+        (default 0.02 |goal - start|); the new local minima are polished in turn. Gaps below
+        heading_step / 100 are not split further. If no hit is found although the reference navigation
+        arrived (so a path exists), the whole search is repeated with a four times finer sweep, at most
+        twice (``diagnostics["sweep_retries"]``); "unreachable" is returned only after that.
     max_candidates : at most this many local minima of the miss (the least misses first) are polished.
     newton_iter : Newton iterations per candidate.
     rtol : relative tolerance of the DOP853 polish and path integration. Default (None): 1e-10, or
@@ -951,7 +994,6 @@ def solve_min_time(
         raise ValueError(f"heading_step must be at most pi/4 rad, got {heading_step!r}")
     hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
     separation_tol = 0.02 * dist if separation_tol is None else _positive(separation_tol, "separation_tol", "m")
-    min_gap = heading_step / 100.0
     horizon_margin = _finite(horizon_margin, "horizon_margin")
     if horizon_margin < 0:
         raise ValueError(f"horizon_margin must be >= 0, got {horizon_margin!r}")
@@ -981,15 +1023,21 @@ def solve_min_time(
         n_steps = max(1, int(math.ceil(H / dt_)))
         return _sweep(dyn, start_rel, psi, t0, H / n_steps, n_steps, valid, goal), n_steps
 
-    psi_grid = np.arange(0.0, TWO_PI - 1e-12, heading_step)
-    sw, n_steps = run_sweep(psi_grid, dt)
-    reruns = 0
-    while sw.max_turn > max_turn_per_step and reruns < 3 and sweep_dt is None:
-        # the turn per step scales with the step: shrink it in proportion (with 20 % to spare)
-        dt = H / n_steps * max(0.8 * max_turn_per_step / sw.max_turn, 0.1)
-        reruns += 1
-        sw, n_steps = run_sweep(psi_grid, dt)
-    diag.update(sweep_dt=H / n_steps, sweep_steps=n_steps, sweep_reruns=reruns, max_turn_per_step=sw.max_turn)
+    def initial_sweep(step):
+        psi_grid = np.arange(0.0, TWO_PI - 1e-12, step)
+        dt_ = dt
+        sw_, n_steps_ = run_sweep(psi_grid, dt_)
+        reruns = 0
+        while sw_.max_turn > max_turn_per_step and reruns < 3 and sweep_dt is None:
+            # the turn per step scales with the step: shrink it in proportion (with 20 % to spare)
+            dt_ = H / n_steps_ * max(0.8 * max_turn_per_step / sw_.max_turn, 0.1)
+            reruns += 1
+            sw_, n_steps_ = run_sweep(psi_grid, dt_)
+        diag.update(sweep_dt=H / n_steps_, sweep_steps=n_steps_, sweep_reruns=reruns,
+                    max_turn_per_step=sw_.max_turn)
+        return sw_, n_steps_
+
+    sw, n_steps = initial_sweep(heading_step)
 
     def finish(status, psi0, T, sol, row, miss, cands, rejected):
         """Build the result; ``sol`` is a dense DOP853 solution in normalised time, ``row`` the trajectory."""
@@ -1021,59 +1069,74 @@ def solve_min_time(
         miss = float(np.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
         return finish("aren", psi0, T, sol, 0, miss, [], [])
 
-    # Polish every interior local minimum of the miss over psi0; then refine between neighbours whose
-    # closest-approach points lie far apart (more than separation_tol) where a hit may hide (see the
-    # docstring) and no converged hit lies within one gap of them; repeat on the new minima.
-    polished: set[float] = set()
-    hits: list[tuple[float, float, tuple]] = []  # (psi0, T, (dense solution, row, miss))
-    rounds = 0
-    iters_total = 0
-    n_minima = 0
-    for round_ in range(refine_rounds + 1):
-        sw = sw.take(np.argsort(sw.psi0))
-        n = sw.psi0.size
-        prv_i, nxt_i = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
-        miss = sw.miss
-        is_min = (miss <= miss[prv_i]) & (miss < miss[nxt_i]) & sw.interior
-        mins = [j for j in np.flatnonzero(is_min) if float(sw.psi0[j]) not in polished]
-        mins = sorted(mins, key=lambda j: miss[j])[:max_candidates]
-        n_minima += len(mins)
-        if mins:
-            g_psi, g_T = _initial_guesses(sw, np.array(mins, dtype=int))
-            polished.update(float(sw.psi0[j]) for j in mins)
-            psi_c, T_c, recs, iters = _polish(dyn, start, goal, g_psi, g_T, t0, rtol, atol_pos, hit_tol,
-                                              dist, newton_iter, 2.0 * H)
-            iters_total += iters
-            for pc, tc, rc in zip(psi_c, T_c, recs, strict=True):
-                if tc <= H * (1 + 1e-9):
-                    hits.append((float(pc), float(tc), rc))
-        if round_ == refine_rounds:
-            break
-        sep = np.hypot(sw.px[nxt_i] - sw.px, sw.py[nxt_i] - sw.py)
-        gap = _cyclic_gap(sw.psi0)
-        sigma = sw.sigma
-        inner, inner_n = sw.interior, sw.interior[nxt_i]
-        # (a) the signed miss changes sign between two interior neighbours, and they lie far enough apart
-        #     for the bundle between them to cross the goal: on a continuous branch there is a hit in between
-        a = inner & inner_n & (sigma * sigma[nxt_i] < 0) & (sep >= 0.5 * (miss + miss[nxt_i]))
-        # (b) a polished local minimum next to a guess that never closes in on the goal (the branch ends in
-        #     the gap, the optimum may lie beyond the last sample of the branch)
-        was_min = np.isin(sw.psi0, np.array(sorted(polished)))
-        b = (inner & ~inner_n & was_min) | (~inner & inner_n & was_min[nxt_i])
-        crossing = (a | b) & (sep > separation_tol) & (gap > min_gap)
-        if hits and crossing.any():
-            hp = np.array([hh[0] for hh in hits])
-            rel = np.mod(hp[None, :] - sw.psi0[:, None] + gap[:, None], TWO_PI)  # hit within one gap each side
-            crossing &= ~np.any(rel <= 3.0 * gap[:, None], axis=1)
-        if not crossing.any():
-            break
-        rounds += 1
-        frac = np.arange(1, 8) / 8.0
-        new = wrap_2pi((sw.psi0[crossing][:, None] + gap[crossing][:, None] * frac[None, :]).ravel())
-        add, _ = run_sweep(new, H / n_steps)
-        sw = _Sweep.concat(sw, add)
-    diag.update(headings=int(sw.psi0.size), refine_rounds=rounds, local_minima=n_minima,
-                newton_iterations=iters_total, hits=len(hits))
+    def search(sw, n_steps, min_gap):
+        """Polish every interior local minimum of the miss over psi0; then refine between neighbours where a
+        hit may hide (see the docstring) and no converged hit lies within one gap of them; repeat on the new
+        minima. Returns the hits (psi0, T, (dense solution, row, miss))."""
+        polished: set[float] = set()
+        hits: list[tuple[float, float, tuple]] = []  # (psi0, T, (dense solution, row, miss))
+        rounds = 0
+        iters_total = 0
+        n_minima = 0
+        for round_ in range(refine_rounds + 1):
+            sw = sw.take(np.argsort(sw.psi0))
+            n = sw.psi0.size
+            prv_i, nxt_i = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
+            miss = sw.miss
+            is_min = (miss <= miss[prv_i]) & (miss < miss[nxt_i]) & sw.interior
+            mins = [j for j in np.flatnonzero(is_min) if float(sw.psi0[j]) not in polished]
+            mins = sorted(mins, key=lambda j: miss[j])[:max_candidates]
+            n_minima += len(mins)
+            if mins:
+                g_psi, g_T = _initial_guesses(sw, np.array(mins, dtype=int))
+                polished.update(float(sw.psi0[j]) for j in mins)
+                psi_c, T_c, recs, iters = _polish(dyn, start, goal, g_psi, g_T, t0, rtol, atol_pos, hit_tol,
+                                                  dist, newton_iter, 2.0 * H)
+                iters_total += iters
+                for pc, tc, rc in zip(psi_c, T_c, recs, strict=True):
+                    if tc <= H * (1 + 1e-9):
+                        hits.append((float(pc), float(tc), rc))
+            if round_ == refine_rounds:
+                break
+            sep = np.hypot(sw.px[nxt_i] - sw.px, sw.py[nxt_i] - sw.py)
+            gap = _cyclic_gap(sw.psi0)
+            sigma = sw.sigma
+            inner, inner_n = sw.interior, sw.interior[nxt_i]
+            # (a) the signed miss changes sign between two interior neighbours, and they lie far enough apart
+            #     for the bundle between them to cross the goal: on a continuous branch there is a hit in between
+            a = inner & inner_n & (sigma * sigma[nxt_i] < 0) & (sep >= 0.5 * (miss + miss[nxt_i]))
+            # (b) a polished local minimum next to a guess that never closes in on the goal (the branch ends in
+            #     the gap, the optimum may lie beyond the last sample of the branch)
+            was_min = np.isin(sw.psi0, np.array(sorted(polished)))
+            b = (inner & ~inner_n & was_min) | (~inner & inner_n & was_min[nxt_i])
+            # A sign change is refined however close its two closest-approach points lie: next to a fold of the
+            # bundle (a small strong core beside the goal) the hit hides in a sliver of headings whose neighbours
+            # miss by a metre on either side, and Newton from them fails (tests/test_reliability.py).
+            crossing = (a | (b & (sep > separation_tol))) & (gap > min_gap)
+            if hits and crossing.any():
+                hp = np.array([hh[0] for hh in hits])
+                rel = np.mod(hp[None, :] - sw.psi0[:, None] + gap[:, None], TWO_PI)  # hit within one gap each side
+                crossing &= ~np.any(rel <= 3.0 * gap[:, None], axis=1)
+            if not crossing.any():
+                break
+            rounds += 1
+            frac = np.arange(1, 8) / 8.0
+            new = wrap_2pi((sw.psi0[crossing][:, None] + gap[crossing][:, None] * frac[None, :]).ravel())
+            add, _ = run_sweep(new, H / n_steps)
+            sw = _Sweep.concat(sw, add)
+        diag.update(headings=int(sw.psi0.size), refine_rounds=rounds, local_minima=n_minima,
+                    newton_iterations=iters_total, hits=len(hits))
+        return hits
+
+    hits = search(sw, n_steps, heading_step / 100.0)
+    step, retries = heading_step, 0
+    while not hits and retries < 2 and any(np.isfinite(t_ref) for t_ref in refs.values()):
+        # A reference navigation arrived, so a path exists and "unreachable" would be false: the sweep was too
+        # coarse for the bundle of extremals that reaches the goal. Sweep again four times finer.
+        step, retries = step / 4.0, retries + 1
+        sw, n_steps = initial_sweep(step)
+        hits = search(sw, n_steps, step / 100.0)
+    diag.update(sweep_retries=retries, heading_step=step)
     if not hits:
         return finish("unreachable", np.nan, np.inf, None, 0, np.nan, [], [])
     # de-duplicate (several minima may converge to one extremal), fastest first
@@ -1120,10 +1183,12 @@ def refine_extremal(field, start, goal, speed: float, initial_heading: float, ti
     Newton does not converge within ``2 * time_guess``. ``rtol`` defaults to 1e-9, or :data:`GRIDDED_RTOL` on a
     field with a gridded term (see :func:`solve_min_time`); ``compiled`` as there.
     """
+    _check_field(field)
     start = _vec2(start, "start")
     goal = _vec2(goal, "goal")
     speed = _positive(speed, "speed", "m/s")
     t0 = _finite(t0, "t0")
+    initial_heading = _finite(initial_heading, "initial_heading")
     time_guess = _positive(time_guess, "time_guess", "s")
     dist = float(np.hypot(*(goal - start)))
     if dist == 0.0:

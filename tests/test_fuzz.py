@@ -277,11 +277,13 @@ def _reintegrated_miss(field, start, goal, psi0, T) -> float:
     return float(math.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
 
 
-# The baselines' own integration (fixed-step RK4, the last metres of pursuit in closed form for a locally
-# uniform current) is accurate to about 1e-6 relative in smooth fields, but only to about 1e-5 when the goal
-# sits inside a strong eddy core a few metres wide (the exploration run found pn_arrival_time 1.3 ms early
-# there, against an independent tight integration of pursuit); the solver's time may not exceed theirs by more.
-BASELINE_TOL = 1e-4
+# The baselines' own integration (RK4 with the step limited by the current's gradient, the last stretch of
+# pursuit in closed form only where the current is locally uniform) is accurate to about 1e-7 relative in most
+# fields, also with the goal inside a strong eddy core a few metres wide (where the exploration run once found
+# pn_arrival_time 14 ms off, before those two limits). Its worst case found since: a crossing that makes 3 % of
+# the vehicle's speed against a strong source, where position errors turn into time errors 30x magnified,
+# PN 1.7 ms early in 1194.6 s (1.5e-6). The solver's time may not exceed theirs by more than 1e-5.
+BASELINE_TOL = 1e-5
 
 
 @fuzz(60)

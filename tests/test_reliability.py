@@ -125,6 +125,8 @@ BAD_INPUT = [
     ("solver-start-equals-goal", lambda: solve_min_time(STILL, (5, 5), (5, 5), U0), r"start and goal must differ"),
     ("refine-start-equals-goal", lambda: refine_extremal(STILL, (5, 5), (5, 5), U0, 0.0, 10.0),
      r"start and goal must differ"),
+    ("refine-heading-nan", lambda: refine_extremal(STILL, (0, 0), (100, 0), U0, math.nan, 10.0),
+     r"initial_heading must be a finite number, got nan"),
     ("scenario-goal-outside", lambda: scenario(STILL, goal=(900, 0)),
      r"goal \(900\.0, 0\.0\) lies outside the domain bounds \(-800\.0, 800\.0, -800\.0, 800\.0\)"),
     ("scenario-start-outside", lambda: scenario(STILL, start=(0, -801)),
@@ -556,9 +558,9 @@ def test_every_hit_in_a_strong_field_truly_hits(name):
     field = STRONG_FIELDS[name]
     start, goal = (-400.0, 0.0), (400.0, 0.0)
     with warnings.catch_warnings():
-        # the sweep's squared distances overflow for headings flung out by the 0.5 1/s rotation (harmless: those
-        # headings are discarded; reported to the solver's owner)
-        warnings.simplefilter("ignore", RuntimeWarning)
+        # the first sweep of the 0.5 1/s rotation blows up (16 rad per step); it is swept again with a shorter
+        # step, and the blown-up samples raise no overflow warning
+        warnings.simplefilter("error", RuntimeWarning)
         sol = solve_min_time(field, start, goal, U0)
     assert sol.status in ("optimal", "unreachable")
     if sol.status == "unreachable":
@@ -573,10 +575,6 @@ def test_every_hit_in_a_strong_field_truly_hits(name):
         assert sol.time <= t_ref * (1 + 1e-6)
 
 
-@pytest.mark.xfail(strict=False, reason="baselines/optimal.py (the solver's owner has the report): at the default "
-                   "0.5 deg sweep the bundle of extremals that reaches a goal 2.2 m from a strong 3.3 m eddy core "
-                   "is missed and the solver says 'unreachable' although PN arrives (118.5 s); heading_step 0.1 deg "
-                   "finds the optimum, 113.84 s")
 def test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core():
     # found by tests/test_fuzz.py in exploration mode (AUV_FUZZ_EXPLORE=1)
     core = cur.VorticalSource(150, 3, 3, -5, core_radius=3.30769) + cur.VorticalSource(148, 3, 3, -5,
@@ -587,6 +585,33 @@ def test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core():
     assert sol.status == "optimal"
     assert sol.time == pytest.approx(113.842, abs=0.01)
     assert reintegrate_miss(core, start, goal, sol.initial_heading, sol.time) < 1e-3
+    # The 0.5 deg sweep brackets the hit by a sign change of the miss between closest approaches only
+    # ~3 m apart; the refinement now splits it (it used to require separation_tol = 3 m) ...
+    assert sol.diagnostics["refine_rounds"] >= 1 and sol.diagnostics["sweep_retries"] == 0
+    # ... and without refinement the search is repeated on a finer sweep, because PN proved a path exists.
+    coarse = solve_min_time(core, start, goal, U0, refine_rounds=0)
+    assert coarse.status == "optimal" and coarse.diagnostics["sweep_retries"] == 1
+    assert coarse.time == pytest.approx(113.842, abs=0.01)
+    # With a user horizon there is no reference to prove a path, so no retry: "not within that horizon".
+    assert solve_min_time(core, start, goal, U0, refine_rounds=0, horizon=130.0).diagnostics["sweep_retries"] == 0
+
+
+def test_compiled_integration_of_a_nan_state_fails_instead_of_hanging():
+    # A NaN state (a NaN heading, or a field that answers NaN, e.g. a grid with outside="nan") made the compiled
+    # DOP853's step NaN, and its step-size loop never ended. Run in a subprocess so a regression fails, not hangs.
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, auv_current_env.currents as cur\n"
+            "from baselines.optimal import _dynamics\n"
+            "dyn = _dynamics(cur.UniformCurrent(0.3, 0.0), 1.544, True)\n"
+            "try:\n"
+            "    dyn.integrate(np.zeros(2), np.array([np.nan]), np.array([10.0]), 0.0, 1e-9, 1e-9, False)\n"
+            "except RuntimeError as error:\n"
+            "    print('failed:', error)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert "failed: integration failed" in done.stdout
 
 
 def test_policies_fly_an_unreachable_goal_without_exceptions():
