@@ -126,13 +126,14 @@ def main() -> None:
 
     print("## Memory (tracemalloc) and import time\n")
     mem = tp.memory(vector_steps=200 if quick else 977, single_steps=20_000 if quick else 200_000)
-    print("| run | env-steps | traced memory at 1/4, 1/2, 3/4, end (KiB above start) | peak |")
-    print("|---|---:|---|---:|")
+    print("Traced from before each env is built; growth = end minus the first quarter (after the warm-up).\n")
+    print("| run | env-steps | traced memory at 1/4, 1/2, 3/4, end (KiB above start) | growth | peak |")
+    print("|---|---:|---|---:|---:|")
     for key, label in (("vector", "vector env, 1,024 vortex-pair-3 envs"),
                        ("vector-random", "vector env, 1,024 random-eddies envs"), ("single", "single env")):
         m = mem[key]
         marks = ", ".join(f"{v:,.1f}" for v in m["marks_kib"])
-        print(f"| {label} | {m['env_steps']:,} | {marks} | {m['peak_kib']:,.1f} KiB |")
+        print(f"| {label} | {m['env_steps']:,} | {marks} | {m['growth_kib']:+,.1f} KiB | {m['peak_kib']:,.1f} KiB |")
     print(f"\n`import auv_current_env` in a fresh interpreter: **{tp.import_time():.3f} s** (best of 5; target < 1 s)."
           "\n")
 

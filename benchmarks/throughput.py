@@ -147,11 +147,18 @@ def plot(scale_rows, grid_rows, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def _traced_run(step, steps: int, checkpoints: int = 4) -> dict:
-    """Traced memory (KiB above the start) at ``checkpoints`` even points of ``steps`` calls of ``step``."""
+def _traced_run(setup, steps: int, checkpoints: int = 4) -> dict:
+    """Traced memory (KiB above the start) at ``checkpoints`` even points of ``steps`` calls of ``step``.
+
+    ``setup()`` builds and warms up the env and returns ``step(k)``; tracing starts before it, so objects that
+    replace ones allocated earlier are counted on both sides (traced from mid-run, every new random field counted
+    but not the untraced one it replaced, and memory seemed to grow by ~400 KiB over a million steps). Growth is
+    the last checkpoint minus the first (after the warm-up), as in ``benchmarks/soak.py``.
+    """
     gc.collect()
     tracemalloc.start()
     base = tracemalloc.get_traced_memory()[0]
+    step = setup()
     marks = []
     for k in range(steps):
         step(k)
@@ -160,7 +167,7 @@ def _traced_run(step, steps: int, checkpoints: int = 4) -> dict:
             marks.append((tracemalloc.get_traced_memory()[0] - base) / 1024)
     peak = (tracemalloc.get_traced_memory()[1] - base) / 1024
     tracemalloc.stop()
-    return {"marks_kib": marks, "growth_kib": marks[-1], "peak_kib": peak}
+    return {"marks_kib": marks, "growth_kib": marks[-1] - marks[0], "peak_kib": peak}
 
 
 def memory(vector_steps: int = 977, num_envs: int = 1024, single_steps: int = 200_000) -> dict:
@@ -172,29 +179,40 @@ def memory(vector_steps: int = 977, num_envs: int = 1024, single_steps: int = 20
     out = {}
     rng = np.random.default_rng(0)
     actions = [rng.uniform(-1, 1, (num_envs, 1)).astype(np.float32) for _ in range(16)]
+    envs = []
     for key, scenario in (("vector", "vortex-pair-3"), ("vector-random", "random-eddies")):
-        venv = gym.make_vec(DEFAULT_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                            scenario=scenario)
-        venv.reset(seed=0)
-        for k in range(20):
-            venv.step(actions[k % 16])
-        out[key] = _traced_run(lambda k, venv=venv: venv.step(actions[k % 16]), vector_steps)
+        def setup(scenario=scenario):
+            venv = gym.make_vec(DEFAULT_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                                scenario=scenario)
+            envs.append(venv)
+            venv.reset(seed=0)
+            for k in range(20):
+                venv.step(actions[k % 16])
+            return lambda k: venv.step(actions[k % 16])
+
+        out[key] = _traced_run(setup, vector_steps)
         out[key]["env_steps"] = vector_steps * num_envs
-        venv.close()
-    env = gym.make(DEFAULT_ID)
-    env.reset(seed=0)
-    action = np.zeros(1, np.float32)
+        envs.pop().close()
 
-    def single(k):
-        action[0] = ((k * 7919) % 2001) / 1000.0 - 1.0
-        *_, te, tr, _ = env.step(action)
-        if te or tr:
-            env.reset()
+    def setup_single():
+        env = gym.make(DEFAULT_ID)
+        envs.append(env)
+        env.reset(seed=0)
+        action = np.zeros(1, np.float32)
 
-    for k in range(1000):
-        single(k)
-    out["single"] = _traced_run(single, single_steps)
+        def single(k):
+            action[0] = ((k * 7919) % 2001) / 1000.0 - 1.0
+            *_, te, tr, _ = env.step(action)
+            if te or tr:
+                env.reset()
+
+        for k in range(1000):
+            single(k)
+        return single
+
+    out["single"] = _traced_run(setup_single, single_steps)
     out["single"]["env_steps"] = single_steps
+    envs.pop().close()
     return out
 
 
