@@ -442,10 +442,13 @@ def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=Non
     The vehicle moves by (2.1) with the heading of :func:`baselines.guidance.pn_heading` at every RK4 stage.
     ``start`` may be one (x, y) pair (returns a float) or an (N, 2) array (returns N times, integrated
     together). The step is ``dt`` (default |goal - start| / (50 speed)), shrunk near the goal to a quarter of
-    the remaining distance over speed; within 0.02 speed dt of the goal (if the local current is below 0.9
-    speed) the rest of the pursuit is done in closed form for a locally uniform current, else arrival is
-    declared within ``tol`` metres (default 1e-6 |goal - start|), the last stretch covered at the closing
-    speed. Returns ``inf`` when the vehicle has not arrived
+    the remaining distance over speed and where the current changes fast to ``GRADIENT_STEP / |grad V|``
+    (0.05 of the current's own time scale); within 0.02 speed dt of the goal, if the local current is below
+    0.9 speed and changes by less than 1e-3 of the margin speed - |c| over the remaining distance, the rest of
+    the pursuit is done in closed form for a locally uniform current, else arrival is declared within ``tol``
+    metres (default 1e-6 |goal - start|), the last stretch covered at the closing speed. Accurate to ~1e-7
+    relative against a tight adaptive integration, also with the goal in a strong eddy core a few metres wide
+    (``docs/reliability.md``). Returns ``inf`` when the vehicle has not arrived
     after ``max_time`` (default 10 |goal - start| / speed), or has been carried farther than ``max_distance``
     from the goal (default 10 |goal - start|), or after ``max_steps`` steps -- e.g. in a current stronger than
     the vehicle. ``compiled``: the current from the field's compiled kernel (None: when it has one, as in

@@ -596,6 +596,47 @@ def test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core():
     assert solve_min_time(core, start, goal, U0, refine_rounds=0, horizon=130.0).diagnostics["sweep_retries"] == 0
 
 
+def _pursuit_arrival(field, start, goal, speed=U0) -> float:
+    """Independent pure-pursuit arrival time: the kinematics written out here, DOP853 at rtol 1e-12, an event
+    0.1 micrometre from the goal."""
+    gx, gy = goal
+
+    def rhs(t, z):
+        dx, dy = gx - z[0], gy - z[1]
+        r = math.hypot(dx, dy)
+        u, v = field.velocity(np.array([z[0]]), np.array([z[1]]), t)
+        return [speed * dx / r + float(u[0]), speed * dy / r + float(v[0])]
+
+    def near(t, z):
+        return math.hypot(z[0] - gx, z[1] - gy) - 1e-7
+
+    near.terminal = True
+    sol = solve_ivp(rhs, (0.0, 1e4), list(start), method="DOP853", rtol=1e-12, atol=1e-12, events=near)
+    assert sol.status == 1
+    return float(sol.t_events[0][0])
+
+
+@pytest.mark.parametrize("case", ["goal-in-pair-core", "goal-at-pair-core-edge", "goal-in-core", "goal-in-core-2",
+                                  "stalling-against-a-source"])
+def test_pn_arrival_time_agrees_with_a_tight_integration_next_to_strong_cores(case):
+    # Found by fuzzing: with the goal inside a small strong core the fixed RK4 step and the closed-form finish
+    # (locally uniform current) made pn_arrival_time up to 14 ms (1.2e-4 relative) off. Now the step is limited
+    # by the current's gradient and the closed form is used only where the current is locally uniform.
+    pair = cur.VorticalSource(150, 3, 3, -5, core_radius=3.30769) + cur.VorticalSource(148, 3, 3, -5,
+                                                                                          core_radius=3.30769)
+    core = cur.VorticalSource(300, 0, 0, 7, core_radius=3.3)
+    source = cur.VorticalSource(185, 0, 65.5, -70, core_radius=27.1906)
+    field, start, goal, rel = {
+        "goal-in-pair-core": (pair, (0.0, 0.0), (150.0, 2.0), 1e-6),
+        "goal-at-pair-core-edge": (pair, (0.0, 0.0), (149.0, 3.5), 1e-6),
+        "goal-in-core": (core, (0.0, 0.0), (301.0, 1.0), 1e-6),
+        "goal-in-core-2": (core, (0.0, 0.0), (300.5, -1.5), 1e-6),
+        # 3 % of the vehicle's speed made good against the source: position errors cost 30x in time
+        "stalling-against-a-source": (source, (0.0, 0.0), (185.0, 0.0), 3e-6),
+    }[case]
+    assert pn_arrival_time(field, start, goal, U0) == pytest.approx(_pursuit_arrival(field, start, goal), rel=rel)
+
+
 def test_compiled_integration_of_a_nan_state_fails_instead_of_hanging():
     # A NaN state (a NaN heading, or a field that answers NaN, e.g. a grid with outside="nan") made the compiled
     # DOP853's step NaN, and its step-size loop never ended. Run in a subprocess so a regression fails, not hangs.
