@@ -63,6 +63,7 @@ from auv_current_env.vehicle import ModelConstants
 
 __all__ = ["BatchEngine", "FieldTable", "SIM_SIZE", "PARALLEL_THRESHOLD", "QUAD_TUPLE", "field_eval", "pack_config",
            "step_batch", "step_batch_parallel", "step_batch_wide", "step_batch_wide_parallel", "observe_batch",
+           "outcome_batch",
            "zermelo_eval", "zermelo_sweep", "zermelo_dop853", "dop853_evaluate"]
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -201,6 +202,7 @@ pid_command = _compile_with(autopilot.pid_command, np=_scalar_numpy, wrap_angle=
 command_from_action = _compile_with(simulation.command_from_action, np=_scalar_numpy, wrap_angle=wrap_angle)
 _body_frame = njit(**_INLINE)(simulation._body_frame)
 observation_terms = _compile_with(simulation.observation_terms, _body_frame=_body_frame)
+step_outcome = _compile_with(simulation.step_outcome, step_reward=njit(**_INLINE)(simulation.step_reward))
 
 #: What ``pid_command`` reads of its gains (attribute names of :class:`~auv_current_env.autopilot.PIDGains`).
 _Gains = namedtuple("_Gains", "kp ki kd setpoint_weight max_deflection")
@@ -701,6 +703,26 @@ def step_batch_wide_parallel(actions, substeps, sim, geo, cfg, kinds, params, co
 
 
 @njit(**_JIT)
+def outcome_batch(flags, landed, skip, sim, time_limit, time_scale, shaping, design_speed, unit, reward, terminated,
+                  truncated, reasons):
+    """:func:`auv_current_env.simulation.step_outcome` of every vehicle after :func:`step_batch`; the vehicles in
+    ``skip`` (reset this step) get reward 0, not terminated or truncated, reason 0."""
+    flags, landed, skip, sim, time_limit = _borrow(flags), _borrow(landed), _borrow(skip), _borrow(sim), \
+        _borrow(time_limit)
+    reward, terminated, truncated, reasons = _borrow(reward), _borrow(terminated), _borrow(truncated), \
+        _borrow(reasons)
+    for i in range(flags.shape[0]):
+        if skip[i]:
+            reward[i], terminated[i], truncated[i], reasons[i] = 0.0, False, False, 0
+            continue
+        s = sim[i]
+        r, te, tr, why = step_outcome(flags[i], landed[i], s[SIM_TIME], time_limit[i], s[SIM_ELAPSED],
+                                      s[SIM_DIST_BEFORE], s[SIM_DIST_AFTER], time_scale, shaping, design_speed,
+                                      unit)
+        reward[i], terminated[i], truncated[i], reasons[i] = r, te != 0.0, tr != 0.0, int(why)
+
+
+@njit(**_JIT)
 def observe_batch(mask, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
     """Observation (and current at the vehicle) of every vehicle with ``mask[i]``."""
     mask, sim, geo, cfg, kinds = _borrow(mask), _borrow(sim), _borrow(geo), _borrow(cfg), _borrow(kinds)
@@ -851,6 +873,15 @@ class BatchEngine:
         self._step(actions, substeps, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob, self.patch,
                    self.obs_bounds, obs, self.flags)
         return self.flags
+
+    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit):
+        """Reward, terminated, truncated and reason code of the last step (``simulation.step_outcome``)."""
+        n = self.n
+        reward, reasons = np.empty(n), np.empty(n, dtype=np.int64)
+        terminated, truncated = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        outcome_batch(self.flags, landed, skip, self.sim, time_limit, time_scale, shaping, design_speed, unit,
+                      reward, terminated, truncated, reasons)
+        return reward, terminated, truncated, reasons
 
     def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:
         """Observations (and the current at the vehicle) of the vehicles in ``mask`` into ``obs``."""

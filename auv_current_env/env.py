@@ -24,6 +24,7 @@ from auv_current_env.simulation import (
     initial_autopilot_state,
     observation_size,
     observe,
+    step_reward,
 )
 from auv_current_env.vehicle import DELTA, PSI, R2D4Params, X, Y, cruise_state
 
@@ -169,21 +170,6 @@ def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvC
     if config.start_heading_noise > 0:
         heading = heading + float(rng.normal(0.0, config.start_heading_noise))
     return scenario, cruise_state(start[0], start[1], heading, params)
-
-
-def step_reward(elapsed, distance_before, distance_after, arrived, left, time_limit, config: EnvConfig,
-                design_speed: float, unit: float):
-    """The reward of a step (see the env's Rewards section), on floats or on arrays of a batch alike.
-
-    ``arrived`` and ``left`` are 0.0 / 1.0 (floats or float arrays): written as arithmetic rather than
-    branches, so the single env (floats) and the vector env (arrays) compute the same bits.
-    """
-    tau = config.reward_time_scale
-    potential_before = -distance_before / (design_speed * tau)
-    potential_after = (1.0 - arrived) * (-distance_after / (design_speed * tau))  # Phi = 0 at the goal
-    reward = -elapsed / tau + config.shaping * (potential_after - potential_before)
-    reward = reward - left * (time_limit / tau + 1.0)
-    return reward * unit
 
 
 class AUVCurrentEnv(gym.Env):
@@ -478,7 +464,7 @@ class AUVCurrentEnv(gym.Env):
         if truncated:
             reason = "time_limit"
         reward = step_reward(dt, distance_before, distance_after, float(arrived), float(left), self._time_limit,
-                             cfg, self.params.design_speed, self._unit)
+                             cfg.reward_time_scale, cfg.shaping, self.params.design_speed, self._unit)
         self._done = terminated or truncated
         if self.render_mode is not None:
             self._trajectory.append((self._time, float(self._state[X]), float(self._state[Y])))

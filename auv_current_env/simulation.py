@@ -21,7 +21,7 @@ from auv_current_env.currents import CurrentField
 from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rk4_step
 
 __all__ = ["ACTION_MODES", "StepResult", "action_to_command", "command_from_action", "advance", "observe",
-           "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE"]
+           "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE", "step_reward", "step_outcome"]
 
 ACTION_MODES = ("deflection", "heading", "heading-los")
 
@@ -204,6 +204,45 @@ def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds:
         patch = np.stack([bu, bv], axis=-1).reshape(state.shape[:-1] + (2 * fwd.size,)) / speed_scale
         obs = np.concatenate([obs, patch], axis=-1)
     return obs
+
+
+def step_reward(elapsed, distance_before, distance_after, arrived, left, time_limit, time_scale, shaping,
+                design_speed, unit):
+    """The reward of a step (see the env's Rewards section), on floats or on arrays of a batch alike.
+
+    ``arrived`` and ``left`` are 0.0 / 1.0 (floats or float arrays); ``time_scale`` is the config's
+    ``reward_time_scale`` tau [s], ``shaping`` its shaping weight. Written as arithmetic rather than branches,
+    so the single env (floats), the numpy batch (arrays) and the compiled batch compute the same bits.
+    """
+    potential_before = -distance_before / (design_speed * time_scale)
+    potential_after = (1.0 - arrived) * (-distance_after / (design_speed * time_scale))  # Phi = 0 at the goal
+    reward = -elapsed / time_scale + shaping * (potential_after - potential_before)
+    reward = reward - left * (time_limit / time_scale + 1.0)
+    return reward * unit
+
+
+#: Reason codes of :func:`step_outcome` (index into the env's reason names).
+REASON_NONE, REASON_GOAL, REASON_LEFT, REASON_TIME, REASON_LAND = 0, 1, 2, 3, 4
+
+
+def step_outcome(flags, landed, time, time_limit, elapsed, distance_before, distance_after, time_scale, shaping,
+                 design_speed, unit):
+    """Reward, terminated, truncated and reason code of a step of the vector env, elementwise.
+
+    ``flags`` from the control step (0, 1 arrived, 2 left the domain), ``landed`` 0.0 / 1.0 (ran aground:
+    it costs what leaving the domain costs). Returns floats (terminated and truncated 0.0 / 1.0, the reason one
+    of the ``REASON_*`` codes): arithmetic only, so numpy arrays and the compiled batch share this source.
+    """
+    arrived = 1.0 * (flags == 1)
+    left = np.maximum(1.0 * (flags == 2), landed)
+    terminated = np.maximum(arrived, left)
+    truncated = (1.0 - terminated) * (1.0 * (time >= time_limit - 1e-9))
+    reward = step_reward(elapsed, distance_before, distance_after, arrived, left, time_limit, time_scale, shaping,
+                         design_speed, unit)
+    not_arrived, not_landed, not_left = 1.0 - arrived, 1.0 - landed, 1.0 - left
+    reason = (REASON_GOAL * arrived + not_arrived * (REASON_LAND * landed + not_landed * (
+        REASON_LEFT * left + not_left * REASON_TIME * truncated)))
+    return reward, terminated, truncated, reason
 
 
 def initial_autopilot_state(shape=()) -> tuple[np.ndarray, np.ndarray]:

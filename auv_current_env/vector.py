@@ -33,8 +33,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from auv_current_env.env import AUVCurrentEnv, EnvConfig, initial_condition, kernels_enabled, step_reward
-from auv_current_env.simulation import advance, initial_autopilot_state, observe
+from auv_current_env.env import AUVCurrentEnv, EnvConfig, initial_condition, kernels_enabled
+from auv_current_env.simulation import advance, initial_autopilot_state, observe, step_outcome
 
 __all__ = ["AUVCurrentVectorEnv"]
 
@@ -169,6 +169,8 @@ class AUVCurrentVectorEnv(VectorEnv):
         self._substeps = np.zeros(n, dtype=np.int64)
         self._obs_size = self.single_observation_space.shape[0]
         self._all = np.ones(n, dtype=bool)
+        self._none = np.zeros(n, dtype=bool)
+        self._no_land = np.zeros(n)
         # Until the first reset every sub-env sits at the start of the template's scenario.
         self._last_obs = np.empty((n, self._obs_size), np.float32)
         self._reset_envs(np.ones(n, dtype=bool), [None] * n, None, self._last_obs, draw=False)
@@ -274,9 +276,9 @@ class AUVCurrentVectorEnv(VectorEnv):
         if a.size != self.num_envs:
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {np.shape(actions)}")
         a = a.reshape(self.num_envs)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"actions must be finite, got non-finite values at {np.flatnonzero(~np.isfinite(a))}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip's bits, without its dispatch overhead
 
     def _advance(self, actions, skip):
         """Step every sub-env not in ``skip``; returns observations, rewards, terminated, truncated, reasons."""
@@ -285,34 +287,37 @@ class AUVCurrentVectorEnv(VectorEnv):
         t = sim[:, _TIME]
         period = np.minimum(cfg.control_period, self._time_limit - t)
         substeps = np.maximum(1, np.round(period / cfg.physics_dt)).astype(np.int64)
+        skip_mask = self._none if skip is None else skip
         if skip is not None:
             substeps[skip] = 0
         obs = np.empty((self.num_envs, self._obs_size), dtype=np.float32)
         flags = self._backend.step(actions, substeps, obs)
-        arrived = (flags & 1).astype(bool)
-        left = (flags & 2).astype(bool)
-        landed = self._landed(~arrived & ~left if skip is None else ~arrived & ~left & ~skip)
-        left |= landed  # a grounding costs what leaving the domain costs (as in the single env)
-        terminated = arrived | left
-        truncated = ~terminated & (sim[:, _TIME] >= self._time_limit - 1e-9)
-        reward = step_reward(sim[:, _ELAPSED], sim[:, _DIST_BEFORE], sim[:, _DIST_AFTER], arrived.astype(float),
-                             left.astype(float), self._time_limit, cfg, self.params.design_speed, self._unit)
-        reasons = np.where(arrived, 1, np.where(landed, 4, np.where(left, 2, np.where(truncated, 3, 0))))
-        if skip is not None:
-            reward[skip] = 0.0
-            terminated[skip] = False
-            truncated[skip] = False
-            reasons[skip] = 0
+        landed = self._landed(flags, skip_mask)
+        outcome = (cfg.reward_time_scale, cfg.shaping, self.params.design_speed, self._unit)
+        if self._backend is self._engine:
+            reward, terminated, truncated, reasons = self._engine.outcome(landed, skip_mask, self._time_limit,
+                                                                          *outcome)
+        else:
+            reward, terminated, truncated, reasons = step_outcome(
+                flags, landed, sim[:, _TIME], self._time_limit, sim[:, _ELAPSED], sim[:, _DIST_BEFORE],
+                sim[:, _DIST_AFTER], *outcome)
+            terminated, truncated, reasons = terminated != 0.0, truncated != 0.0, reasons.astype(np.int64)
+            if skip is not None:
+                reward[skip] = 0.0
+                terminated[skip] = False
+                truncated[skip] = False
+                reasons[skip] = 0
         return obs, reward, terminated, truncated, reasons
 
-    def _landed(self, candidates: np.ndarray) -> np.ndarray:
-        """Which sub-envs among ``candidates`` stand on land after this step (fields with a land mask only)."""
-        landed = np.zeros(self.num_envs, dtype=bool)
+    def _landed(self, flags: np.ndarray, skip: np.ndarray) -> np.ndarray:
+        """1.0 for the sub-envs that stand on land after this step (fields with a land mask; not those that
+        arrived, left the domain or were reset), else 0.0."""
         if not self._has_land.any():
-            return landed
+            return self._no_land
+        landed = np.zeros(self.num_envs)
         sim = self._backend.sim
-        for i in np.flatnonzero(candidates & self._has_land):
-            landed[i] = bool(self._land_fns[i](sim[i:i + 1, 0], sim[i:i + 1, 1])[0])
+        for i in np.flatnonzero((flags == 0) & ~skip & self._has_land):
+            landed[i] = float(self._land_fns[i](sim[i:i + 1, 0], sim[i:i + 1, 1])[0])
         return landed
 
     def step(self, actions):
@@ -326,17 +331,17 @@ class AUVCurrentVectorEnv(VectorEnv):
         return obs.copy(), reward, terminated, truncated, self._infos(reasons)
 
     def _infos(self, reasons: np.ndarray) -> dict[str, Any]:
-        sim = self._backend.sim
-        time = sim[:, _TIME].copy()
+        sim = self._backend.sim.copy()  # one snapshot; the entries are views of it, not of the live state
+        time = sim[:, _TIME]
         mask = np.ones(self.num_envs, dtype=bool)
         info = {
             "elapsed_time": time,
             "energy_kj": self._power_kw * time,
-            "distance_to_goal": sim[:, _DIST_AFTER].copy(),
-            "deflection": sim[:, 6].copy(),
-            "current": sim[:, _CURRENT:_CURRENT + 2].copy(),
-            "position": sim[:, 0:2].copy(),
-            "heading": sim[:, 2].copy(),
+            "distance_to_goal": sim[:, _DIST_AFTER],
+            "deflection": sim[:, 6],
+            "current": sim[:, _CURRENT:_CURRENT + 2],
+            "position": sim[:, 0:2],
+            "heading": sim[:, 2],
             "is_success": reasons == 1,
             "reason": _REASONS[reasons],
         }

@@ -100,6 +100,7 @@ def main() -> None:
     print(f"\nRatio to Pendulum-v1: **{single['ours'] / single['pendulum']:.2f}** (target >= 1).\n")
 
     print("## Native vector env against SyncVectorEnv (env-steps/s, random actions)\n")
+    print("Medians of three interleaved measurements per row.\n")
     rows = tp.vector_vs_sync([1, 64, 1024, 16384], seconds)
     print("| envs | native (default, one core) | native, all cores | SyncVectorEnv | best native / sync |")
     print("|---:|---:|---:|---:|---:|")
@@ -112,9 +113,9 @@ def main() -> None:
 
     print("## Scaling\n")
     scale = tp.scaling([1, 4, 16, 64, 256, 1024, 4096, 16384], seconds / 2)
-    print("| envs | env-steps/s | µs per env-step |\n|---:|---:|---:|")
+    print("| envs | env-steps/s, one core | µs per env-step | env-steps/s, parallel=True |\n|---:|---:|---:|---:|")
     for r in scale:
-        print(f"| {r['num_envs']:,} | {_fmt(r['rate'])} | {r['us_per_env_step']:.2f} |")
+        print(f"| {r['num_envs']:,} | {_fmt(r['rate'])} | {r['us_per_env_step']:.2f} | {_fmt(r['rate_parallel'])} |")
     grid = tp.gridded_scaling([80.0, 40.0, 20.0, 10.0, 5.0], seconds / 2)
     print("\n| gridded cell [m] | nodes | env-steps/s (1,024 envs) |\n|---:|---:|---:|")
     for r in grid:

@@ -95,21 +95,40 @@ def single_vs_pendulum(seconds: float) -> dict:
     return {"ours": ours, "pendulum": pendulum}
 
 
-def vector_vs_sync(counts, seconds: float, sync_up_to: int = 1024) -> list[dict]:
+def vector_vs_sync(counts, seconds: float, sync_up_to: int = 1024, rounds: int = 3) -> list[dict]:
+    """Medians of ``rounds`` interleaved measurements (native, native parallel, sync) per count: the parallel
+    kernel's rate moves by ~15 % from one second to the next with the machine's other work."""
+    from auv_current_env._kernels import PARALLEL_THRESHOLD
+
     rows = []
     for n in counts:
-        native = vector_rate(DEFAULT_ID, n, "vector_entry_point", seconds)
-        parallel = vector_rate(DEFAULT_ID, n, "vector_entry_point", seconds, parallel=True) if n >= 64 else native
-        sync = vector_rate(DEFAULT_ID, n, "sync", seconds) if n <= sync_up_to else float("nan")
-        rows.append({"num_envs": n, "native": native, "native_parallel": parallel, "sync": sync})
+        samples = {"native": [], "native_parallel": [], "sync": []}
+        for _ in range(rounds):
+            samples["native"].append(vector_rate(DEFAULT_ID, n, "vector_entry_point", seconds))
+            if n >= PARALLEL_THRESHOLD:
+                samples["native_parallel"].append(vector_rate(DEFAULT_ID, n, "vector_entry_point", seconds,
+                                                              parallel=True))
+            if n <= sync_up_to:
+                samples["sync"].append(vector_rate(DEFAULT_ID, n, "sync", seconds))
+        row = {"num_envs": n}
+        for key, values in samples.items():
+            row[key] = statistics.median(values) if values else float("nan")
+        if row["native_parallel"] != row["native_parallel"]:
+            row["native_parallel"] = row["native"]  # below the threshold parallel=True runs the serial kernel
+        rows.append(row)
     return rows
 
 
 def scaling(counts, seconds: float) -> list[dict]:
+    """env-steps/s on one core (the default) and, from the parallel kernel's threshold up, on all cores."""
+    from auv_current_env._kernels import PARALLEL_THRESHOLD
+
     rows = []
     for n in counts:
         rate = vector_rate(DEFAULT_ID, n, "vector_entry_point", seconds)
-        rows.append({"num_envs": n, "rate": rate, "us_per_env_step": 1e6 / rate})
+        parallel = (vector_rate(DEFAULT_ID, n, "vector_entry_point", seconds, parallel=True)
+                    if n >= PARALLEL_THRESHOLD else float("nan"))
+        rows.append({"num_envs": n, "rate": rate, "us_per_env_step": 1e6 / rate, "rate_parallel": parallel})
     return rows
 
 
@@ -131,7 +150,11 @@ def plot(scale_rows, grid_rows, path: Path) -> None:
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     n = [r["num_envs"] for r in scale_rows]
-    ax1.loglog(n, [r["rate"] for r in scale_rows], "o-", label="native vector env")
+    ax1.loglog(n, [r["rate"] for r in scale_rows], "o-", label="one core (default)")
+    par = [(r["num_envs"], r["rate_parallel"]) for r in scale_rows if r["rate_parallel"] == r["rate_parallel"]]
+    if par:
+        ax1.loglog([p[0] for p in par], [p[1] for p in par], "^--", label=f"parallel=True ({os.cpu_count()} cores)")
+    ax1.legend()
     ax1.set_xlabel("number of envs")
     ax1.set_ylabel("env-steps per second")
     ax1.set_title("Step cost vs number of envs (vortex-pair-3)")
@@ -142,7 +165,7 @@ def plot(scale_rows, grid_rows, path: Path) -> None:
     ax2.set_ylabel("env-steps per second (1024 envs)")
     ax2.set_title("Step cost vs gridded field size (arbitrary)")
     ax2.grid(True, which="both", alpha=0.3)
-    ax2.set_ylim(bottom=0)
+    ax2.set_ylim(0, 1.15 * max(r["rate"] for r in grid_rows))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 
