@@ -603,8 +603,8 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
     integral, reference, t = s[SIM_INTEGRAL], s[SIM_REFERENCE], s[SIM_TIME]
     gx, gy, xmin, xmax, ymin, ymax = g[0], g[1], g[2], g[3], g[4], g[5]
     command = command_from_action(actions[i], mode, s0, s1, gx, gy, cfg[CFG_MAX_DEFLECTION])
-    dist = math.hypot(s0 - gx, s1 - gy)
-    s[SIM_DIST_BEFORE] = dist
+    s[SIM_DIST_BEFORE] = math.hypot(s0 - gx, s1 - gy)
+    radius_sq = radius * radius
     elapsed = 0.0
     arrived = False
     left = False
@@ -617,15 +617,15 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
             deflection_cmd = command
         n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c, kinds_i,
                                           params_i, count, blob)
-        new_dist = math.hypot(n0 - gx, n1 - gy)
-        hit = new_dist <= radius
+        ex, ey = n0 - gx, n1 - gy
+        hit = ex * ex + ey * ey <= radius_sq  # as simulation.advance: distances only at a hit
         outside = (not hit) and (n0 < xmin or n0 > xmax or n1 < ymin or n1 > ymax)
         fraction = 1.0
         if hit:
+            dist, new_dist = math.hypot(s0 - gx, s1 - gy), math.hypot(ex, ey)
             fraction = min(max((dist - radius) / max(dist - new_dist, 1e-12), 0.0), 1.0)
         elapsed = elapsed + fraction * dt
         s0, s1, s2, s3, s4, s5, s6 = n0, n1, n2, n3, n4, n5, n6
-        dist = new_dist
         arrived = arrived or hit
         left = left or outside
     s[0], s[1], s[2], s[3], s[4], s[5], s[6] = s0, s1, s2, s3, s4, s5, s6

@@ -112,7 +112,7 @@ def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, comm
     t = np.asarray(t, dtype=float)
     gx, gy = goal[..., 0], goal[..., 1]
     xmin, xmax, ymin, ymax = (bounds[..., k] for k in range(4))
-    dist = np.hypot(state[..., X] - gx, state[..., Y] - gy)
+    radius_sq = goal_radius * goal_radius
     heading_mode = mode != "deflection"
     # The time argument of the field must be scalar for a single env; vectors may share or differ.
     for _ in range(n_sub):
@@ -127,16 +127,21 @@ def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, comm
         else:
             deflection_cmd = command
         new_state = rk4_step(state, deflection_cmd, field, t + elapsed, physics_dt, constants)
-        new_dist = np.hypot(new_state[..., X] - gx, new_state[..., Y] - gy)
-        hit = active & (new_dist <= goal_radius)
+        ex, ey = new_state[..., X] - gx, new_state[..., Y] - gy
+        # the goal test on squared distances (the compiled step takes square roots only at a hit)
+        hit = active & (ex * ex + ey * ey <= radius_sq)
         outside = active & ~hit & ((new_state[..., X] < xmin) | (new_state[..., X] > xmax)
                                    | (new_state[..., Y] < ymin) | (new_state[..., Y] > ymax))
         # Arrival time inside the substep: the distance is close to linear over 0.1 s.
-        fraction = np.where(hit, np.clip((dist - goal_radius) / np.maximum(dist - new_dist, 1e-12), 0.0, 1.0),
-                            1.0)
+        if np.any(hit):
+            dist = np.hypot(state[..., X] - gx, state[..., Y] - gy)
+            new_dist = np.hypot(ex, ey)
+            fraction = np.where(hit, np.clip((dist - goal_radius) / np.maximum(dist - new_dist, 1e-12), 0.0,
+                                             1.0), 1.0)
+        else:
+            fraction = 1.0
         elapsed = np.where(active, elapsed + fraction * physics_dt, elapsed)
         state = np.where(active[..., None], new_state, state)
-        dist = np.where(active, new_dist, dist)
         arrived |= hit
         left |= outside
     return StepResult(state=state, integral=integral, reference=reference, elapsed=elapsed, arrived=arrived,
