@@ -100,7 +100,7 @@ def main() -> None:
     print(f"\nRatio to Pendulum-v1: **{single['ours'] / single['pendulum']:.2f}** (target >= 1).\n")
 
     print("## Native vector env against SyncVectorEnv (env-steps/s, random actions)\n")
-    print("Medians of three interleaved measurements per row.\n")
+    print("Medians of five interleaved measurements per row (the host's other tenants move one by up to 30 %).\n")
     rows = tp.vector_vs_sync([1, 64, 1024, 16384], seconds)
     print("| envs | native (default, one core) | native, all cores | SyncVectorEnv | best native / sync |")
     print("|---:|---:|---:|---:|---:|")

@@ -95,7 +95,7 @@ def single_vs_pendulum(seconds: float) -> dict:
     return {"ours": ours, "pendulum": pendulum}
 
 
-def vector_vs_sync(counts, seconds: float, sync_up_to: int = 1024, rounds: int = 3) -> list[dict]:
+def vector_vs_sync(counts, seconds: float, sync_up_to: int = 1024, rounds: int = 5) -> list[dict]:
     """Medians of ``rounds`` interleaved measurements (native, native parallel, sync) per count: the parallel
     kernel's rate moves by ~15 % from one second to the next with the machine's other work."""
     from auv_current_env._kernels import PARALLEL_THRESHOLD
