@@ -320,3 +320,32 @@ def test_dop853_kernel_on_a_gridded_field_agrees_to_its_accuracy():
     np.testing.assert_allclose(b.y[:, -1], a.y[:, -1], rtol=0, atol=1e-5)
     s = np.linspace(0.0, 1.0, 101)
     np.testing.assert_allclose(b.sol(s), a.sol(s), rtol=0, atol=1e-5)
+
+
+def test_borrowed_views_share_the_data_and_leave_reference_counts_alone():
+    # _borrow makes a view with a null meminfo for the hot loops: it must write through to the caller's array,
+    # read its values and strides, and neither take nor drop a reference on it (a dropped one would free it).
+    import sys
+
+    from numba import njit
+
+    @njit
+    def scale_rows(a):
+        b = K._borrow(a)
+        total = 0.0
+        for i in range(b.shape[0]):
+            row = b[i]
+            for j in range(row.shape[0]):
+                row[j] *= 2.0
+                total += row[j]
+        return total
+
+    base = np.arange(12.0).reshape(4, 3)
+    view = base[::2]                       # strided: rows 0 and 2
+    before = sys.getrefcount(base), sys.getrefcount(view)
+    for _ in range(1000):
+        view[:] = base[::2] * 0.0 + np.array([[0.0, 1.0, 2.0], [6.0, 7.0, 8.0]])
+        total = scale_rows(view)
+    assert total == 2.0 * (0 + 1 + 2 + 6 + 7 + 8)
+    np.testing.assert_array_equal(base, [[0, 2, 4], [3, 4, 5], [12, 14, 16], [9, 10, 11]])
+    assert (sys.getrefcount(base), sys.getrefcount(view)) == before
