@@ -54,26 +54,19 @@ class _Terminated(KeyboardInterrupt):
 
 
 # -- small helpers --------------------------------------------------------------------------------------------
-def _positive_int(name: str):
+def _int_at_least(name: str, low: int):
+    """An argparse type: an integer >= ``low`` (1: "a positive integer", 0: "a non-negative integer")."""
+    allowed = "a positive integer" if low == 1 else "a non-negative integer" if low == 0 else f"an integer >= {low}"
+
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}")
         return value
     return parse
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be a non-negative integer, got {text!r}")
-    return value
 
 
 def _versions() -> dict[str, str]:
@@ -130,10 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", help="registered env id, e.g. auv_current_env/R2D4-VortexPair3-v0")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
                    help="env options (Python literals), laid over the hyperparameter file's env_kwargs")
-    p.add_argument("--timesteps", type=_positive_int("--timesteps"),
+    p.add_argument("--timesteps", type=_int_at_least("--timesteps", 1),
                    help="total environment steps of the run (default: the file's n_timesteps)")
-    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed (default: %(default)s)")
-    p.add_argument("--n-envs", type=_positive_int("--n-envs"), help="parallel envs (default: the file's n_envs)")
+    p.add_argument("--seed", type=_int_at_least("--seed", 0), default=0, help="seed (default: %(default)s)")
+    p.add_argument("--n-envs", type=_int_at_least("--n-envs", 1), help="parallel envs (default: the file's n_envs)")
     p.add_argument("--vec-env", choices=("auto", "dummy", "subproc", "native"), default="auto",
                    help="how to run the parallel envs: auto = the package's native batched env "
                         "(auv_current_env.vector) when available, else subprocesses when --n-envs > 1 "

@@ -978,6 +978,17 @@ def _zermelo_scaled(kinds, params, count, blob, speed, T, t0, s, z, out):
 
 
 @njit(**_INLINE)
+def _stage_state(K, coefficients, stages, y, h, out):
+    """``out = y + h * sum_r coefficients[r] K[r]`` over the first ``stages`` rows (scipy's ``y + h K^T a``,
+    accumulated in the same order)."""
+    for i in range(y.shape[0]):
+        acc = 0.0
+        for r in range(stages):
+            acc += K[r, i] * coefficients[r]
+        out[i] = y[i] + acc * h
+
+
+@njit(**_INLINE)
 def _py_min(a, b):
     return b if b < a else a  # Python's min(a, b): NaN in b loses, as in scipy's step control
 
@@ -1060,17 +1071,9 @@ def zermelo_dop853(kinds, params, count, blob, speed, x0, y0, psi0, T, t0, rtol,
             # scipy.integrate._ivp.rk.rk_step
             K[0] = f
             for s in range(1, _DOP_STAGES):
-                for i in range(n):
-                    acc = 0.0
-                    for r in range(s):
-                        acc += K[r, i] * _DOP_A[s, r]
-                    stage_y[i] = y[i] + acc * h
+                _stage_state(K, _DOP_A[s], s, y, h, stage_y)
                 _zermelo_scaled(kinds, params, count, blob, speed, T, t0, t + _DOP_C[s] * h, stage_y, K[s])
-            for i in range(n):
-                acc = 0.0
-                for r in range(_DOP_STAGES):
-                    acc += K[r, i] * _DOP_B[r]
-                y_new[i] = y[i] + h * acc
+            _stage_state(K, _DOP_B, _DOP_STAGES, y, h, y_new)
             _zermelo_scaled(kinds, params, count, blob, speed, T, t0, t + h, y_new, K[_DOP_STAGES])
             nfev += _DOP_STAGES
             # DOP853._estimate_error_norm
@@ -1116,11 +1119,7 @@ def zermelo_dop853(kinds, params, count, blob, speed, x0, y0, psi0, T, t0, rtol,
         if dense:  # DOP853._dense_output_impl on the step just taken
             for e in range(_DOP_A_EXTRA.shape[0]):
                 s = _DOP_STAGES + 1 + e
-                for i in range(n):
-                    acc = 0.0
-                    for r in range(s):
-                        acc += K[r, i] * _DOP_A_EXTRA[e, r]
-                    stage_y[i] = y[i] + acc * h
+                _stage_state(K, _DOP_A_EXTRA[e], s, y, h, stage_y)
                 _zermelo_scaled(kinds, params, count, blob, speed, T, t0, t + _DOP_C_EXTRA[e] * h, stage_y, K[s])
             nfev += _DOP_A_EXTRA.shape[0]
             F = Fs[k]

@@ -270,19 +270,17 @@ class _CompiledDynamics(_Dynamics):
         self._arrays = arrays  # kinds, params, count, blob
 
     def velocity(self, x, y, t):
+        u, v, *_ = self.flow(x, y, t)
+        return u, v
+
+    def flow(self, x, y, t):
         x, y, t = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float),
                                       np.asarray(t, dtype=float))
         shape = x.shape
         x, y, t = (np.ascontiguousarray(a).ravel() for a in (x, y, t))
         out = np.empty((6, x.size))
         self._k.field_eval(*self._arrays, x, y, t, out)
-        return out[0].reshape(shape), out[1].reshape(shape)
-
-    def flow(self, x, y, t):
-        x, y, t = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, t))
-        out = np.empty((6, x.size))
-        self._k.field_eval(*self._arrays, x, y, t, out)
-        return tuple(out)
+        return tuple(component.reshape(shape) for component in out)
 
     def rhs(self, x, y, psi, t):
         x, y, psi, t = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, psi, t))

@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from scipy.integrate import solve_ivp
+from independent import reintegrate_miss
 
 import auv_current_env.currents as cur
 from auv_current_env.env import AUVCurrentEnv, EnvConfig
@@ -263,20 +263,6 @@ def test_env_config_raises_only_value_error(kwargs):
 
 # -- the solver against the baselines ----------------------------------------------------------------------------
 
-def _reintegrated_miss(field, start, goal, psi0, T) -> float:
-    """(2.1) + (2.21) written out here, scipy DOP853: distance [m] from the goal at the reported time."""
-
-    def rhs(t, z):
-        x, y, p = z
-        u, v = field.velocity(np.array(x), np.array(y), t)
-        ux, uy, vx, vy = (float(g) for g in field.gradient(np.array(x), np.array(y), t))
-        c, s = math.cos(p), math.sin(p)
-        return [U0 * c + float(u), U0 * s + float(v), s * s * vx + (ux - vy) * s * c - c * c * uy]
-
-    sol = solve_ivp(rhs, (0.0, T), [start[0], start[1], psi0], method="DOP853", rtol=1e-11, atol=1e-9)
-    return float(math.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
-
-
 # The baselines' own integration (RK4 with the step limited by the current's gradient, the last stretch of
 # pursuit in closed form only where the current is locally uniform) is accurate to about 1e-7 relative in most
 # fields, also with the goal inside a strong eddy core a few metres wide (where the exploration run once found
@@ -304,4 +290,4 @@ def test_solver_is_never_slower_than_pn_or_tracking(field, leg):
     for t_ref in (t_pn, t_tr):
         if math.isfinite(t_ref):
             assert sol.time <= t_ref * (1.0 + BASELINE_TOL), (t_ref, sol.summary())
-    assert _reintegrated_miss(field, start, goal, sol.initial_heading, sol.time) < 1e-3
+    assert reintegrate_miss(field, start, goal, sol.initial_heading, sol.time, U0) < 1e-3

@@ -20,6 +20,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from independent import reintegrate_miss
 from scipy.integrate import solve_ivp
 
 import auv_current_env  # noqa: F401  (registers the env ids)
@@ -54,22 +55,6 @@ STILL = cur.UniformCurrent(0.0, 0.0)
 
 def scenario(field, start=(-400.0, 0.0), goal=(400.0, 0.0), time_limit=1500.0, **kw):
     return Scenario("test", field, start, goal, (-800.0, 800.0, -800.0, 800.0), time_limit, **kw)
-
-
-def reintegrate_miss(field, start, goal, psi0, T, speed=U0, t0=0.0) -> float:
-    """Independent check of a reported hit: (2.1) + (2.21) written out here, scipy DOP853 at tight tolerance;
-    returns the distance [m] from the goal at the reported time."""
-
-    def rhs(t, z):
-        x, y, p = z
-        u, v = field.velocity(np.array(x), np.array(y), t)
-        ux, uy, vx, vy = (float(g) for g in field.gradient(np.array(x), np.array(y), t))
-        c, s = math.cos(p), math.sin(p)
-        return [speed * c + float(u), speed * s + float(v), s * s * vx + (ux - vy) * s * c - c * c * uy]
-
-    sol = solve_ivp(rhs, (t0, t0 + T), [start[0], start[1], psi0], method="DOP853", rtol=1e-11, atol=1e-9)
-    assert sol.success
-    return float(math.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -544,7 +529,7 @@ def test_solver_hits_inside_the_cone_and_the_hit_is_real(angle):
     assert sol.status == "optimal"
     fastest = min(a.time for a in uniform_analytic((2.0, 0.0), (0, 0), goal, U0))
     assert sol.time == pytest.approx(fastest, rel=1e-7)
-    assert reintegrate_miss(field, (0.0, 0.0), goal, sol.initial_heading, sol.time) < 1e-3
+    assert reintegrate_miss(field, (0.0, 0.0), goal, sol.initial_heading, sol.time, U0) < 1e-3
 
 
 def test_solver_in_an_adverse_current_stronger_than_the_vehicle():
@@ -568,7 +553,7 @@ def test_every_hit_in_a_strong_field_truly_hits(name):
         return
     assert sol.has_path and np.all(np.isfinite(sol.x)) and np.all(np.isfinite(sol.y))
     for cand in sol.candidates[:4]:  # the reported path and a few others, all re-integrated independently
-        assert reintegrate_miss(field, start, goal, cand.initial_heading, cand.time) < 1e-3
+        assert reintegrate_miss(field, start, goal, cand.initial_heading, cand.time, U0) < 1e-3
     t_pn = pn_arrival_time(field, start, goal, U0)
     t_tr = tracking_arrival_time(field, start, goal, U0)
     for t_ref in (t_pn, t_tr):
@@ -584,7 +569,7 @@ def test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core():
     sol = solve_min_time(core, start, goal, U0)
     assert sol.status == "optimal"
     assert sol.time == pytest.approx(113.842, abs=0.01)
-    assert reintegrate_miss(core, start, goal, sol.initial_heading, sol.time) < 1e-3
+    assert reintegrate_miss(core, start, goal, sol.initial_heading, sol.time, U0) < 1e-3
     # The 0.5 deg sweep brackets the hit by a sign change of the miss between closest approaches only
     # ~3 m apart; the refinement now splits it (it used to require separation_tol = 3 m) ...
     assert sol.diagnostics["refine_rounds"] >= 1 and sol.diagnostics["sweep_retries"] == 0

@@ -1,0 +1,25 @@
+"""Independent references for the tests: the equations written out again here, integrated by scipy at tight
+tolerance, never through the project's own integrators."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+
+def reintegrate_miss(field, start, goal, psi0, T, speed, t0=0.0) -> float:
+    """Independent check of a reported hit: (2.1) + (2.21) written out here, scipy DOP853 at tight tolerance;
+    returns the distance [m] from the goal at the reported time."""
+
+    def rhs(t, z):
+        x, y, p = z
+        u, v = field.velocity(np.array(x), np.array(y), t)
+        ux, uy, vx, vy = (float(g) for g in field.gradient(np.array(x), np.array(y), t))
+        c, s = math.cos(p), math.sin(p)
+        return [speed * c + float(u), speed * s + float(v), s * s * vx + (ux - vy) * s * c - c * c * uy]
+
+    sol = solve_ivp(rhs, (t0, t0 + T), [start[0], start[1], psi0], method="DOP853", rtol=1e-11, atol=1e-9)
+    assert sol.success
+    return float(math.hypot(sol.y[0, -1] - goal[0], sol.y[1, -1] - goal[1]))
