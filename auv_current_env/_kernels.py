@@ -64,7 +64,7 @@ from auv_current_env.vehicle import ModelConstants
 __all__ = ["BatchEngine", "FieldTable", "SIM_SIZE", "PARALLEL_THRESHOLD", "QUAD_TUPLE", "field_eval", "pack_config",
            "step_batch", "step_batch_parallel", "step_batch_wide", "step_batch_wide_parallel", "observe_batch",
            "outcome_batch",
-           "zermelo_eval", "zermelo_sweep", "zermelo_dop853", "dop853_evaluate"]
+           "zermelo_eval", "zermelo_sweep", "zermelo_dop853", "dop853_evaluate", "ENTRY_KERNELS", "needs_compiling"]
 
 # ---------------------------------------------------------------------------------------------------------------
 # Cache keyed on every source the kernels are compiled from
@@ -1160,3 +1160,27 @@ def dop853_evaluate(ts: np.ndarray, ys: np.ndarray, F: np.ndarray, s) -> np.ndar
             out *= 1 - x
     out += ys[segments]
     return out[0] if s.ndim == 0 else out.T
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Is there machine code to load?
+# ---------------------------------------------------------------------------------------------------------------
+
+#: The kernels the envs and the solver call first; the ones they call are compiled with them.
+ENTRY_KERNELS = (step_batch, observe_batch, outcome_batch, field_eval, zermelo_eval, zermelo_sweep, zermelo_dop853)
+
+
+def needs_compiling(kernels=ENTRY_KERNELS) -> bool:
+    """True when one of ``kernels`` has neither machine code in this process nor any in numba's cache for
+    today's sources (:class:`_PackageCacheLocator`): its first call compiles (tens of seconds in all), instead
+    of loading the cached code (about a second). For a one-line notice before that wait; an unreadable cache
+    counts as compiling."""
+    for kernel in kernels:
+        if kernel.signatures:
+            continue
+        try:
+            if not kernel._cache._cache_file._load_index():
+                return True
+        except Exception:  # noqa: BLE001 - numba's private cache layout: when in doubt, say it compiles
+            return True
+    return False

@@ -3,10 +3,10 @@
 Commands::
 
     auv-eval paper     [--out DIR]                     Tables III, V, VI beside the paper's, with the figures
-    auv-eval evaluate  --scenario NAME|FILE --policies pn,tracking,optimal,optimal-replan,model:PATH
+    auv-eval evaluate  --scenario NAME|FILE|ID --policies pn,tracking,optimal,optimal-replan,model:PATH
                        [--episodes N] [--seed S] [--out DIR] [--env-kwargs k=v ...] [--no-plots]
-    auv-eval solve     --scenario NAME|FILE [--method extremals|aren] [--seed S] [--json] [--out DIR]
-    auv-eval plot-field --scenario NAME|FILE|NETCDF [--time T] [--out FILE]
+    auv-eval solve     --scenario NAME|FILE|ID [--method extremals|aren] [--seed S] [--json] [--out DIR]
+    auv-eval plot-field --scenario NAME|FILE|ID|NETCDF [--time T] [--out FILE]
     auv-eval scenarios
 
 Loading a model (``model:PATH``) unpickles code: load only files you trust.
@@ -66,29 +66,40 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    from auv_current_env.ids import resolve_env
     from baselines.evaluate import evaluate, summary_table, write_evaluation
+    from baselines.policies import make_policy
+    from baselines.warmup import compile_kernels
 
     env_kwargs = parse_env_kwargs(args.env_kwargs)
+    # Names, files and models are checked now, not after the compilation.
+    resolve_env(args.scenario)
+    policies = [make_policy(name) for name in _policies(args.policies)]
+    compile_seconds = compile_kernels()
     t0 = time.perf_counter()
-    ev = evaluate(args.scenario, _policies(args.policies), episodes=args.episodes, seed=args.seed,
+    ev = evaluate(args.scenario, policies, episodes=args.episodes, seed=args.seed,
                   env_kwargs=env_kwargs, progress=None if not args.quiet else False)
     print(summary_table(ev))
     if args.out:
         written = write_evaluation(ev, args.out, plots=not args.no_plots)
         print(f"\nwrote {', '.join(str(p) for p in written)}")
-    print(f"\n({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    print(f"\n({time.perf_counter() - t0:.1f} s; kernels loaded or compiled before that in {compile_seconds:.1f} s)",
+          file=sys.stderr)
     return 0
 
 
 def cmd_solve(args) -> int:
     import gymnasium as gym
 
-    import auv_current_env
+    from auv_current_env.ids import resolve_env
     from auv_current_env.io import atomic_write_text
     from baselines.optimal import solve_min_time
+    from baselines.warmup import compile_kernels
 
-    env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=args.scenario)
+    env_id, kwargs = resolve_env(args.scenario)
+    env = gym.make(env_id, **kwargs)
     env.reset(seed=args.seed)
+    compile_kernels()
     sc = env.unwrapped.scenario
     t0 = time.perf_counter()
     sol = solve_min_time(sc.field, sc.start, sc.goal, env.unwrapped.params.design_speed, method=args.method)
@@ -128,9 +139,10 @@ def cmd_plot_field(args) -> int:
     else:
         import gymnasium as gym
 
-        import auv_current_env
+        from auv_current_env.ids import resolve_env
 
-        env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=spec)
+        env_id, kwargs = resolve_env(spec)
+        env = gym.make(env_id, **kwargs)
         env.reset(seed=args.seed)
         sc = env.unwrapped.scenario
         field, bounds, name, start, goal = sc.field, sc.bounds, sc.name, sc.start, sc.goal
@@ -154,6 +166,10 @@ def cmd_paper(args) -> int:
     return 0
 
 
+_SCENARIO_HELP = ("built-in scenario name (auv-eval scenarios), YAML scenario file or registered env id "
+                  "(auv_current_env/R2D4-VortexPair3-v0)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv-eval",
@@ -170,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("evaluate", help="fly policies on a scenario and score them against the reference")
-    p.add_argument("--scenario", required=True, help="built-in scenario name or a YAML scenario file")
+    p.add_argument("--scenario", required=True, help=_SCENARIO_HELP)
     p.add_argument("--policies", default="pn,tracking,optimal",
                    help="comma-separated: pn, tracking, optimal, optimal-replan, model:PATH (default: %(default)s); "
                         "model:PATH unpickles code: load only files you trust")
@@ -183,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("solve", help="the minimum-time reference of a scenario, with its path drawn")
-    p.add_argument("--scenario", required=True, help="built-in scenario name or a YAML scenario file")
+    p.add_argument("--scenario", required=True, help=_SCENARIO_HELP)
     p.add_argument("--method", choices=("extremals", "aren"), default="extremals",
                    help="extremals (refined, verified) or aren (the paper's fixed 0.5 deg sweep)")
     p.add_argument("--seed", type=int, default=0, help="seed for random scenarios (default: %(default)s)")
@@ -193,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("plot-field", help="draw a field: speed colour, streamlines, land")
-    p.add_argument("--scenario", required=True, help="built-in scenario name, YAML scenario file or NetCDF file")
+    p.add_argument("--scenario", required=True, help=_SCENARIO_HELP + " or a NetCDF file")
     p.add_argument("--time", type=float, default=0.0, help="time [s] for unsteady fields (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed for random scenarios (default: %(default)s)")
     p.add_argument("--out", help="image file (.png, .pdf, .svg; default: field-NAME.png)")

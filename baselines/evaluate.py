@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import auv_current_env  # noqa: F401  (registers the env ids)
+from auv_current_env.ids import scenario_and_kwargs
 from auv_current_env.io import atomic_write_text
 from auv_current_env.scenarios import Scenario
 from baselines.optimal import OptimalSolution
@@ -73,6 +74,9 @@ class Evaluation:
     episodes: list[EpisodeResult]
     references: dict[int, OptimalSolution]     # by episode index
     scenarios: dict[int, Scenario]             # the scenario each episode flew (random ones differ)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)   # the options given for every policy
+    policy_options: dict[str, dict[str, Any]] = field(default_factory=dict)   # each policy's own, which win
+    goal_radii: list[float] = field(default_factory=list)      # m, the distinct goal radii the policies flew
 
     def rows(self) -> list[dict[str, Any]]:
         return [e.row() for e in self.episodes]
@@ -124,8 +128,11 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
              with_reference: bool = True) -> Evaluation:
     """Fly each policy for ``episodes`` seeded episodes of ``scenario``.
 
-    ``env_kwargs`` are passed to ``gymnasium.make`` for every policy; a policy's own ``env_overrides`` (its
-    action mode, or the options a model was trained with) take precedence. ``progress`` shows a tqdm bar
+    ``scenario``: a :class:`Scenario`, a built-in scenario name, a YAML scenario file or a registered env id
+    (``auv_current_env/R2D4-VortexPair3-v0``; :func:`auv_current_env.ids.resolve_env`). ``env_kwargs`` are
+    passed to ``gymnasium.make`` for every policy, baselines included, over the options an env id fixes; a
+    policy's own ``env_overrides`` (its action mode, or the options a model was trained with) take precedence.
+    Both are kept in the :class:`Evaluation` and printed by :func:`summary_table`. ``progress`` shows a tqdm bar
     (default: when there are more than 4 episodes in all).
     """
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
@@ -137,6 +144,9 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
         raise ValueError("policies must name at least one policy")
     env_kwargs = dict(env_kwargs or {})
     env_kwargs.pop("scenario", None)
+    if isinstance(scenario, str):
+        scenario, fixed = scenario_and_kwargs(scenario)
+        env_kwargs = {**fixed, **env_kwargs}
     total = len(resolved) * episodes
     show = progress if progress is not None else total > 4
     bar = None
@@ -147,10 +157,13 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
     results: list[EpisodeResult] = []
     references: dict[int, OptimalSolution] = {}
     scenarios: dict[int, Scenario] = {}
+    radii: list[float] = []
     try:
         for policy in resolved:
             env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=scenario,
                            **{**env_kwargs, **policy.env_overrides})
+            if env.unwrapped.config.goal_radius not in radii:
+                radii.append(env.unwrapped.config.goal_radius)
             for k in range(episodes):
                 env.reset(seed=seed + k)
                 sc = env.unwrapped.scenario
@@ -166,7 +179,9 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
         if bar is not None:
             bar.close()
     name = scenario if isinstance(scenario, str) else scenario.name
-    return Evaluation(scenario=name, episodes=results, references=references, scenarios=scenarios)
+    return Evaluation(scenario=name, episodes=results, references=references, scenarios=scenarios,
+                      env_kwargs=env_kwargs, policy_options={p.name: dict(p.env_overrides) for p in resolved},
+                      goal_radii=radii)
 
 
 def summarize(episodes: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
@@ -216,9 +231,31 @@ def summary_table(evaluation: Evaluation) -> str:
     header = f"Scenario `{evaluation.scenario}`"
     if refs:
         header += f" — minimum-time reference t* = {np.mean(refs):.1f} s" + (" (mean)" if len(refs) > 1 else "")
-    return header + "\n\n" + markdown_table(
+    table = markdown_table(
         ["policy", "episodes", "success", "mean time (s)", "mean t/t*", "worst t/t*", "mean energy (kJ)",
          "peak deflection (deg)"], rows, digits=[0, 0, 0, 1, 3, 3, 1, 1])
+    return "\n\n".join([header, table, *table_notes(evaluation)])
+
+
+def _options_text(options: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in options.items())
+
+
+def table_notes(evaluation: Evaluation) -> list[str]:
+    """The lines printed under :func:`summary_table`: why t/t* can be below 1, and which env options each
+    policy flew with when they are not the scenario's defaults."""
+    radii = " / ".join(f"{r:g}" for r in evaluation.goal_radii) or "5"
+    notes = [f"t/t* can be below 1: an episode ends at the goal radius ({radii} m), while t* is the minimum time to "
+             "the goal point itself."]
+    if evaluation.env_kwargs:
+        notes.append(f"Env options for every policy, baselines included: {_options_text(evaluation.env_kwargs)}.")
+    own = {name: {k: v for k, v in opts.items() if evaluation.env_kwargs.get(k, object()) != v}
+           for name, opts in evaluation.policy_options.items()}
+    own = {name: opts for name, opts in own.items() if opts}
+    if own:
+        notes.append("Each policy's own options take precedence: "
+                     + "; ".join(f"{name}: {_options_text(opts)}" for name, opts in own.items()) + ".")
+    return notes
 
 
 def json_default(obj):

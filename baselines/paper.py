@@ -30,6 +30,7 @@ from auv_current_env.scenarios import PAPER_TABLE_V, PAPER_TABLE_VI, make_scenar
 from baselines.evaluate import Evaluation, evaluate, json_default, json_ready, markdown_table, plot_evaluation
 from baselines.guidance import wrap_2pi
 from baselines.optimal import pn_arrival_time, shear_analytic, solve_min_time, tracking_arrival_time
+from baselines.warmup import compile_kernels
 
 __all__ = ["reproduce_paper", "PHYSICS"]
 
@@ -98,6 +99,8 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     say = log or (lambda msg: None)
+    # The kernels first, timed apart: on a first run their compilation would otherwise count as solve time.
+    compile_seconds = compile_kernels()
     started = time.perf_counter()
     checks: list[Check] = []
     results: dict[str, Any] = {}
@@ -150,7 +153,8 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
                  "at the 5 m goal radius and lags the schedule while turning). The full model's non-uniform-current "
                  "terms matter here: the shear's gradient (0.0154 1/s) changes the water the vehicle meets along "
                  "its path, which the kinematic optimum ignores, so the open-loop schedule drifts and only "
-                 f"re-planning recovers the optimum. Solve time {solve_seconds:.3f} s.", ""]
+                 f"re-planning recovers the optimum. Solve time {solve_seconds:.3f} s (the kernels' one-time "
+                 "compilation is not in it: it is reported at the end).", ""]
     checks += [
         Check("numeric optimum matches the analytic shear solution within 0.01 s and 0.01°",
               abs(numeric.time - analytic.time) < 0.01
@@ -167,6 +171,7 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
     results["table_iii"] = {"analytic": analytic.to_dict(), "numeric": numeric.to_dict(), "aren": aren.to_dict(),
                             "pn_kinematic_time": pn_kin, "pn_initial_heading_deg": pn_heading0,
                             "flights": flights, "pn_final_heading_deg": pn_final, "solve_seconds": solve_seconds}
+    results["kernel_compile_seconds"] = compile_seconds
     if plots:
         from auv_current_env.render import plot_paths, save_figure
 
@@ -292,7 +297,8 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
     sections += ["## Checks", "", *[c.line() for c in checks], ""]
     if figures:
         sections += ["## Figures", "", *[f"- `{f}`" for f in figures], ""]
-    sections += [f"_Computed in {elapsed:.0f} s._", ""]
+    sections += [f"_Computed in {elapsed:.0f} s, after {compile_seconds:.0f} s loading or compiling the kernels "
+                 f"(compiled once per installation, then loaded from numba's cache in about a second)._", ""]
     report = "\n".join(sections)
     atomic_write_text(out / "report.md", report)
     results["checks"] = [{"claim": c.claim, "passed": c.passed, "detail": c.detail} for c in checks]

@@ -63,3 +63,39 @@ def test_parse_env_kwargs_is_literal_only():
                            "x=__import__('os')"])
     assert kw == {"goal_radius": 3, "action_mode": "heading", "vehicle": {"mass": 1000.0},
                   "x": "__import__('os')"}
+
+
+@pytest.mark.parametrize("spec", ["auv_current_env/R2D4-Shear-v0", "auv_current_env:auv_current_env/R2D4-Shear-v0",
+                                  "shear"])
+def test_solve_takes_a_scenario_name_or_an_env_id(spec, capsys):
+    assert main(["solve", "--scenario", spec, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["time"] == pytest.approx(353.489, abs=0.01)
+
+
+def test_evaluate_takes_an_env_id_and_its_registered_options(capsys):
+    assert main(["evaluate", "--scenario", "auv_current_env/R2D4-Uniform-v0", "--policies", "pn", "--quiet"]) == 0
+    assert "Scenario `uniform`" in capsys.readouterr().out
+
+
+def test_an_unknown_env_id_names_the_closest_one(capsys):
+    assert main(["evaluate", "--scenario", "auv_current_env/R2D4-Sheer-v0", "--policies", "pn"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown env id 'auv_current_env/R2D4-Sheer-v0'" in err
+    assert "did you mean 'auv_current_env/R2D4-Shear-v0'" in err
+    assert "does not exist" not in err
+
+
+def test_the_table_says_why_t_over_t_star_is_below_one_and_which_options_were_flown(capsys):
+    assert main(["evaluate", "--scenario", "uniform", "--policies", "pn,optimal", "--quiet",
+                 "--env-kwargs", "goal_radius=3"]) == 0
+    out = capsys.readouterr().out
+    assert "t/t* can be below 1: an episode ends at the goal radius (3 m)" in out
+    assert "Env options for every policy, baselines included: goal_radius=3." in out
+    # the baselines fly in heading mode: their own option is named as taking precedence
+    assert "pn: action_mode='heading'" in out
+
+
+def test_the_table_notes_the_default_goal_radius(capsys):
+    assert main(["evaluate", "--scenario", "uniform", "--policies", "pn", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "ends at the goal radius (5 m)" in out and "Env options for every policy" not in out

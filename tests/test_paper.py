@@ -1,8 +1,12 @@
 """`auv-eval paper` end to end: every claim of the reproduction holds."""
 
 import json
+import re
+from pathlib import Path
 
 from baselines.paper import reproduce_paper
+
+README = Path(__file__).resolve().parent.parent / "README.md"
 
 
 def test_paper_reproduction_checks_all_pass(tmp_path):
@@ -11,6 +15,12 @@ def test_paper_reproduction_checks_all_pass(tmp_path):
     failed = [c for c in results["checks"] if not c["passed"]]
     assert not failed, failed
     assert len(results["checks"]) >= 16
+    # The README states how many checks the report prints.
+    stated = re.search(r"\(all (\d+) pass\)", README.read_text(encoding="utf-8"))
+    assert stated is not None and int(stated.group(1)) == len(results["checks"])
+    # The kernels' compilation is timed apart from the solve and reported on its own.
+    assert results["kernel_compile_seconds"] >= 0.0
+    assert "loading or compiling the kernels" in report
     assert "## Table III" in report and "## Table V" in report and "## Table VI" in report
     assert (tmp_path / "report.md").read_text() == report
     for name in ("fig08-shear.png", "fig09c-vortex-pair-3-paths.png", "fig10-arbitrary-headings.png",

@@ -1,0 +1,52 @@
+"""The kernels' one-time compilation: detected, announced, and timed apart from the work."""
+
+import subprocess
+import sys
+import textwrap
+
+from auv_current_env import _kernels
+from baselines import warmup
+
+_MODULE = textwrap.dedent("""
+    from numba import njit
+
+    @njit(cache=True)
+    def twice(x):
+        return 2.0 * x
+""")
+
+
+def test_needs_compiling_reads_numba_s_cache_index(tmp_path):
+    (tmp_path / "fresh_kernel.py").write_text(_MODULE)
+    probe = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        from fresh_kernel import twice
+        from auv_current_env._kernels import needs_compiling
+        before = needs_compiling((twice,))
+        twice(1.0)
+        print(before, needs_compiling((twice,)))
+    """)
+    first = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
+    assert first == ["True", "False"]      # nothing cached; compiled in this process
+    second = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
+    assert second == ["False", "False"]    # the first process left machine code in the cache
+
+
+def test_compile_kernels_announces_a_real_compilation_only(monkeypatch):
+    said: list[str] = []
+    warmup.compile_kernels(said.append)
+    assert not _kernels.needs_compiling()  # every entry kernel is compiled now
+    said.clear()
+    warmup.compile_kernels(said.append)
+    assert said == []
+    monkeypatch.setattr(_kernels, "needs_compiling", lambda *a, **k: True)
+    assert warmup.compile_kernels(said.append) >= 0.0
+    assert said == [warmup.COMPILE_NOTICE]
+
+
+def test_numpy_only_compiles_nothing(monkeypatch):
+    monkeypatch.setenv("AUV_CURRENT_ENV_NUMPY", "1")
+    said: list[str] = []
+    assert warmup.compile_kernels(said.append) == 0.0
+    assert said == []
