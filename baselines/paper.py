@@ -27,6 +27,7 @@ import numpy as np
 
 from auv_current_env.io import atomic_write_text
 from auv_current_env.scenarios import PAPER_TABLE_V, PAPER_TABLE_VI, make_scenario
+from auv_current_env.vehicle import R2D4Params
 from baselines.evaluate import Evaluation, evaluate, json_default, json_ready, markdown_table, plot_evaluation
 from baselines.guidance import wrap_2pi
 from baselines.optimal import pn_arrival_time, shear_analytic, solve_min_time, tracking_arrival_time
@@ -34,8 +35,10 @@ from baselines.warmup import compile_kernels
 
 __all__ = ["reproduce_paper", "PHYSICS"]
 
-U0 = 1.544
-POWER_KW = 128.5 * 1.544 / 1e3  # 0.1984 kW: the paper's energy is this times the elapsed time
+#: R2D4's design speed and the power the paper charges at fixed throttle (0.1984 kW: its energy is this times the
+#: elapsed time), both from the vehicle's parameters (Table I).
+U0 = R2D4Params().design_speed
+POWER_KW = R2D4Params().propulsive_power / 1e3
 
 #: The two vehicle models the tables are flown with.
 PHYSICS: dict[str, dict[str, Any]] = {
