@@ -935,7 +935,77 @@ class GriddedField(Field):
 
     @classmethod
     def from_netcdf(cls, path, **options) -> GriddedField:
-        """Load an ocean-model NetCDF file: see :func:`auv_current_env.ocean.field_from_netcdf`."""
+        """Load the currents of an ocean-model NetCDF file (Copernicus Marine, HYCOM, any CF file), in local metres.
+
+        Needs the ``ocean`` extra (xarray, netCDF4). The file is opened lazily: the region, time window and
+        depth are cut before any velocity is read. Every keyword is optional.
+
+        Parameters
+        ----------
+        path:
+            The NetCDF file (str or path-like). A missing or unreadable file is a ``ValueError``.
+        u_var, v_var:
+            Names of the eastward and northward velocity variables, both or neither. Default: the first pair
+            present of ``uo/vo`` (Copernicus), ``water_u/water_v`` (HYCOM), ``u/v``, ``ugos/vgos``,
+            ``eastward_velocity/northward_velocity``, else the variables whose CF ``standard_name`` is
+            ``eastward_sea_water_velocity`` / ``northward_sea_water_velocity`` (or a surface, baroclinic or
+            geostrophic variant).
+        velocity_units:
+            Unit of both velocity variables, overriding their ``units`` attributes (for a file without or with a
+            wrong attribute). Default None: each variable's own ``units``, converted to m/s. Accepted are the
+            UDUNITS spellings of a length over a time (``m s-1``, ``m/s``, ``m.s-1``, ``m s**-1``,
+            ``meter second-1``, ``cm s-1``, ``cm/s``, ``mm/s``, ``km/h``, ...) and knots (``knot``, ``knots``,
+            ``kt``); any other unit is a ``ValueError`` naming the variable and the unit. A variable without
+            ``units`` is taken as m/s, with a ``UserWarning``. Speeds above 20 m/s after conversion are a
+            ``ValueError`` (wrong units or an undeclared fill value).
+        depth:
+            Depth [m] below the surface, >= 0. Default None: the shallowest level. A depth axis with CF
+            ``positive: up`` (heights, negative below the surface) is honoured, so ``depth=10`` is 10 m down.
+        depth_method:
+            ``"nearest"`` (default): the level nearest to ``depth``; deeper than half a level spacing below the
+            deepest level is a ``ValueError``. ``"linear"``: linear interpolation between the two levels around
+            ``depth``, which must lie within the levels.
+        region:
+            ``(lon_min, lon_max, lat_min, lat_max)`` [deg east, deg north], in that order, cut before loading;
+            both ends included. Default None: the whole grid. Longitudes run eastward from ``lon_min`` to
+            ``lon_max`` in -180..180 or 0..360, whichever the file uses; ``lon_max < lon_min`` crosses the
+            antimeridian (``(179, -179, ...)``) or the 0/360 seam (``(359.9, 0.1, ...)``, same as
+            ``(-0.1, 0.1, ...)``). The grid kept is contiguous and increasing in longitude.
+        time_window:
+            ``(start, end)``, dates as ISO strings (``"2026-06-01T03:00"``) or datetimes, both ends included;
+            the slices outside are dropped before loading. It must hold at least one time of the file (else a
+            ``ValueError``). Default None: every time.
+        time_origin:
+            The date that is ``t = 0`` [s] of the field. Default None: the first time kept. Times are counted
+            in the file's calendar (``standard``, ``noleap``, ``360_day``, ... through cftime).
+        origin:
+            ``(lon0, lat0)`` [deg] of the local frame: ``x = R cos(lat0) (lon - lon0)``, ``y = R (lat - lat0)``
+            with R = 6 371 008.8 m. Default None: the centre of the region kept.
+        outside:
+            The field off the grid rectangle: ``"hold"`` (default, the edge value), ``"zero"``, ``"nan"`` or
+            ``"raise"`` (see the class doc).
+
+        Returns
+        -------
+        GriddedField
+            Velocities [m/s] on the local x, y grid [m]; times [s] if the file has more than one. Land: cells
+            that are NaN, ``_FillValue`` / ``missing_value``, outside ``valid_min`` / ``valid_max`` or equal to
+            -9999 in any time slice kept; their velocity is zero and ``field.land`` masks them (an episode that
+            enters land ends, the solver discards paths across it). Packed variables (integers with
+            ``scale_factor`` / ``add_offset``) are decoded. ``field.metadata`` records the variables and their
+            units, ``origin``, ``depth`` (the level used), ``time_origin``, ``region`` (as cut, lon_min, lon_max,
+            lat_min, lat_max) and ``projection_error_bound`` (relative distance error of the projection over
+            the domain).
+
+        Example (the sample shipped with the package)::
+
+            from importlib.resources import files
+            field = GriddedField.from_netcdf(files("auv_current_env") / "data" / "ocean_sample.nc", depth=10.0,
+                                             region=(5.0, 5.06, 43.0, 43.04))   # lon_min, lon_max, lat_min, lat_max
+
+        The same loader takes an ``xarray.Dataset`` as :meth:`from_xarray`; the conventions are detailed in
+        :mod:`auv_current_env.ocean`.
+        """
         from auv_current_env.ocean import field_from_netcdf
 
         return field_from_netcdf(path, **options)

@@ -20,12 +20,33 @@ in local metres:
   relative distance error is at most about ``|tan(lat0)| dphi + dphi^2`` (plus the 0.5 % of the spherical
   Earth itself), which :func:`projection_error_bound` returns and the field records in ``metadata``. At 43 deg N
   over +-10 km that is 0.15 %.
-* **Depth**: the level nearest to ``depth`` [m, positive down] (``depth_method="nearest"``) or linear
-  interpolation between levels (``"linear"``); the shallowest level when ``depth`` is None.
-* **Time**: seconds from ``time_origin`` (default: the first time kept); a ``time_window`` of two datetimes cuts
-  the series before loading.
+* **Velocity units**: the CF ``units`` of each velocity variable are converted to m/s (:func:`velocity_scale`:
+  ``m s-1``, ``m/s``, ``m.s-1``, ``m s**-1``, ``meter second-1``, ``cm s-1``, ``cm/s``, ``mm/s``, ``km/h``,
+  ``knots``/``kt``, ...); any other unit is a ``ValueError`` naming the variable. A variable without ``units``
+  is taken as m/s with a ``UserWarning``; ``velocity_units=`` states (or corrects) the unit of both. Speeds
+  above :data:`MAX_CURRENT_SPEED` after conversion are a ``ValueError`` (mislabelled units or a fill value).
+* **Packing and missing data**: xarray decodes packed variables (integers with ``scale_factor`` /
+  ``add_offset`` / ``_FillValue``, as Copernicus ships them) on opening; a dataset opened undecoded
+  (``mask_and_scale=False``) is decoded here. Values outside ``valid_min`` / ``valid_max`` / ``valid_range``
+  (in packed units when the attribute has the packed integer type, as CF asks, else in data units), equal to an
+  undeclared fill (-9999, -999, -99999) or to the netCDF default fill are missing, i.e. land.
+* **Depth**: in metres below the surface. A depth axis with CF ``positive: up`` (heights, negative below the
+  surface; taken as such also when ``positive`` is absent and every level is <= 0) is turned into depths
+  first. The level nearest to ``depth`` (``depth_method="nearest"``; deeper than half a level spacing below
+  the deepest level is a ``ValueError``) or linear interpolation between levels (``"linear"``, within the
+  levels); the shallowest level when ``depth`` is None.
+* **Time**: seconds from ``time_origin`` (default: the first time kept), in the file's calendar: numpy
+  datetimes, or cftime dates for the CF calendars ``noleap``/``365_day``, ``all_leap``/``366_day``,
+  ``360_day``, ``julian`` (a 360_day month is 30 days, so 30 May to 1 June is one day). A ``time_window =
+  (start, end)`` (dates or ISO strings, both ends included) cuts the series before loading and must hold at
+  least one time of the data. Undecoded numbers need CF units ``'<unit> since <date>'``; a unit without
+  ``since`` is a ``ValueError``; numbers without units are seconds.
 * **Region**: ``region = (lon_min, lon_max, lat_min, lat_max)`` [deg] is cut before loading, so a large file
-  stays cheap.
+  stays cheap. The longitudes run eastward from ``lon_min`` to ``lon_max`` and may be given in -180..180 or
+  0..360 whatever the file uses; ``lon_max < lon_min`` crosses the antimeridian (``(179, -179)``) or the 0/360
+  seam (``(359.9, 0.1)`` = ``(-0.1, 0.1)``). The columns kept are reassembled into one increasing, contiguous
+  axis (its first longitude in [-180, 180)); a file stored across the seam (350 .. 359, 0 .. 10) is made
+  contiguous the same way when no region is given. ``origin`` may also be given in either convention.
 * **Land**: cells that are NaN (how these products mark land) are land. They are set to zero velocity for the
   interpolant and recorded as a land mask (land if NaN in any time slice kept); see ``GriddedField.is_land``.
 """
@@ -34,13 +55,16 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["EARTH_RADIUS", "VARIABLE_PAIRS", "field_from_xarray", "field_from_netcdf", "lonlat_to_xy",
-           "xy_to_lonlat", "projection_error_bound", "haversine", "find_velocity_variables"]
+__all__ = ["EARTH_RADIUS", "MAX_CURRENT_SPEED", "VARIABLE_PAIRS", "field_from_xarray", "field_from_netcdf",
+           "lonlat_to_xy", "xy_to_lonlat", "projection_error_bound", "haversine", "find_velocity_variables",
+           "velocity_scale"]
 
 EARTH_RADIUS = 6_371_008.8  # m, IUGG mean radius
 
@@ -143,15 +167,287 @@ def _axis_increasing(values: np.ndarray, name: str) -> None:
                          f"cutting the region, got {values.size} value(s)")
 
 
+# ---- velocity units (UDUNITS spellings) ------------------------------------------------------------------------
+
+_LENGTH_UNITS = {"m": 1.0, "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0,
+                 "cm": 0.01, "centimeter": 0.01, "centimeters": 0.01, "centimetre": 0.01, "centimetres": 0.01,
+                 "mm": 0.001, "millimeter": 0.001, "millimeters": 0.001, "millimetre": 0.001, "millimetres": 0.001,
+                 "km": 1000.0, "kilometer": 1000.0, "kilometers": 1000.0, "kilometre": 1000.0,
+                 "kilometres": 1000.0}
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "second": 1.0, "seconds": 1.0, "min": 60.0, "minute": 60.0,
+               "minutes": 60.0, "h": 3600.0, "hr": 3600.0, "hour": 3600.0, "hours": 3600.0, "d": 86400.0,
+               "day": 86400.0, "days": 86400.0}
+_KNOT = 1852.0 / 3600.0  # m/s, the international knot (one nautical mile per hour)
+_KNOT_UNITS = ("knot", "knots", "kt", "kts", "kn", "international_knot")
+_LENGTH = "|".join(sorted(map(re.escape, _LENGTH_UNITS), key=len, reverse=True))
+_TIME = "|".join(sorted(map(re.escape, _TIME_UNITS), key=len, reverse=True))
+_SPEED_FORMS = (re.compile(rf"^(?P<l>{_LENGTH})\s*/\s*(?P<t>{_TIME})$"),              # m/s, cm / s
+                re.compile(rf"^(?P<l>{_LENGTH})\s+per\s+(?P<t>{_TIME})$"),            # meters per second
+                re.compile(rf"^(?P<l>{_LENGTH})(?:\s+|\s*\.\s*)(?P<t>{_TIME})\s*\^?\s*-\s*1$"))  # m s-1, m.s^-1
+#: Velocities faster than this [m/s] are not ocean currents (the fastest tidal races reach about 10 m/s): a file
+#: holding them is mislabelled (cm/s called m/s) or carries an undeclared fill value.
+MAX_CURRENT_SPEED = 20.0
+#: Values that products use as fill without declaring them (``_FillValue`` / ``missing_value`` absent).
+UNDECLARED_FILLS = (-9999.0, -999.0, -99999.0)
+_NETCDF_DEFAULT_FILL = 9.9e36  # the netCDF default float fill is 9.969209968386869e36
+
+
+def velocity_scale(units: str) -> float:
+    """The factor [m/s per unit] that turns a velocity in ``units`` into m/s.
+
+    Accepted (case and spacing ignored): a length (``m``, ``cm``, ``mm``, ``km`` or their names, ``meter``,
+    ``metres``, ...) over a time (``s``, ``sec``, ``second``, ``min``, ``h``, ``hr``, ``hour``, ``d``, ``day``)
+    written ``m/s``, ``m per second``, ``m s-1``, ``m.s-1``, ``m s^-1`` or ``m s**-1`` (the UDUNITS forms), and
+    the knot (``knot``, ``knots``, ``kt``, ``kts``, ``kn``: 1852 m per hour). Anything else is a ``ValueError``.
+    """
+    if not isinstance(units, str):
+        raise ValueError(f"velocity units must be a string such as 'm s-1', got {units!r}")
+    text = " ".join(units.strip().lower().replace("**", "^").replace("\u00b7", ".").replace("*", ".").split())
+    if text in _KNOT_UNITS:
+        return _KNOT
+    for form in _SPEED_FORMS:
+        match = form.match(text)
+        if match:
+            return _LENGTH_UNITS[match["l"]] / _TIME_UNITS[match["t"]]
+    raise ValueError(f"unknown velocity units {units!r}: allowed are a length over a time in UDUNITS form "
+                     "('m s-1', 'm/s', 'm.s-1', 'cm s-1', 'cm/s', 'mm/s', 'km/h', ...) or knots ('knot', 'kt')")
+
+
+def _velocity_factors(ds, names: Sequence[str], override: str | None) -> dict[str, tuple[float, str]]:
+    """(factor to m/s, unit used) of each velocity variable; a missing unit is taken as m/s, with a warning."""
+    if override is not None:
+        try:
+            return {name: (velocity_scale(override), override) for name in names}
+        except ValueError as exc:
+            raise ValueError(f"velocity_units: {exc}") from None
+    factors, unitless = {}, []
+    for name in names:
+        units = ds[name].attrs.get("units", ds[name].encoding.get("units"))
+        if units is None or (isinstance(units, str) and not units.strip()):
+            unitless.append(name)
+            factors[name] = (1.0, "m s-1")
+            continue
+        try:
+            factors[name] = (velocity_scale(units), str(units))
+        except ValueError as exc:
+            raise ValueError(f"velocity variable {name!r}: {exc}; pass velocity_units= if the attribute is "
+                             "wrong") from None
+    if unitless:
+        warnings.warn(f"velocity variable(s) {', '.join(map(repr, unitless))} have no 'units' attribute (CF "
+                      "requires one): taken as m/s; pass velocity_units='m s-1' (or the right unit) to say so",
+                      UserWarning, stacklevel=3)
+    return factors
+
+
+def _packed(da) -> tuple[float, float] | None:
+    """(scale_factor, add_offset) of a variable stored packed (integers), else None."""
+    for source in (da.encoding, da.attrs):
+        if "scale_factor" in source or "add_offset" in source:
+            return float(source.get("scale_factor", 1.0)), float(source.get("add_offset", 0.0))
+    return None
+
+
+def _masked_values(da, name: str, packing: tuple[float, float] | None) -> np.ndarray:
+    """The variable's values as float, NaN where CF says there is no data: outside ``valid_min``/``valid_max``/
+    ``valid_range``, equal to an undeclared fill (:data:`UNDECLARED_FILLS`) or the netCDF default fill."""
+    values = np.array(da.values, dtype=float)
+    low, high = da.attrs.get("valid_min"), da.attrs.get("valid_max")
+    if "valid_range" in da.attrs:
+        low, high = np.asarray(da.attrs["valid_range"], float).ravel()[:2]
+    stored = da.encoding.get("dtype")
+    for bound, side in ((low, "low"), (high, "high")):
+        if bound is None:
+            continue
+        limit = float(np.asarray(bound, float))
+        # CF states valid_* in the packed type; writers that give them as floats of a packed variable mean
+        # data units.
+        if packing is not None and np.issubdtype(np.asarray(bound).dtype, np.integer) and (
+                stored is None or np.issubdtype(np.dtype(stored), np.integer)):
+            limit = limit * packing[0] + packing[1]
+        values[(values < limit) if side == "low" else (values > limit)] = np.nan
+    values[np.isin(values, UNDECLARED_FILLS) | (np.abs(values) >= _NETCDF_DEFAULT_FILL)] = np.nan
+    return values
+
+
+# ---- depth, longitude and time axes ----------------------------------------------------------------------------
+
+def _depth_positive_down(sub, depth_name: str):
+    """``sub`` with its depth axis in metres below the surface, increasing (CF ``positive`` honoured)."""
+    levels = np.asarray(sub[depth_name].values, float)
+    positive = sub[depth_name].attrs.get("positive")
+    if positive is None:
+        # CF requires `positive` on a height axis; levels all at or above zero with one above are heights.
+        positive = "up" if levels.size and np.all(levels <= 0) and np.any(levels < 0) else "down"
+    if not isinstance(positive, str) or positive.strip().lower() not in ("up", "down"):
+        raise ValueError(f"depth coordinate {depth_name!r} has positive={positive!r}; CF allows 'up' or 'down'")
+    if positive.strip().lower() == "up":
+        sub = sub.assign_coords({depth_name: -sub[depth_name].astype(float)})
+    if levels.size > 1:
+        sub = sub.sortby(depth_name)
+    return sub
+
+
+def _select_depth(sub, depth_name: str, depth: float | None, method: str):
+    sub = _depth_positive_down(sub, depth_name)
+    levels = np.asarray(sub[depth_name].values, float)
+    if depth is None:
+        return sub.isel({depth_name: 0}), float(levels[0])
+    if isinstance(depth, bool) or not (isinstance(depth, (int, float)) and math.isfinite(depth)) or depth < 0:
+        raise ValueError(f"depth must be a finite number of metres below the surface (>= 0), got {depth!r}")
+    if method == "nearest":
+        # The deepest level stands for the layer down to half a level spacing below it (from the surface when
+        # there is one level); deeper than that the file has no data.
+        below = levels[-1] - (levels[-2] if levels.size > 1 else 0.0)
+        bottom = levels[-1] + 0.5 * below
+        if depth > bottom:
+            raise ValueError(f"depth {depth!r} m lies below the deepest level {levels[-1]:g} m (its layer ends "
+                             f"about {bottom:g} m); the levels are {', '.join(f'{d:g}' for d in levels)} m")
+        sub = sub.sel({depth_name: depth}, method="nearest")
+    elif method == "linear":
+        if not levels.min() <= depth <= levels.max():
+            raise ValueError(f"depth {depth!r} m lies outside the levels [{levels.min():g}, "
+                             f"{levels.max():g}] m; use depth_method='nearest' or a depth within them")
+        sub = sub.interp({depth_name: depth})
+    else:
+        raise ValueError(f"depth_method must be 'nearest' or 'linear', got {method!r}")
+    used = float(np.asarray(sub[depth_name].values)) if depth_name in sub.coords else float(depth)
+    return sub, used
+
+
+def _wrap180(lon: float) -> float:
+    """``lon`` [deg] shifted by a whole number of turns into [-180, 180) (unchanged when already there)."""
+    return float(lon) - 360.0 * math.floor((float(lon) + 180.0) / 360.0)
+
+
+def _cut_longitude(sub, lon_name: str, lon_min: float, lon_max: float):
+    """The columns of ``sub`` from ``lon_min`` eastward to ``lon_max`` [deg], in either convention (-180..180 or
+    0..360) whatever the file's: a region with ``lon_max < lon_min`` crosses the antimeridian or the 0/360 seam.
+    The longitudes returned are contiguous and increasing, the first in [-180, 180)."""
+    lon = np.asarray(sub[lon_name].values, float)
+    width = lon_max - lon_min if lon_max > lon_min else lon_max - lon_min + 360.0
+    if not 0.0 < width <= 360.0:
+        raise ValueError(f"region longitudes ({lon_min:g}, {lon_max:g}) span {width:g} deg eastward; allowed is "
+                         "more than 0 and at most 360 (lon_max < lon_min crosses the antimeridian / 0-360 seam)")
+    eps = 1e-9
+    east = lon - 360.0 * np.floor((lon - lon_min + eps) / 360.0)  # each longitude in [lon_min, lon_min + 360)
+    keep = np.flatnonzero(east <= lon_min + width + eps)
+    if keep.size == 0:
+        raise ValueError(f"region longitudes ({lon_min:g}, {lon_max:g}) hold no grid column; the grid has "
+                         f"{lon.size} longitude(s) from {lon.min():g} to {lon.max():g}")
+    order = keep[np.argsort(east[keep], kind="stable")]
+    values = east[order]
+    distinct = np.r_[True, np.diff(values) > 1e-7]  # a global grid may repeat its first column at +360
+    order, values = order[distinct], values[distinct]
+    values = values - 360.0 * math.floor((values[0] + 180.0) / 360.0)
+    return sub.isel({lon_name: order}).assign_coords({lon_name: (lon_name, values, sub[lon_name].attrs)})
+
+
+def _unwrap_longitude(sub, lon_name: str):
+    """A grid stored across the seam (e.g. 350 .. 359, 0 .. 10) made increasing by adding 360 where it wraps."""
+    lon = np.asarray(sub[lon_name].values, float)
+    if lon.ndim == 1 and lon.size > 1 and not np.all(np.diff(lon) > 0):
+        unwrapped = np.unwrap(lon, period=360.0)
+        if np.all(np.diff(unwrapped) > 0):
+            return sub.assign_coords({lon_name: (lon_name, unwrapped, sub[lon_name].attrs)})
+    return sub
+
+
+def _iso(value) -> str:
+    """A date-time as the ISO string cftime parses ('2026-06-01T00:00:00')."""
+    if isinstance(value, str):
+        return value.strip()
+    if hasattr(value, "isoformat"):  # datetime.datetime, cftime.datetime, pandas.Timestamp
+        return value.isoformat()
+    if isinstance(value, np.datetime64):
+        return str(np.datetime_as_string(value, unit="us"))
+    raise ValueError(f"time_origin must be a date-time (ISO string, datetime, numpy.datetime64 or cftime), "
+                     f"got {value!r}")
+
+
+def _seconds(times: np.ndarray, attrs: dict, time_name: str, time_origin: Any) -> tuple[np.ndarray, Any]:
+    """Seconds of the time values from ``time_origin`` (the first time when None), and the origin used.
+
+    ``times`` are numpy datetimes, cftime dates (any CF calendar: ``noleap``, ``360_day``, ...) or, when the
+    file was opened undecoded, numbers with CF ``units`` ``'<unit> since <date>'`` (and ``calendar``) in
+    ``attrs``; plain numbers without units are seconds.
+    """
+    if np.issubdtype(times.dtype, np.datetime64):
+        try:
+            base = times[0] if time_origin is None else np.datetime64(
+                time_origin if isinstance(time_origin, (str, np.datetime64)) else _iso(time_origin))
+        except ValueError as exc:
+            raise ValueError(f"time_origin {time_origin!r} is not a date-time: {exc}") from None
+        return np.asarray((times - base) / np.timedelta64(1, "s"), float), str(base)
+    if np.issubdtype(times.dtype, np.timedelta64):
+        raise ValueError(f"time coordinate {time_name!r} holds durations, not dates (units without 'since'): CF "
+                         "time needs units such as 'hours since 2026-06-01'")
+    if times.dtype == object and times.size and hasattr(times[0], "calendar"):  # cftime dates
+        calendar = times[0].calendar
+        if time_origin is None:
+            return np.array([(t - times[0]).total_seconds() for t in times], float), _iso(times[0])
+        import cftime
+
+        try:
+            seconds = cftime.date2num(list(times), f"seconds since {_iso(time_origin)}", calendar=calendar)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"time_origin {time_origin!r} is not a date of the {calendar!r} calendar of "
+                             f"{time_name!r}: {exc}") from None
+        return np.asarray(seconds, float), _iso(time_origin)
+    if not np.issubdtype(times.dtype, np.number):
+        raise ValueError(f"time coordinate {time_name!r} has values of type {times.dtype} (first {times[0]!r}); "
+                         "expected dates, or numbers with CF units '<unit> since <date>'")
+    units = attrs.get("units")
+    if units is None:
+        base = float(times[0]) if time_origin is None else float(time_origin)
+        return np.asarray(times, float) - base, base
+    unit, since, _ = str(units).strip().lower().partition(" since ")
+    if not since:
+        raise ValueError(f"time coordinate {time_name!r} has units {units!r} without 'since <date>': CF time "
+                         "needs units such as 'hours since 2026-06-01'")
+    if unit.strip() not in _TIME_UNITS:
+        raise ValueError(f"time coordinate {time_name!r} has units {units!r}; allowed time units are "
+                         f"{', '.join(_TIME_UNITS)}, followed by 'since <date>'")
+    calendar = str(attrs.get("calendar", "standard"))
+    try:
+        import cftime
+
+        dates = cftime.num2date(np.asarray(times, float), str(units), calendar=calendar,
+                                only_use_cftime_datetimes=True)
+    except ImportError:  # pragma: no cover - cftime comes with netCDF4
+        raise ValueError(f"time coordinate {time_name!r} is not decoded (units {units!r}, calendar "
+                         f"{calendar!r}) and cftime, which would decode it, is not installed") from None
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"time coordinate {time_name!r} has calendar {calendar!r} and units {units!r} that "
+                         f"cftime cannot decode: {exc}") from None
+    return _seconds(np.asarray(dates, dtype=object), {}, time_name, time_origin)
+
+
+def _cut_time(sub, time_name: str, time_window: Sequence[Any]):
+    if isinstance(time_window, (str, bytes)) or len(time_window) != 2:
+        raise ValueError(f"time_window must be (start, end), got {time_window!r}")
+    first, last = sub[time_name].values[0], sub[time_name].values[-1]
+    try:
+        cut = sub.sel({time_name: slice(time_window[0], time_window[1])})
+    except (TypeError, ValueError, KeyError) as exc:
+        raise ValueError(f"time_window {tuple(time_window)!r} cannot cut the time axis ({first} .. {last}): "
+                         f"{exc}") from None
+    if cut.sizes[time_name] == 0:
+        raise ValueError(f"time_window {tuple(time_window)!r} holds no time of the data, which runs from {first} "
+                         f"to {last}")
+    return cut
+
+
 def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
                       origin: Sequence[float] | None = None, depth: float | None = None,
                       depth_method: str = "nearest", region: Sequence[float] | None = None,
                       time_window: Sequence[Any] | None = None, time_origin: Any = None,
-                      outside: str = "hold"):
-    """A :class:`~auv_current_env.currents.GriddedField` from an xarray Dataset (see the module doc).
+                      outside: str = "hold", velocity_units: str | None = None):
+    """A :class:`~auv_current_env.currents.GriddedField` from an xarray Dataset ``ds``.
 
-    The returned field has ``metadata`` (dict): variable names, origin, depth used, time origin, the cut
-    region and :func:`projection_error_bound` of the domain, and ``land`` (a boolean (ny, nx) mask).
+    The keywords are those of :meth:`auv_current_env.currents.GriddedField.from_netcdf`, which states them;
+    the module doc gives the conventions (units, depth, time, region, land). The returned field has ``metadata``
+    (dict): variable names and their units as read, origin, depth used, time origin, the cut region and
+    :func:`projection_error_bound` of the domain, and ``land`` (a boolean (ny, nx) mask).
     """
     from auv_current_env.currents import GriddedField
 
@@ -163,71 +459,67 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     lat_name = _coord(ds, _LAT_NAMES, ("latitude",), "Y", "latitude")
     depth_name = _coord(ds, _DEPTH_NAMES, ("depth",), "Z", "depth", required=False)
     time_name = "time" if "time" in ds.dims else _coord(ds, ("time", "t"), ("time",), "T", "time", required=False)
+    factors = _velocity_factors(ds, (u_name, v_name), velocity_units)
     sub = ds[[u_name, v_name]]
     if sub[lat_name].size > 1 and float(sub[lat_name][0]) > float(sub[lat_name][-1]):
         sub = sub.isel({lat_name: slice(None, None, -1)})  # some products store latitude north to south
     if region is not None:
-        if len(region) != 4 or not all(np.isfinite(np.asarray(region, float))):
+        if isinstance(region, (str, bytes)) or len(region) != 4 or not all(np.isfinite(np.asarray(region, float))):
             raise ValueError(f"region must be (lon_min, lon_max, lat_min, lat_max) in degrees, got {region!r}")
         lo_min, lo_max, la_min, la_max = map(float, region)
-        if lo_min >= lo_max or la_min >= la_max:
-            raise ValueError(f"region must have lon_min < lon_max and lat_min < lat_max, got {region!r}")
-        sub = sub.sel({lon_name: slice(lo_min, lo_max), lat_name: slice(la_min, la_max)})
+        if la_min >= la_max or lo_min == lo_max:
+            raise ValueError(f"region must have lat_min < lat_max and lon_min != lon_max (lon_max < lon_min "
+                             f"crosses the antimeridian), got {region!r}")
+        sub = _cut_longitude(sub, lon_name, lo_min, lo_max)
+        sub = sub.sel({lat_name: slice(la_min, la_max)})
+    else:
+        sub = _unwrap_longitude(sub, lon_name)
     if time_window is not None:
-        if time_name is None:
+        if time_name is None or time_name not in sub.dims:
             raise ValueError("time_window given but the dataset has no time coordinate")
-        if len(time_window) != 2:
-            raise ValueError(f"time_window must be (start, end), got {time_window!r}")
-        sub = sub.sel({time_name: slice(time_window[0], time_window[1])})
+        sub = _cut_time(sub, time_name, time_window)
     depth_used = None
     if depth_name is not None and depth_name in sub[u_name].dims:
-        if depth is None:
-            sub = sub.isel({depth_name: 0})
-        else:
-            if not (isinstance(depth, (int, float)) and math.isfinite(depth)):
-                raise ValueError(f"depth must be a finite number of metres, got {depth!r}")
-            if depth_method == "nearest":
-                sub = sub.sel({depth_name: depth}, method="nearest")
-            elif depth_method == "linear":
-                levels = np.asarray(sub[depth_name].values, float)
-                if not levels.min() <= depth <= levels.max():
-                    raise ValueError(f"depth {depth!r} m lies outside the levels [{levels.min():g}, "
-                                     f"{levels.max():g}] m; use depth_method='nearest' or a depth within them")
-                sub = sub.interp({depth_name: depth})
-            else:
-                raise ValueError(f"depth_method must be 'nearest' or 'linear', got {depth_method!r}")
-        depth_used = float(np.asarray(sub[depth_name].values)) if depth_name in sub.coords else depth
+        sub, depth_used = _select_depth(sub, depth_name, depth, depth_method)
     lon = np.asarray(sub[lon_name].values, float)
     lat = np.asarray(sub[lat_name].values, float)
     _axis_increasing(lon, "longitude")
     _axis_increasing(lat, "latitude")
     if origin is None:
         origin = (0.5 * (lon[0] + lon[-1]), 0.5 * (lat[0] + lat[-1]))
-    if len(origin) != 2 or not all(np.isfinite(np.asarray(origin, float))):
+    if isinstance(origin, (str, bytes)) or len(origin) != 2 or not all(np.isfinite(np.asarray(origin, float))):
         raise ValueError(f"origin must be (lon0, lat0) in degrees, got {origin!r}")
+    lon0 = float(origin[0])
+    lon0 += 360.0 * round((0.5 * (lon[0] + lon[-1]) - lon0) / 360.0)  # in the grid's convention
+    origin = (lon0, float(origin[1]))
     x, _ = lonlat_to_xy(lon, np.full_like(lon, origin[1]), origin)
     _, y = lonlat_to_xy(np.full_like(lat, origin[0]), lat, origin)
     t = None
     dims = [lat_name, lon_name]
     time_origin_used = None
     if time_name is not None and time_name in sub[u_name].dims:
-        times = sub[time_name].values
-        if np.issubdtype(times.dtype, np.datetime64):
-            base = times[0] if time_origin is None else np.datetime64(time_origin)
-            t = (times - base) / np.timedelta64(1, "s")
-            time_origin_used = str(base)
-        else:
-            base = float(times[0]) if time_origin is None else float(time_origin)
-            t = np.asarray(times, float) - base
-            time_origin_used = base
-        t = np.asarray(t, float)
+        coord = sub[time_name]
+        t, time_origin_used = _seconds(np.asarray(coord.values).ravel(), {**coord.encoding, **coord.attrs},
+                                       time_name, time_origin)
         dims = [time_name, *dims]
     extra = [d for d in sub[u_name].dims if d not in dims]
     if extra:
         raise ValueError(f"{u_name} has dimensions {extra} besides time, depth, latitude and longitude; select "
                          "them first (e.g. ds.isel(...))")
-    u = np.asarray(sub[u_name].transpose(*dims).values, float)
-    v = np.asarray(sub[v_name].transpose(*dims).values, float)
+    components = []
+    for name in (u_name, v_name):
+        da = sub[name]
+        packing = _packed(da)
+        if any(key in da.attrs for key in ("scale_factor", "add_offset", "_FillValue", "missing_value")):
+            da = xr.decode_cf(da.to_dataset(name=name), decode_times=False, decode_coords=False)[name]
+        values = _masked_values(da.transpose(*dims), name, packing) * factors[name][0]
+        fast = np.abs(values) > MAX_CURRENT_SPEED
+        if fast.any():
+            raise ValueError(f"velocity variable {name!r} holds {np.nanmax(np.abs(values)):g} m/s (from units "
+                             f"{factors[name][1]!r}), faster than any ocean current ({MAX_CURRENT_SPEED:g} m/s): "
+                             "wrong units (pass velocity_units=) or an undeclared fill value")
+        components.append(values)
+    u, v = components
     if t is not None and t.size == 1:
         u, v, t = u[0], v[0], None
     nan = ~np.isfinite(u) | ~np.isfinite(v)
@@ -237,10 +529,12 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     u = np.where(nan, 0.0, u)
     v = np.where(nan, 0.0, v)
     field = GriddedField(x, y, u, v, t=t, outside=outside, land=land if land.any() else None)
+    lon_first = _wrap180(lon[0])
     field.metadata = {
-        "u_var": u_name, "v_var": v_name, "origin": (float(origin[0]), float(origin[1])),
+        "u_var": u_name, "v_var": v_name, "u_units": factors[u_name][1], "v_units": factors[v_name][1],
+        "origin": (_wrap180(origin[0]), float(origin[1])),
         "depth": depth_used, "time_origin": time_origin_used,
-        "region": (float(lon[0]), float(lon[-1]), float(lat[0]), float(lat[-1])),
+        "region": (lon_first, lon_first + float(lon[-1] - lon[0]), float(lat[0]), float(lat[-1])),
         "projection_error_bound": projection_error_bound(float(origin[1]), float(lat[0]), float(lat[-1]),
                                                          float(lon[-1] - lon[0])),
         "land_cells": int(land.sum()),
