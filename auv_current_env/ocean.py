@@ -282,7 +282,8 @@ def _depth_positive_down(sub, depth_name: str):
         raise ValueError(f"depth coordinate {depth_name!r} has positive={positive!r}; CF allows 'up' or 'down'")
     if positive.strip().lower() == "up":
         sub = sub.assign_coords({depth_name: -sub[depth_name].astype(float)})
-    if levels.size > 1:
+        levels = -levels
+    if levels.size > 1 and not np.all(np.diff(levels) > 0):
         sub = sub.sortby(depth_name)
     return sub
 
@@ -398,6 +399,9 @@ def _seconds(times: np.ndarray, attrs: dict, time_name: str, time_origin: Any) -
                          "expected dates, or numbers with CF units '<unit> since <date>'")
     units = attrs.get("units")
     if units is None:
+        if time_origin is not None and not (isinstance(time_origin, (int, float)) and math.isfinite(time_origin)):
+            raise ValueError(f"time coordinate {time_name!r} holds plain numbers (seconds): time_origin must be a "
+                             f"number of seconds, got {time_origin!r}")
         base = float(times[0]) if time_origin is None else float(time_origin)
         return np.asarray(times, float) - base, base
     unit, since, _ = str(units).strip().lower().partition(" since ")
@@ -422,8 +426,20 @@ def _seconds(times: np.ndarray, attrs: dict, time_name: str, time_origin: Any) -
     return _seconds(np.asarray(dates, dtype=object), {}, time_name, time_origin)
 
 
+def _degrees(values: Any, count: int, name: str, layout: str) -> list[float]:
+    """``count`` finite numbers [deg] from a sequence, or a ``ValueError`` naming ``name`` and its layout."""
+    try:
+        numbers = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        numbers = None
+    if isinstance(values, (str, bytes)) or numbers is None or numbers.shape != (count,) or not np.all(
+            np.isfinite(numbers)):
+        raise ValueError(f"{name} must be {layout} in degrees, got {values!r}")
+    return [float(n) for n in numbers]
+
+
 def _cut_time(sub, time_name: str, time_window: Sequence[Any]):
-    if isinstance(time_window, (str, bytes)) or len(time_window) != 2:
+    if isinstance(time_window, (str, bytes)) or not hasattr(time_window, "__len__") or len(time_window) != 2:
         raise ValueError(f"time_window must be (start, end), got {time_window!r}")
     first, last = sub[time_name].values[0], sub[time_name].values[-1]
     try:
@@ -464,14 +480,17 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     if sub[lat_name].size > 1 and float(sub[lat_name][0]) > float(sub[lat_name][-1]):
         sub = sub.isel({lat_name: slice(None, None, -1)})  # some products store latitude north to south
     if region is not None:
-        if isinstance(region, (str, bytes)) or len(region) != 4 or not all(np.isfinite(np.asarray(region, float))):
-            raise ValueError(f"region must be (lon_min, lon_max, lat_min, lat_max) in degrees, got {region!r}")
-        lo_min, lo_max, la_min, la_max = map(float, region)
+        lo_min, lo_max, la_min, la_max = _degrees(region, 4, "region", "(lon_min, lon_max, lat_min, lat_max)")
         if la_min >= la_max or lo_min == lo_max:
             raise ValueError(f"region must have lat_min < lat_max and lon_min != lon_max (lon_max < lon_min "
                              f"crosses the antimeridian), got {region!r}")
         sub = _cut_longitude(sub, lon_name, lo_min, lo_max)
+        lat_all = np.asarray(sub[lat_name].values, float)
         sub = sub.sel({lat_name: slice(la_min, la_max)})
+        if sub.sizes[lat_name] < 2:
+            raise ValueError(f"region latitudes ({la_min:g}, {la_max:g}) hold {sub.sizes[lat_name]} grid row(s), "
+                             f"at least 2 are needed; the grid has {lat_all.size} latitude(s) from "
+                             f"{lat_all.min():g} to {lat_all.max():g}")
     else:
         sub = _unwrap_longitude(sub, lon_name)
     if time_window is not None:
@@ -487,11 +506,9 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     _axis_increasing(lat, "latitude")
     if origin is None:
         origin = (0.5 * (lon[0] + lon[-1]), 0.5 * (lat[0] + lat[-1]))
-    if isinstance(origin, (str, bytes)) or len(origin) != 2 or not all(np.isfinite(np.asarray(origin, float))):
-        raise ValueError(f"origin must be (lon0, lat0) in degrees, got {origin!r}")
-    lon0 = float(origin[0])
+    lon0, lat0 = _degrees(origin, 2, "origin", "(lon0, lat0)")
     lon0 += 360.0 * round((0.5 * (lon[0] + lon[-1]) - lon0) / 360.0)  # in the grid's convention
-    origin = (lon0, float(origin[1]))
+    origin = (lon0, lat0)
     x, _ = lonlat_to_xy(lon, np.full_like(lon, origin[1]), origin)
     _, y = lonlat_to_xy(np.full_like(lat, origin[0]), lat, origin)
     t = None

@@ -466,6 +466,8 @@ def test_grid_stored_across_the_seam_is_made_contiguous_without_a_region():
 def test_region_outside_the_grid_names_the_grid():
     with pytest.raises(ValueError, match=r"hold no grid column; the grid has 41 longitude\(s\) from 5 to 5.06"):
         field_from_xarray(sample(), region=(10.0, 11.0, 43.0, 43.04))
+    with pytest.raises(ValueError, match=r"hold 0 grid row\(s\), at least 2 .* 41 latitude\(s\) from 43 to 43.04"):
+        field_from_xarray(sample(), region=(5.0, 5.06, 44.0, 45.0))
 
 
 @pytest.mark.parametrize(("calendar", "origin", "origin_seconds"), [
@@ -556,6 +558,30 @@ def test_depth_below_the_deepest_level_is_rejected():
         field_from_xarray(ds, depth=500.0)
     with pytest.raises(ValueError, match=r"depth must be a finite number of metres below the surface \(>= 0\)"):
         field_from_xarray(ds, depth=-10.0)
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ({"region": 5}, r"region must be \(lon_min, lon_max, lat_min, lat_max\) in degrees, got 5"),
+    ({"region": ["a", 1, 2, 3]}, r"region must be \(lon_min, lon_max, lat_min, lat_max\) in degrees"),
+    ({"region": (5.0, 5.06, 43.0, 43.04, 0.0)}, r"region must be \(lon_min, lon_max, lat_min, lat_max\)"),
+    ({"region": (5.0, 5.06, 43.0, float("nan"))}, r"region must be"),
+    ({"origin": (5.0,)}, r"origin must be \(lon0, lat0\) in degrees, got \(5.0,\)"),
+    ({"time_window": 5}, r"time_window must be \(start, end\), got 5"),
+    ({"time_window": ("soon", "later")}, r"time_window \('soon', 'later'\) cannot cut the time axis"),
+    ({"time_origin": 12}, r"time_origin must be a date-time .* got 12"),
+    ({"velocity_units": 1.0}, r"velocity_units: velocity units must be a string such as 'm s-1', got 1.0"),
+    ({"depth": True}, r"depth must be a finite number of metres"),
+])
+def test_bad_loader_options_are_value_errors_naming_the_option(options, message):
+    with pytest.raises(ValueError, match=message):
+        field_from_netcdf(SAMPLE, **options)
+
+
+def test_plain_number_times_are_seconds():
+    ds = sample().assign_coords(time=("time", 600.0 * np.arange(6)))
+    assert list(field_from_xarray(ds, time_origin=-100.0).t) == list(100.0 + 600.0 * np.arange(6))
+    with pytest.raises(ValueError, match="time_origin must be a number of seconds"):
+        field_from_xarray(ds, time_origin="2026-06-01")
 
 
 def test_time_window_outside_the_data_is_a_value_error():
