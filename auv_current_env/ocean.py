@@ -247,7 +247,7 @@ def _packed(da) -> tuple[float, float] | None:
     return None
 
 
-def _masked_values(da, name: str, packing: tuple[float, float] | None) -> np.ndarray:
+def _masked_values(da, packing: tuple[float, float] | None) -> np.ndarray:
     """The variable's values as float, NaN where CF says there is no data: outside ``valid_min``/``valid_max``/
     ``valid_range``, equal to an undeclared fill (:data:`UNDECLARED_FILLS`) or the netCDF default fill."""
     values = np.array(da.values, dtype=float)
@@ -276,7 +276,7 @@ def _depth_positive_down(sub, depth_name: str):
     levels = np.asarray(sub[depth_name].values, float)
     positive = sub[depth_name].attrs.get("positive")
     if positive is None:
-        # CF requires `positive` on a height axis; levels all at or above zero with one above are heights.
+        # CF requires `positive` on a height axis; levels that are all <= 0, one of them below, are heights.
         positive = "up" if levels.size and np.all(levels <= 0) and np.any(levels < 0) else "down"
     if not isinstance(positive, str) or positive.strip().lower() not in ("up", "down"):
         raise ValueError(f"depth coordinate {depth_name!r} has positive={positive!r}; CF allows 'up' or 'down'")
@@ -529,7 +529,7 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
         packing = _packed(da)
         if any(key in da.attrs for key in ("scale_factor", "add_offset", "_FillValue", "missing_value")):
             da = xr.decode_cf(da.to_dataset(name=name), decode_times=False, decode_coords=False)[name]
-        values = _masked_values(da.transpose(*dims), name, packing) * factors[name][0]
+        values = _masked_values(da.transpose(*dims), packing) * factors[name][0]
         fast = np.abs(values) > MAX_CURRENT_SPEED
         if fast.any():
             raise ValueError(f"velocity variable {name!r} holds {np.nanmax(np.abs(values)):g} m/s (from units "

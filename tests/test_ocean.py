@@ -395,7 +395,7 @@ def test_speeds_no_ocean_has_are_rejected_as_wrong_units():
         field_from_xarray(ds)
 
 
-@pytest.mark.parametrize("order", ["surface-first", "bottom-first"])
+@pytest.mark.parametrize("order", ["surface-first", "bottom-first", "no-attribute"])
 def test_depth_axis_positive_up_is_honoured(tmp_path, order):
     u_surface, _, lon, lat, t = reference(depth_index=0)
     u_deep, v_deep, *_ = reference(depth_index=1)
@@ -404,6 +404,8 @@ def test_depth_axis_positive_up_is_honoured(tmp_path, order):
                                       {"standard_name": "depth", "units": "m", "positive": "up"}))
     if order == "bottom-first":  # z increasing upward, as many models store it
         heights = heights.isel(depth=slice(None, None, -1))
+    if order == "no-attribute":  # negative levels are heights even when the file forgets to say so
+        del heights["depth"].attrs["positive"]
     path = write(heights, tmp_path / "heights.nc")
     ten = field_from_netcdf(path, depth=10.0, origin=ORIGIN)
     assert ten.metadata["depth"] == pytest.approx(9.573, abs=1e-5)
