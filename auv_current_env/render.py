@@ -49,7 +49,6 @@ from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
-from matplotlib.transforms import offset_copy
 from mpl_toolkits.axes_grid1 import make_axes_locatable
 
 __all__ = [
@@ -81,10 +80,16 @@ GOAL_STYLE = {"marker": "*", "markersize": 17, "markerfacecolor": "#ffd700", "ma
 # The vehicle glyph, a dart pointing along +x, in units of its length (the origin is the vehicle's position).
 VEHICLE_GLYPH = np.array([[0.6, 0.0], [-0.4, 0.34], [-0.18, 0.0], [-0.4, -0.34]])
 VEHICLE_GLYPH_FRACTION = 0.045    # glyph length / the longer side of the domain
-# The text box: (label, unit) rows, column widths in characters, font size [pt].
+# The text box: (label, unit) rows, column widths in characters, font size [pt], baseline-to-baseline distance
+# and padding (in font sizes), box fill opacity and edge grey level.
 READOUT_ROWS = (("t", " s"), ("to goal", " m"), ("heading", "°"), ("δ", "°"))
 READOUT_LABEL_CHARS, READOUT_VALUE_CHARS = 8, 8
 READOUT_FONT_SIZE = 8.5
+READOUT_LINE_SPACING = 1.25
+READOUT_PAD = 0.4
+READOUT_BOX_ALPHA = 0.92
+READOUT_EDGE_GREY = 0.5
+READOUT_FIGURES = "0123456789.+-"   # characters of the values, rasterised with the box
 # Sample times used to fix the colour scale of an unsteady field for an episode.
 UNSTEADY_COLOUR_SAMPLES = 9
 
@@ -355,6 +360,139 @@ def _vehicle_outline(x: float, y: float, heading: float, length: float) -> np.nd
     return np.column_stack([x + c * forward - s * port, y + s * forward + c * port])
 
 
+class _Readout:
+    """The frame's text box (time, distance to goal, heading, deflection), drawn from cached glyph masks.
+
+    Matplotlib lays text out and rasterises it glyph by glyph in Python: drawing the four changing values as a
+    :class:`~matplotlib.text.Text` took 3-4 ms of a 5 ms frame. Here every character is rasterised once, by
+    matplotlib itself (black on a transparent Agg canvas, pen on a whole pixel), and a frame blends the cached
+    coverage masks into the canvas's pixel buffer. The font is monospaced and the geometry is in whole pixels
+    at the canvas's ``dpi``: ``advance`` pixels per character, rows ``line`` pixels apart, ``pad`` pixels of
+    padding, a ``width`` x ``height`` pixel box (white, opacity :data:`READOUT_BOX_ALPHA`, a one-pixel grey
+    edge). Labels and units are composed once per box; only the values are blended per frame.
+    """
+
+    def __init__(self, font: FontProperties, dpi: float):
+        self.font, self.dpi = font, float(dpi)
+        self._glyphs: dict[str, tuple[np.ndarray, int, int]] = {}   # char -> (coverage, column, row offsets)
+        size = font.get_size_in_points() * self.dpi / 72.0          # font size in pixels
+        self._cell = int(math.ceil(3.0 * size)) + 4                 # scratch cell per character [px]
+        labels = "".join(label + unit for label, unit in READOUT_ROWS)
+        self._rasterise(set(labels) | set(READOUT_FIGURES) | {"0"})
+        probe = FigureCanvasAgg(Figure(dpi=self.dpi)).get_renderer()
+        width = probe.get_text_width_height_descent("0" * 10, font, ismath=False)[0] / 10.0
+        self.advance = max(1, round(width))
+        masks = [self._glyphs[c] for c in set(labels) | set(READOUT_FIGURES) if self._glyphs[c][0].size]
+        self.ascent = max(-row for _, _, row in masks)              # rows above the baseline
+        self.descent = max(row + mask.shape[0] for mask, _, row in masks)
+        self.line = max(round(READOUT_LINE_SPACING * size), self.ascent + self.descent)
+        self.pad = max(1, round(READOUT_PAD * size))
+        columns = READOUT_LABEL_CHARS + READOUT_VALUE_CHARS + max(len(unit) for _, unit in READOUT_ROWS)
+        self.width = 2 * self.pad + columns * self.advance
+        self.height = 2 * self.pad + (len(READOUT_ROWS) - 1) * self.line + self.ascent + self.descent
+        # The static block, premultiplied: colour (0..1) times opacity, and opacity.
+        opacity = np.full((self.height, self.width), READOUT_BOX_ALPHA, dtype=np.float32)
+        colour = np.full((self.height, self.width), READOUT_BOX_ALPHA, dtype=np.float32)
+        edge = np.zeros((self.height, self.width), dtype=bool)
+        edge[[0, -1], :] = edge[:, [0, -1]] = True
+        opacity[edge], colour[edge] = 1.0, READOUT_EDGE_GREY
+        for index, (label, unit) in enumerate(READOUT_ROWS):
+            self._blend_text(colour, opacity, label, 0, index)
+            self._blend_text(colour, opacity, unit, READOUT_LABEL_CHARS + READOUT_VALUE_CHARS, index)
+        self._colour, self._opacity = colour[:, :, None] * 255.0, opacity[:, :, None]
+
+    def _rasterise(self, chars) -> None:
+        """Rasterise ``chars`` not cached yet: one scratch canvas, one cell per character, pen on whole pixels."""
+        todo = sorted(set(chars) - set(self._glyphs))
+        if not todo:
+            return
+        cell = self._cell
+        figure = Figure(figsize=(cell * len(todo) / self.dpi, cell / self.dpi), dpi=self.dpi, facecolor="none")
+        canvas = FigureCanvasAgg(figure)
+        pen = cell // 3
+        for k, char in enumerate(todo):
+            figure.text((k * cell + pen) / (cell * len(todo)), pen / cell, char, fontproperties=self.font,
+                        ha="left", va="baseline", color="black")
+        canvas.draw()
+        coverage = np.asarray(canvas.buffer_rgba())[:, :, 3].astype(np.float32) / 255.0
+        baseline_row = coverage.shape[0] - pen   # first buffer row below the baseline
+        for k, char in enumerate(todo):
+            block = coverage[:, k * cell:(k + 1) * cell]
+            rows, cols = np.nonzero(block.any(axis=1))[0], np.nonzero(block.any(axis=0))[0]
+            if rows.size == 0:   # a space
+                self._glyphs[char] = (np.zeros((0, 0), np.float32), 0, 0)
+                continue
+            self._glyphs[char] = (block[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1].copy(), int(cols[0]) - pen,
+                                  int(rows[0]) - baseline_row)
+
+    def _glyph_spans(self, text: str, column: int, row: int):
+        """(coverage, row slice, column slice) of each visible character of ``text`` from character ``column``
+        of text row ``row``, in pixels of the box (clipped to it)."""
+        self._rasterise(text)
+        baseline = self.pad + self.ascent + row * self.line
+        for k, char in enumerate(text):
+            mask, dx, dy = self._glyphs[char]
+            if not mask.size:
+                continue
+            top, left = baseline + dy, self.pad + (column + k) * self.advance + dx
+            r0, c0 = max(top, 0), max(left, 0)
+            r1, c1 = min(top + mask.shape[0], self.height), min(left + mask.shape[1], self.width)
+            if r0 < r1 and c0 < c1:
+                yield mask[r0 - top:r1 - top, c0 - left:c1 - left], slice(r0, r1), slice(c0, c1)
+
+    def _blend_text(self, colour: np.ndarray, opacity: np.ndarray, text: str, column: int, row: int) -> None:
+        for mask, rows, cols in self._glyph_spans(text, column, row):
+            colour[rows, cols] *= 1.0 - mask                      # black ink over the premultiplied block
+            opacity[rows, cols] = opacity[rows, cols] * (1.0 - mask) + mask
+
+    def _value_texts(self, values: Sequence[str]) -> list[tuple[str, int]]:
+        if len(values) != len(READOUT_ROWS):
+            raise ValueError(f"values must hold {len(READOUT_ROWS)} strings (one a row), got {len(values)}")
+        end = READOUT_LABEL_CHARS + READOUT_VALUE_CHARS   # values end here (right-aligned)
+        return [(text, end - len(text)) for text in map(str, values)]
+
+    def paint(self, rgba: np.ndarray, left: int, top: int, values: Sequence[str]) -> None:
+        """Blend the box with ``values`` (one string a row) into ``rgba`` (an ``(H, W, 4)`` ``uint8`` buffer,
+        row 0 at the top) with its top-left pixel at column ``left``, row ``top``; clipped to the buffer."""
+        r0, c0 = max(top, 0), max(left, 0)
+        r1, c1 = min(top + self.height, rgba.shape[0]), min(left + self.width, rgba.shape[1])
+        if r0 >= r1 or c0 >= c1:
+            return
+        box = (slice(r0 - top, r1 - top), slice(c0 - left, c1 - left))
+        region = rgba[r0:r1, c0:c1, :3].astype(np.float32)
+        region *= 1.0 - self._opacity[box]
+        region += self._colour[box]
+        shift_r, shift_c = r0 - top, c0 - left
+        for row, (text, column) in enumerate(self._value_texts(values)):
+            for mask, rows, cols in self._glyph_spans(text, column, row):
+                target = (slice(rows.start - shift_r, rows.stop - shift_r),
+                          slice(cols.start - shift_c, cols.stop - shift_c))
+                clipped = region[target]
+                clipped *= 1.0 - mask[:clipped.shape[0], :clipped.shape[1], None]
+        rgba[r0:r1, c0:c1, :3] = np.rint(region).astype(np.uint8)
+
+    def image(self, values: Sequence[str]) -> np.ndarray:
+        """The box with ``values`` as an ``(height, width, 4)`` ``uint8`` RGBA image (straight alpha), for
+        canvases that cannot blit (the box is then an image artist of the full redraw)."""
+        colour, opacity = self._colour[:, :, 0] / 255.0, self._opacity[:, :, 0].copy()
+        for row, (text, column) in enumerate(self._value_texts(values)):
+            self._blend_text(colour, opacity, text, column, row)
+        grey = np.divide(colour, opacity, out=np.zeros_like(colour), where=opacity > 0)
+        out = np.empty((self.height, self.width, 4), dtype=np.uint8)
+        out[:, :, :3] = np.rint(255.0 * np.clip(grey, 0.0, 1.0))[:, :, None]
+        out[:, :, 3] = np.rint(255.0 * opacity)
+        return out
+
+
+def _rgb(rgba: np.ndarray) -> np.ndarray:
+    """A contiguous ``(H, W, 3)`` copy of an RGBA buffer, channel by channel (4x faster than copying the strided
+    ``rgba[:, :, :3]`` view in one go: ~0.6 against ~2.5 ms at 640 x 640)."""
+    out = np.empty(rgba.shape[:2] + (3,), dtype=np.uint8)
+    for channel in range(3):
+        out[:, :, channel] = rgba[:, :, channel]
+    return out
+
+
 class EnvRenderer:
     """Draws an :class:`~auv_current_env.env.AUVCurrentEnv`: static background once, dynamic artists per frame.
 
@@ -443,14 +581,14 @@ class EnvRenderer:
                 self._pyplot.close(self._figure)
             self._figure.clear()
         self._figure = self._canvas = self._draw_connection = None
-        self._background = self._axes = self._trail = self._vehicle = self._readout = None
+        self._background = self._axes = self._trail = self._vehicle = self._readout_image = None
 
     def _on_full_draw(self, event) -> None:
         """After any full draw (ours, or a window resize): cache the static layer, then add the dynamic one."""
         if self._trail is None or not self._blit:
             return
         self._background = self._canvas.copy_from_bbox(self._figure.bbox)
-        self._place_readout(self._readout)
+        self._place_readout()
         self._draw_dynamic()
 
     # -- background ----------------------------------------------------------------------------------------------
@@ -509,7 +647,7 @@ class EnvRenderer:
                                 facecolor=VEHICLE_COLOR, edgecolor="black", linewidth=1.0, zorder=8,
                                 animated=self._blit)
         ax.add_patch(self._vehicle)
-        self._readout = self._add_readout(ax)
+        self._add_readout(ax)
         ax.legend(handles=[*markers, self._trail], loc="lower right", fontsize=7.5, framealpha=0.85)
         self._update_dynamic(env)
         self._cache_background()
@@ -546,35 +684,35 @@ class EnvRenderer:
         if not self._blit:
             self._background = True  # nothing to cache: every frame is a full draw
 
-    def _add_readout(self, ax: Axes):
-        """The text box: labels, units and box in the static layer; returns the (dynamic) text of the values.
+    def _add_readout(self, ax: Axes) -> None:
+        """Prepare the text box (see :class:`_Readout`), at the canvas's dpi, and place it.
 
-        Drawing text costs per glyph, so each frame draws only the numbers, right-aligned into a gap left in
-        the static monospaced text.
+        Blitting canvases get it blended into the pixel buffer each frame; others get an image artist that
+        the full redraw draws.
         """
         font = FontProperties(family="DejaVu Sans Mono", size=READOUT_FONT_SIZE)
-        static = "\n".join(f"{label:<{READOUT_LABEL_CHARS}}{'':{READOUT_VALUE_CHARS}}{unit}"
-                           for label, unit in READOUT_ROWS)
-        ax.text(0.02, 0.98, static, transform=ax.transAxes, ha="left", va="top", fontproperties=font, zorder=9,
-                bbox={"boxstyle": "round,pad=0.35", "facecolor": "white", "alpha": 0.92, "edgecolor": "0.5"})
-        self._readout_font = font
-        readout = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="right", va="top", multialignment="right",
-                          fontproperties=font, zorder=10, animated=self._blit)
-        self._place_readout(readout)
-        return readout
+        dpi = float(self._figure.dpi)
+        if self._readout is None or self._readout.dpi != dpi:
+            self._readout = _Readout(font, dpi)
+        self._readout_values = ("", "", "", "")
+        self._readout_image = None
+        if not self._blit:
+            self._readout_image = self._figure.figimage(self._readout.image(self._readout_values), origin="upper",
+                                                        zorder=10)
+        self._place_readout()
 
-    def _place_readout(self, readout) -> None:
-        """Right-align the values at the end of the static text's value column, in pixels of the canvas now.
-
-        Measured with the canvas's renderer (hinted glyphs advance by whole pixels), and again after every
-        full draw, since a window may change the figure's dpi (HiDPI scaling).
-        """
-        sample = "0" * 10
-        renderer = self._canvas.get_renderer()
-        advance = renderer.get_text_width_height_descent(sample, self._readout_font, ismath=False)[0] / len(sample)
-        columns = READOUT_LABEL_CHARS + READOUT_VALUE_CHARS
-        readout.set_transform(offset_copy(self._axes.transAxes, fig=self._figure, x=columns * advance, y=0.0,
-                                          units="dots"))
+    def _place_readout(self) -> None:
+        """The box's top-left pixel: 2 % of the axes in from their top-left corner, in pixels of the canvas now
+        (again after every full draw, since a window may resize or change the figure's dpi)."""
+        dpi = float(self._figure.dpi)
+        if self._readout.dpi != dpi:
+            self._readout = _Readout(self._readout.font, dpi)
+        x, y = self._axes.transAxes.transform((0.02, 0.98))
+        height = int(round(self._figure.bbox.height))
+        self._readout_left, self._readout_top = int(round(x)), height - int(round(y))
+        if self._readout_image is not None:
+            self._readout_image.ox = self._readout_left
+            self._readout_image.oy = height - self._readout_top - self._readout.height
 
     # -- frames --------------------------------------------------------------------------------------------------
     def _update_dynamic(self, env) -> None:
@@ -585,12 +723,17 @@ class EnvRenderer:
         self._vehicle.set_xy(_vehicle_outline(x, y, heading, self._vehicle_length))
         goal = np.asarray(env.scenario.goal, dtype=float)
         distance = math.hypot(x - goal[0], y - goal[1])
-        self._readout.set_text(f"{env.time:.1f}\n{distance:.1f}\n{math.degrees(heading) % 360.0:.1f}\n"
-                               f"{math.degrees(deflection):+.1f}")
+        self._readout_values = (f"{env.time:.1f}", f"{distance:.1f}", f"{math.degrees(heading) % 360.0:.1f}",
+                                f"{math.degrees(deflection):+.1f}")
+        if self._readout_image is not None:
+            self._readout_image.set_data(self._readout.image(self._readout_values))
 
     def _draw_dynamic(self) -> None:
-        for artist in (self._trail, self._vehicle, self._readout):
+        """Draw the dynamic layer over the restored background: trail, vehicle, then the text box."""
+        for artist in (self._trail, self._vehicle):
             self._axes.draw_artist(artist)
+        self._readout.paint(np.asarray(self._canvas.buffer_rgba()), self._readout_left, self._readout_top,
+                            self._readout_values)
 
     def draw(self, env):
         """Draw the current frame of ``env``: an ``(H, W, 3)`` ``uint8`` array ("rgb_array") or None ("human")."""
@@ -604,10 +747,11 @@ class EnvRenderer:
         if self._blit:
             self._canvas.restore_region(self._background)
             self._draw_dynamic()
-        else:
-            self._canvas.draw_idle()  # a canvas without blitting (some GUI backends): full redraw
+        else:  # a canvas without blitting (some GUI backends): full redraw, the text box as an image artist
+            self._place_readout()
+            self._canvas.draw_idle()
         if self.render_mode == "rgb_array":
-            return np.array(np.asarray(self._canvas.buffer_rgba())[:, :, :3])
+            return _rgb(np.asarray(self._canvas.buffer_rgba()))
         if self._blit:
             self._canvas.blit(self._figure.bbox)
         if self._interactive:
