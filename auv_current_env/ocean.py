@@ -560,8 +560,10 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
 
 
 def field_from_netcdf(path: str | os.PathLike, **options):
-    """:func:`field_from_xarray` of a NetCDF file, opened lazily (the region and time window are cut before
-    any data is read)."""
+    """:func:`field_from_xarray` of the NetCDF file ``path``, opened lazily (the region, time window and depth
+    are cut before any velocity is read); the keywords are those :meth:`GriddedField.from_netcdf
+    <auv_current_env.currents.GriddedField.from_netcdf>` states. A missing or unreadable file is a
+    ``ValueError``."""
     xr = _require_xarray()
     path = os.fspath(path)
     if not os.path.exists(path):
