@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from auv_current_env.autopilot import PIDGains
-from auv_current_env.io import unknown_name_error
+from auv_current_env.io import unexpected_keyword_error, unknown_name_error
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import (
     ACTION_MODES,
@@ -29,7 +29,7 @@ from auv_current_env.simulation import (
 from auv_current_env.vehicle import DELTA, PSI, R2D4Params, X, Y, cruise_state
 
 __all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "step_reward",
-           "kernels_enabled"]
+           "kernels_enabled", "reject_unknown_options"]
 
 REWARD_MODES = ("time", "energy")
 RENDER_MODES = ("human", "rgb_array")
@@ -137,12 +137,20 @@ class EnvConfig:
 
     @classmethod
     def from_kwargs(cls, **kwargs) -> EnvConfig:
-        """Build from keyword arguments, rejecting unknown names with the closest valid one."""
-        names = [f.name for f in dataclasses.fields(cls)]
-        for key in kwargs:
-            if key not in names:
-                raise unknown_name_error(key, names, "AUVCurrentEnv option")
+        """Build from keyword arguments, rejecting unknown names with the closest valid one
+        (:func:`reject_unknown_options`)."""
+        reject_unknown_options(kwargs, "EnvConfig.from_kwargs()")
         return cls(**kwargs)
+
+
+def reject_unknown_options(kwargs: Mapping[str, Any], caller: str) -> None:
+    """Raise :class:`~auv_current_env.io.UnexpectedKeywordError` (a ``TypeError`` and a ``ValueError``) for the
+    first name in ``kwargs`` that is not a field of :class:`EnvConfig`, in Python's wording ("``caller`` got an
+    unexpected keyword argument 'x'") with the closest valid name."""
+    names = [f.name for f in dataclasses.fields(EnvConfig)]
+    for key in kwargs:
+        if key not in names:
+            raise unexpected_keyword_error(caller, key, names, "AUVCurrentEnv option")
 
 
 def kernels_enabled() -> bool:
@@ -252,13 +260,17 @@ class AUVCurrentEnv(gym.Env):
 
     ``info`` always carries ``elapsed_time`` [s], ``energy_kj`` [kJ], ``distance_to_goal`` [m],
     ``deflection`` [rad], ``current`` (u, v) [m/s] at the vehicle, ``position`` [m], ``heading`` [rad],
-    ``is_success`` and ``reason`` (None while running).
+    ``is_success`` and ``reason``, always a ``str``: ``""`` while running (at reset and on every step that does
+    not end the episode), else ``"goal"``, ``"left_domain"``, ``"land"`` or ``"time_limit"``: one type at every
+    step, as dataset recorders need (Minari's ``record_infos`` writes each key as one HDF5 column).
 
     ## Arguments
 
     Every field of :class:`EnvConfig`, as keyword arguments of ``gymnasium.make``, e.g.
-    ``gymnasium.make("auv_current_env/R2D4-v0", scenario="shear", action_mode="heading")``. Unknown names
-    are rejected with the closest valid one.
+    ``gymnasium.make("auv_current_env/R2D4-v0", scenario="shear", action_mode="heading")``. An unknown name
+    raises :class:`~auv_current_env.io.UnexpectedKeywordError`, a ``TypeError`` in Python's wording ("got an
+    unexpected keyword argument 'x'", which libraries that probe constructors, such as torchrl's ``GymEnv``,
+    catch) that is also a ``ValueError``, naming the closest valid one.
 
     ## Version History
 
@@ -270,7 +282,8 @@ class AUVCurrentEnv(gym.Env):
     def __init__(self, config: EnvConfig | None = None, **kwargs):
         if config is not None and kwargs:
             raise ValueError("pass either config or keyword options, not both")
-        self.config = config if config is not None else EnvConfig.from_kwargs(**kwargs)
+        reject_unknown_options(kwargs, "AUVCurrentEnv.__init__()")
+        self.config = config if config is not None else EnvConfig(**kwargs)
         cfg = self.config
         self.render_mode = cfg.render_mode
         self._factory: ScenarioFactory = get_factory(cfg.scenario)
@@ -308,6 +321,13 @@ class AUVCurrentEnv(gym.Env):
         self._action_buffer = np.zeros(1)
         self._substeps = np.zeros(1, dtype=np.int64)
         self._current = (0.0, 0.0)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # pickle and deepcopy copy the vehicle state apart from the compiled engine's row it is a view of: bind it
+        # to the copy's own engine again, or the copy's info would report a stale position after its next step.
+        self.__dict__.update(state)
+        if self._compiled:
+            self._state = self._engine.sim[0, :7]
 
     # -- helpers ------------------------------------------------------------------------------------------------
     @property
@@ -349,7 +369,7 @@ class AUVCurrentEnv(gym.Env):
         uc, vc = self.scenario.field.velocity(self._state[X], self._state[Y], self._time)
         return float(uc), float(vc)
 
-    def _info(self, reason: str | None, distance: float) -> dict[str, Any]:
+    def _info(self, reason: str, distance: float) -> dict[str, Any]:
         state = self._state
         return {
             "elapsed_time": self._time,
@@ -395,7 +415,7 @@ class AUVCurrentEnv(gym.Env):
             self._renderer.reset(self)
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(None, distance)
+        return obs, self._info("", distance)
 
     def _load_engine(self, state: np.ndarray) -> bool:
         """Hand the episode to the compiled control step if the field has a kernel (see :func:`kernels_enabled`)."""
@@ -458,7 +478,7 @@ class AUVCurrentEnv(gym.Env):
         if self._land is not None and not arrived and not left:
             on_land = bool(self._land(np.array([self._state[X]]), np.array([self._state[Y]]))[0])
             left = on_land  # a grounding costs what leaving the domain costs
-        reason = "goal" if arrived else "land" if on_land else "left_domain" if left else None
+        reason = "goal" if arrived else "land" if on_land else "left_domain" if left else ""
         terminated = arrived or left
         truncated = not terminated and self._time >= self._time_limit - 1e-9
         if truncated:

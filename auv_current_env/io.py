@@ -1,5 +1,6 @@
 """File and input helpers: atomic writes (a result, figure or model is whole on disk or not there at all),
-safe YAML reading, and the one "unknown name, did you mean" error every reader uses."""
+safe YAML reading, and the one "unknown name, did you mean" error every reader uses (with its keyword-argument
+form, :class:`UnexpectedKeywordError`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "read_yaml", "unknown_name_error"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "read_yaml", "unknown_name_error",
+           "UnexpectedKeywordError", "unexpected_keyword_error"]
 
 
 @contextlib.contextmanager
@@ -74,3 +76,21 @@ def unknown_name_error(name, valid, what: str, cutoff: float = 0.6) -> ValueErro
     close = difflib.get_close_matches(str(name), valid, n=1, cutoff=cutoff)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     return ValueError(f"unknown {what} {name!r}{hint} (valid: {', '.join(valid)})")
+
+
+class UnexpectedKeywordError(TypeError, ValueError):
+    """An unknown keyword argument of a constructor: a ``TypeError``, as Python raises for one, and a ``ValueError``,
+    as every other bad input here.
+
+    Libraries that probe a constructor catch the ``TypeError`` and read Python's wording "got an unexpected keyword
+    argument 'x'" (torchrl's ``GymEnv`` drops its ``frameskip`` that way); code written against this package's
+    "bad input is a ValueError" rule keeps working.
+    """
+
+
+def unexpected_keyword_error(caller: str, name, valid, what: str) -> UnexpectedKeywordError:
+    """:class:`UnexpectedKeywordError` for the keyword ``name`` passed to ``caller`` (e.g.
+    ``"AUVCurrentEnv.__init__()"``): Python's wording first, then :func:`unknown_name_error`'s "did you mean" and
+    the list of ``valid`` names."""
+    return UnexpectedKeywordError(f"{caller} got an unexpected keyword argument {str(name)!r}: "
+                                  f"{unknown_name_error(name, valid, what)}")

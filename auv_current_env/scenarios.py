@@ -29,6 +29,7 @@ name is accepted.
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import os
 from collections.abc import Callable, Mapping
@@ -69,7 +70,12 @@ def land_check(field_: cur.CurrentField) -> Callable[[np.ndarray, np.ndarray], n
         return None
     if len(masks) == 1:
         return masks[0]
-    return lambda x, y: np.logical_or.reduce([m(x, y) for m in masks])
+    return functools.partial(_on_any_land, tuple(masks))
+
+
+def _on_any_land(masks, x, y) -> np.ndarray:
+    # Module level (bound with functools.partial), not a closure: an env holding it must pickle.
+    return np.logical_or.reduce([m(x, y) for m in masks])
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,21 +227,23 @@ def vortex_pair_field(case: int) -> cur.SumField:
     return cur.SumField([cur.VorticalSource.paper_table_iv(1, x1, y1), cur.VorticalSource.paper_table_iv(2, x2, y2)])
 
 
-def _vortex_pair(case: int) -> Callable[[], Scenario]:
-    def build() -> Scenario:
-        (x1, y1), (x2, y2) = VORTEX_PAIR_SOURCES[case]
-        return Scenario(
-            name=f"vortex-pair-{case}",
-            field=vortex_pair_field(case),
-            start=VORTEX_PAIR_START, goal=VORTEX_PAIR_GOAL,
-            bounds=(-800.0, 800.0, -800.0, 800.0),
-            time_limit=1500.0,
-            description=(f"Seed paper Table IV/V case {case}: vortical sources No. 1 at ({x1:g}, {y1:g}) m and "
-                         f"No. 2 at ({x2:g}, {y2:g}) m (positions reconstructed; the paper does not give them)."),
-            paper={"table": "V", "case": case, **PAPER_TABLE_V[case]},
-        )
-    build.__doc__ = f"Table V case {case} (reconstructed geometry, see VORTEX_PAIR_SOURCES)."
-    return build
+def _vortex_pair(case: int) -> Scenario:
+    """Table V case ``case`` (reconstructed geometry, see VORTEX_PAIR_SOURCES).
+
+    The factories bind ``case`` with ``functools.partial``: a module-level function pickles (by reference), so an
+    env built on it can go to a spawned worker, a ``multiprocessing`` pool or joblib; a closure would not.
+    """
+    (x1, y1), (x2, y2) = VORTEX_PAIR_SOURCES[case]
+    return Scenario(
+        name=f"vortex-pair-{case}",
+        field=vortex_pair_field(case),
+        start=VORTEX_PAIR_START, goal=VORTEX_PAIR_GOAL,
+        bounds=(-800.0, 800.0, -800.0, 800.0),
+        time_limit=1500.0,
+        description=(f"Seed paper Table IV/V case {case}: vortical sources No. 1 at ({x1:g}, {y1:g}) m and "
+                     f"No. 2 at ({x2:g}, {y2:g}) m (positions reconstructed; the paper does not give them)."),
+        paper={"table": "V", "case": case, **PAPER_TABLE_V[case]},
+    )
 
 
 PAPER_TABLE_VI = {"pn_time": 977.4, "tracking_time": 1117.8, "optimal_time": 630.6,
@@ -407,11 +415,11 @@ def _ocean_sample(depth: float | None = None) -> Scenario:
 
 SCENARIOS: dict[str, ScenarioFactory] = {
     "shear": ScenarioFactory("shear", _shear, "Table II shearing current (5.1); analytic optimum 353.49 s"),
-    "vortex-pair-1": ScenarioFactory("vortex-pair-1", _vortex_pair(1),
+    "vortex-pair-1": ScenarioFactory("vortex-pair-1", functools.partial(_vortex_pair, 1),
                                      "Table V case 1: two vortical sources far apart (Fig. 9a)"),
-    "vortex-pair-2": ScenarioFactory("vortex-pair-2", _vortex_pair(2),
+    "vortex-pair-2": ScenarioFactory("vortex-pair-2", functools.partial(_vortex_pair, 2),
                                      "Table V case 2: sources closer, optimum detours (Fig. 9b)"),
-    "vortex-pair-3": ScenarioFactory("vortex-pair-3", _vortex_pair(3),
+    "vortex-pair-3": ScenarioFactory("vortex-pair-3", functools.partial(_vortex_pair, 3),
                                      "Table V case 3: sources closest, large optimal gain (Fig. 9c)"),
     "arbitrary": ScenarioFactory("arbitrary", _arbitrary, "Table VI arbitrary gridded field (Fig. 10)",
                                  options=("resolution",)),
@@ -443,7 +451,7 @@ def _unknown_name(name: str) -> ValueError:
 def get_factory(spec: str | Scenario) -> ScenarioFactory:
     """The factory behind a scenario name, a YAML path or a :class:`Scenario` (fixed ones wrap it)."""
     if isinstance(spec, Scenario):
-        return ScenarioFactory(spec.name, lambda: spec, spec.description or spec.name)
+        return ScenarioFactory(spec.name, functools.partial(_same, spec), spec.description or spec.name)
     if not isinstance(spec, str):
         raise ValueError(f"scenario must be a name, a YAML path or a Scenario, got {spec!r}")
     if spec in SCENARIOS:
@@ -452,8 +460,13 @@ def get_factory(spec: str | Scenario) -> ScenarioFactory:
         if not os.path.exists(spec):
             raise ValueError(f"scenario file {spec!r} does not exist")
         scenario = load_scenario_file(spec)
-        return ScenarioFactory(scenario.name, lambda: scenario, scenario.description or scenario.name)
+        return ScenarioFactory(scenario.name, functools.partial(_same, scenario), scenario.description or scenario.name)
     raise _unknown_name(spec)
+
+
+def _same(scenario: Scenario) -> Scenario:
+    # The build of a fixed scenario's factory, bound with functools.partial so the factory (and an env) pickles.
+    return scenario
 
 
 def make_scenario(spec: str | Scenario, rng: np.random.Generator | None = None, **options) -> Scenario:

@@ -14,11 +14,16 @@ and the same random draws (sub-env ``i`` owns its generator, seeded ``seed + i``
 sub-env's own field at its reset, kept in a padded per-env table of the field's terms). Same seeds and actions
 give the single env's trajectories bit for bit (``tests/test_vector.py``).
 
-Autoreset is Gymnasium's default, ``NEXT_STEP``: the step after a sub-env ends resets it (reward 0, not
-terminated or truncated) instead of stepping it. ``infos`` is a dict of arrays, each key with its ``_key``
-mask, as ``SyncVectorEnv`` returns them. :meth:`AUVCurrentVectorEnv.to_sb3` wraps the env as a
-stable-baselines3 ``VecEnv`` (:mod:`auv_current_env.sb3`: same-step autoreset with ``terminal_observation``,
-as SB3 expects).
+Autoreset (``autoreset_mode``, also in ``metadata["autoreset_mode"]``) is Gymnasium's default, ``NEXT_STEP``:
+the step after a sub-env ends resets it (reward 0, not terminated or truncated) instead of stepping it. With
+``autoreset_mode=AutoresetMode.SAME_STEP`` (or its value ``"SameStep"``) a sub-env that ends is reset in the
+same step, as ``SyncVectorEnv`` does it: the returned observation and info are the new episode's first ones,
+and ``infos["final_obs"]`` (an object array, None for the others) and ``infos["final_info"]`` (the ending
+step's info, each key with its ``_key`` mask) hold the ending step's, masked by ``infos["_final_obs"]`` and
+``infos["_final_info"]``. ``infos`` is a dict of arrays, each key with its ``_key`` mask, as ``SyncVectorEnv``
+returns them; ``infos["reason"]`` is an object array of ``str`` (``""`` while running).
+:meth:`AUVCurrentVectorEnv.to_sb3` wraps the env as a stable-baselines3 ``VecEnv`` (:mod:`auv_current_env.sb3`:
+same-step autoreset with ``terminal_observation``, as SB3 expects).
 
 Fields without a compiled kernel (:class:`~auv_current_env.currents.FunctionField`, user objects) run on
 the batched numpy path (:func:`auv_current_env.simulation.advance` over the envs that share a field).
@@ -33,14 +38,16 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from auv_current_env.env import AUVCurrentEnv, EnvConfig, initial_condition, kernels_enabled
+from auv_current_env.env import AUVCurrentEnv, EnvConfig, initial_condition, kernels_enabled, reject_unknown_options
 from auv_current_env.simulation import advance, initial_autopilot_state, observe, step_outcome
 
 __all__ = ["AUVCurrentVectorEnv"]
 
 # Columns of the per-env simulation array (the layout of the compiled engine's ``sim``).
 _TIME, _ELAPSED, _DIST_BEFORE, _DIST_AFTER, _CURRENT = 9, 10, 11, 12, 13
-_REASONS = np.array([None, "goal", "left_domain", "time_limit", "land"], dtype=object)
+# Reason names by code (simulation.REASON_*); "" while running, so the column holds one type (str) throughout.
+_REASONS = np.array(["", "goal", "left_domain", "time_limit", "land"], dtype=object)
+_AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 _INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "current", "position", "heading",
               "is_success", "reason")
 
@@ -119,9 +126,11 @@ class AUVCurrentVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`~auv_current_env.env.AUVCurrentEnv` stepped as one batch.
 
     Arguments: ``num_envs`` and every field of :class:`~auv_current_env.env.EnvConfig` (or ``config=``), as
-    for the single env; ``parallel=True`` runs the compiled step on all cores (numba ``prange``; the results
-    are the same bits either way). The default is one core: on a machine busy with other work (training,
-    tests) the parallel region waits for descheduled threads and was several times slower in our runs
+    for the single env; ``autoreset_mode``, ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (a
+    :class:`gymnasium.vector.AutoresetMode` or its value, as ``SyncVectorEnv`` takes it; see the module
+    docstring); ``parallel=True`` runs the compiled step on all cores (numba ``prange``; the results are the
+    same bits either way). The default is one core: on a machine busy with other work (training, tests) the
+    parallel region waits for descheduled threads and was several times slower in our runs
     (docs/benchmarks.md); on an idle multi-core machine ``parallel=True`` is the faster choice for large
     batches. Rendering is not supported (``render_mode`` must be None).
     """
@@ -129,9 +138,17 @@ class AUVCurrentVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *, parallel: bool | None = None,
-                 **kwargs):
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        mode = next((m for m in _AUTORESET_MODES if autoreset_mode in (m, m.value)), None)
+        if mode is None:
+            raise ValueError(f"autoreset_mode must be gymnasium.vector.AutoresetMode.NEXT_STEP or SAME_STEP (or "
+                             f"their values {[m.value for m in _AUTORESET_MODES]}), got {autoreset_mode!r}")
+        reject_unknown_options(kwargs, "AUVCurrentVectorEnv.__init__()")
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self._same_step = mode is AutoresetMode.SAME_STEP
         template = AUVCurrentEnv(config, **kwargs)
         self.config = template.config
         if self.config.render_mode is not None:
@@ -171,6 +188,7 @@ class AUVCurrentVectorEnv(VectorEnv):
         self._all = np.ones(n, dtype=bool)
         self._none = np.zeros(n, dtype=bool)
         self._no_land = np.zeros(n)
+        self._running = np.zeros(n, dtype=np.int64)  # reason codes of sub-envs that have not ended
         # Until the first reset every sub-env sits at the start of the template's scenario.
         self._last_obs = np.empty((n, self._obs_size), np.float32)
         self._reset_envs(np.ones(n, dtype=bool), [None] * n, None, self._last_obs, draw=False)
@@ -322,6 +340,8 @@ class AUVCurrentVectorEnv(VectorEnv):
 
     def step(self, actions):
         a = self._actions(actions)
+        if self._same_step:
+            return self._step_same_step(a)
         skip = self._autoreset if self._autoreset.any() else None
         obs, reward, terminated, truncated, reasons = self._advance(a, skip)
         if skip is not None:
@@ -329,6 +349,30 @@ class AUVCurrentVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         self._last_obs = obs
         return obs.copy(), reward, terminated, truncated, self._infos(reasons)
+
+    def _step_same_step(self, a: np.ndarray):
+        """``AutoresetMode.SAME_STEP``: step every sub-env, then reset those that ended, as ``SyncVectorEnv`` does."""
+        obs, reward, terminated, truncated, reasons = self._advance(a, None)
+        done = terminated | truncated
+        if not done.any():
+            self._last_obs = obs
+            return obs.copy(), reward, terminated, truncated, self._infos(reasons)
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(done):
+            final_obs[i] = obs[i].copy()
+        ending = self._infos(reasons)
+        final_info: dict[str, Any] = {}
+        for key in _INFO_KEYS:
+            # SyncVectorEnv's layout: the ending sub-envs' values, zeros (None for objects) elsewhere, masked.
+            value = ending[key]
+            kept = np.full(value.shape, None, dtype=object) if value.dtype == object else np.zeros_like(value)
+            kept[done] = value[done]
+            final_info[key], final_info["_" + key] = kept, done
+        self._reset_envs(done, [None] * self.num_envs, None, obs)
+        self._last_obs = obs
+        info = self._infos(self._running)
+        info.update(final_obs=final_obs, _final_obs=done, final_info=final_info, _final_info=done)
+        return obs.copy(), reward, terminated, truncated, info
 
     def _infos(self, reasons: np.ndarray) -> dict[str, Any]:
         sim = self._backend.sim.copy()  # one snapshot; the entries are views of it, not of the live state
@@ -357,4 +401,8 @@ class AUVCurrentVectorEnv(VectorEnv):
         return SB3VecEnv(self)
 
     def close_extras(self, **kwargs) -> None:
-        self._template.close()
+        # A constructor that raised (a bad option) leaves no template, and Gymnasium versions whose
+        # VectorEnv.__del__ calls close() would then raise from the garbage collector.
+        template = self.__dict__.get("_template")
+        if template is not None:
+            template.close()

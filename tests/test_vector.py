@@ -146,7 +146,7 @@ def test_vector_api_spaces_reset_mask_and_errors():
     assert venv.observation_space.shape == (4, 14) and venv.action_space.shape == (4, 1)
     obs, info = venv.reset(seed=0)
     assert obs.dtype == np.float32 and venv.observation_space.contains(obs)
-    assert info["_elapsed_time"].all() and list(info["reason"]) == [None] * 4
+    assert info["_elapsed_time"].all() and list(info["reason"]) == [""] * 4
     for _ in range(5):
         obs, *_ = venv.step(venv.action_space.sample())
     mask = np.array([True, False, False, True])
