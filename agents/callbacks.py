@@ -6,7 +6,17 @@ scenario these are held-out seeds that training never uses) through the same eva
 ``auv-eval``. It logs the summary to the console and to the SB3 logger (TensorBoard when asked), appends it to
 the run's evaluation log, and saves the best model so far.
 
-:class:`PeriodicCallback` calls a function every ``freq`` environment steps (the checkpoints).
+:class:`MinTimeEvalCallback` is the same evaluation for rl-zoo3, which builds callbacks from a class name and
+keyword arguments in the hyperparameter file::
+
+    callback:
+      agents.callbacks.MinTimeEvalCallback: {eval_freq: 10000, eval_episodes: 1}
+
+It builds its own evaluation env from the training env's id and keyword arguments and reads the training
+``VecNormalize``, so it needs nothing else from the zoo.
+
+:class:`PeriodicCallback` calls a function every ``freq`` environment steps (the checkpoints);
+:class:`TrainingStartCallback` calls one once training has started.
 """
 
 from __future__ import annotations
@@ -26,7 +36,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from auv_current_env.io import atomic_write_text
 
-__all__ = ["LivePolicy", "ReferenceEvalCallback", "PeriodicCallback", "EVAL_FIELDS", "score_of"]
+__all__ = ["LivePolicy", "ReferenceEvalCallback", "MinTimeEvalCallback", "PeriodicCallback", "TrainingStartCallback",
+           "EVAL_FIELDS", "score_of"]
 
 EVAL_FIELDS = ("timesteps", "wall_time_s", "episodes", "success_rate", "mean_time", "mean_t_ratio",
                "worst_t_ratio", "mean_energy_kj", "is_best")
@@ -82,24 +93,27 @@ class ReferenceEvalCallback(BaseCallback):
     """Evaluate every ``eval_freq`` environment steps on ``seeds``; save the best model with ``save_best``.
 
     ``make_env()`` builds the (single, unwrapped-by-VecEnv) evaluation env. ``log_path`` is the folder of
-    ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation); ``history`` holds
-    the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is called when an
-    evaluation beats every earlier one by :func:`score_of`.
+    ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation; None: no files);
+    ``history`` holds the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is
+    called when an evaluation beats every earlier one by :func:`score_of`. The SB3 logger gets the summary
+    under ``<log_prefix>/`` (``success_rate``, ``mean_t_ratio``, ...).
     """
 
     def __init__(self, make_env: Callable[[], gym.Env], seeds: Sequence[int], eval_freq: int,
-                 log_path: str | Path, save_best: Callable[[Any], None] | None = None,
+                 log_path: str | Path | None, save_best: Callable[[Any], None] | None = None,
                  normalizer=None, history: Sequence[Mapping[str, Any]] = (), wall_time_offset: float = 0.0,
-                 verbose: int = 1) -> None:
+                 verbose: int = 1, deterministic: bool = True, log_prefix: str = "eval") -> None:
         super().__init__(verbose)
-        if eval_freq < 1:
+        if isinstance(eval_freq, bool) or not isinstance(eval_freq, (int, np.integer)) or eval_freq < 1:
             raise ValueError(f"eval_freq must be a positive number of environment steps, got {eval_freq!r}")
         if not seeds:
             raise ValueError("the evaluation needs at least one seed")
         self.make_env = make_env
         self.seeds = [int(s) for s in seeds]
         self.eval_freq = int(eval_freq)
-        self.log_path = Path(log_path)
+        self.log_path = None if log_path is None else Path(log_path)
+        self.deterministic = bool(deterministic)
+        self.log_prefix = log_prefix
         self.save_best = save_best
         self.normalizer = normalizer
         self.history: list[dict[str, Any]] = [dict(r) for r in history]
@@ -143,7 +157,7 @@ class ReferenceEvalCallback(BaseCallback):
             self._env = self.make_env()
         env = self._env
         refs = self.references(env)
-        policy = LivePolicy(self.model, self.normalizer)
+        policy = LivePolicy(self.model, self.normalizer, self.deterministic)
         results = [run_episode(env, policy, seed, k, refs[seed]) for k, seed in enumerate(self.seeds)]
         summary = summarize(results)[0]
         row = {
@@ -166,7 +180,7 @@ class ReferenceEvalCallback(BaseCallback):
         self._write_log()
         for key in ("success_rate", "mean_time", "mean_t_ratio", "worst_t_ratio", "mean_energy_kj"):
             if row[key] is not None and math.isfinite(row[key]):
-                self.logger.record(f"eval/{key}", row[key])
+                self.logger.record(f"{self.log_prefix}/{key}", row[key])
         self.logger.dump(self.model.num_timesteps)
         if self.verbose:
             print(f"eval @ {row['timesteps']:>9d} steps: success {100 * row['success_rate']:5.1f} %, "
@@ -176,6 +190,9 @@ class ReferenceEvalCallback(BaseCallback):
         return row
 
     def _write_log(self) -> None:
+        if self.log_path is None:
+            return
+        self.log_path.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=list(EVAL_FIELDS))
         writer.writeheader()
@@ -212,4 +229,70 @@ class PeriodicCallback(BaseCallback):
         if self._next is not None and self.num_timesteps >= self._next:
             self._next = (self.num_timesteps // self.freq + 1) * self.freq
             self.fn(self.model)
+        return True
+
+
+class MinTimeEvalCallback(ReferenceEvalCallback):
+    """:class:`ReferenceEvalCallback` as rl-zoo3 builds it from a hyperparameter file's ``callback:`` entry.
+
+    Every ``eval_freq`` environment steps (all parallel envs counted, unlike the zoo's own ``--eval-freq``,
+    which counts calls), and once more when training ends, it flies the model on ``eval_episodes`` episodes
+    seeded ``eval_seed, eval_seed + 1, ...`` (held-out fields on a random scenario) and logs success, mean time
+    and mean / worst t / t* against the minimum-time reference: to the console, and to the SB3 logger under
+    ``min_time_eval/`` (TensorBoard with the zoo's ``--tensorboard-log``; a prefix of its own, beside the zoo's
+    ``eval/``). ``log_path``: a folder for ``evaluations.csv`` / ``evaluations.json`` (default: none).
+
+    The evaluation env is ``gymnasium.make(id, **kwargs)`` with the id and keyword arguments of the training
+    env's spec (so the env options of the file's ``env_kwargs`` apply), and observations are normalised with
+    the training ``VecNormalize`` when there is one.
+    """
+
+    def __init__(self, eval_freq: int = 10_000, eval_episodes: int = 5, eval_seed: int = 1_000_000,
+                 log_path: str | None = None, deterministic: bool = True, verbose: int = 1) -> None:
+        for name, value, low in (("eval_episodes", eval_episodes, 1), ("eval_seed", eval_seed, 0)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                allowed = "a positive integer" if low else "a non-negative integer"
+                raise ValueError(f"{name} must be {allowed}, got {value!r}")
+        super().__init__(self._make_eval_env, range(int(eval_seed), int(eval_seed) + int(eval_episodes)),
+                         eval_freq, log_path, verbose=verbose, deterministic=deterministic,
+                         log_prefix="min_time_eval")
+        self.env_id: str | None = None
+        self.env_kwargs: dict[str, Any] = {}
+        self._last_evaluated: int | None = None
+
+    def _init_callback(self) -> None:
+        [spec] = self.training_env.get_attr("spec", indices=[0])
+        if spec is None:
+            raise ValueError("MinTimeEvalCallback: the training env has no spec (it was not made by "
+                             "gymnasium.make), so its id and env options are unknown")
+        self.env_id, self.env_kwargs = spec.id, dict(spec.kwargs)
+        self.normalizer = self.model.get_vec_normalize_env()
+
+    def _make_eval_env(self) -> gym.Env:
+        import auv_current_env  # noqa: F401  (registers the ids)
+
+        return gym.make(self.env_id, **self.env_kwargs)
+
+    def evaluate(self) -> dict[str, Any]:
+        self._last_evaluated = int(self.model.num_timesteps)
+        return super().evaluate()
+
+    def _on_training_end(self) -> None:
+        # rl-zoo3 calls its first callback's on_training_end once more after training: evaluate once per step count.
+        if self._last_evaluated != int(self.model.num_timesteps):
+            self.evaluate()
+        self.close()
+
+
+class TrainingStartCallback(BaseCallback):
+    """Call ``fn()`` once, when training has started (after SB3 has set up the run and its callbacks)."""
+
+    def __init__(self, fn: Callable[[], None]) -> None:
+        super().__init__(0)
+        self.fn = fn
+
+    def _on_training_start(self) -> None:
+        self.fn()
+
+    def _on_step(self) -> bool:
         return True

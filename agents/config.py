@@ -1,35 +1,45 @@
-"""Hyperparameter files: ``agents/hyperparams/<algo>.yml``, keyed by env id with a ``default`` entry.
+"""Hyperparameter files: ``agents/hyperparams/<algo>.yml``, in rl-baselines3-zoo's (rl-zoo3's) own layout.
 
-The layout follows rl-baselines3-zoo::
+One flat entry per env id, and ``default`` for every env id without one; an entry is complete on its own (it is
+not laid over ``default``: the zoo reads one entry, and so does ``auv-train``)::
 
-    default:                       # used for every env id without its own entry
-      policy: MlpPolicy
-      normalize: true
-      learning_rate: 3.0e-4
     auv_current_env/R2D4-VortexPair3-v0:
-      env_kwargs: {action_mode: heading-los, control_period: 5.0}
+      policy: MlpPolicy
+      n_timesteps: 300000
+      n_envs: 8
+      normalize: {norm_obs: true, norm_reward: false}
+      env_kwargs: {action_mode: heading-los, control_period: 30.0}
       learning_rate: lin_3.0e-4    # linear decay to 0
-      policy_kwargs: {net_arch: [64, 64], activation_fn: tanh}
+      policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
+      callback:
+        agents.callbacks.MinTimeEvalCallback: {eval_freq: 10000, eval_episodes: 1}
 
-An env id's entry is laid over ``default`` (key by key), so it only names what differs. Files are read with
-``yaml.safe_load``; every key is checked against the algorithm's constructor and the pipeline's own keys
-(below) and every value against its type and range, so a typo fails with the closest valid name instead of
-being ignored. Strings are never evaluated: schedules (``lin_<float>``), activation functions and action
-noise are looked up by name.
+The same file trains with ``auv-train --algo ppo --env ID --hyperparams FILE`` and with
+``python -m rl_zoo3.train --algo ppo --env ID -conf FILE --gym-packages auv_current_env``, to the same
+hyperparameters. Keys: the algorithm's constructor arguments, and the zoo's own ``policy`` (``MlpPolicy``,
+required), ``n_timesteps`` (the budget unless ``--timesteps`` / ``-n`` is given), ``n_envs`` (default 1),
+``normalize`` (bool, a mapping of VecNormalize's ``norm_obs``/``norm_reward``/``clip_obs``/``clip_reward``, or
+the zoo's ``"dict(...)"`` string), ``env_kwargs`` (env options, under the ones given with ``--env-kwargs``),
+``noise_type`` / ``noise_std`` (off-policy action noise: ``normal`` or ``ornstein-uhlenbeck``) and ``callback``.
 
-Pipeline keys (not passed to the algorithm):
+``policy_kwargs`` is a mapping, or the string the zoo evaluates (``"dict(..., activation_fn=nn.Tanh)"``: the
+only way to name an activation the zoo understands). ``auv-train`` never evaluates a string: it reads that one
+with :func:`parse_python_literal`, which knows ``dict(...)``, literals and ``nn.<Activation>`` and nothing else.
+Schedules are ``lin_<float>`` (a linear decay from the value to 0), as in the zoo.
 
-``policy`` (``MlpPolicy``), ``n_timesteps`` (default budget when ``--timesteps`` is not given), ``n_envs``,
-``normalize`` (bool, or a mapping of VecNormalize's ``norm_obs``/``norm_reward``/``clip_obs``/
-``clip_reward``), ``env_kwargs`` (env options, under the ones given with ``--env-kwargs``), ``eval_freq``
-(environment steps between evaluations), ``eval_episodes``, ``eval_seed`` (seed of the first evaluation
-episode; random scenarios evaluate on seeds ``eval_seed ..`` disjoint from the training seeds),
-``checkpoint_freq`` (environment steps between checkpoints), ``keep_checkpoints`` (how many to keep),
-``save_replay_buffer`` (off-policy algorithms: keep the replay buffer in the latest checkpoint).
+``callback`` may name only :data:`EVAL_CALLBACK` (with its keyword arguments ``eval_freq``, ``eval_episodes``,
+``eval_seed``, ``log_path``, ``deterministic``, ``verbose``): in the zoo it logs success and t / t* against the
+minimum-time reference; ``auv-train`` runs the same evaluation itself and takes its ``eval_freq``,
+``eval_episodes`` and ``eval_seed`` as the defaults of ``--eval-freq``, ``--eval-episodes`` and ``--eval-seed``.
+Checkpoints are the command line's (``--save-freq``, ``--keep-checkpoints``), as in the zoo.
+
+Every key is checked against the algorithm's constructor and the keys above and every value against its type
+and range, so a typo fails with the closest valid name instead of being ignored.
 """
 
 from __future__ import annotations
 
+import ast
 import difflib
 import inspect
 import math
@@ -37,8 +47,9 @@ import os
 from collections.abc import Callable, Mapping
 from typing import Any
 
-__all__ = ["ALGOS", "HyperparameterError", "PIPELINE_DEFAULTS", "load_hyperparams", "resolve_hyperparams",
-           "validate_hyperparams", "build_algo_kwargs", "linear_schedule", "normalize_kwargs", "ACTIVATIONS"]
+__all__ = ["ALGOS", "HyperparameterError", "PIPELINE_DEFAULTS", "SAVE_FREQ_DEFAULTS", "EVAL_CALLBACK",
+           "load_hyperparams", "select_entry", "resolve_hyperparams", "validate_hyperparams", "build_algo_kwargs",
+           "linear_schedule", "normalize_kwargs", "parse_python_literal", "ACTIVATIONS"]
 
 ALGOS = ("ppo", "sac", "td3")
 
@@ -46,21 +57,33 @@ ALGOS = ("ppo", "sac", "td3")
 _RESERVED = {"self", "policy", "env", "verbose", "seed", "device", "tensorboard_log", "_init_setup_model",
              "rollout_buffer_class", "replay_buffer_class"}
 
+# The zoo's keys that auv-train reads (beside the algorithm's constructor arguments).
+ZOO_KEYS = ("policy", "n_timesteps", "n_envs", "normalize", "env_kwargs", "callback", "noise_type", "noise_std")
+# The zoo's keys that auv-train does not run.
+_ZOO_ONLY = ("env_wrapper", "vec_env_wrapper", "frame_stack", "monitor_kwargs", "replay_buffer_class")
+# Settings that were keys of this project's earlier layout, and where they went.
+_MOVED = {"eval_freq": "--eval-freq", "eval_episodes": "--eval-episodes", "eval_seed": "--eval-seed",
+          "checkpoint_freq": "--save-freq", "keep_checkpoints": "--keep-checkpoints",
+          "save_replay_buffer": "--no-replay-buffer"}
+
+EVAL_CALLBACK = "agents.callbacks.MinTimeEvalCallback"
+_EVAL_CALLBACK_KEYS = ("eval_freq", "eval_episodes", "eval_seed", "log_path", "deterministic", "verbose")
+
+# The run's evaluation and checkpoint settings when neither the command line nor the callback entry gives them.
 PIPELINE_DEFAULTS: dict[str, Any] = {
-    "policy": "MlpPolicy",
-    "n_timesteps": 100_000,
-    "n_envs": 1,
-    "normalize": False,
-    "env_kwargs": {},
     "eval_freq": 10_000,
     "eval_episodes": 5,
     "eval_seed": 1_000_000,
-    "checkpoint_freq": 10_000,
     "keep_checkpoints": 2,
     "save_replay_buffer": True,
 }
+# Environment steps between checkpoints (--save-freq) by algorithm: what the shipped files have always used.
+SAVE_FREQ_DEFAULTS = {"ppo": 50_000, "sac": 5_000, "td3": 5_000}
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
+# torch.nn class names, as the zoo's policy_kwargs strings write them (nn.Tanh), to our names.
+_ACTIVATION_CLASSES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "GELU": "gelu",
+                       "SiLU": "silu"}
 _NORMALIZE_KEYS = {"norm_obs": bool, "norm_reward": bool, "clip_obs": float, "clip_reward": float,
                    "gamma": float}
 _POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squash_output", "n_critics",
@@ -70,6 +93,10 @@ _NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 class HyperparameterError(ValueError):
     """A hyperparameter file or value that cannot be used; the message names the key and the fix."""
+
+
+class _Activation(str):
+    """An activation named in a policy_kwargs string (``nn.Tanh``), as opposed to a bare YAML string."""
 
 
 def _closest(key: str, valid) -> str:
@@ -91,7 +118,7 @@ def algo_keys(algo: str) -> set[str]:
 
 
 def valid_keys(algo: str) -> set[str]:
-    return algo_keys(algo) | set(PIPELINE_DEFAULTS)
+    return algo_keys(algo) | set(ZOO_KEYS)
 
 
 def load_hyperparams(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
@@ -112,21 +139,166 @@ def load_hyperparams(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     return {str(k): dict(v or {}) for k, v in data.items()}
 
 
+def select_entry(table: Mapping[str, Mapping[str, Any]], env_id: str,
+                 source: str = "hyperparameters") -> tuple[str, dict[str, Any]]:
+    """``(key, entry)``: the env id's own entry, else ``default`` (the zoo's rule); no layering."""
+    for key in (env_id, "default"):
+        if key in table:
+            return key, dict(table[key])
+    raise HyperparameterError(f"{source}: no entry for {env_id!r} and no 'default' entry "
+                              f"(entries: {', '.join(sorted(table)) or 'none'})")
+
+
 def resolve_hyperparams(table: Mapping[str, Mapping[str, Any]], env_id: str, algo: str,
                         source: str = "hyperparameters") -> dict[str, Any]:
-    """The validated hyperparameters of ``env_id``: pipeline defaults < ``default`` < the env id's entry."""
-    merged: dict[str, Any] = dict(PIPELINE_DEFAULTS)
-    merged["env_kwargs"] = {}
-    for key in ("default", env_id):
-        entry = table.get(key)
-        if entry:
-            validate_hyperparams(entry, algo, f"{source} [{key}]")
-            for name, value in entry.items():
-                if name == "env_kwargs":
-                    merged["env_kwargs"] = {**merged["env_kwargs"], **dict(value)}
-                else:
-                    merged[name] = value
-    return merged
+    """The validated settings of ``env_id``: its entry (or ``default``'s), in a normal form.
+
+    The result holds ``policy``, ``n_timesteps`` (None when the entry has none), ``n_envs``, ``normalize``
+    (bool or mapping), ``env_kwargs``, the run's ``eval_freq`` / ``eval_episodes`` / ``eval_seed`` (from the
+    :data:`EVAL_CALLBACK` entry, else :data:`PIPELINE_DEFAULTS`), ``checkpoint_freq``
+    (:data:`SAVE_FREQ_DEFAULTS`), ``keep_checkpoints``, ``save_replay_buffer``, then the algorithm's
+    hyperparameters with ``policy_kwargs`` as a mapping naming its activation (``"tanh"``). JSON-serialisable:
+    it is what a run's ``config.json`` records. The command line's flags override the run settings.
+    """
+    key, entry = select_entry(table, env_id, source)
+    where = f"{source} [{key}]"
+    validate_hyperparams(entry, algo, where)
+    if "policy" not in entry:
+        raise HyperparameterError(f"{where}: policy is required (rl-zoo3 passes it to the algorithm): add "
+                                  f"'policy: MlpPolicy'. Each entry is complete on its own; none is laid over "
+                                  f"'default'")
+    out: dict[str, Any] = {"policy": entry.pop("policy"), "n_timesteps": entry.pop("n_timesteps", None),
+                           "n_envs": entry.pop("n_envs", 1), "normalize": _normal_normalize(
+                               entry.pop("normalize", False), where),
+                           "env_kwargs": dict(entry.pop("env_kwargs", None) or {})}
+    settings = _callback_settings(entry.pop("callback", None), where)
+    out.update({name: settings.get(name, PIPELINE_DEFAULTS[name])
+                for name in ("eval_freq", "eval_episodes", "eval_seed")})
+    out["checkpoint_freq"] = SAVE_FREQ_DEFAULTS[algo]
+    out["keep_checkpoints"] = PIPELINE_DEFAULTS["keep_checkpoints"]
+    out["save_replay_buffer"] = PIPELINE_DEFAULTS["save_replay_buffer"]
+    for name, value in entry.items():
+        if name == "policy_kwargs":
+            value = {k: (str(v) if isinstance(v, _Activation) else v)
+                     for k, v in _normal_policy_kwargs(value, where).items()}
+        out[name] = value
+    return out
+
+
+# -- safe reading of the zoo's Python-literal strings -------------------------------------------------------------
+def parse_python_literal(text: str, where: str = "hyperparameters"):
+    """The value of a zoo hyperparameter string such as ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``.
+
+    Reads ``dict(key=value, ...)``, ``{...}``, lists, tuples, numbers (with a sign), strings, ``True`` /
+    ``False`` / ``None`` and ``nn.<Activation>`` (``th.nn.`` and ``torch.nn.`` too) for the activations of
+    :data:`ACTIVATIONS`; anything else is a :class:`HyperparameterError`. Nothing is evaluated.
+    """
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise HyperparameterError(f"{where}: {text!r} is not a Python expression: {exc.msg}") from None
+    return _literal(tree.body, text, where)
+
+
+def _literal(node, text: str, where: str):
+    def fail(part) -> HyperparameterError:
+        names = ", ".join(f"nn.{c}" for c in _ACTIVATION_CLASSES)
+        return HyperparameterError(
+            f"{where}: cannot read {ast.unparse(part)!r} in {text!r}: auv-train never evaluates code, and reads "
+            f"only dict(...), {{...}}, lists, numbers, strings, True/False/None and the activations {names}")
+
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, str, bool, type(None))):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)) \
+            and isinstance(node.operand, ast.Constant) and _is_number(node.operand.value):
+        return -node.operand.value if isinstance(node.op, ast.USub) else node.operand.value
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_literal(e, text, where) for e in node.elts]
+    if isinstance(node, ast.Dict):
+        out = {}
+        for k, v in zip(node.keys, node.values, strict=True):
+            if not (isinstance(k, ast.Constant) and isinstance(k.value, str)):
+                raise fail(k if k is not None else node)
+            out[k.value] = _literal(v, text, where)
+        return out
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" \
+            and not node.args and all(kw.arg is not None for kw in node.keywords):
+        return {kw.arg: _literal(kw.value, text, where) for kw in node.keywords}
+    if isinstance(node, ast.Attribute) and ast.unparse(node.value) in ("nn", "th.nn", "torch.nn"):
+        if node.attr in _ACTIVATION_CLASSES:
+            return _Activation(_ACTIVATION_CLASSES[node.attr])
+        raise HyperparameterError(f"{where}: unknown activation {ast.unparse(node)!r}"
+                                  f"{_closest('nn.' + node.attr, ['nn.' + c for c in _ACTIVATION_CLASSES])} "
+                                  f"(known: {', '.join('nn.' + c for c in _ACTIVATION_CLASSES)})")
+    raise fail(node)
+
+
+def _normal_policy_kwargs(value, where: str) -> dict[str, Any]:
+    """policy_kwargs as a mapping; activations only as named in the zoo's string form."""
+    if isinstance(value, str):
+        value = parse_python_literal(value, f"{where}: policy_kwargs")
+    elif isinstance(value, Mapping) and "activation_fn" in value and not isinstance(value["activation_fn"],
+                                                                                   _Activation):
+        act = value["activation_fn"]
+        cls = next((c for c, n in _ACTIVATION_CLASSES.items() if n == act), None)
+        example = f"nn.{cls}" if cls else "nn.Tanh"
+        raise HyperparameterError(
+            f"{where}: policy_kwargs.activation_fn {act!r}: rl-zoo3 cannot read an activation named in a YAML "
+            f"mapping; write policy_kwargs as the string the zoo evaluates, e.g. "
+            f"\"dict(net_arch=[64, 64], activation_fn={example})\" (activations: "
+            f"{', '.join('nn.' + c for c in _ACTIVATION_CLASSES)})")
+    if not isinstance(value, Mapping):
+        raise HyperparameterError(f"{where}: policy_kwargs must be a mapping or a \"dict(...)\" string, "
+                                  f"got {value!r}")
+    return dict(value)
+
+
+def _normal_normalize(value, where: str):
+    if isinstance(value, str) and value.strip().startswith(("dict(", "{")):   # the zoo's "dict(norm_obs=...)"
+        value = parse_python_literal(value, f"{where}: normalize")
+    return dict(value) if isinstance(value, Mapping) else value
+
+
+def _callback_settings(value, where: str) -> dict[str, Any]:
+    """The keyword arguments of the :data:`EVAL_CALLBACK` entry of ``callback`` ({} when there is none)."""
+    if value is None:
+        return {}
+    items = value if isinstance(value, list) else [value]
+    found: dict[str, Any] = {}
+    for item in items:
+        if isinstance(item, str):
+            name, kwargs = item, {}
+        elif isinstance(item, Mapping) and len(item) == 1:
+            name, kwargs = next(iter(item.items()))
+            kwargs = {} if kwargs is None else kwargs
+        else:
+            raise HyperparameterError(f"{where}: callback entries are a class name or a one-key mapping "
+                                      f"{{name: {{keyword: value}}}}, got {item!r}")
+        if name != EVAL_CALLBACK:
+            raise HyperparameterError(f"{where}: callback {name!r}: auv-train runs only {EVAL_CALLBACK!r}"
+                                      f"{_closest(name, [EVAL_CALLBACK])} (other callbacks: train with "
+                                      f"python -m rl_zoo3.train)")
+        if not isinstance(kwargs, Mapping):
+            raise HyperparameterError(f"{where}: callback {name}: keyword arguments must be a mapping, "
+                                      f"got {kwargs!r}")
+        for key, val in kwargs.items():
+            if key not in _EVAL_CALLBACK_KEYS:
+                raise HyperparameterError(f"{where}: callback {name}: unknown keyword {key!r}"
+                                          f"{_closest(key, _EVAL_CALLBACK_KEYS)} "
+                                          f"(valid: {', '.join(_EVAL_CALLBACK_KEYS)})")
+            label = f"callback {name}: {key}"
+            if key in ("eval_freq", "eval_episodes"):
+                _check(where, label, val, _is_int(val) and val > 0, "a positive integer")
+            elif key == "eval_seed":
+                _check(where, label, val, _is_int(val) and val >= 0, "a non-negative integer")
+            elif key == "log_path":
+                _check(where, label, val, val is None or isinstance(val, str), "a folder path or null")
+            elif key == "deterministic":
+                _check(where, label, val, isinstance(val, bool), "true or false")
+            else:
+                _check(where, label, val, val in (0, 1, 2) and not isinstance(val, bool), "0, 1 or 2")
+        found.update(kwargs)
+    return found
 
 
 # -- value checks ---------------------------------------------------------------------------------------------
@@ -161,19 +333,31 @@ def _check(where: str, key: str, value, ok: bool, expected: str) -> None:
 
 
 _POSITIVE_INTS = {"n_steps", "batch_size", "n_epochs", "buffer_size", "policy_delay", "target_update_interval",
-                  "n_timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "keep_checkpoints",
-                  "stats_window_size"}
-_NONNEG_INTS = {"learning_starts", "eval_seed"}
+                  "n_timesteps", "n_envs", "stats_window_size"}
+_NONNEG_INTS = {"learning_starts"}
 _UNIT_FLOATS = {"gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "tau": (0.0, 1.0)}
 _NONNEG_FLOATS = {"vf_coef", "target_policy_noise", "target_noise_clip"}
 _POSITIVE_FLOATS = {"max_grad_norm", "target_kl"}
-_BOOLS = {"normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage", "save_replay_buffer"}
+_BOOLS = {"normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage"}
 
 
 def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hyperparameters") -> None:
     """Raise :class:`HyperparameterError` for an unknown key or a value of the wrong type or range."""
     keys = valid_keys(algo)
     for key, value in entry.items():
+        if key in _MOVED:
+            flag = _MOVED[key]
+            hint = (f" or in the callback entry ({EVAL_CALLBACK}: {{{key}: ...}})"
+                    if key in _EVAL_CALLBACK_KEYS else "")
+            raise HyperparameterError(f"{where}: {key} is not a hyperparameter (rl-zoo3 layout): give "
+                                      f"{flag} on the command line{hint}")
+        if key in _ZOO_ONLY:
+            raise HyperparameterError(f"{where}: {key} is an rl-zoo3 option auv-train does not run: train with "
+                                      f"python -m rl_zoo3.train, or drop it")
+        if key == "action_noise" and value is not None:
+            raise HyperparameterError(f"{where}: action_noise: give the zoo's noise_type (normal or "
+                                      f"ornstein-uhlenbeck) and noise_std instead, e.g. noise_type: normal, "
+                                      f"noise_std: 0.1")
         if key not in keys:
             raise HyperparameterError(f"{where}: unknown hyperparameter {key!r} for {algo}{_closest(key, keys)} "
                                       f"(valid: {', '.join(sorted(keys))})")
@@ -194,9 +378,8 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
         elif key == "learning_rate":
             _check(where, key, value, _schedule_ok(value, 0.0), "a number > 0 or 'lin_<number>' (linear decay)")
         elif key in ("clip_range", "clip_range_vf"):
-            ok = (key == "clip_range_vf" and value is None) or _schedule_ok(value, 0.0)
-            _check(where, key, value, ok, "a number > 0 or 'lin_<number>'" + (" or null" if key != "clip_range"
-                                                                             else ""))
+            # rl-zoo3 turns these into schedules and rejects null: leave clip_range_vf out for "no clipping".
+            _check(where, key, value, _schedule_ok(value, 0.0), "a number > 0 or 'lin_<number>'")
         elif key == "ent_coef":
             ok = _is_number(value) and value >= 0
             if algo == "sac" and isinstance(value, str):
@@ -216,30 +399,42 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
                 and value[1] in ("step", "episode"))
             _check(where, key, value, ok, "a positive integer or [n, 'step' | 'episode']")
         elif key == "normalize":
-            if isinstance(value, Mapping):
-                for sub, val in value.items():
-                    if sub not in _NORMALIZE_KEYS:
-                        raise HyperparameterError(f"{where}: unknown normalize option {sub!r}"
-                                                  f"{_closest(sub, _NORMALIZE_KEYS)} "
-                                                  f"(valid: {', '.join(sorted(_NORMALIZE_KEYS))})")
-                    kind = _NORMALIZE_KEYS[sub]
-                    ok = isinstance(val, bool) if kind is bool else (_is_number(val) and val > 0)
-                    _check(where, f"normalize.{sub}", val, ok, "true or false" if kind is bool else "a number > 0")
-            else:
-                _check(where, key, value, isinstance(value, bool), "true, false or a mapping of VecNormalize options")
+            _validate_normalize(_normal_normalize(value, where), where)
         elif key == "env_kwargs":
-            _check(where, key, value, isinstance(value, Mapping), "a mapping of env options")
+            _check(where, key, value, value is None or isinstance(value, Mapping), "a mapping of env options")
         elif key == "policy_kwargs":
-            _validate_policy_kwargs(value, where)
-        elif key == "action_noise":
-            _validate_noise(value, where)
+            _validate_policy_kwargs(_normal_policy_kwargs(value, where), where)
+        elif key == "callback":
+            _callback_settings(value, where)
+        elif key == "noise_type":
+            if algo not in ("sac", "td3"):
+                raise HyperparameterError(f"{where}: noise_type is for the off-policy algorithms (sac, td3)")
+            _check(where, key, value, value in _NOISE_TYPES, f"one of {', '.join(_NOISE_TYPES)}")
+            if "noise_std" not in entry:
+                raise HyperparameterError(f"{where}: noise_type needs noise_std (the noise's standard deviation, "
+                                          f"in normalised action units)")
+        elif key == "noise_std":
+            _check(where, key, value, _is_number(value) and value > 0, "a number > 0")
+            if "noise_type" not in entry:
+                raise HyperparameterError(f"{where}: noise_std needs noise_type ({', '.join(_NOISE_TYPES)})")
         elif key in ("rollout_buffer_kwargs", "replay_buffer_kwargs"):
             _check(where, key, value, value is None or isinstance(value, Mapping), "a mapping or null")
 
 
-def _validate_policy_kwargs(value, where: str) -> None:
-    if not isinstance(value, Mapping):
-        raise HyperparameterError(f"{where}: policy_kwargs must be a mapping, got {value!r}")
+def _validate_normalize(value, where: str) -> None:
+    if isinstance(value, Mapping):
+        for sub, val in value.items():
+            if sub not in _NORMALIZE_KEYS:
+                raise HyperparameterError(f"{where}: unknown normalize option {sub!r}{_closest(sub, _NORMALIZE_KEYS)} "
+                                          f"(valid: {', '.join(sorted(_NORMALIZE_KEYS))})")
+            kind = _NORMALIZE_KEYS[sub]
+            ok = isinstance(val, bool) if kind is bool else (_is_number(val) and val > 0)
+            _check(where, f"normalize.{sub}", val, ok, "true or false" if kind is bool else "a number > 0")
+    else:
+        _check(where, "normalize", value, isinstance(value, bool), "true, false or a mapping of VecNormalize options")
+
+
+def _validate_policy_kwargs(value: Mapping[str, Any], where: str) -> None:
     for key, val in value.items():
         if key not in _POLICY_KWARGS:
             raise HyperparameterError(f"{where}: unknown policy_kwargs key {key!r}{_closest(key, _POLICY_KWARGS)} "
@@ -250,11 +445,11 @@ def _validate_policy_kwargs(value, where: str) -> None:
             ok = layers(val) or (isinstance(val, Mapping) and val and all(
                 k in ("pi", "vf", "qf") and layers(v) for k, v in val.items()))
             _check(where, "policy_kwargs.net_arch", val, ok,
-                   "a list of layer widths or a mapping with pi/vf/qf lists (e.g. {pi: [64, 64], vf: [64, 64]})")
+                   "a list of layer widths or a mapping with pi/vf/qf lists (e.g. dict(pi=[64, 64], vf=[64, 64]))")
         elif key == "activation_fn":
-            if val not in ACTIVATIONS:
+            if not isinstance(val, _Activation):
                 raise HyperparameterError(f"{where}: policy_kwargs.activation_fn must be one of "
-                                          f"{', '.join(ACTIVATIONS)}{_closest(str(val), ACTIVATIONS)}, got {val!r}")
+                                          f"{', '.join('nn.' + c for c in _ACTIVATION_CLASSES)}, got {val!r}")
         elif key == "log_std_init":
             _check(where, "policy_kwargs.log_std_init", val, _is_number(val), "a number")
         elif key == "n_critics":
@@ -265,23 +460,9 @@ def _validate_policy_kwargs(value, where: str) -> None:
             _check(where, f"policy_kwargs.{key}", val, isinstance(val, bool), "true or false")
 
 
-def _validate_noise(value, where: str) -> None:
-    if value is None:
-        return
-    if not isinstance(value, Mapping) or value.get("type") not in _NOISE_TYPES:
-        raise HyperparameterError(f"{where}: action_noise must be null or a mapping with type one of "
-                                  f"{', '.join(_NOISE_TYPES)} and sigma, e.g. {{type: normal, sigma: 0.1}}; "
-                                  f"got {value!r}")
-    extra = set(value) - {"type", "sigma"}
-    if extra:
-        raise HyperparameterError(f"{where}: unknown action_noise key(s) {sorted(extra)} (valid: type, sigma)")
-    sigma = value.get("sigma", 0.1)
-    _check(where, "action_noise.sigma", sigma, _is_number(sigma) and sigma > 0, "a number > 0")
-
-
 # -- building the algorithm's arguments -----------------------------------------------------------------------
 def linear_schedule(initial: float) -> Callable[[float], float]:
-    """A schedule from ``initial`` (start of training) linearly down to 0 (end)."""
+    """A schedule from ``initial`` (start of training) linearly down to 0 (end): rl-zoo3's ``lin_<x>``."""
     initial = float(initial)
 
     def schedule(progress_remaining: float) -> float:
@@ -297,7 +478,7 @@ def _schedule(value):
 
 
 def build_algo_kwargs(hp: Mapping[str, Any], algo: str, action_dim: int) -> dict[str, Any]:
-    """The constructor keyword arguments of ``algo`` from validated hyperparameters (pipeline keys dropped)."""
+    """The constructor keyword arguments of ``algo`` from resolved hyperparameters (pipeline keys dropped)."""
     import numpy as np
     import torch.nn as nn
 
@@ -305,7 +486,7 @@ def build_algo_kwargs(hp: Mapping[str, Any], algo: str, action_dim: int) -> dict
     for key, value in hp.items():
         if key not in algo_keys(algo):
             continue
-        if key in ("learning_rate", "clip_range") or (key == "clip_range_vf" and value is not None):
+        if key in ("learning_rate", "clip_range", "clip_range_vf"):
             value = _schedule(value)
         elif key == "train_freq" and isinstance(value, list):
             value = tuple(value)
@@ -317,13 +498,13 @@ def build_algo_kwargs(hp: Mapping[str, Any], algo: str, action_dim: int) -> dict
                                           "silu": nn.SiLU}[value["activation_fn"]]
             if isinstance(value.get("net_arch"), Mapping):
                 value["net_arch"] = dict(value["net_arch"])
-        elif key == "action_noise" and value is not None:
-            from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-
-            cls = NormalActionNoise if value["type"] == "normal" else OrnsteinUhlenbeckActionNoise
-            sigma = float(value.get("sigma", 0.1))
-            value = cls(mean=np.zeros(action_dim), sigma=sigma * np.ones(action_dim))
         out[key] = value
+    noise = hp.get("noise_type")
+    if noise is not None:
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        cls = NormalActionNoise if noise == "normal" else OrnsteinUhlenbeckActionNoise
+        out["action_noise"] = cls(mean=np.zeros(action_dim), sigma=float(hp["noise_std"]) * np.ones(action_dim))
     return out
 
 

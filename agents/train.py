@@ -2,11 +2,18 @@
 
 ::
 
-    auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --timesteps 200000 --seed 0 \\
-              --n-envs 2 --out runs/vp3-ppo [--hyperparams FILE] [--env-kwargs k=v ...] [--tensorboard]
+    auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --seed 0 --out runs/vp3-ppo \\
+              [-n/--n-timesteps/--timesteps N] [--n-envs N] [--hyperparams FILE] [--env-kwargs k=v ...] \\
+              [--eval-freq N] [--eval-episodes N] [--save-freq N] [--tensorboard] [--no-progress]
     auv-train --resume runs/vp3-ppo [--timesteps N]
 
-Run folder (every file written atomically; a checkpoint folder appears whole or not at all)::
+``--env`` is a registered id (also in the ``auv_current_env:ID`` form), a built-in scenario name or a YAML
+scenario file (then the generic ``auv_current_env/R2D4-v0`` with ``scenario=...``), as ``auv-eval --scenario``
+takes them (:func:`auv_current_env.ids.resolve_env`). The hyperparameter file is rl-zoo3's layout
+(:mod:`agents.config`); the evaluation and checkpoint settings are flags, as in the zoo.
+
+Run folder (every file written atomically; a checkpoint folder appears whole or not at all; nothing is written
+until training has started, so a failed start leaves nothing that blocks a retry with the same ``--out``)::
 
     RUN/config.json          algo, env id, scenario, env_kwargs, resolved hyperparameters, seed, timesteps,
                              n_envs, evaluation seeds, versions, status
@@ -39,10 +46,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+from agents.config import EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS
+
 __all__ = ["main", "build_parser", "TrainingSetupError", "latest_checkpoint", "HYPERPARAMS_DIR"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 OFF_POLICY = ("sac", "td3")
+# The flags that set a run's evaluation and checkpoint settings, and their keys in config.json.
+_RUN_FLAGS = {"eval_freq": "eval_freq", "eval_episodes": "eval_episodes", "eval_seed": "eval_seed",
+              "save_freq": "checkpoint_freq", "keep_checkpoints": "keep_checkpoints"}
 
 
 class TrainingSetupError(ValueError):
@@ -95,12 +107,25 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
 
 
-def _append_command(run: Path, argv: list[str]) -> None:
+def _append_command(run: Path, argv: list[str], fresh: bool = False) -> None:
+    """Add the command line to ``RUN/command.txt`` (``fresh``: start the file anew, for a new run)."""
     from auv_current_env.io import atomic_write_text
 
     path = run / "command.txt"
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    old = path.read_text(encoding="utf-8") if path.exists() and not fresh else ""
     atomic_write_text(path, old + shlex.join(["auv-train", *argv]) + "\n")
+
+
+def _progress_bar_available() -> bool:
+    """Whether SB3's progress bar can run (it needs tqdm and rich); if not, say so in one line."""
+    try:
+        import rich  # noqa: F401
+        import tqdm.rich  # noqa: F401  (what SB3's ProgressBarCallback imports)
+    except ImportError as exc:
+        print(f"auv-train: warning: no progress bar ({exc.name or 'tqdm or rich'} is not installed; "
+              f"pip install tqdm rich); training goes on without one", file=sys.stderr, flush=True)
+        return False
+    return True
 
 
 def latest_checkpoint(run: str | os.PathLike) -> Path | None:
@@ -113,17 +138,28 @@ def latest_checkpoint(run: str | os.PathLike) -> Path | None:
 
 
 # -- the command line -----------------------------------------------------------------------------------------
+def _int_flag(name: str):
+    """An argparse type: any integer (the zoo's convention for ``--eval-freq`` / ``--save-freq``: <= 0 is off)."""
+    def parse(text: str) -> int:
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auv-train", description="Train a stable-baselines3 agent on an auv-current-env scenario.",
-        epilog="Example: auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --timesteps 200000 "
-               "--out runs/vp3-ppo. --resume loads a checkpoint, which unpickles code: resume only run folders "
-               "you trust.")
+        epilog="Example: auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --seed 0 --out runs/vp3. "
+               "The same hyperparameter files train with python -m rl_zoo3.train (see agents/config.py). "
+               "--resume loads a checkpoint, which unpickles code: resume only run folders you trust.")
     p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
-    p.add_argument("--env", help="registered env id, e.g. auv_current_env/R2D4-VortexPair3-v0")
+    p.add_argument("--env", help="registered env id (e.g. auv_current_env/R2D4-VortexPair3-v0), built-in scenario "
+                                 "name (vortex-pair-3) or YAML scenario file, as auv-eval --scenario takes")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
                    help="env options (Python literals), laid over the hyperparameter file's env_kwargs")
-    p.add_argument("--timesteps", type=_int_at_least("--timesteps", 1),
+    p.add_argument("-n", "--n-timesteps", "--timesteps", dest="timesteps", type=_int_at_least("--timesteps", 1),
                    help="total environment steps of the run (default: the file's n_timesteps)")
     p.add_argument("--seed", type=_int_at_least("--seed", 0), default=0, help="seed (default: %(default)s)")
     p.add_argument("--n-envs", type=_int_at_least("--n-envs", 1), help="parallel envs (default: the file's n_envs)")
@@ -132,10 +168,28 @@ def build_parser() -> argparse.ArgumentParser:
                         "(auv_current_env.vector) when available, else subprocesses when --n-envs > 1 "
                         "(default: %(default)s)")
     p.add_argument("--hyperparams", help="hyperparameter YAML (default: agents/hyperparams/<algo>.yml)")
+    p.add_argument("--eval-freq", type=_int_flag("--eval-freq"),
+                   help="environment steps between evaluations against the minimum-time reference; <= 0: none "
+                        f"(default: the file's {EVAL_CALLBACK} eval_freq, else {PIPELINE_DEFAULTS['eval_freq']})")
+    p.add_argument("--eval-episodes", type=_int_at_least("--eval-episodes", 1),
+                   help="episodes per evaluation (default: the callback entry's eval_episodes, else "
+                        f"{PIPELINE_DEFAULTS['eval_episodes']})")
+    p.add_argument("--eval-seed", type=_int_at_least("--eval-seed", 0),
+                   help="seed of the first evaluation episode (default: the callback entry's eval_seed, else "
+                        f"{PIPELINE_DEFAULTS['eval_seed']})")
+    p.add_argument("--save-freq", type=_int_flag("--save-freq"),
+                   help="environment steps between checkpoints; <= 0: only at the end and on Ctrl-C (default: "
+                        + ", ".join(f"{v} for {k}" for k, v in SAVE_FREQ_DEFAULTS.items()) + ")")
+    p.add_argument("--keep-checkpoints", type=_int_at_least("--keep-checkpoints", 1),
+                   help=f"checkpoints kept (default: {PIPELINE_DEFAULTS['keep_checkpoints']})")
+    p.add_argument("--no-replay-buffer", action="store_true",
+                   help="off-policy algorithms: do not keep the replay buffer in the checkpoints (a resumed run "
+                        "then starts with an empty one)")
     p.add_argument("--out", help="the run folder to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its newest checkpoint")
     p.add_argument("--tensorboard", action="store_true", help="log to RUN/tb for TensorBoard")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (without tqdm and rich installed there is none, with a warning)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity (default: 0)")
     return p
 
@@ -152,22 +206,26 @@ def main(argv: list[str] | None = None) -> int:
 
 
 # -- setup ----------------------------------------------------------------------------------------------------
-def _check_env_id(env_id: str) -> None:
-    import difflib
+def _resolve_env(spec: str) -> tuple[str, dict[str, Any]]:
+    """``(env_id, kwargs)`` for ``--env``: a registered id as is, a scenario name or YAML file on the generic id
+    (``kwargs`` then holds ``scenario``; a registered id's own kwargs are left to ``gymnasium.make``)."""
+    from auv_current_env.ids import resolve_env
 
-    import gymnasium as gym
+    try:
+        env_id, kwargs = resolve_env(spec)
+    except ValueError as exc:
+        raise TrainingSetupError(f"--env: {exc}") from exc
+    return env_id, (dict(kwargs) if env_id == _generic_id() else {})
 
-    import auv_current_env  # noqa: F401  (registers the ids)
 
-    if env_id not in gym.registry:
-        ours = [k for k in gym.registry if k.startswith("auv_current_env/")]
-        close = difflib.get_close_matches(env_id, ours, n=1, cutoff=0.4)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise TrainingSetupError(f"--env: unknown env id {env_id!r}{hint} (registered: {', '.join(sorted(ours))})")
+def _failed_start(run: Path) -> bool:
+    """A run folder that an interrupted start left: a config.json but no checkpoint and no model."""
+    return ((run / "config.json").exists() and latest_checkpoint(run) is None
+            and not (run / "best_model.zip").exists() and not (run / "final" / "final_model.zip").exists())
 
 
 def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
-    """Validate the command line into a resolved setup (raises :class:`TrainingSetupError`)."""
+    """Validate the command line into a resolved setup (raises :class:`TrainingSetupError`). Writes nothing."""
     from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams
     from baselines.cli import parse_env_kwargs
 
@@ -177,18 +235,21 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         if not cfg_path.exists():
             raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
         config = json.loads(cfg_path.read_text(encoding="utf-8"))
-        for flag, key in (("algo", "algo"), ("env", "env_id")):
-            given = getattr(args, flag)
-            if given is not None and given != config[key]:
-                raise TrainingSetupError(f"--{flag} {given!r} differs from the run's {config[key]!r}; "
-                                         f"a resumed run keeps its configuration")
-        for flag in ("hyperparams", "env_kwargs", "n_envs", "out"):
-            if getattr(args, flag):
+        if args.algo is not None and args.algo != config["algo"]:
+            raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {config['algo']!r}; "
+                                     f"a resumed run keeps its configuration")
+        if args.env is not None and _resolve_env(args.env)[0] != config["env_id"]:
+            raise TrainingSetupError(f"--env {args.env!r} differs from the run's {config['env_id']!r}; "
+                                     f"a resumed run keeps its configuration")
+        for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer"):
+            if getattr(args, flag) not in (None, False, []):
                 raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
                                          f"(the run keeps its configuration; start a new run instead)")
         checkpoint = latest_checkpoint(run)
         if checkpoint is None:
-            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from")
+            hint = ("; it stopped before its first checkpoint: start it again with the same command and --out "
+                    "(a folder without a checkpoint or model is started afresh)" if _failed_start(run) else "")
+            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from{hint}")
         if args.timesteps:
             config["timesteps"] = args.timesteps
         return {"run": run, "config": config, "checkpoint": checkpoint, "args": args, "argv": argv}
@@ -196,24 +257,35 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     for flag in ("algo", "env", "out"):
         if not getattr(args, flag):
             raise TrainingSetupError(f"--{flag} is required (unless --resume RUN)")
-    _check_env_id(args.env)
+    env_id, env_from_spec = _resolve_env(args.env)
     try:
         env_kwargs_cli = parse_env_kwargs(args.env_kwargs)
     except ValueError as exc:
         raise TrainingSetupError(str(exc)) from exc
+    if env_from_spec and "scenario" in env_kwargs_cli:
+        raise TrainingSetupError(f"--env {args.env} names the scenario; do not pass scenario=... in --env-kwargs "
+                                 f"as well")
     hp_file = Path(args.hyperparams) if args.hyperparams else HYPERPARAMS_DIR / f"{args.algo}.yml"
     try:
         table = load_hyperparams(hp_file)
-        hp = resolve_hyperparams(table, args.env, args.algo, source=str(hp_file))
+        hp = resolve_hyperparams(table, env_id, args.algo, source=str(hp_file))
     except HyperparameterError as exc:
         raise TrainingSetupError(str(exc)) from exc
     env_kwargs = {**hp.pop("env_kwargs"), **env_kwargs_cli}
-    if "scenario" in env_kwargs and args.env != _generic_id():
+    if "scenario" in env_kwargs and env_id != _generic_id():
         raise TrainingSetupError(f"--env {args.env} fixes its scenario; pass scenario=... only with "
-                                 f"--env {_generic_id()}")
+                                 f"--env {_generic_id()} (or give the scenario as --env)")
+    env_kwargs.update(env_from_spec)
+    for flag, key in _RUN_FLAGS.items():
+        if getattr(args, flag) is not None:
+            hp[key] = getattr(args, flag)
+    if args.no_replay_buffer:
+        hp["save_replay_buffer"] = False
     n_envs = args.n_envs or hp["n_envs"]
     hp["n_envs"] = n_envs
     timesteps = args.timesteps or hp["n_timesteps"]
+    if timesteps is None:
+        raise TrainingSetupError(f"--timesteps: {hp_file} gives no n_timesteps for {env_id}; pass -n/--timesteps")
     # Build one env now so a bad env option fails here, with the env's own message.
     import gymnasium as gym
 
@@ -221,7 +293,7 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     from baselines.evaluate import field_fingerprint
 
     try:
-        probe = gym.make(args.env, **env_kwargs)
+        probe = gym.make(env_id, **env_kwargs)
         scenario_spec = probe.unwrapped.config.scenario
         scenario = probe.unwrapped.scenario.name if not isinstance(scenario_spec, str) else scenario_spec
         randomized = bool(get_factory(scenario_spec).randomized)
@@ -233,15 +305,16 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     # ModelPolicy lays env_kwargs over the scenario it is evaluated on: the scenario is kept apart.
     env_kwargs.pop("scenario", None)
     run = Path(args.out)
-    if (run / "config.json").exists():
+    if (run / "config.json").exists() and not _failed_start(run):
         raise TrainingSetupError(f"--out: {str(run)!r} already holds a run; pick a new folder or --resume it")
-    eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"]))
-    if randomized and hp["eval_seed"] < args.seed + 1000 * n_envs:
+    evaluating = hp["eval_freq"] > 0
+    eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"])) if evaluating else []
+    if evaluating and randomized and hp["eval_seed"] < args.seed + 1000 * n_envs:
         raise TrainingSetupError(
-            f"eval_seed ({hp['eval_seed']}) must be >= seed + 1000 * n_envs ({args.seed + 1000 * n_envs}) so the "
-            f"evaluation fields of a random scenario stay disjoint from the training ones")
+            f"--eval-seed ({hp['eval_seed']}) must be >= seed + 1000 * n_envs ({args.seed + 1000 * n_envs}) so "
+            f"the evaluation fields of a random scenario stay disjoint from the training ones")
     config = {
-        "algo": args.algo, "env_id": args.env, "scenario": scenario, "env_kwargs": env_kwargs,
+        "algo": args.algo, "env_id": env_id, "scenario": scenario, "env_kwargs": env_kwargs,
         "hyperparameters": hp, "hyperparams_file": str(hp_file), "seed": args.seed, "timesteps": timesteps,
         "n_envs": n_envs, "randomized_scenario": randomized, "scenario_fingerprint": fingerprint,
         "eval_seeds": eval_seeds,
@@ -415,15 +488,13 @@ def run(setup: dict[str, Any]) -> int:
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.callbacks import PeriodicCallback, ReferenceEvalCallback
+    from agents.callbacks import PeriodicCallback, ReferenceEvalCallback, TrainingStartCallback
     from agents.config import build_algo_kwargs, normalize_kwargs
 
     args, config, run_dir, checkpoint = setup["args"], setup["config"], setup["run"], setup["checkpoint"]
     hp = config["hyperparameters"]
     algo_cls = getattr(sb3, config["algo"].upper())
-    run_dir.mkdir(parents=True, exist_ok=True)
     folder = RunFolder(run_dir, config)
-    _append_command(run_dir, setup["argv"])
 
     state: dict[str, Any] = {"resumes": 0, "wall_time_s": 0.0}
     history: list[dict[str, Any]] = []
@@ -461,15 +532,23 @@ def run(setup: dict[str, Any]) -> int:
         if (checkpoint / "replay_buffer.pkl").exists():
             model.load_replay_buffer(str(checkpoint / "replay_buffer.pkl"))
         print(f"resuming {run_dir} from {checkpoint.name} ({model.num_timesteps} steps)", flush=True)
-    config["status"] = "training"
-    folder.write_config()
+
+    def started() -> None:
+        # The run folder is written only now, so a failed start (a missing progress-bar package, a bad
+        # hyperparameter) leaves nothing that blocks a retry with the same --out.
+        run_dir.mkdir(parents=True, exist_ok=True)
+        _append_command(run_dir, setup["argv"], fresh=checkpoint is None)
+        config["status"] = "training"
+        folder.write_config()
 
     def make_eval_env():
         return gym.make(config["env_id"], **_make_kwargs(config))
 
-    eval_cb = ReferenceEvalCallback(make_eval_env, config["eval_seeds"], hp["eval_freq"], run_dir,
-                                    save_best=folder.save_best, normalizer=folder.vecnorm, history=history,
-                                    wall_time_offset=float(state.get("wall_time_s", 0.0)), verbose=1)
+    eval_cb = None
+    if hp["eval_freq"] > 0:
+        eval_cb = ReferenceEvalCallback(make_eval_env, config["eval_seeds"], hp["eval_freq"], run_dir,
+                                        save_best=folder.save_best, normalizer=folder.vecnorm, history=history,
+                                        wall_time_offset=float(state.get("wall_time_s", 0.0)), verbose=1)
     t_start = time.monotonic()
 
     def checkpoint_now(model_) -> Path:
@@ -479,12 +558,17 @@ def run(setup: dict[str, Any]) -> int:
         with _signals_deferred():
             return folder.save_checkpoint(model_, {"resumes": state["resumes"], "wall_time_s": round(wall, 1)})
 
-    callbacks = CallbackList([PeriodicCallback(hp["checkpoint_freq"], checkpoint_now), eval_cb])
+    callbacks = [TrainingStartCallback(started)]
+    if hp["checkpoint_freq"] > 0:
+        callbacks.append(PeriodicCallback(hp["checkpoint_freq"], checkpoint_now))
+    if eval_cb is not None:
+        callbacks.append(eval_cb)
     remaining = int(config["timesteps"]) - int(model.num_timesteps)
     if remaining <= 0:
         print(f"{run_dir}: already at {model.num_timesteps} of {config['timesteps']} steps; nothing to do")
         venv.close()
         return 0
+    progress = not args.no_progress and _progress_bar_available()
 
     def on_term(signum, frame):
         raise _Terminated()
@@ -492,8 +576,8 @@ def run(setup: dict[str, Any]) -> int:
     previous = signal.signal(signal.SIGTERM, on_term)
     status = 0
     try:
-        model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=checkpoint is None,
-                    progress_bar=not args.no_progress, tb_log_name="tb")
+        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
+                    reset_num_timesteps=checkpoint is None, progress_bar=progress, tb_log_name="tb")
     except KeyboardInterrupt as exc:
         # Ignore a second signal while the checkpoint is written.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -507,7 +591,8 @@ def run(setup: dict[str, Any]) -> int:
     else:
         checkpoint_now(model)
         folder.save_final(model)
-        eval_cb.evaluate()
+        if eval_cb is not None:
+            eval_cb.evaluate()
         if not (run_dir / "best_model.zip").exists():
             folder.save_best(model)
         wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
@@ -519,7 +604,8 @@ def run(setup: dict[str, Any]) -> int:
               flush=True)
     finally:
         signal.signal(signal.SIGTERM, previous)
-        eval_cb.close()
+        if eval_cb is not None:
+            eval_cb.close()
         venv.close()
     return status
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -42,19 +43,19 @@ time_limit: 400
 # Tiny networks, short rollouts, a coarse physics step: the plumbing, fast.
 HYPERPARAMS = """\
 default:
+  policy: MlpPolicy
   env_kwargs: {action_mode: heading-los, physics_dt: 0.5, control_period: 5.0}
   normalize: true
-  eval_freq: 100
-  eval_episodes: 1
-  checkpoint_freq: 100
   policy_kwargs: {net_arch: [16]}
 """
 ALGO_EXTRA = {
     "ppo": "  n_steps: 64\n  batch_size: 32\n  n_epochs: 2\n  policy_kwargs: {net_arch: [16], log_std_init: -2.0}\n",
     "sac": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n",
     "td3": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n"
-           "  action_noise: {type: normal, sigma: 0.05}\n",
+           "  noise_type: normal\n  noise_std: 0.05\n",
 }
+# Evaluation and checkpoints are command-line settings (as in rl-zoo3).
+RUN_FLAGS = ("--eval-freq", "100", "--eval-episodes", "1", "--save-freq", "100")
 
 
 @pytest.fixture()
@@ -72,7 +73,8 @@ def hyperparams_file(tmp_path: Path, algo: str, extra: str = "") -> Path:
 
 def train_args(algo, scenario_file, hp, out, timesteps=200, *extra):
     return ["--algo", algo, "--env", GENERIC, "--env-kwargs", f"scenario={str(scenario_file)!r}",
-            "--timesteps", str(timesteps), "--hyperparams", str(hp), "--out", str(out), "--no-progress", *extra]
+            "--timesteps", str(timesteps), "--hyperparams", str(hp), "--out", str(out), "--no-progress",
+            *RUN_FLAGS, *extra]
 
 
 # -- hyperparameter files ---------------------------------------------------------------------------------------
@@ -84,6 +86,102 @@ def test_shipped_hyperparameter_files_resolve_for_every_entry(algo):
         hp = resolve_hyperparams(table, env_id, algo)
         assert hp["policy"] == "MlpPolicy"
         assert hp["eval_episodes"] >= 1
+
+
+# What the shipped files resolved to before they moved to rl-zoo3's layout (read from the files of that time:
+# `default` laid under each env id's entry, the pipeline keys eval_freq/eval_episodes/checkpoint_freq in them).
+# Only TD3's action noise changed spelling: action_noise {type: normal, sigma: 0.1} is noise_type/noise_std now.
+_RUN = {"eval_seed": 1_000_000, "keep_checkpoints": 2, "save_replay_buffer": True}
+_NORM = {"norm_obs": True, "norm_reward": False}
+_PPO = {"policy": "MlpPolicy", "n_timesteps": 300_000, "n_envs": 8, "normalize": _NORM,
+        "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0}, "eval_freq": 10_000,
+        "eval_episodes": 1, **_RUN, "checkpoint_freq": 50_000, "n_steps": 256, "batch_size": 256, "n_epochs": 10,
+        "gamma": 0.99, "gae_lambda": 0.95, "learning_rate": 3.0e-4, "clip_range": 0.2, "ent_coef": 0.0,
+        "policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "activation_fn": "tanh",
+                          "log_std_init": -1.5}}
+_OFF = {"policy": "MlpPolicy", "n_timesteps": 100_000, "n_envs": 1, "normalize": _NORM,
+        "env_kwargs": {"action_mode": "heading-los"}, "eval_freq": 5000, "eval_episodes": 1, **_RUN,
+        "checkpoint_freq": 5000, "buffer_size": 100_000, "learning_starts": 1000, "batch_size": 256,
+        "tau": 0.005, "gamma": 0.99, "train_freq": 1, "gradient_steps": 1, "policy_kwargs": {"net_arch": [64, 64]}}
+_SAC = {**_OFF, "learning_rate": 3.0e-4, "ent_coef": "auto"}
+_TD3 = {**_OFF, "learning_rate": 1.0e-3, "noise_type": "normal", "noise_std": 0.1}
+_VP3, _RE = "auv_current_env/R2D4-VortexPair3-v0", "auv_current_env/R2D4-RandomEddies-v0"
+_RE_OFF_KW = {"action_mode": "heading-los", "control_period": 10.0, "current_patch": 3, "patch_spacing": 100.0}
+_PPO_VP3_SHORT = {k: v for k, v in _PPO.items() if k not in ("n_epochs", "gae_lambda", "clip_range", "ent_coef")}
+SHIPPED_RESOLVED = {
+    ("ppo.yml", "ppo", "default"): _PPO,
+    ("ppo.yml", "ppo", _VP3): {**_PPO, "env_kwargs": {"action_mode": "heading-los", "control_period": 30.0},
+                               "learning_rate": "lin_3.0e-4"},
+    ("ppo.yml", "ppo", _RE): {**_PPO, "n_timesteps": 2_000_000, "n_steps": 512, "batch_size": 512,
+                              "eval_freq": 50_000, "eval_episodes": 50,
+                              "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0,
+                                             "current_patch": 5, "patch_spacing": 100.0},
+                              "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]},
+                                                "activation_fn": "tanh", "log_std_init": -1.5}},
+    ("sac.yml", "sac", "default"): _SAC,
+    ("sac.yml", "sac", _VP3): {**_SAC, "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0}},
+    ("sac.yml", "sac", _RE): {**_SAC, "env_kwargs": _RE_OFF_KW, "eval_episodes": 20},
+    ("td3.yml", "td3", "default"): _TD3,
+    ("td3.yml", "td3", _VP3): {**_TD3, "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0}},
+    ("td3.yml", "td3", _RE): {**_TD3, "env_kwargs": _RE_OFF_KW, "eval_episodes": 20},
+    ("ppo-vp3-robust.yml", "ppo", _VP3): {
+        **_PPO_VP3_SHORT, "eval_episodes": 10, "learning_rate": "lin_3.0e-4",
+        "env_kwargs": {"action_mode": "heading-los", "control_period": 30.0, "start_position_noise": 10.0,
+                       "start_heading_noise": 0.1}},
+    ("ppo-vp3-sde.yml", "ppo", _VP3): {
+        **_PPO_VP3_SHORT, "use_sde": True, "sde_sample_freq": -1,
+        "policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "activation_fn": "tanh",
+                          "log_std_init": -1.0}},
+}
+
+
+@pytest.mark.parametrize(("file", "algo", "env_id"), sorted(SHIPPED_RESOLVED))
+def test_shipped_files_resolve_to_the_hyperparameters_they_always_had(file, algo, env_id):
+    table = load_hyperparams(HYPERPARAMS_DIR / file)
+    assert resolve_hyperparams(table, env_id, algo) == SHIPPED_RESOLVED[(file, algo, env_id)]
+    # Every entry is flat and complete (rl-zoo3 reads one entry): no env id's entry relies on `default`.
+    assert "policy" in table[env_id] and "n_timesteps" in table[env_id]
+
+
+def test_every_shipped_entry_is_pinned():
+    entries = {(p.name, k) for p in HYPERPARAMS_DIR.glob("*.yml") for k in load_hyperparams(p)}
+    assert entries == {(f, e) for f, _, e in SHIPPED_RESOLVED}
+
+
+def test_an_env_id_without_an_entry_gets_default_whole():
+    table = load_hyperparams(HYPERPARAMS_DIR / "ppo.yml")
+    assert resolve_hyperparams(table, "auv_current_env/R2D4-Shear-v0", "ppo") == _PPO
+
+
+@pytest.mark.parametrize("folder", sorted(p for p in PRETRAINED.glob("*") if (p / "config.json").exists()),
+                         ids=lambda p: p.name)
+def test_pretrained_models_were_trained_with_what_the_shipped_files_resolve_to(folder):
+    # The run records of the shipped models: the same file and env id resolve to the same hyperparameters and
+    # env options today, so retraining reproduces them.
+    config = json.loads((folder / "config.json").read_text())
+    hp = resolve_hyperparams(load_hyperparams(HYPERPARAMS_DIR / Path(config["hyperparams_file"]).name),
+                             config["env_id"], config["algo"])
+    assert hp.pop("env_kwargs") == config.get("training_env_kwargs", config["env_kwargs"])
+    assert hp == config["hyperparameters"]
+
+
+def test_policy_kwargs_strings_are_read_not_evaluated():
+    from agents.config import parse_python_literal
+
+    value = parse_python_literal("dict(net_arch=dict(pi=[64, 64], vf=[32]), activation_fn=th.nn.ReLU, "
+                                 "log_std_init=-1.5, ortho_init=False, optimizer_kwargs={'eps': 1e-5})")
+    assert value == {"net_arch": {"pi": [64, 64], "vf": [32]}, "activation_fn": "relu", "log_std_init": -1.5,
+                     "ortho_init": False, "optimizer_kwargs": {"eps": 1e-5}}
+    for text in ("__import__('os').system('true')", "dict(**x)", "nn.Tanh()", "[i for i in range(3)]"):
+        with pytest.raises(HyperparameterError, match="never evaluates code"):
+            parse_python_literal(text)
+
+
+def test_an_entry_without_policy_says_entries_are_not_layered(tmp_path):
+    path = tmp_path / "old.yml"
+    path.write_text(f"default:\n  policy: MlpPolicy\n  n_steps: 64\n{GENERIC}:\n  n_steps: 32\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match="policy is required .* none is laid over 'default'"):
+        resolve_hyperparams(load_hyperparams(path), GENERIC, "ppo")
 
 
 def test_unknown_key_fails_naming_it_and_the_closest_valid_one(tmp_path):
@@ -108,7 +206,16 @@ def test_unknown_key_through_the_cli_exits_2_with_the_message(tmp_path, scenario
     ("n_steps: -8", "n_steps must be a positive integer"),
     ("batch_size: 64.0", "batch_size must be a positive integer"),
     ("learning_rate: fast", "learning_rate must be a number > 0 or 'lin_<number>'"),
-    ("policy_kwargs: {activation_fn: tanhh}", "did you mean 'tanh'"),
+    ('policy_kwargs: "dict(activation_fn=nn.Tanhh)"', "unknown activation 'nn.Tanhh'; did you mean 'nn.Tanh'"),
+    ("policy_kwargs: {activation_fn: tanh}", "rl-zoo3 cannot read an activation named in a YAML mapping"),
+    ('policy_kwargs: "dict(net_arch=__import__(\'os\').getcwd())"', "auv-train never evaluates code"),
+    ("clip_range_vf: null", "clip_range_vf must be a number > 0"),   # the zoo rejects null: leave it out
+    ("eval_freq: 1000", "eval_freq is not a hyperparameter (rl-zoo3 layout): give --eval-freq"),
+    ("checkpoint_freq: 1000", "give --save-freq on the command line"),
+    ("env_wrapper: gymnasium.wrappers.TimeLimit", "rl-zoo3 option auv-train does not run"),
+    ("callback: stable_baselines3.common.callbacks.CheckpointCallback",
+     "auv-train runs only 'agents.callbacks.MinTimeEvalCallback'"),
+    ("callback: {agents.callbacks.MinTimeEvalCallback: {eval_frq: 10}}", "unknown keyword 'eval_frq'"),
     ("policy_kwargs: {net_arch: '64'}", "net_arch must be a list of layer widths"),
     ("policy_kwargs: {net_arc: [64]}", "unknown policy_kwargs key 'net_arc'"),
     ("normalize: {norm_ob: true}", "unknown normalize option 'norm_ob'"),
@@ -126,10 +233,14 @@ def test_bad_values_fail_clearly(tmp_path, entry, message):
 
 def test_sac_accepts_auto_entropy_and_td3_rejects_unknown_noise(tmp_path):
     path = tmp_path / "ok.yml"
-    path.write_text("default:\n  ent_coef: auto_0.1\n  train_freq: [1, episode]\n", encoding="utf-8")
+    path.write_text("default:\n  policy: MlpPolicy\n  ent_coef: auto_0.1\n  train_freq: [1, episode]\n",
+                    encoding="utf-8")
     assert resolve_hyperparams(load_hyperparams(path), GENERIC, "sac")["ent_coef"] == "auto_0.1"
-    path.write_text("default:\n  action_noise: {type: pink, sigma: 0.1}\n", encoding="utf-8")
-    with pytest.raises(HyperparameterError, match="action_noise must be null or a mapping"):
+    path.write_text("default:\n  policy: MlpPolicy\n  noise_type: pink\n  noise_std: 0.1\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match="noise_type must be one of normal, ornstein-uhlenbeck"):
+        resolve_hyperparams(load_hyperparams(path), GENERIC, "td3")
+    path.write_text("default:\n  policy: MlpPolicy\n  action_noise: {type: normal, sigma: 0.1}\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match="give the zoo's noise_type"):
         resolve_hyperparams(load_hyperparams(path), GENERIC, "td3")
 
 
@@ -153,13 +264,20 @@ def test_yaml_that_is_not_a_mapping_fails(tmp_path):
     (["--algo", "ppo", "--env", "auv_current_env/R2D4-Shear-v0", "--env-kwargs", "scenario=uniform", "--out", "X"],
      "fixes its scenario"),
     (["--resume", "no/such/run"], "is not a run folder"),
-    (["--algo", "ppo", "--env", "auv_current_env/R2D4-RandomEddies-v0", "--hyperparams", "{hp}", "--out", "X"],
-     "disjoint from the training ones"),
+    (["--algo", "ppo", "--env", "auv_current_env/R2D4-RandomEddies-v0", "--hyperparams", "{hp}", "--eval-seed", "3",
+      "-n", "100", "--out", "Y"], "disjoint from the training ones"),
+    (["--algo", "ppo", "--env", "vortex-pair3", "--out", "X"], "did you mean 'vortex-pair-3'"),
+    (["--algo", "ppo", "--env", "shear", "--env-kwargs", "scenario='uniform'", "--out", "X"],
+     "--env shear names the scenario"),
+    (["--algo", "ppo", "--env", GENERIC, "--hyperparams", "{hp}", "--out", "X"], "gives no n_timesteps"),
+    (["--resume", "X", "--eval-freq", "5"], "--eval-freq cannot be combined with --resume"),
 ])
 def test_bad_cli_values_exit_2_with_a_clear_message(tmp_path, monkeypatch, capsys, argv, message):
     monkeypatch.chdir(tmp_path)
     hp = tmp_path / "hp.yml"
-    hp.write_text("default:\n  eval_seed: 3\n", encoding="utf-8")
+    hp.write_text("default:\n  policy: MlpPolicy\n", encoding="utf-8")
+    (tmp_path / "X").mkdir()
+    (tmp_path / "X" / "config.json").write_text("{}", encoding="utf-8")
     assert main([a.replace("{hp}", str(hp)) for a in argv]) == 2
     assert message in capsys.readouterr().err
 
@@ -252,6 +370,115 @@ def test_resume_continues_the_step_count(tmp_path, scenario_file):
     assert main(train_args("ppo", scenario_file, hp, run, 128)) == 2
 
 
+def _auv_train_command() -> list[str]:
+    """The installed console script (as the README runs it), else the module."""
+    script = Path(sys.executable).parent / "auv-train"
+    return [str(script)] if script.exists() else [sys.executable, "-m", "agents.train"]
+
+
+def test_the_documented_command_trains_with_the_default_progress_bar(tmp_path, scenario_file):
+    # The README's command shape with its default settings (a progress bar): it once crashed with "You must
+    # install tqdm and rich" because the rl extra did not bring rich. Here with a scenario file as --env.
+    run = tmp_path / "runs" / "short"
+    hp = hyperparams_file(tmp_path, "ppo")
+    proc = subprocess.run([*_auv_train_command(), "--algo", "ppo", "--env", str(scenario_file), "--seed", "0",
+                           "--out", str(run), "-n", "128", "--hyperparams", str(hp), "--eval-freq", "64",
+                           "--eval-episodes", "1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "no progress bar" not in proc.stderr
+    config = json.loads((run / "config.json").read_text())
+    assert config["status"] == "completed" and config["trained_timesteps"] == 128
+    assert config["env_id"] == GENERIC and config["scenario"] == str(scenario_file)
+    assert (run / "best_model.zip").is_file()
+
+
+def _without_progress_bar_packages(monkeypatch) -> None:
+    """What an install without rich looks like: SB3's progress bar has no tqdm, and rich does not import."""
+    import stable_baselines3.common.callbacks as sb3_callbacks
+
+    monkeypatch.setattr(sb3_callbacks, "tqdm", None)
+    monkeypatch.setitem(sys.modules, "rich", None)
+    monkeypatch.setitem(sys.modules, "tqdm.rich", None)
+
+
+def test_without_tqdm_or_rich_training_goes_on_with_one_warning(tmp_path, scenario_file, monkeypatch, capsys):
+    _without_progress_bar_packages(monkeypatch)
+    run = tmp_path / "run"
+    argv = [a for a in train_args("ppo", scenario_file, hyperparams_file(tmp_path, "ppo"), run, 64)
+            if a != "--no-progress"]
+    assert main(argv) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "no progress bar" in warnings[0] and "pip install tqdm rich" in warnings[0]
+    assert json.loads((run / "config.json").read_text())["status"] == "completed"
+
+
+def test_a_failed_start_leaves_nothing_that_blocks_the_retry(tmp_path, scenario_file, monkeypatch):
+    # The crash of the issue: SB3 raises when it builds its progress bar, at the start of learn().
+    import stable_baselines3.common.callbacks as sb3_callbacks
+
+    run = tmp_path / "run"
+    hp = hyperparams_file(tmp_path, "ppo")
+    argv = [a for a in train_args("ppo", scenario_file, hp, run, 64) if a != "--no-progress"]
+    with monkeypatch.context() as m:
+        m.setattr(sb3_callbacks, "tqdm", None)
+        with pytest.raises(ImportError, match="tqdm and rich"):
+            main(argv)
+    assert not (run / "config.json").exists() and not (run / "command.txt").exists()
+    assert main(argv) == 0
+    assert json.loads((run / "config.json").read_text())["status"] == "completed"
+    assert len((run / "command.txt").read_text().splitlines()) == 1
+
+
+def test_a_folder_left_by_a_failed_start_is_started_afresh(tmp_path, scenario_file, capsys):
+    # What an earlier auv-train left after such a crash: config.json and command.txt, no checkpoint, no model.
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"algo": "ppo", "env_id": GENERIC, "status": "training"}))
+    (run / "command.txt").write_text("auv-train --algo ppo (the failed start)\n")
+    assert main(["--resume", str(run), "--no-progress"]) == 2
+    assert "stopped before its first checkpoint: start it again with the same command" in capsys.readouterr().err
+    argv = train_args("ppo", scenario_file, hyperparams_file(tmp_path, "ppo"), run, 64)
+    assert main(argv) == 0
+    assert (run / "command.txt").read_text().splitlines() == [shlex.join(["auv-train", *argv])]
+    # A folder with a checkpoint is a run: still refused.
+    assert main(argv) == 2
+    assert "already holds a run" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("env", "env_id", "scenario"), [
+    ("auv_current_env/R2D4-Shear-v0", "auv_current_env/R2D4-Shear-v0", "shear"),
+    ("auv_current_env:auv_current_env/R2D4-Shear-v0", "auv_current_env/R2D4-Shear-v0", "shear"),
+    ("shear", GENERIC, "shear"),
+    ("{file}", GENERIC, "{file}"),
+])
+def test_env_takes_an_id_a_scenario_name_or_a_scenario_file(tmp_path, scenario_file, env, env_id, scenario):
+    from agents.train import build_parser, prepare
+
+    argv = ["--algo", "ppo", "--env", env.replace("{file}", str(scenario_file)), "--out", str(tmp_path / "run")]
+    setup = prepare(build_parser().parse_args(argv), argv)
+    config = setup["config"]
+    assert config["env_id"] == env_id and config["scenario"] == scenario.replace("{file}", str(scenario_file))
+    assert "scenario" not in config["env_kwargs"]
+    # The hyperparameters are those of the resolved id: the Shear id and the generic one both get `default`.
+    assert config["env_kwargs"] == {"action_mode": "heading-los", "control_period": 10.0}
+    assert not (tmp_path / "run").exists()   # preparing writes nothing
+
+
+def test_eval_and_checkpoint_flags_as_in_the_zoo(tmp_path, scenario_file):
+    run = tmp_path / "run"
+    hp = hyperparams_file(tmp_path, "ppo")
+    argv = train_args("ppo", scenario_file, hp, run, 64)[:-len(RUN_FLAGS)]
+    argv = [a if a != "--timesteps" else "-n" for a in argv] + ["--eval-freq", "-1", "--save-freq", "0"]
+    assert main(argv) == 0
+    config = json.loads((run / "config.json").read_text())
+    assert config["timesteps"] == 64 and config["trained_timesteps"] == 64
+    assert config["hyperparameters"]["eval_freq"] == -1 and config["eval_seeds"] == []
+    assert not (run / "evaluations.json").exists()          # no evaluation at all
+    assert [p.name for p in (run / "checkpoints").iterdir()] == [f"{64:012d}"]   # only the final checkpoint
+    assert (run / "best_model.zip").is_file()               # the final model stands in
+
+
 def _warm_kernel_cache(scenario_file) -> None:
     """Compile (or load) the env's kernels in this process first, so the training subprocess finds them in the
     on-disk numba cache: on a fresh clone the first compilation takes ~30 s, more on a loaded machine, and a
@@ -269,12 +496,13 @@ def _warm_kernel_cache(scenario_file) -> None:
 def _spawn_training(tmp_path, scenario_file, algo, timesteps, checkpoint_freq):
     _warm_kernel_cache(scenario_file)
     run = tmp_path / "run"
-    hp = hyperparams_file(tmp_path, algo, f"  checkpoint_freq: {checkpoint_freq}\n  eval_freq: 100000\n")
+    hp = hyperparams_file(tmp_path, algo)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     # A shell starts background jobs with SIGINT ignored, and a child inherits that; restore the default so
     # the test sends Ctrl-C to the training loop whatever started pytest (CI runs it without a terminal).
     proc = subprocess.Popen([sys.executable, "-m", "agents.train",
-                             *train_args(algo, scenario_file, hp, run, timesteps)],
+                             *train_args(algo, scenario_file, hp, run, timesteps, "--save-freq",
+                                         str(checkpoint_freq), "--eval-freq", "100000")],
                             cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     return run, proc

@@ -1,6 +1,7 @@
 # PPO on vortex-pair-3 with a jittered start (10 m, 0.1 rad), for a policy that does not depend on one exact
-# trajectory; evaluated on 10 fixed jittered starts.
+# trajectory; evaluated on 10 fixed jittered starts. rl-zoo3's layout (see ppo.yml).
 auv_current_env/R2D4-VortexPair3-v0:
+  policy: MlpPolicy
   n_timesteps: 300000
   n_envs: 8
   normalize: {norm_obs: true, norm_reward: false}
@@ -10,7 +11,6 @@ auv_current_env/R2D4-VortexPair3-v0:
   batch_size: 256
   gamma: 0.99
   learning_rate: lin_3.0e-4
-  policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -1.5}
-  eval_freq: 10000
-  eval_episodes: 10
-  checkpoint_freq: 50000
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-1.5)"
+  callback:
+    agents.callbacks.MinTimeEvalCallback: {eval_freq: 10000, eval_episodes: 10}
