@@ -192,3 +192,63 @@ def test_sb3_adapter_steps_resets_and_trains():
         warnings.simplefilter("ignore")
         model = PPO("MlpPolicy", venv, n_steps=16, batch_size=24, n_epochs=1, seed=0, device="cpu")
         model.learn(48)
+
+
+def assert_same_infos(got, want, path="info"):
+    """The vector env's infos equal SyncVectorEnv's: the same keys (``_key`` masks, ``final_obs``, ``final_info``),
+    dtypes and values."""
+    assert set(got) == set(want), (path, sorted(set(got) ^ set(want)))
+    for key, w in want.items():
+        g = got[key]
+        if isinstance(w, dict):
+            assert_same_infos(g, w, f"{path}[{key!r}]")
+            continue
+        assert g.dtype == w.dtype and g.shape == w.shape, (path, key, g.dtype, w.dtype, g.shape, w.shape)
+        if w.dtype == object:
+            for i, (gi, wi) in enumerate(zip(g, w, strict=True)):
+                if wi is None or isinstance(wi, str):
+                    assert gi == wi and type(gi) is type(wi), (path, key, i, gi, wi)
+                else:
+                    np.testing.assert_array_equal(gi, wi, err_msg=f"{path}[{key!r}][{i}]")
+        else:
+            np.testing.assert_array_equal(g, w, err_msg=f"{path}[{key!r}]")
+
+
+@pytest.mark.parametrize("mode", [gym.vector.AutoresetMode.NEXT_STEP, gym.vector.AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize(("env_id", "kwargs", "steps"), [
+    # a short time limit: truncations, and each autoreset draws new eddies from the sub-env's generator
+    ("auv_current_env/R2D4-RandomEddies-v0", {"time_limit": 12.5}, 40),
+    # drifts out of the domain: terminations with the leaving penalty, each sub-env at its own step (partial masks)
+    ("auv_current_env/R2D4-v0", {"scenario": "uniform", "scenario_options": {"v": 6.0}, "time_limit": 400.0}, 150),
+])
+def test_autoreset_modes_equal_sync_vector_env_of_the_single_env(mode, env_id, kwargs, steps):
+    n = 3
+    actions = np.random.default_rng(8).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs)] * n, autoreset_mode=mode)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs)
+    assert venv.autoreset_mode is mode and venv.metadata["autoreset_mode"] is mode
+    s_obs, s_info = sync.reset(seed=21)
+    obs, info = venv.reset(seed=21)
+    np.testing.assert_array_equal(obs, s_obs)
+    assert_same_infos(info, s_info)
+    ended = 0
+    for a in actions:
+        got, want = venv.step(a), sync.step(a)
+        for g, w in zip(got[:4], want[:4], strict=True):
+            np.testing.assert_array_equal(g, w)
+        assert_same_infos(got[4], want[4])
+        ended += int(np.sum(got[2] | got[3]))
+    assert ended >= n  # every sub-env ended at least once: the autoreset path ran
+
+
+def test_autoreset_mode_attribute_default_and_bad_values():
+    venv = AUVCurrentVectorEnv(num_envs=2, scenario="shear")
+    assert venv.autoreset_mode is gym.vector.AutoresetMode.NEXT_STEP
+    assert venv.metadata["autoreset_mode"] is gym.vector.AutoresetMode.NEXT_STEP
+    same = AUVCurrentVectorEnv(num_envs=2, scenario="shear", autoreset_mode="SameStep")
+    assert same.autoreset_mode is gym.vector.AutoresetMode.SAME_STEP
+    assert AUVCurrentVectorEnv.metadata["autoreset_mode"] is gym.vector.AutoresetMode.NEXT_STEP  # class untouched
+    for bad in (gym.vector.AutoresetMode.DISABLED, "same_step", 1):
+        with pytest.raises(ValueError, match=r"autoreset_mode must be gymnasium\.vector\.AutoresetMode\.NEXT_STEP "
+                                             r"or SAME_STEP \(or their values \['NextStep', 'SameStep'\]\), got "):
+            AUVCurrentVectorEnv(num_envs=2, scenario="shear", autoreset_mode=bad)
