@@ -58,6 +58,7 @@ sampled ``psi`` of a path is continuous (not wrapped), starting at the initial h
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time as _time
@@ -927,6 +928,9 @@ def solve_min_time(
     horizon_factor: float = 4.0,
     reference_dt: float | None = None,
     compiled: bool | None = None,
+    land_grid: int = 241,
+    land_domain: Sequence[float] | None = None,
+    coast_step: float | None = None,
 ) -> OptimalSolution:
     """Minimum-time path from ``start`` to ``goal`` at constant ``speed`` through ``field`` (see module doc).
 
@@ -1005,6 +1009,8 @@ def solve_min_time(
                           ("max_candidates", max_candidates, 1), ("refine_rounds", refine_rounds, 0)):
         if int(val) != val or val < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {val!r}")
+    if valid is None:
+        valid = _field_water(field)
     if valid is not None:
         if not callable(valid):
             raise TypeError(f"valid must be a callable valid(x, y) -> bool array, got {valid!r}")
@@ -1014,8 +1020,18 @@ def solve_min_time(
 
     dyn = _dynamics(field, speed, compiled)
     rtol = _polish_rtol(dyn, rtol, 1e-10)
-    H, source, refs = _horizon(field, start, goal, speed, t0, horizon, horizon_margin, horizon_factor, dist,
-                               reference_dt, dyn.compiled)
+    land_mode = valid is not None and method == "extremals"
+    grid = None
+    if land_mode:
+        from baselines.land import grid_route
+
+        grid = grid_route(field, start, goal, speed, valid, t0=t0, domain=land_domain, nodes=land_grid)
+    if land_mode and horizon is None and grid is not None:
+        # with land the horizon is the grid route's time: a route in water, so a bound (pursuit ignores land)
+        H, source, refs = grid.time * (1.0 + horizon_margin), "grid", {"grid": grid.time}
+    else:
+        H, source, refs = _horizon(field, start, goal, speed, t0, horizon, horizon_margin, horizon_factor, dist,
+                                   reference_dt, dyn.compiled)
     dt = H / sweep_steps if sweep_dt is None else _positive(sweep_dt, "sweep_dt", "s")
     start_rel = start - goal
     diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0, "compiled": dyn.compiled, "rtol": rtol}
@@ -1131,14 +1147,14 @@ def solve_min_time(
 
     hits = search(sw, n_steps, heading_step / 100.0)
     step, retries = heading_step, 0
-    while not hits and retries < 2 and any(np.isfinite(t_ref) for t_ref in refs.values()):
+    while not hits and retries < 2 and grid is None and any(np.isfinite(t_ref) for t_ref in refs.values()):
         # A reference navigation arrived, so a path exists and "unreachable" would be false: the sweep was too
         # coarse for the bundle of extremals that reaches the goal. Sweep again four times finer.
         step, retries = step / 4.0, retries + 1
         sw, n_steps = initial_sweep(step)
         hits = search(sw, n_steps, step / 100.0)
     diag.update(sweep_retries=retries, heading_step=step)
-    if not hits:
+    if not hits and not land_mode:
         return finish("unreachable", np.nan, np.inf, None, 0, np.nan, [], [])
     # de-duplicate (several minima may converge to one extremal), fastest first
     hits.sort(key=lambda hh: hh[1])
@@ -1160,6 +1176,11 @@ def solve_min_time(
             zs = sol_.sol(s_dense)
             on_land = not bool(np.all(np.asarray(valid(zs[row], zs[mm + row]), dtype=bool)))
         (rejected if on_land else cands).append((c, sol_, row))
+    if land_mode:
+        return _land_answer(field, dyn, start, goal, speed, t0, valid, grid, cands, rejected, finish, diag,
+                            rtol=rtol, atol_pos=atol_pos, hit_tol=hit_tol, newton_iter=newton_iter,
+                            samples=samples, coast_step=coast_step, wall0=wall0, H=H, source=source, refs=refs,
+                            method=method)
     if not cands:
         return finish("blocked" if rejected else "unreachable", np.nan, np.inf, None, 0, np.nan, [],
                       [c for c, _, _ in rejected])
@@ -1167,6 +1188,164 @@ def solve_min_time(
     # the returned path is the fastest hit's own trajectory in that accurate integration
     return finish("optimal", best.initial_heading, best.time, sol_b, row_b, best.miss, [c for c, _, _ in cands],
                   [c for c, _, _ in rejected])
+
+
+def _field_water(field_):
+    """``valid(x, y)`` from the land the field marks (a gridded field's NaN mask), or None."""
+    from auv_current_env.scenarios import land_check
+
+    land = land_check(field_)
+    if land is None:
+        return None
+    return functools.partial(_not_land, land)
+
+
+def _not_land(land, x, y):
+    return ~np.asarray(land(x, y), dtype=bool)
+
+
+def _sliding_heading(cu, cv, ux, uy, speed):
+    """The heading [rad] that keeps the ground velocity along the unit vector (ux, uy) at full speed."""
+    cross = cu * uy - cv * ux
+    along = cu * ux + cv * uy
+    g = along + math.sqrt(max(speed * speed - cross * cross, 0.0))
+    return math.atan2(g * uy - cv, g * ux - cu)
+
+
+def _land_answer(field_, dyn, start, goal, speed, t0, valid, grid, cands, rejected, finish, diag, *, rtol,
+                 atol_pos, hit_tol, newton_iter, samples, coast_step, wall0, H, source, refs, method):
+    """With land: the free answer, the coast route of :mod:`baselines.land` or the grid route, whichever is
+    fastest, and its certificate (see :func:`solve_min_time`)."""
+    from baselines.land import coast_route
+
+    land_wall = _time.perf_counter()
+    free_best = cands[0] if cands else None
+    cand_list = [c for c, _, _ in cands]
+    rej_list = [c for c, _, _ in rejected]
+    info: dict[str, Any] = {"grid": None if grid is None else grid.to_dict(),
+                            "free_time": free_best[0].time if free_best else math.inf}
+
+    def result(status, T, psi0, psif, miss, t, x, y, p, route):
+        bound = grid.time if grid is not None else math.inf
+        lower = grid.lower_bound if grid is not None else math.nan
+        info.update(route=route, bound=bound, lower_bound=lower,
+                    gap=(T / lower - 1.0) if math.isfinite(lower) and lower > 0 else math.nan,
+                    land_s=_time.perf_counter() - land_wall)
+        diag["land"] = info
+        diag["wall_s"] = _time.perf_counter() - wall0
+        return OptimalSolution(float(T), float(wrap_2pi(psi0)), float(wrap_2pi(psif)), status, float(miss),
+                               t, x, y, p, tuple(cand_list), tuple(rej_list), H, source, refs, method,
+                               tuple(start), tuple(goal), speed, t0, diag)
+
+    if grid is None:
+        info.update(bound=math.inf, lower_bound=math.nan, gap=math.nan, route=None)
+        if free_best is None:
+            diag["land"] = info
+            return finish("blocked" if rejected else "unreachable", np.nan, np.inf, None, 0, np.nan, [], rej_list)
+        best, sol_b, row_b = free_best
+        out = finish("feasible", best.initial_heading, best.time, sol_b, row_b, best.miss, cand_list, rej_list)
+        out.diagnostics["land"] = info
+        return out
+    step = 0.25 * grid.spacing if coast_step is None else _positive(coast_step, "coast_step", "m")
+    exclude = 3.0 * step
+    s_dense = np.linspace(0.0, 1.0, 1601)
+
+    def shoot(a, b, psi, T, t_start):
+        d = float(np.hypot(*(b - a)))
+        if d == 0.0:
+            return None
+        guesses = np.array([psi, psi + 0.05, psi - 0.05])
+        Ts = np.full(3, T)
+        for g_psi, g_T in zip(guesses, Ts, strict=True):
+            try:
+                pc, tc, recs, _ = _polish(dyn, a, b, np.array([g_psi]), np.array([g_T]), t_start, rtol,
+                                          rtol * max(d, 1.0), hit_tol, d, newton_iter, 4.0 * g_T + 1.0)
+            except RuntimeError:  # pragma: no cover - DOP853 failure
+                continue
+            if recs and recs[0][2] <= hit_tol:
+                sol, row, miss = recs[0]
+                m = sol.y.shape[0] // 3
+                z = sol.sol(s_dense)
+                return {"T": float(tc[0]), "psi0": float(pc[0]), "psif": float(sol.y[2 * m + row, -1]),
+                        "miss": float(miss), "a": a, "b": b, "x": z[row], "y": z[m + row], "psi": z[2 * m + row],
+                        "s": s_dense}
+        return None
+
+    def water_check(rec, a_coast, b_coast):
+        x, y = rec["x"], rec["y"]
+        keep = np.ones(x.size, dtype=bool)
+        if a_coast:
+            keep &= np.hypot(x - rec["a"][0], y - rec["a"][1]) > exclude
+        if b_coast:
+            keep &= np.hypot(x - rec["b"][0], y - rec["b"][1]) > exclude
+        return bool(np.all(np.asarray(valid(x[keep], y[keep]), dtype=bool)))
+
+    coast = None
+    contact = bool(np.any(grid.near_land[1:-1]))
+    run = free_best is None or grid.time < free_best[0].time or contact
+    info["coast_stage"] = bool(run)
+    if run:
+        coast = coast_route(field_, grid, speed, valid, shoot, t0=t0, coast_step=step, water_check=water_check)
+        if coast is not None:
+            info.update(coast_time=coast.time, contacts=coast.contacts, coast=coast.diagnostics)
+    t_free = free_best[0].time if free_best else math.inf
+    t_coast = coast.time if coast is not None else math.inf
+    tol = 1e-9 * grid.time
+    if free_best is not None and t_free <= t_coast:
+        best, sol_b, row_b = free_best
+        out = finish("optimal" if t_free <= grid.time + tol else "feasible", best.initial_heading, best.time,
+                     sol_b, row_b, best.miss, cand_list, rej_list)
+        lower = grid.lower_bound
+        info.update(route="free", bound=grid.time, lower_bound=lower,
+                    gap=(t_free / lower - 1.0) if math.isfinite(lower) and lower > 0 else math.nan,
+                    land_s=_time.perf_counter() - land_wall)
+        out.diagnostics["land"] = info
+        return out
+    if coast is not None:
+        ts, xs, ys, ps = [], [], [], []
+        total = coast.time
+        elapsed = 0.0
+        for piece in coast.pieces:
+            if piece[0] == "free":
+                rec = piece[1]
+                n = max(2, int(round(samples * rec["T"] / total)))
+                s = np.linspace(0.0, 1.0, n)
+                ts.append(elapsed + s * rec["T"])
+                xs.append(np.interp(s, rec["s"], rec["x"]))
+                ys.append(np.interp(s, rec["s"], rec["y"]))
+                ps.append(np.interp(s, rec["s"], rec["psi"]))
+                elapsed += rec["T"]
+            else:
+                pts, times = piece[1], piece[2]
+                mid = 0.5 * (pts[1:] + pts[:-1])
+                cu, cv = field_.velocity(mid[:, 0], mid[:, 1], t0 + 0.5 * (times[1:] + times[:-1]))
+                d = np.diff(pts, axis=0)
+                L = np.hypot(d[:, 0], d[:, 1])
+                hd = [_sliding_heading(float(a), float(b), float(dx / ll), float(dy / ll), speed)
+                      for a, b, dx, dy, ll in zip(np.atleast_1d(cu), np.atleast_1d(cv), d[:, 0], d[:, 1], L,
+                                                  strict=True)]
+                ts.append(times[1:])
+                xs.append(pts[1:, 0])
+                ys.append(pts[1:, 1])
+                ps.append(np.array(hd))
+                elapsed = float(times[-1])
+        t = np.concatenate(ts)
+        p = np.unwrap(np.concatenate(ps))
+        first, last = coast.pieces[0][1], coast.pieces[-1][1]
+        status = "optimal" if coast.time <= grid.time + tol else "feasible"
+        return result(status, coast.time, first["psi0"], last["psif"], last["miss"], t, np.concatenate(xs),
+                      np.concatenate(ys), p, "coast")
+    # neither: the grid route itself (a route in water, flown segment by segment)
+    P, times = grid.path, grid.times
+    d = np.diff(P, axis=0)
+    L = np.hypot(d[:, 0], d[:, 1])
+    mid = 0.5 * (P[1:] + P[:-1])
+    cu, cv = field_.velocity(mid[:, 0], mid[:, 1], t0 + times[:-1])
+    hd = np.array([_sliding_heading(float(a), float(b), float(dx / ll), float(dy / ll), speed)
+                   for a, b, dx, dy, ll in zip(np.atleast_1d(cu), np.atleast_1d(cv), d[:, 0], d[:, 1], L,
+                                               strict=True)])
+    p = np.unwrap(np.concatenate([hd[:1], hd]))
+    return result("feasible", grid.time, hd[0], hd[-1], 0.0, times, P[:, 0].copy(), P[:, 1].copy(), p, "grid")
 
 
 # --------------------------------------------------------------------------------------------------------------
