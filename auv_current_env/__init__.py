@@ -9,6 +9,10 @@ scenario and the generic ``auv_current_env/R2D4-v0`` that takes ``scenario=``::
     envs = gym.make_vec("auv_current_env/R2D4-VortexPair3-v0", num_envs=1024,
                         vectorization_mode="vector_entry_point")   # the native batched env
 
+A process that has not imported the package (a spawned worker, an RLlib env runner) finds an id by its
+module-prefixed form, ``gym.make("auv_current_env:auv_current_env/R2D4-VortexPair3-v0")``: gymnasium imports
+the module, which registers the ids, before it looks the id up.
+
 Every id's ``vector_entry_point`` is :class:`auv_current_env.vector.AUVCurrentVectorEnv`, the same physics
 stepped for all sub-envs at once (compiled with numba on first use, cached in ``__pycache__``); importing the
 package imports neither numba nor the kernels.

@@ -28,8 +28,9 @@ class SB3VecEnv(VecEnv):
     """stable-baselines3 view of an :class:`~auv_current_env.vector.AUVCurrentVectorEnv`.
 
     ``infos`` holds, for the sub-envs that ended in the step, ``terminal_observation``,
-    ``TimeLimit.truncated``, ``is_success`` and ``reason``; the others get empty dicts (building the single
-    env's full info for every sub-env at every step would cost more than the physics).
+    ``TimeLimit.truncated``, ``is_success`` and ``reason`` (a ``str``: ``"goal"``, ``"left_domain"``,
+    ``"land"`` or ``"time_limit"``); the others get empty dicts (building the single env's full info for every
+    sub-env at every step would cost more than the physics).
     """
 
     def __init__(self, venv: AUVCurrentVectorEnv):
@@ -61,7 +62,7 @@ class SB3VecEnv(VecEnv):
         if done.any():
             for i in np.flatnonzero(done):
                 infos[i] = {"terminal_observation": obs[i].copy(), "TimeLimit.truncated": bool(truncated[i]),
-                            "is_success": bool(reasons[i] == 1), "reason": _REASONS[reasons[i]]}
+                            "is_success": bool(reasons[i] == 1), "reason": str(_REASONS[reasons[i]])}
             venv._reset_envs(done, [None] * self.num_envs, None, obs)
         return obs, reward.astype(np.float32), done, infos
 
