@@ -1247,7 +1247,7 @@ def _land_answer(field_, dyn, start, goal, speed, t0, valid, grid, cands, reject
         out.diagnostics["land"] = info
         return out
     step = 0.25 * grid.spacing if coast_step is None else _positive(coast_step, "coast_step", "m")
-    exclude = 3.0 * step
+    exclude = step
     s_dense = np.linspace(0.0, 1.0, 1601)
 
     def shoot(a, b, psi, T, t_start):
