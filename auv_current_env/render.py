@@ -48,12 +48,14 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Polygon, Rectangle
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 from mpl_toolkits.axes_grid1 import make_axes_locatable
 
 __all__ = [
     "EnvRenderer",
     "UNSTEADY_BACKGROUND_INTERVAL",
+    "coinciding_paths",
+    "paths_view",
     "plot_field",
     "plot_paths",
     "plot_time_series",
@@ -100,13 +102,26 @@ PATH_STYLES: dict[str, dict[str, Any]] = {
     "tracking": {"map_color": "#ffa500", "line_color": "#ff7f0e", "linestyle": "-."},
     "optimal": {"map_color": "#ffffff", "line_color": "#000000", "linestyle": "-"},
     "optimal (reference)": {"map_color": "#00e5ff", "line_color": "#1f77b4", "linestyle": ":"},
+    "minimum-time reference": {"map_color": "#00e5ff", "line_color": "#1f77b4", "linestyle": ":"},
+    "optimal-replan": {"map_color": "#c9a0ff", "line_color": "#9467bd", "linestyle": (0, (6, 2))},
 }
 FALLBACK_STYLES: tuple[dict[str, Any], ...] = (
     {"map_color": "#ff66cc", "line_color": "#e377c2", "linestyle": "-"},
     {"map_color": "#b6ff00", "line_color": "#2ca02c", "linestyle": "--"},
-    {"map_color": "#c9a0ff", "line_color": "#9467bd", "linestyle": "-."},
     {"map_color": "#ffe680", "line_color": "#8c564b", "linestyle": ":"},
+    {"map_color": "#ff9d5c", "line_color": "#bcbd22", "linestyle": "-."},
 )
+PATH_WIDTH = 2.0                  # pt, a path on the map (with a black outline 1.6 pt wider)
+# Paths that coincide on the map are stacked: the first drawn is the widest, each next one STACK_STEP pt
+# narrower, so every colour shows as a band; each gets a marker of its own at staggered places along it.
+STACK_STEP = 1.5                  # pt
+STACK_MARKERS = ("o", "s", "^", "D", "v", "P")
+COINCIDE_FRACTION = 0.015         # paths closer than this fraction of the view's longer side coincide
+# The view of a paths figure: the paths' bounding box (with start and goal) grown by PATH_VIEW_MARGIN of its
+# longer side on each side, clipped to the domain; the whole domain when that covers more than
+# PATH_ZOOM_AREA of the domain's area.
+PATH_VIEW_MARGIN = 0.08
+PATH_ZOOM_AREA = 0.5
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -162,11 +177,42 @@ def _speed_scale(speeds: np.ndarray) -> tuple[Normalize, str]:
 LAND_RGBA = (0.82, 0.74, 0.55, 1.0)  # land drawn in a sand colour
 
 
+def _projection_origin(field) -> tuple[float, float] | None:
+    """``(lon0, lat0)`` [deg] of a field projected from longitude and latitude (its ``metadata["origin"]``, or a
+    part's, for a sum of fields), else None."""
+    parts = getattr(field, "parts", None) or (field,)
+    for part in (field, *parts):
+        origin = (getattr(part, "metadata", None) or {}).get("origin")
+        if origin is not None:
+            return float(origin[0]), float(origin[1])
+    return None
+
+
+def _origin_text(origin: tuple[float, float]) -> tuple[str, str]:
+    lon, lat = origin
+    return f"{abs(lon):.4f}° {'E' if lon >= 0 else 'W'}", f"{abs(lat):.4f}° {'N' if lat >= 0 else 'S'}"
+
+
+def _axis_labels(field) -> tuple[str, str]:
+    """Axis labels in metres; for a field projected from longitude and latitude they name the projection's
+    origin (x east of its longitude, y north of its latitude)."""
+    origin = _projection_origin(field)
+    if origin is None:
+        return "x (m)", "y (m)"
+    east, north = _origin_text(origin)
+    return f"x (m east of {east})", f"y (m north of {north})"
+
+
 def _draw_field(ax: Axes, field, bounds, t: float, resolution: int, streamlines: bool, cmap,
-                norm: Normalize | None = None):
-    """Speed image and streamlines of ``field`` at time ``t`` [s]; returns (image, streamplot set or None, extend)."""
-    xmin, xmax, ymin, ymax = bounds = _check_bounds(bounds)
-    x, y = _field_grid(bounds, resolution)
+                norm: Normalize | None = None, view=None):
+    """Speed image and streamlines of ``field`` at time ``t`` [s], sampled over ``view`` (``(xmin, xmax, ymin,
+    ymax)`` [m], default ``bounds``), which becomes the axes limits.
+
+    Returns (image, streamplot set or None, colour bar ``extend``, legend handle of the land or None).
+    """
+    bounds = _check_bounds(bounds)
+    xmin, xmax, ymin, ymax = view = bounds if view is None else _check_bounds(view)
+    x, y = _field_grid(view, resolution)
     u, v = _sample_velocity(field, x, y, float(t))
     speed = np.hypot(u, v)
     extend = "neither"
@@ -177,6 +223,7 @@ def _draw_field(ax: Axes, field, bounds, t: float, resolution: int, streamlines:
     from auv_current_env.scenarios import land_check
 
     land = land_check(field)
+    land_handle = None
     if land is not None:
         on_land = np.asarray(land(*np.meshgrid(x, y)), dtype=bool)
         if on_land.any():
@@ -184,6 +231,7 @@ def _draw_field(ax: Axes, field, bounds, t: float, resolution: int, streamlines:
             rgba = np.zeros(on_land.shape + (4,))
             rgba[on_land] = LAND_RGBA
             ax.imshow(rgba, origin="lower", extent=(xmin, xmax, ymin, ymax), interpolation="nearest", zorder=2)
+            land_handle = Patch(facecolor=LAND_RGBA, edgecolor="0.4", linewidth=0.6, label="land")
     stream = None
     if streamlines and np.any(np.nan_to_num(speed) > 0.0):
         stream = ax.streamplot(x, y, u, v, density=STREAMLINE_DENSITY, color=STREAMLINE_COLOR, linewidth=0.7,
@@ -191,9 +239,10 @@ def _draw_field(ax: Axes, field, bounds, t: float, resolution: int, streamlines:
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    return image, stream, extend
+    xlabel, ylabel = _axis_labels(field)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    return image, stream, extend, land_handle
 
 
 def plot_field(ax: Axes, field, bounds, t: float = 0.0, resolution: int = 120, streamlines: bool = True,
@@ -205,7 +254,7 @@ def plot_field(ax: Axes, field, bounds, t: float = 0.0, resolution: int = 120, s
     metres. The colour scale runs from 0 to the peak sampled speed (the 99th percentile when the peak is a
     spike). Returns the image, for a colour bar: ``fig.colorbar(plot_field(ax, ...), ax=ax)``.
     """
-    image, _, _ = _draw_field(ax, field, bounds, t, resolution, streamlines, cmap)
+    image, _, _, _ = _draw_field(ax, field, bounds, t, resolution, streamlines, cmap)
     return image
 
 
@@ -217,8 +266,94 @@ def _root_figure(ax: Axes) -> Figure:
         return getattr(figure, "figure", figure)
 
 
-def _style(label: str, index: int) -> dict[str, Any]:
-    return PATH_STYLES.get(label.strip().lower(), FALLBACK_STYLES[index % len(FALLBACK_STYLES)])
+def _styles(labels: Sequence[str]) -> list[dict[str, Any]]:
+    """The style of each label: its fixed one (:data:`PATH_STYLES`, any case), else the fallbacks in turn."""
+    styles, unknown = [], 0
+    for label in labels:
+        style = PATH_STYLES.get(label.strip().lower())
+        if style is None:
+            style = FALLBACK_STYLES[unknown % len(FALLBACK_STYLES)]
+            unknown += 1
+        styles.append(style)
+    return styles
+
+
+def paths_view(paths: Mapping[str, tuple[Sequence[float], Sequence[float]]], start, goal, bounds, *,
+               margin: float = PATH_VIEW_MARGIN, zoom_area: float = PATH_ZOOM_AREA) -> tuple[float, ...]:
+    """The axes limits ``(xmin, xmax, ymin, ymax)`` [m] that :func:`plot_paths` shows.
+
+    The bounding box of every finite point of ``paths`` (label -> ``(x_array, y_array)`` [m]) and of ``start``
+    and ``goal`` (``(x, y)`` [m]), grown on every side by ``margin`` times its longer side, clipped to
+    ``bounds``. The whole of ``bounds`` when there are no paths or when that box covers more than ``zoom_area``
+    of the domain's area (zooming would gain little).
+    """
+    xmin, xmax, ymin, ymax = bounds = _check_bounds(bounds)
+    if not (math.isfinite(margin) and margin >= 0.0):
+        raise ValueError(f"margin must be a finite fraction >= 0 of the box's longer side, got {margin!r}")
+    if not (math.isfinite(zoom_area) and 0.0 <= zoom_area <= 1.0):
+        raise ValueError(f"zoom_area must be a fraction of the domain's area in [0, 1], got {zoom_area!r}")
+    if not paths:
+        return bounds
+    points = [np.asarray(start, dtype=float).reshape(1, 2), np.asarray(goal, dtype=float).reshape(1, 2)]
+    points += [np.column_stack(_xy(f"paths[{label!r}]", value)) for label, value in paths.items()]
+    cloud = np.concatenate(points)
+    cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
+    low, high = cloud.min(axis=0), cloud.max(axis=0)
+    grow = margin * float(max(high - low))
+    view = (max(xmin, low[0] - grow), min(xmax, high[0] + grow), max(ymin, low[1] - grow), min(ymax, high[1] + grow))
+    if view[0] >= view[1] or view[2] >= view[3]:
+        return bounds
+    if (view[1] - view[0]) * (view[3] - view[2]) > zoom_area * (xmax - xmin) * (ymax - ymin):
+        return bounds
+    return tuple(float(v) for v in view)
+
+
+def _resample(xs: np.ndarray, ys: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` [m] (at most 4,000) along the polyline, its vertices' finite part."""
+    keep = np.isfinite(xs) & np.isfinite(ys)
+    xy = np.column_stack([xs[keep], ys[keep]])
+    if len(xy) < 2:
+        return xy
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    count = int(min(4000, max(2, math.ceil(arc[-1] / spacing) + 1)))
+    at = np.linspace(0.0, arc[-1], count)
+    return np.column_stack([np.interp(at, arc, xy[:, 0]), np.interp(at, arc, xy[:, 1])])
+
+
+def _farthest(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest distance [m] from a point of ``a`` to its nearest point of ``b`` (both ``(n, 2)``)."""
+    worst = 0.0
+    for chunk in range(0, len(a), 256):
+        gap = np.hypot(a[chunk:chunk + 256, None, 0] - b[None, :, 0], a[chunk:chunk + 256, None, 1] - b[None, :, 1])
+        worst = max(worst, float(gap.min(axis=1).max()))
+    return worst
+
+
+def coinciding_paths(paths: Mapping[str, tuple[Sequence[float], Sequence[float]]],
+                     tolerance: float) -> list[list[str]]:
+    """Groups of labels whose paths coincide on a map: every point of one lies within ``tolerance`` [m] of the
+    other and back (the symmetric Hausdorff distance of the polylines, measured on points every
+    ``tolerance / 4``), chained transitively. Groups of two or more, each in the order of ``paths``."""
+    if not (math.isfinite(tolerance) and tolerance > 0.0):
+        raise ValueError(f"tolerance must be a positive distance [m], got {tolerance!r}")
+    labels = list(paths)
+    samples = [_resample(*_xy(f"paths[{label!r}]", paths[label]), tolerance / 4.0) for label in labels]
+    parent = list(range(len(labels)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(len(labels)):
+        for j in range(i + 1, len(labels)):
+            a, b = samples[i], samples[j]
+            if len(a) and len(b) and _farthest(a, b) <= tolerance and _farthest(b, a) <= tolerance:
+                parent[root(j)] = root(i)
+    groups: dict[int, list[str]] = {}
+    for i, label in enumerate(labels):
+        groups.setdefault(root(i), []).append(label)
+    return [group for group in groups.values() if len(group) > 1]
 
 
 def _xy(name: str, value) -> tuple[np.ndarray, np.ndarray]:
@@ -246,12 +381,21 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
                goal_radius: float = 5.0, title: str = "", t: float = 0.0, ax: Axes | None = None) -> Figure:
     """Trajectories over the current field, with a legend, as the seed paper's Figs. 8-10.
 
-    ``paths`` maps a label to ``(x_array, y_array)`` [m]. "PN", "Tracking", "Optimal" and "Optimal
-    (reference)" have fixed colours and line styles (any case); other labels take the next fallback style.
-    ``start`` and ``goal`` are ``(x, y)`` [m]; the goal gets its ``goal_radius`` [m] circle and a star (the
-    circle alone is too small to see on a kilometre map). The field is drawn at time ``t`` [s]. Draws on
-    ``ax`` when given (adding a colour bar beside it), else on a new headless :class:`Figure`; returns the
-    figure.
+    ``paths`` maps a label to ``(x_array, y_array)`` [m]. "PN", "Tracking", "Optimal", "Optimal-replan",
+    "Optimal (reference)" and "Minimum-time reference" have fixed colours and line styles (any case); other
+    labels take the fallback styles in turn. ``start`` and ``goal`` are ``(x, y)`` [m]; the goal gets its
+    ``goal_radius`` [m] circle and a star (the circle alone is too small to see on a kilometre map). The field
+    is drawn at time ``t`` [s].
+
+    The view is :func:`paths_view`: the paths' bounding box with a margin, or the whole domain (no paths, or
+    paths that span most of it). Paths that coincide at the map's scale (:func:`coinciding_paths`, within
+    :data:`COINCIDE_FRACTION` of the view's longer side) are stacked so that each stays visible: the first
+    drawn widest, each next one :data:`STACK_STEP` pt narrower, each with a marker of its own, and the legend
+    says so. Land, when the field has any in view, gets a legend entry; a field projected from longitude and
+    latitude names the projection's origin on the axes and under them.
+
+    Draws on ``ax`` when given (adding a colour bar beside it), else on a new headless :class:`Figure` sized
+    to the view; returns the figure.
     """
     bounds = _check_bounds(bounds)
     if not isinstance(paths, Mapping):
@@ -260,19 +404,53 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
     if not (math.isfinite(radius) and radius >= 0.0):
         raise ValueError(f"goal_radius must be a finite number >= 0 [m], got {goal_radius!r}")
     checked = {str(label): _xy(f"paths[{label!r}]", value) for label, value in paths.items()}
+    view = paths_view(checked, start, goal, bounds)
+    aspect = (view[3] - view[2]) / (view[1] - view[0])
+    wide = aspect < 0.6   # a strip: the legend goes under the map
     if ax is None:
-        figure = Figure(figsize=(7.0, 6.0), layout="constrained")
+        figure = Figure(figsize=(7.0, float(np.clip(5.4 * aspect + (2.3 if wide else 1.2), 3.4, 7.5))),
+                        layout="constrained")
         ax = figure.add_subplot()
     else:
         figure = _root_figure(ax)
-    image, _, extend = _draw_field(ax, field, bounds, t, 120, True, "viridis")
+    image, _, extend, land = _draw_field(ax, field, bounds, t, 120, True, "viridis", view=view)
     ax.figure.colorbar(image, ax=ax, label=SPEED_LABEL, extend=extend, shrink=0.9)
-    for index, (label, (xs, ys)) in enumerate(checked.items()):
-        style = _style(label, index)
-        ax.plot(xs, ys, color=style["map_color"], linestyle=style["linestyle"], linewidth=2.0, label=label,
-                zorder=4, path_effects=[patheffects.withStroke(linewidth=3.6, foreground="black")])
+    tolerance = COINCIDE_FRACTION * max(view[1] - view[0], view[3] - view[2])
+    groups = coinciding_paths(checked, tolerance) if len(checked) > 1 else []
+    stacked = {label: (position, len(group)) for group in groups for position, label in enumerate(group)}
+    for (label, (xs, ys)), style in zip(checked.items(), _styles(list(checked)), strict=True):
+        options: dict[str, Any] = {"color": style["map_color"], "linestyle": style["linestyle"], "label": label}
+        if label in stacked:
+            position, size = stacked[label]
+            width = PATH_WIDTH + STACK_STEP * (size - 1 - position)
+            options.update(linewidth=width, zorder=4 + 0.1 * position, marker=STACK_MARKERS[position % len(
+                STACK_MARKERS)], markersize=5.5, markeredgecolor="black", markeredgewidth=0.8,
+                           markerfacecolor=style["map_color"], markevery=(0.02 + 0.1 * position / size, 0.1))
+            if position == 0:  # only the widest gets the outline: an outline on top would hide the bands below
+                options["path_effects"] = [patheffects.withStroke(linewidth=width + 1.6, foreground="black")]
+        else:
+            options.update(linewidth=PATH_WIDTH, zorder=4,
+                           path_effects=[patheffects.withStroke(linewidth=PATH_WIDTH + 1.6, foreground="black")])
+        ax.plot(xs, ys, **options)
     _draw_start_goal(ax, start, goal, radius)
-    ax.legend(loc="best", fontsize=8, framealpha=0.85)
+    handles, _ = ax.get_legend_handles_labels()
+    if land is not None:
+        handles.append(land)
+    note = None
+    if groups:
+        note = (f"paths within {tolerance:.0f} m of each other: widest drawn first"
+                if len(groups) == 1 else f"paths within {tolerance:.0f} m: stacked, widest first")
+    legend_options: dict[str, Any] = {"fontsize": 8, "framealpha": 0.85, "title": note, "title_fontsize": 7.5}
+    if wide:
+        legend_options.update(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=3)
+    else:
+        legend_options.update(loc="best")
+    ax.legend(handles=handles, **legend_options)
+    origin = _projection_origin(field)
+    if origin is not None:
+        east, north = _origin_text(origin)
+        ax.annotate(f"local projection about ({east}, {north})", (0.0, 1.0), xycoords="axes fraction",
+                    xytext=(0, 3), textcoords="offset points", fontsize=7, ha="left", va="bottom")
     if title:
         ax.set_title(title)
     return figure
@@ -303,8 +481,7 @@ def plot_time_series(series: Mapping[str, tuple[Sequence[float], Sequence[float]
         ax = figure.add_subplot()
     else:
         figure = _root_figure(ax)
-    for index, (label, (ts, ys)) in enumerate(checked.items()):
-        style = _style(label, index)
+    for (label, (ts, ys)), style in zip(checked.items(), _styles(list(checked)), strict=True):
         ax.plot(ts, ys, color=style["line_color"], linestyle=style["linestyle"], linewidth=1.6, label=label)
     for label, level in limits.items():
         ax.axhline(level, color="0.4", linestyle=":", linewidth=1.2, label=label)
@@ -622,8 +799,8 @@ class EnvRenderer:
         figure.subplots_adjust(left=0.12, right=0.9, bottom=0.08, top=0.95)
         ax = figure.add_subplot()
         self._axes = ax
-        self._image, _, _ = _draw_field(ax, scenario.field, bounds, snapshot, self.resolution, self._steady,
-                                        "viridis", norm=self._norm)
+        self._image, _, _, land = _draw_field(ax, scenario.field, bounds, snapshot, self.resolution,
+                                              self._steady, "viridis", norm=self._norm)
         self._arrows = None if self._steady else self._add_arrows(ax, scenario.field, bounds, snapshot)
         colour_axes = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.12)
         figure.colorbar(self._image, cax=colour_axes, label=SPEED_LABEL, extend=self._extend)
@@ -648,7 +825,8 @@ class EnvRenderer:
                                 animated=self._blit)
         ax.add_patch(self._vehicle)
         self._add_readout(ax)
-        ax.legend(handles=[*markers, self._trail], loc="lower right", fontsize=7.5, framealpha=0.85)
+        handles = [*markers, self._trail] + ([land] if land is not None else [])
+        ax.legend(handles=handles, loc="lower right", fontsize=7.5, framealpha=0.85)
         self._update_dynamic(env)
         self._cache_background()
         self._background_time = snapshot
