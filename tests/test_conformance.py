@@ -233,6 +233,26 @@ def test_copy_made_mid_episode_continues_as_the_original(duplicate):
     np.testing.assert_array_equal(copied.unwrapped.state, env.unwrapped.state)
 
 
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_vector_env_copied_mid_episode_continues_as_the_original_through_autoresets(mode):
+    venv = AUVCurrentVectorEnv(num_envs=3, scenario="random-eddies", time_limit=6.5, autoreset_mode=mode)
+    venv.reset(seed=0)
+    for _ in range(4):
+        venv.step(np.full((3, 1), 0.3, np.float32))
+    copies = [pickle.loads(pickle.dumps(venv)), copy.deepcopy(venv)]
+    ended = 0
+    for k in range(8):   # the 6.5 s limit ends every sub-env at the 7th step
+        action = np.full((3, 1), -0.2 + 0.1 * k, np.float32)
+        want = venv.step(action)
+        ended += int(np.sum(want[3]))
+        for c in copies:
+            got = c.step(action)
+            for g, w in zip(got[:4], want[:4], strict=True):
+                np.testing.assert_array_equal(g, w)
+            np.testing.assert_array_equal(got[4]["position"], want[4]["position"])
+    assert ended == 3
+
+
 # -- a constructor that fails leaves nothing that raises later ----------------------------------------------------
 
 def test_vector_env_with_a_bad_option_raises_cleanly_and_leaves_no_unraisable_error(monkeypatch):
