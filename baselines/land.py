@@ -395,12 +395,31 @@ def trace_coast(valid, p_water, p_land, direction, step: float, length: float, m
         q = np.array([p[0] + step * math.cos(lo), p[1] + step * math.sin(lo)])
         t = (q - p) / step
         nrm = np.array([t[1], -t[0]]) if side > 0 else np.array([-t[1], t[0]])  # water side of travel
+        pts.extend(_corner_points(valid, p, q, nrm, 4))
         pts.append(q)
         p = q
         travelled += step
         if len(pts) > 8 and np.hypot(*(q - pts[0])) < 0.75 * step:  # around a whole island
             break
     return np.array(pts), side
+
+
+def _corner_points(valid, p, q, nrm, depth):
+    """Coast points to insert between the coast points ``p`` and ``q`` where their chord cuts a corner of land
+    (``nrm``: the chord's water-side normal): the coast point on the normal through the chord's middle, and so
+    on recursively, ``depth`` levels, while the chord cuts land by more than 1/64 of its length."""
+    s = np.array([0.25, 0.5, 0.75])
+    reach = float(np.hypot(*(q - p)))
+    x = p[0] + s * (q[0] - p[0]) + reach / 64.0 * nrm[0]  # a cut shallower than 1/64 of the chord is kept
+    y = p[1] + s * (q[1] - p[1]) + reach / 64.0 * nrm[1]
+    if depth == 0 or bool(np.all(np.asarray(valid(x, y), dtype=bool))):
+        return []
+    mid = 0.5 * (p + q)
+    out = mid + reach * nrm
+    if not bool(np.asarray(valid(np.array([out[0]]), np.array([out[1]])))[0]):
+        return []
+    c = _bisect(valid, out, mid)
+    return _corner_points(valid, p, c, nrm, depth - 1) + [c] + _corner_points(valid, c, q, nrm, depth - 1)
 
 
 def taut(chain: np.ndarray, side: float) -> np.ndarray:

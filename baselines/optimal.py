@@ -1332,6 +1332,8 @@ def _land_answer(field_, dyn, start, goal, speed, t0, valid, grid, cands, reject
         t = np.concatenate(ts)
         p = np.unwrap(np.concatenate(ps))
         first, last = coast.pieces[0][1], coast.pieces[-1][1]
+        xs_, ys_ = np.concatenate(xs), np.concatenate(ys)
+        info["samples_on_land"] = int(np.count_nonzero(~np.asarray(valid(xs_, ys_), dtype=bool)))
         status = "optimal" if coast.time <= grid.time + tol else "feasible"
         return result(status, coast.time, first["psi0"], last["psif"], last["miss"], t, np.concatenate(xs),
                       np.concatenate(ys), p, "coast")
