@@ -116,7 +116,7 @@ PATH_WIDTH = 2.0                  # pt, a path on the map (with a black outline 
 # narrower, so every colour shows as a band; each gets a marker of its own at staggered places along it.
 STACK_STEP = 1.5                  # pt
 STACK_MARKERS = ("o", "s", "^", "D", "v", "P")
-COINCIDE_FRACTION = 0.015         # paths closer than this fraction of the view's longer side coincide
+COINCIDE_FRACTION = 0.025         # paths closer than this fraction of the view's longer side coincide
 # The view of a paths figure: the paths' bounding box (with start and goal) grown by PATH_VIEW_MARGIN of its
 # longer side on each side, clipped to the domain; the whole domain when that covers more than
 # PATH_ZOOM_AREA of the domain's area.
@@ -407,14 +407,17 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
     view = paths_view(checked, start, goal, bounds)
     aspect = (view[3] - view[2]) / (view[1] - view[0])
     wide = aspect < 0.6   # a strip: the legend goes under the map
+    own_figure = ax is None
     if ax is None:
-        figure = Figure(figsize=(7.0, float(np.clip(5.4 * aspect + (2.3 if wide else 1.2), 3.4, 7.5))),
+        figure = Figure(figsize=(7.0, float(np.clip(5.6 * aspect + (2.0 if wide else 1.0), 3.0, 7.5))),
                         layout="constrained")
         ax = figure.add_subplot()
     else:
         figure = _root_figure(ax)
     image, _, extend, land = _draw_field(ax, field, bounds, t, 120, True, "viridis", view=view)
-    ax.figure.colorbar(image, ax=ax, label=SPEED_LABEL, extend=extend, shrink=0.9)
+    # The colour bar as an inset beside the axes: it follows their box as the equal aspect shrinks it.
+    colour_axes = ax.inset_axes((1.03, 0.0, 0.035 if not wide else 0.02, 1.0))
+    ax.figure.colorbar(image, cax=colour_axes, label=SPEED_LABEL, extend=extend)
     tolerance = COINCIDE_FRACTION * max(view[1] - view[0], view[3] - view[2])
     groups = coinciding_paths(checked, tolerance) if len(checked) > 1 else []
     stacked = {label: (position, len(group)) for group in groups for position, label in enumerate(group)}
@@ -426,8 +429,9 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
             options.update(linewidth=width, zorder=4 + 0.1 * position, marker=STACK_MARKERS[position % len(
                 STACK_MARKERS)], markersize=5.5, markeredgecolor="black", markeredgewidth=0.8,
                            markerfacecolor=style["map_color"], markevery=(0.02 + 0.1 * position / size, 0.1))
-            if position == 0:  # only the widest gets the outline: an outline on top would hide the bands below
-                options["path_effects"] = [patheffects.withStroke(linewidth=width + 1.6, foreground="black")]
+            if position == 0:  # only the widest gets an outline (under it, sparing the markers): one on top
+                # would hide the bands below
+                ax.plot(xs, ys, color="black", linewidth=width + 1.6, zorder=3.9, label="_outline")
         else:
             options.update(linewidth=PATH_WIDTH, zorder=4,
                            path_effects=[patheffects.withStroke(linewidth=PATH_WIDTH + 1.6, foreground="black")])
@@ -441,11 +445,12 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
         note = (f"paths within {tolerance:.0f} m of each other: widest drawn first"
                 if len(groups) == 1 else f"paths within {tolerance:.0f} m: stacked, widest first")
     legend_options: dict[str, Any] = {"fontsize": 8, "framealpha": 0.85, "title": note, "title_fontsize": 7.5}
-    if wide:
-        legend_options.update(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=3)
+    if wide and own_figure:  # a strip: the legend under the map, where the layout makes room for it
+        figure.legend(handles=handles, loc="outside lower center", ncols=3, **legend_options)
+    elif wide:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=3, **legend_options)
     else:
-        legend_options.update(loc="best")
-    ax.legend(handles=handles, **legend_options)
+        ax.legend(handles=handles, loc="best", **legend_options)
     origin = _projection_origin(field)
     if origin is not None:
         east, north = _origin_text(origin)
