@@ -235,8 +235,8 @@ class PeriodicCallback(BaseCallback):
 class MinTimeEvalCallback(ReferenceEvalCallback):
     """:class:`ReferenceEvalCallback` as rl-zoo3 builds it from a hyperparameter file's ``callback:`` entry.
 
-    Every ``eval_freq`` environment steps (all parallel envs counted, unlike the zoo's own ``--eval-freq``,
-    which counts calls), and once more when training ends, it flies the model on ``eval_episodes`` episodes
+    Every ``eval_freq`` environment steps (all parallel envs counted, as for the zoo's own ``--eval-freq``),
+    and once more when training ends, it flies the model on ``eval_episodes`` episodes
     seeded ``eval_seed, eval_seed + 1, ...`` (held-out fields on a random scenario) and logs success, mean time
     and mean / worst t / t* against the minimum-time reference: to the console, and to the SB3 logger under
     ``min_time_eval/`` (TensorBoard with the zoo's ``--tensorboard-log``; a prefix of its own, beside the zoo's

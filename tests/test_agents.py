@@ -413,6 +413,7 @@ def test_without_tqdm_or_rich_training_goes_on_with_one_warning(tmp_path, scenar
     assert json.loads((run / "config.json").read_text())["status"] == "completed"
 
 
+@pytest.mark.filterwarnings("ignore:rich is experimental")
 def test_a_failed_start_leaves_nothing_that_blocks_the_retry(tmp_path, scenario_file, monkeypatch):
     # The crash of the issue: SB3 raises when it builds its progress bar, at the start of learn().
     import stable_baselines3.common.callbacks as sb3_callbacks
