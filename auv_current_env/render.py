@@ -49,6 +49,7 @@ from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
+from matplotlib.transforms import offset_copy
 from mpl_toolkits.axes_grid1 import make_axes_locatable
 
 __all__ = [
@@ -122,6 +123,7 @@ COINCIDE_FRACTION = 0.025         # paths closer than this fraction of the view'
 # PATH_ZOOM_AREA of the domain's area.
 PATH_VIEW_MARGIN = 0.08
 PATH_ZOOM_AREA = 0.5
+LEGEND_DROP = 34.0                # pt from a strip's bottom edge to the legend under it (clears the x label)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -407,7 +409,6 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
     view = paths_view(checked, start, goal, bounds)
     aspect = (view[3] - view[2]) / (view[1] - view[0])
     wide = aspect < 0.6   # a strip: the legend goes under the map
-    own_figure = ax is None
     if ax is None:
         figure = Figure(figsize=(7.0, float(np.clip(5.6 * aspect + (2.0 if wide else 1.0), 3.0, 7.5))),
                         layout="constrained")
@@ -445,10 +446,10 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
         note = (f"paths within {tolerance:.0f} m of each other: widest drawn first"
                 if len(groups) == 1 else f"paths within {tolerance:.0f} m: stacked, widest first")
     legend_options: dict[str, Any] = {"fontsize": 8, "framealpha": 0.85, "title": note, "title_fontsize": 7.5}
-    if wide and own_figure:  # a strip: the legend under the map, where the layout makes room for it
-        figure.legend(handles=handles, loc="outside lower center", ncols=3, **legend_options)
-    elif wide:
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=3, **legend_options)
+    if wide:  # a strip: the legend under the map (below the x label), where the layout makes room for it
+        under = offset_copy(ax.transAxes, fig=figure, y=-LEGEND_DROP, units="points")
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=under, ncols=3,
+                  **legend_options)
     else:
         ax.legend(handles=handles, loc="best", **legend_options)
     origin = _projection_origin(field)
