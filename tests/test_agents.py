@@ -382,13 +382,13 @@ def test_the_documented_command_trains_with_the_default_progress_bar(tmp_path, s
     run = tmp_path / "runs" / "short"
     hp = hyperparams_file(tmp_path, "ppo")
     proc = subprocess.run([*_auv_train_command(), "--algo", "ppo", "--env", str(scenario_file), "--seed", "0",
-                           "--out", str(run), "-n", "128", "--hyperparams", str(hp), "--eval-freq", "64",
+                           "--out", str(run), "-n", "256", "--hyperparams", str(hp), "--eval-freq", "128",
                            "--eval-episodes", "1"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "no progress bar" not in proc.stderr
     config = json.loads((run / "config.json").read_text())
-    assert config["status"] == "completed" and config["trained_timesteps"] == 128
+    assert config["status"] == "completed" and config["trained_timesteps"] == 256
     assert config["env_id"] == GENERIC and config["scenario"] == str(scenario_file)
     assert (run / "best_model.zip").is_file()
 
@@ -464,6 +464,22 @@ def test_env_takes_an_id_a_scenario_name_or_a_scenario_file(tmp_path, scenario_f
     # The hyperparameters are those of the resolved id: the Shear id and the generic one both get `default`.
     assert config["env_kwargs"] == {"action_mode": "heading-los", "control_period": 10.0}
     assert not (tmp_path / "run").exists()   # preparing writes nothing
+
+
+def test_run_flags_override_the_callback_entry_and_the_defaults(tmp_path):
+    from agents.train import build_parser, prepare
+
+    base = ["--algo", "sac", "--env", "auv_current_env/R2D4-VortexPair3-v0", "--out", str(tmp_path / "run")]
+    hp = prepare(build_parser().parse_args(base), base)["config"]["hyperparameters"]
+    assert (hp["eval_freq"], hp["eval_episodes"], hp["checkpoint_freq"], hp["save_replay_buffer"]) == (5000, 1, 5000,
+                                                                                                       True)
+    argv = [*base, "--eval-freq", "7", "--eval-episodes", "3", "--eval-seed", "5", "--save-freq", "11",
+            "--keep-checkpoints", "4", "--no-replay-buffer"]
+    config = prepare(build_parser().parse_args(argv), argv)["config"]
+    hp = config["hyperparameters"]
+    assert (hp["eval_freq"], hp["eval_episodes"], hp["eval_seed"], hp["checkpoint_freq"], hp["keep_checkpoints"],
+            hp["save_replay_buffer"]) == (7, 3, 5, 11, 4, False)
+    assert config["eval_seeds"] == [5, 6, 7]
 
 
 def test_eval_and_checkpoint_flags_as_in_the_zoo(tmp_path, scenario_file):
