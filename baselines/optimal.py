@@ -1020,6 +1020,8 @@ def solve_min_time(
 
     dyn = _dynamics(field, speed, compiled)
     rtol = _polish_rtol(dyn, rtol, 1e-10)
+    if coast_step is not None:
+        coast_step = _positive(coast_step, "coast_step", "m")
     land_mode = valid is not None and method == "extremals"
     grid = None
     if land_mode:
