@@ -510,7 +510,7 @@ _FIELD_TYPES: dict[str, tuple[dict[str, Any], Callable[..., cur.CurrentField]]] 
                 lambda **k: cur.GriddedField(**k)),
     "netcdf": ({"path": _REQUIRED, "u_var": None, "v_var": None, "origin": None, "depth": None,
                 "depth_method": "nearest", "region": None, "time_window": None, "time_origin": None,
-                "outside": "hold"},
+                "outside": "hold", "velocity_units": None},
                lambda path, **k: cur.GriddedField.from_netcdf(path, **k)),
 }
 

@@ -50,7 +50,7 @@ class EpisodeResult:
     episode: int
     seed: int
     success: bool
-    reason: str | None
+    reason: str            # the env's info["reason"] at the end: goal, left_domain, land, time_limit
     time: float            # s
     energy_kj: float       # kJ
     final_miss: float      # m, distance to the goal at the end

@@ -110,7 +110,7 @@ def _check_step(env, obs, reward, info):
         assert math.isfinite(info[key]), key
     assert np.all(np.isfinite(info["current"])) and np.all(np.isfinite(info["position"]))
     assert np.all(np.isfinite(env.state))
-    assert info["reason"] in (None, "goal", "left_domain", "time_limit", "land")
+    assert info["reason"] in ("", "goal", "left_domain", "time_limit", "land")
 
 
 @fuzz(150)
