@@ -58,7 +58,7 @@ class LivePolicy:
         self.normalizer = normalizer
         self.deterministic = deterministic
 
-    def reset_options(self, scenario) -> dict[str, Any]:
+    def reset_options(self, scenario, params) -> dict[str, Any]:
         return {}
 
     def reset(self, env) -> None:

@@ -90,7 +90,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, episode: int = 0,
     """Fly one episode of ``env`` (made with ``gymnasium.make``) with ``policy``."""
     base = env.unwrapped
     obs, info = env.reset(seed=seed)
-    options = policy.reset_options(base.scenario)
+    options = policy.reset_options(base.scenario, base.params)
     if options:
         # Same seed, so a random scenario is drawn again identically; only the options change.
         obs, info = env.reset(seed=seed, options=options)

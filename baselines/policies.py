@@ -2,7 +2,8 @@
 
 A policy is prepared for an episode, then asked for actions in the env's own action space::
 
-    options = policy.reset_options(env.unwrapped.scenario)   # e.g. the optimal initial heading
+    base = env.unwrapped
+    options = policy.reset_options(base.scenario, base.params)   # e.g. the optimal initial heading
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(env.unwrapped)
     while not done:
@@ -28,6 +29,7 @@ import numpy as np
 
 from auv_current_env.autopilot import pid_command, wrap_angle
 from auv_current_env.scenarios import Scenario
+from auv_current_env.vehicle import R2D4Params
 from baselines.guidance import pn_heading, tracking_heading
 from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
 from baselines.reference import reference_for, water_mask
@@ -50,8 +52,9 @@ class Policy(Protocol):
     name: str
     env_overrides: dict[str, Any]   # env options this policy is meant to fly with (e.g. its action mode)
 
-    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
-        """Options for ``env.reset`` of an episode of ``scenario`` (e.g. a start heading); usually empty."""
+    def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
+        """Options for ``env.reset`` of an episode of ``scenario`` flown by a vehicle with ``params`` (e.g. a
+        start heading planned at its ``design_speed``); usually empty."""
         ...
 
     def reset(self, env) -> None:
@@ -74,7 +77,7 @@ class HeadingPolicy:
         self._integral = np.zeros(())
         self._reference = np.full((), np.nan)
 
-    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+    def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
         return {}
 
     def reset(self, env) -> None:
@@ -163,16 +166,13 @@ class OptimalPolicy(HeadingPolicy):
         self.solver_options = solver_options
         self.solution: OptimalSolution | None = None
 
-    def _solve(self, scenario: Scenario) -> OptimalSolution:
-        return reference_for(scenario, 1.544, **self.solver_options)
-
-    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
-        sol = self._solve(scenario)
+    def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
+        sol = reference_for(scenario, params.design_speed, **self.solver_options)
         return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
 
     def reset(self, env) -> None:
         super().reset(env)
-        self.solution = self._solve(env.scenario)
+        self.solution = reference_for(env.scenario, env.params.design_speed, **self.solver_options)
 
     def heading_command(self, obs, info):
         sol = self.solution
@@ -210,13 +210,13 @@ class OptimalReplanPolicy(HeadingPolicy):
         self._attempt_time = -math.inf  # the last re-solve, successful or not
         self.replans = 0
 
-    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
-        sol = reference_for(scenario, 1.544, **self.solver_options)
+    def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
+        sol = reference_for(scenario, params.design_speed, **self.solver_options)
         return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
 
     def reset(self, env) -> None:
         super().reset(env)
-        self.plan = reference_for(env.scenario, 1.544, **self.solver_options)
+        self.plan = reference_for(env.scenario, env.params.design_speed, **self.solver_options)
         self._plan_time = self._attempt_time = 0.0
         self.replans = 0
 
@@ -224,13 +224,14 @@ class OptimalReplanPolicy(HeadingPolicy):
         """Re-solve from the present position: first a warm start from the present plan (the Newton polish
         of its heading now and its remaining time, cheap), else the full sweep."""
         field_ = self.env.scenario.field
+        speed = self.env.params.design_speed
         plan = self.plan
         if plan is not None and plan.has_path:
             elapsed = t - self._plan_time
             remaining = plan.time - elapsed
             if remaining > 1.0:
                 try:
-                    warm = refine_extremal(field_, (x, y), goal, 1.544, float(plan.heading_at(elapsed)), remaining,
+                    warm = refine_extremal(field_, (x, y), goal, speed, float(plan.heading_at(elapsed)), remaining,
                                            t0=t)
                 except ValueError:
                     warm = None
@@ -238,7 +239,7 @@ class OptimalReplanPolicy(HeadingPolicy):
                 if warm is not None and (land is None or not np.any(land(warm.x, warm.y))):
                     return warm
         try:
-            return solve_min_time(field_, (x, y), goal, 1.544, t0=t,
+            return solve_min_time(field_, (x, y), goal, speed, t0=t,
                                   **{"valid": water_mask(self.env.scenario), **self.solver_options})
         except ValueError:
             return None
@@ -350,7 +351,7 @@ class ModelPolicy:
                              f"{str(stats)!r} with its statistics does not exist")
         self.deterministic = deterministic
 
-    def reset_options(self, scenario: Scenario) -> dict[str, Any]:
+    def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
         return {}
 
     def reset(self, env) -> None:

@@ -43,8 +43,9 @@ def field_fingerprint(scenario: Scenario) -> str:
 _REFERENCE_CACHE: dict[str, OptimalSolution] = {}
 
 
-def reference_for(scenario: Scenario, speed: float = 1.544, **solver_options) -> OptimalSolution:
-    """The minimum-time reference of a scenario, cached by :func:`field_fingerprint`, speed and options."""
+def reference_for(scenario: Scenario, speed: float, **solver_options) -> OptimalSolution:
+    """The minimum-time reference of a scenario at the vehicle's ``speed`` [m/s] (its ``design_speed``), cached
+    by :func:`field_fingerprint`, speed and options."""
     key = f"{field_fingerprint(scenario)}:{speed!r}:{sorted(solver_options.items())!r}"
     sol = _REFERENCE_CACHE.get(key)
     if sol is None:

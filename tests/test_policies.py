@@ -21,7 +21,8 @@ from baselines.policies import (
 
 def fly(scenario, policy, **env_kwargs):
     env = gym.make("auv_current_env/R2D4-v0", scenario=scenario, **{**policy.env_overrides, **env_kwargs})
-    return run_episode(env, policy, seed=0, reference=reference_for(env.unwrapped.scenario))
+    base = env.unwrapped
+    return run_episode(env, policy, seed=0, reference=reference_for(base.scenario, base.params.design_speed))
 
 
 def test_policies_satisfy_the_protocol():
@@ -164,3 +165,31 @@ def test_evaluate_rejects_bad_arguments():
         evaluate("uniform", ["pn"], seed=-1)
     with pytest.raises(ValueError, match="unknown scenario"):
         evaluate("vortex", ["pn"])
+
+
+@pytest.mark.parametrize("name", ["optimal", "optimal-replan"])
+def test_optimal_policies_plan_at_the_vehicle_s_design_speed(name):
+    """With ``design_speed`` overridden, the plan is the minimum-time solution at that speed (it was planned at
+    1.544 m/s whatever the vehicle, while the evaluator scored against the vehicle's own speed)."""
+    from baselines.optimal import uniform_analytic
+
+    slow = 1.2
+    policy = make_policy(name)
+    env = gym.make("auv_current_env/R2D4-v0", scenario="uniform", vehicle={"design_speed": slow},
+                   **policy.env_overrides)
+    env.reset(seed=0)
+    base = env.unwrapped
+    sc = base.scenario
+    # (5.4): in a uniform current the optimum is a straight line, its time in closed form
+    t_slow = uniform_analytic(sc.field.velocity(0.0, 0.0, 0.0), sc.start, sc.goal, slow)[0].time
+    t_nominal = uniform_analytic(sc.field.velocity(0.0, 0.0, 0.0), sc.start, sc.goal, 1.544)[0].time
+    assert abs(t_slow - t_nominal) > 10.0
+    options = policy.reset_options(sc, base.params)
+    env.reset(seed=0, options=options)
+    policy.reset(base)
+    plan = policy.solution if name == "optimal" else policy.plan
+    assert plan.time == pytest.approx(t_slow, rel=1e-6)
+    if name == "optimal-replan":
+        # a re-plan mid-course is at the same speed: from the start again it finds the same time
+        again = policy._replan(*sc.start, sc.goal, 0.0)
+        assert again.time == pytest.approx(t_slow, rel=1e-6)

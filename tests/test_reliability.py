@@ -452,8 +452,8 @@ class _Recorder:
         self.policy, self.actions = policy, []
         self.name, self.env_overrides = policy.name, policy.env_overrides
 
-    def reset_options(self, scenario):
-        return self.policy.reset_options(scenario)
+    def reset_options(self, scenario, params):
+        return self.policy.reset_options(scenario, params)
 
     def reset(self, env):
         self.policy.reset(env)
