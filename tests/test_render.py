@@ -17,6 +17,8 @@ from auv_current_env.render import (
     VEHICLE_GLYPH,
     EnvRenderer,
     _vehicle_outline,
+    coinciding_paths,
+    paths_view,
     plot_field,
     plot_paths,
     plot_time_series,
@@ -283,3 +285,172 @@ def test_save_figure_formats_from_suffix_and_writes_atomically(tmp_path, monkeyp
         save_figure(fig, target)
     assert target.read_bytes() == good  # the previous file is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.SVG", "f.pdf", "f.png"]  # no temporary left
+
+
+# ---- issue 12: figures a user reads ---------------------------------------------------------------------------
+
+def _shear_like_paths():
+    """Four paths that coincide to within 3 m (the shear figure's optimal, re-plan, analytic and numerical), and
+    PN 100 m away."""
+    s = np.linspace(0.0, 1.0, 200)
+    x, y = -200.0 + 300.0 * np.sin(np.pi * s), 400.0 * (1.0 - s)
+    return {"pn": (x - 100.0, y), "optimal": (x, y), "optimal-replan": (x + 3.0, y),
+            "optimal, analytic (5.2)": (x, y + 1.0), "optimal, numerical": (x, y)}
+
+
+def test_coinciding_paths_get_distinct_stacked_styles_and_a_legend_note():
+    scenario = make_scenario("shear")
+    paths = _shear_like_paths()
+    fig = plot_paths(scenario.field, scenario.bounds, paths, start=(-200.0, 400.0), goal=(-200.0, 0.0))
+    ax = fig.axes[0]
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    group = ["optimal", "optimal-replan", "optimal, analytic (5.2)", "optimal, numerical"]
+    looks = {(lines[label].get_linewidth(), lines[label].get_marker(), str(lines[label].get_linestyle()),
+              lines[label].get_color()) for label in group}
+    assert len(looks) == 4  # no two alike
+    widths = [lines[label].get_linewidth() for label in group]
+    assert widths == sorted(widths, reverse=True) and len(set(widths)) == 4  # stacked: the first drawn widest
+    assert widths[-1] == pytest.approx(2.0) and widths[0] == pytest.approx(2.0 + 3 * 1.5)
+    markers = [lines[label].get_marker() for label in group]
+    assert len(set(markers)) == 4 and "None" not in markers and None not in markers
+    assert lines["pn"].get_marker() in ("None", None, "") and lines["pn"].get_linewidth() == pytest.approx(2.0)
+    # every member of the group is drawn above the previous one, so each colour shows as a band
+    assert [lines[label].get_zorder() for label in group] == sorted(lines[label].get_zorder() for label in group)
+    title = ax.get_legend().get_title().get_text()
+    assert "widest drawn first" in title
+
+
+def test_paths_that_do_not_coincide_keep_the_plain_style_and_no_note():
+    scenario = make_scenario("shear")
+    paths = {k: v for k, v in _shear_like_paths().items() if k in ("pn", "optimal")}
+    ax = plot_paths(scenario.field, scenario.bounds, paths, start=(-200.0, 400.0), goal=(-200.0, 0.0)).axes[0]
+    assert {line.get_linewidth() for line in ax.get_lines() if line.get_label() in paths} == {2.0}
+    assert ax.get_legend().get_title().get_text() == ""
+
+
+def test_coinciding_paths_groups_by_hausdorff_distance():
+    x = np.linspace(0.0, 100.0, 11)
+    paths = {"a": (x, 0 * x), "b": (x, 0 * x + 4.0), "c": (x, 0 * x + 8.0), "d": (x, 0 * x + 50.0)}
+    assert coinciding_paths(paths, 5.0) == [["a", "b", "c"]]  # a-b and b-c within 5 m: chained
+    assert coinciding_paths(paths, 3.0) == []
+    # a path that follows another but stops 30 m short does not coincide with it at 5 m
+    assert coinciding_paths({"a": (x, 0 * x), "short": (x[:8], 0 * x[:8])}, 5.0) == []
+    with pytest.raises(ValueError, match="tolerance"):
+        coinciding_paths(paths, 0.0)
+
+
+def test_vortex_pair_paths_view_is_the_paths_box_with_margin_not_the_domain():
+    scenario = make_scenario("vortex-pair-3")
+    xs = np.arange(-400.0, 401.0, 20.0)   # holds 0 exactly: the optimal path's apex is y = 100 m
+    paths = {"pn": (xs, 20.0 - np.abs(xs) / 20.0), "optimal": (xs, 100.0 - np.abs(xs) / 4.0)}
+    fig = plot_paths(scenario.field, scenario.bounds, paths, start=scenario.start, goal=scenario.goal)
+    ax = fig.axes[0]
+    # box of paths, start (-400, 0) and goal (400, 0): x -400..400, y 0..100; margin 8 % of 800 m = 64 m
+    assert ax.get_xlim() == pytest.approx((-464.0, 464.0))
+    assert ax.get_ylim() == pytest.approx((-64.0, 164.0))
+    assert paths_view(paths, scenario.start, scenario.goal, scenario.bounds) == pytest.approx((-464, 464, -64, 164))
+    assert tuple(scenario.bounds) == (-800.0, 800.0, -800.0, 800.0)  # the domain, 7x wider than the view
+    # the field image covers the view, not the domain, so the zoom has the field's detail
+    assert fig.axes[0].get_images()[0].get_extent() == pytest.approx([-464.0, 464.0, -64.0, 164.0])
+    # no paths, or paths over most of the domain: the whole domain
+    assert paths_view({}, scenario.start, scenario.goal, scenario.bounds) == (-800.0, 800.0, -800.0, 800.0)
+    wide = {"loop": ([-780.0, 780.0, 780.0, -780.0], [-780.0, -780.0, 780.0, 780.0])}
+    assert paths_view(wide, scenario.start, scenario.goal, scenario.bounds) == (-800.0, 800.0, -800.0, 800.0)
+    # the margin is clipped to the domain
+    edge = {"edge": ([-790.0, 0.0], [0.0, 10.0])}
+    assert paths_view(edge, scenario.start, scenario.goal, scenario.bounds)[0] == -800.0
+
+
+def test_ocean_plot_names_the_projection_origin_and_gives_land_a_legend_entry():
+    scenario = make_scenario("ocean-sample")
+    lon, lat = scenario.field.metadata["origin"]
+    fig = plot_paths(scenario.field, scenario.bounds, {}, start=scenario.start, goal=scenario.goal)
+    ax = fig.axes[0]
+    assert f"{lon:.4f}° E" in ax.get_xlabel() and f"{lat:.4f}° N" in ax.get_ylabel()
+    assert any(f"{lon:.4f}° E, {lat:.4f}° N" in text.get_text() for text in ax.texts)
+    assert "land" in [text.get_text() for text in ax.get_legend().get_texts()]
+    # a field without land or projection: plain labels, no land entry
+    plain = make_scenario("vortex-pair-3")
+    ax2 = plot_paths(plain.field, plain.bounds, {}, start=plain.start, goal=plain.goal).axes[0]
+    assert (ax2.get_xlabel(), ax2.get_ylabel()) == ("x (m)", "y (m)")
+    assert "land" not in [text.get_text() for text in ax2.get_legend().get_texts()]
+
+
+@pytest.mark.parametrize("control_period", [1.0, 10.0, 30.0])
+def test_render_fps_follows_the_control_period(control_period):
+    """One frame a control step, played at 10 s of simulated time per second: 10 / control_period frames/s."""
+    env = gym.make(VORTEX_ID, render_mode="rgb_array", control_period=control_period)
+    try:
+        assert env.metadata["render_fps"] == pytest.approx(10.0 / control_period)
+        assert env.unwrapped.metadata["render_fps"] == pytest.approx(10.0 / control_period)
+        assert type(env.unwrapped).metadata["render_fps"] == pytest.approx(10.0)  # the class keeps the default's
+    finally:
+        env.close()
+
+
+def test_record_video_plays_at_the_envs_fps(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = gym.make(VORTEX_ID, render_mode="rgb_array", control_period=5.0, max_episode_steps=6)
+    env = RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda episode: True, disable_logger=True)
+    try:
+        assert env.frames_per_sec == pytest.approx(2.0)
+        env.reset(seed=0)
+        done = False
+        while not done:
+            *_, terminated, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+            done = terminated or truncated
+    finally:
+        env.close()
+    assert [p.suffix for p in (tmp_path / "videos").iterdir()] == [".mp4"]
+
+
+def test_frames_draw_no_matplotlib_text(vortex_env, monkeypatch):
+    """The text box is blended from cached glyphs: a frame lays out and rasterises no text (3-4 ms a frame)."""
+    from matplotlib.text import Text
+
+    vortex_env.reset(seed=0)
+    vortex_env.render()
+    calls = []
+    original = Text.draw
+    monkeypatch.setattr(Text, "draw", lambda self, renderer: (calls.append(self.get_text()), original(self, renderer)))
+    for _ in range(5):
+        vortex_env.step(np.array([0.3], dtype=np.float32))
+        vortex_env.render()
+    assert calls == []
+
+
+def test_readout_glyphs_are_matplotlibs_own_rasterisation():
+    """A value blended from the glyph cache has the pixels matplotlib draws for the same string at the same
+    whole-pixel pen (monospaced font: one advance a character)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.font_manager import FontProperties
+
+    from auv_current_env.render import READOUT_FONT_SIZE, _Readout
+
+    font = FontProperties(family="DejaVu Sans Mono", size=READOUT_FONT_SIZE)
+    readout = _Readout(font, 100.0)
+    values = ("123.4", "98.7", "211.6", "-5.0")
+    ours = np.full((readout.height + 20, readout.width + 20, 4), 255, dtype=np.uint8)
+    readout.paint(ours, 10, 10, values)
+    # matplotlib's own drawing of the same rows: the box's background, then the labels and values as Text
+    theirs_figure = Figure(figsize=(ours.shape[1] / 100, ours.shape[0] / 100), dpi=100)
+    canvas = FigureCanvasAgg(theirs_figure)
+    canvas.draw()
+    theirs = np.asarray(canvas.buffer_rgba()).copy()
+    readout.paint(theirs, 10, 10, ("", "", "", ""))  # the box with labels only, from the same cache
+    theirs_figure.clear()
+    theirs_figure.figimage(theirs, 0, 0, origin="upper")
+    height = ours.shape[0]
+    end = readout.pad + (8 + 8) * readout.advance
+    for row, text in enumerate(values):
+        baseline = 10 + readout.pad + readout.ascent + row * readout.line   # first buffer row below the baseline
+        x = 10 + end - len(text) * readout.advance
+        theirs_figure.text(x / ours.shape[1], (height - baseline) / height, text, fontproperties=font,
+                           ha="left", va="baseline", color="black")
+    canvas.draw()
+    theirs = np.asarray(canvas.buffer_rgba())[:, :, :3].astype(int)
+    difference = np.abs(theirs - ours[:, :, :3].astype(int))
+    assert difference.max() <= 2  # rounding of the blend only
+    assert np.count_nonzero(ours[:, :, :3] < 100) > 40  # there is ink
