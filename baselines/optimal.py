@@ -37,6 +37,14 @@ Method "extremals" (default)
     5. The fastest hit (miss below ``hit_tol``) whose path stays in valid water is returned; every hit is
        listed in ``candidates``, sorted by time.
 
+With land (``valid`` given, or a field that marks land): :mod:`baselines.land` first finds the fastest route on
+a grid (its flown time is the horizon and the certificate's upper ``bound``, a relaxed grid gives a
+``lower_bound``), the extremal search above runs as it is, then the coast-hugging route (free extremals joined
+by coast-following arcs) is polished within the grid route's class when no free hit stays in water, or the grid
+route is faster than the best one, or it runs along a coast; the fastest of them is returned with its
+certificate in ``diagnostics["land"]`` (see :func:`solve_min_time` and ``docs/land.md``). Without land nothing
+of this runs: every open-water result is the same to the bit.
+
 Method "aren"
     The paper's own procedure, for comparison: the same sweep at a fixed resolution, no refinement, no
     polish; the guess of least miss is reported with its closest-approach time (status "aren": it is not a
@@ -502,13 +510,16 @@ class OptimalSolution:
     """Result of :func:`solve_min_time`.
 
     status
-        ``"optimal"``: the fastest extremal found that hits the goal (``miss <= hit_tol``) within the horizon
-        and, if a ``valid`` mask was given, stays in valid water (optimal among the extremals the sweep
-        resolves: a bundle narrower than the refined heading resolution could in principle go unseen).
-        ``"unreachable"``: no extremal of (2.21) reaches the goal within the horizon (``time = inf``, no
-        path). ``"blocked"``: extremals hit the goal
-        but every one of them leaves valid water (listed in ``rejected``; ``time = inf``, no path) -- the
-        true optimum then runs along the coast, which (2.21) alone does not describe. ``"aren"``: method
+        ``"optimal"``: in open water, the fastest extremal found that hits the goal (``miss <= hit_tol``)
+        within the horizon (optimal among the extremals the sweep resolves: a bundle narrower than the refined
+        heading resolution could in principle go unseen). With land, the fastest of the free extremals in
+        water and the coast-hugging route, and no slower than the grid stage's route (``diagnostics["land"]``:
+        ``bound``, ``lower_bound``, ``gap``). ``"feasible"``: with land, a route in water that the certificate
+        does not prove (slower than the grid route, the grid route itself, or no grid route to compare with);
+        the gap says how far from the bound. ``"unreachable"``: no extremal of (2.21) reaches the goal
+        within the horizon (``time = inf``, no path). ``"blocked"``: extremals hit the goal
+        but every one of them leaves valid water (listed in ``rejected``; ``time = inf``, no path) and the
+        grid stage finds no route in water either. ``"aren"``: method
         "aren", the paper's unverified pick (least miss on the fixed sweep); ``miss`` says how close it came.
         ``"local"``: :func:`refine_extremal`'s verified hit from a warm start, not compared with other extremals.
     time
@@ -524,7 +535,8 @@ class OptimalSolution:
     rejected
         Hits discarded because their path leaves valid water.
     horizon, horizon_source
-        The integration horizon [s] and where it came from: "user", "pn", "tracking" or "distance".
+        The integration horizon [s] and where it came from: "user", "pn", "tracking", "distance" or "grid"
+        (with land: the grid route's time).
     reference_times
         Arrival times [s] of the reference navigations simulated for the horizon (inf = did not arrive).
     diagnostics
@@ -948,8 +960,22 @@ def solve_min_time(
         "not reachable within that horizon".
     heading_step : initial sweep resolution [rad] over [0, 2 pi) (the paper's 0.5 deg).
     t0 : departure time [s] (matters in time-varying fields; the path's ``t`` is elapsed time).
-    valid : optional ``valid(x, y) -> bool array`` (False = land); extremals whose path enters land before
-        the goal are discarded; start and goal must be valid.
+    valid : optional ``valid(x, y) -> bool array`` (False = land); default: the water of the field's own land
+        mask (a :class:`~auv_current_env.currents.GriddedField` with ``land``, e.g. an ocean product's NaN
+        cells), or no land. Extremals whose path enters land before the goal are discarded; start and goal
+        must be valid. With land the solve has two more stages (:mod:`baselines.land`, ``docs/land.md``): the
+        grid stage (Dijkstra on ``land_grid`` nodes along the longer side of ``land_domain``, 80 directions)
+        gives a route in water whose flown time is the default horizon (times ``1 + horizon_margin``) and
+        the certificate's ``bound``, and on a steady field a relaxed ``lower_bound``; after the extremal
+        search, the coast-hugging route (free extremals and coast chords ``coast_step`` apart, default a
+        quarter of the grid cell) is polished within the grid route's class when no free hit is in water,
+        the grid route is faster than the best one, or it runs along a coast. The fastest is returned:
+        "optimal" when it is no slower than the grid route, else "feasible"; "blocked" only when the grid
+        finds no route either. ``diagnostics["land"]``: ``bound``, ``lower_bound``, ``gap`` (time / lower
+        bound - 1), ``route`` ("free", "coast" or "grid"), the grid's and the coast stage's sizes and times.
+    land_grid, land_domain, coast_step : the land stages' grid nodes along the longer side (default 241), box
+        (x_min, x_max, y_min, y_max) [m] (default: start and goal's bounding box padded by half their
+        distance) and coast vertex spacing [m]; unused without land.
     hit_tol : the largest miss [m] that counts as a hit; default 1e-3 m, but at least 1e-6 |goal - start| (long
         crossings) and at most 1e-3 |goal - start| (short ones).
     sweep_dt : RK4 step [s] of the sweep; default ``horizon / sweep_steps``, and the sweep is run again (up
