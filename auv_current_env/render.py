@@ -114,9 +114,11 @@ FALLBACK_STYLES: tuple[dict[str, Any], ...] = (
 )
 PATH_WIDTH = 2.0                  # pt, a path on the map (with a black outline 1.6 pt wider)
 # Paths that coincide on the map are stacked: the first drawn is the widest, each next one STACK_STEP pt
-# narrower, so every colour shows as a band; each gets a marker of its own at staggered places along it.
+# narrower (less in a large group, so that the widest is at most STACK_WIDEST pt), so every colour shows as a
+# band; each stacked path gets a marker of its own at staggered places along it.
 STACK_STEP = 1.5                  # pt
-STACK_MARKERS = ("o", "s", "^", "D", "v", "P")
+STACK_WIDEST = 6.5                # pt
+STACK_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "h", "<", ">")
 COINCIDE_FRACTION = 0.025         # paths closer than this fraction of the view's longer side coincide
 # The view of a paths figure: the paths' bounding box (with start and goal) grown by PATH_VIEW_MARGIN of its
 # longer side on each side, clipped to the domain; the whole domain when that covers more than
@@ -392,9 +394,10 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
     The view is :func:`paths_view`: the paths' bounding box with a margin, or the whole domain (no paths, or
     paths that span most of it). Paths that coincide at the map's scale (:func:`coinciding_paths`, within
     :data:`COINCIDE_FRACTION` of the view's longer side) are stacked so that each stays visible: the first
-    drawn widest, each next one :data:`STACK_STEP` pt narrower, each with a marker of its own, and the legend
-    says so. Land, when the field has any in view, gets a legend entry; a field projected from longitude and
-    latitude names the projection's origin on the axes and under them.
+    drawn widest, each next one :data:`STACK_STEP` pt narrower (the widest at most :data:`STACK_WIDEST` pt),
+    each with a marker of its own, and the legend says so. Land, when the field has any in view, gets a
+    legend entry; a field projected from longitude and latitude names the projection's origin on the axes and
+    above them.
 
     Draws on ``ax`` when given (adding a colour bar beside it), else on a new headless :class:`Figure` sized
     to the view; returns the figure.
@@ -422,14 +425,17 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
     tolerance = COINCIDE_FRACTION * max(view[1] - view[0], view[3] - view[2])
     groups = coinciding_paths(checked, tolerance) if len(checked) > 1 else []
     stacked = {label: (position, len(group)) for group in groups for position, label in enumerate(group)}
+    marker_of = {label: STACK_MARKERS[k % len(STACK_MARKERS)]
+                 for k, label in enumerate(label for label in checked if label in stacked)}
     for (label, (xs, ys)), style in zip(checked.items(), _styles(list(checked)), strict=True):
         options: dict[str, Any] = {"color": style["map_color"], "linestyle": style["linestyle"], "label": label}
         if label in stacked:
             position, size = stacked[label]
-            width = PATH_WIDTH + STACK_STEP * (size - 1 - position)
-            options.update(linewidth=width, zorder=4 + 0.1 * position, marker=STACK_MARKERS[position % len(
-                STACK_MARKERS)], markersize=5.5, markeredgecolor="black", markeredgewidth=0.8,
-                           markerfacecolor=style["map_color"], markevery=(0.02 + 0.1 * position / size, 0.1))
+            step = min(STACK_STEP, (STACK_WIDEST - PATH_WIDTH) / (size - 1))
+            width = PATH_WIDTH + step * (size - 1 - position)
+            options.update(linewidth=width, zorder=4 + 0.1 * position, marker=marker_of[label], markersize=5.5,
+                           markeredgecolor="black", markeredgewidth=0.8, markerfacecolor=style["map_color"],
+                           markevery=(0.02 + 0.1 * position / size, 0.1))
             if position == 0:  # only the widest gets an outline (under it, sparing the markers): one on top
                 # would hide the bands below
                 ax.plot(xs, ys, color="black", linewidth=width + 1.6, zorder=3.9, label="_outline")

@@ -125,7 +125,7 @@ def make_frame(docs: Path) -> dict[str, dict[str, Any]]:
     env = gym.make("auv_current_env/R2D4-VortexPair3-v0", render_mode="rgb_array")
     try:
         policy = make_policy("optimal")
-        obs, info = env.reset(seed=0, options=policy.reset_options(env.unwrapped.scenario))
+        obs, info = env.reset(seed=0, options=policy.reset_options(env.unwrapped.scenario, env.unwrapped.params))
         policy.reset(env.unwrapped)
         for _ in range(FRAME_STEPS):
             obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
