@@ -16,6 +16,20 @@ Two parts:
 Units: positions in metres, speeds in m/s, times in seconds; headings and deflections are read in radians
 and shown in degrees.
 
+Frame rate
+----------
+A frame is drawn once per control step ("human" mode renders in ``step``; gymnasium's ``RecordVideo`` captures
+after each step), so frames are ``control_period`` seconds of simulated time apart. The env's
+``metadata["render_fps"]`` is ``AUVCurrentEnv.RENDER_SPEEDUP / control_period`` (10 s of simulated time per
+second of video or window time: 10 fps at the default 1 s period, 1/3 fps at 30 s), as HighwayEnv ties its
+fps to its policy frequency; ``RecordVideo`` reads it for the video and "human" mode pauses
+``1 / render_fps`` per frame.
+
+Cost of a frame
+---------------
+About 1.2 ms at 640 x 640 (``docs/benchmarks.md``): restoring the cached background, drawing the trail and
+the vehicle, blending the text box from cached glyph masks (:class:`_Readout`) and copying the RGB planes.
+
 Unsteady fields
 ---------------
 The background of a steady field (``field.steady`` True) is drawn once per episode, with streamlines. An
