@@ -27,8 +27,9 @@ fps to its policy frequency; ``RecordVideo`` reads it for the video and "human" 
 
 Cost of a frame
 ---------------
-About 1.2 ms at 640 x 640 (``docs/benchmarks.md``): restoring the cached background, drawing the trail and
-the vehicle, blending the text box from cached glyph masks (:class:`_Readout`) and copying the RGB planes.
+Restoring the cached background, drawing the trail and the vehicle, blending the text box from cached glyph
+masks (:class:`_Readout`) and copying the RGB planes; measured in ``docs/benchmarks.md`` ("Recording an
+episode").
 
 Unsteady fields
 ---------------
@@ -567,7 +568,7 @@ class _Readout:
     """The frame's text box (time, distance to goal, heading, deflection), drawn from cached glyph masks.
 
     Matplotlib lays text out and rasterises it glyph by glyph in Python: drawing the four changing values as a
-    :class:`~matplotlib.text.Text` took 3-4 ms of a 5 ms frame. Here every character is rasterised once, by
+    :class:`~matplotlib.text.Text` was most of a frame's cost. Here every character is rasterised once, by
     matplotlib itself (black on a transparent Agg canvas, pen on a whole pixel), and a frame blends the cached
     coverage masks into the canvas's pixel buffer. The font is monospaced and the geometry is in whole pixels
     at the canvas's ``dpi``: ``advance`` pixels per character, rows ``line`` pixels apart, ``pad`` pixels of
@@ -688,8 +689,8 @@ class _Readout:
 
 
 def _rgb(rgba: np.ndarray) -> np.ndarray:
-    """A contiguous ``(H, W, 3)`` copy of an RGBA buffer, channel by channel (4x faster than copying the strided
-    ``rgba[:, :, :3]`` view in one go: ~0.6 against ~2.5 ms at 640 x 640)."""
+    """A contiguous ``(H, W, 3)`` copy of an RGBA buffer, channel by channel: several times faster than copying
+    the strided ``rgba[:, :, :3]`` view in one go (``docs/benchmarks.md``)."""
     out = np.empty(rgba.shape[:2] + (3,), dtype=np.uint8)
     for channel in range(3):
         out[:, :, channel] = rgba[:, :, channel]
