@@ -277,7 +277,11 @@ class AUVCurrentEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+    #: Playback speed of rendered episodes [s of simulated time per s of video or window time]. A frame is drawn
+    #: once per control step, so an instance's ``metadata["render_fps"]`` is ``RENDER_SPEEDUP / control_period``
+    #: (set in ``__init__``; gymnasium's RecordVideo reads it); the class value is the default 1 s period's.
+    RENDER_SPEEDUP = 10.0
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_SPEEDUP / EnvConfig.control_period}
 
     def __init__(self, config: EnvConfig | None = None, **kwargs):
         if config is not None and kwargs:
@@ -285,6 +289,7 @@ class AUVCurrentEnv(gym.Env):
         reject_unknown_options(kwargs, "AUVCurrentEnv.__init__()")
         self.config = config if config is not None else EnvConfig(**kwargs)
         cfg = self.config
+        self.metadata = {**type(self).metadata, "render_fps": self.RENDER_SPEEDUP / cfg.control_period}
         self.render_mode = cfg.render_mode
         self._factory: ScenarioFactory = get_factory(cfg.scenario)
         self.params: R2D4Params = cfg.vehicle  # type: ignore[assignment]
