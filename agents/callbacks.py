@@ -95,14 +95,16 @@ class ReferenceEvalCallback(BaseCallback):
     ``make_env()`` builds the (single, unwrapped-by-VecEnv) evaluation env. ``log_path`` is the folder of
     ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation; None: no files);
     ``history`` holds the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is
-    called when an evaluation beats every earlier one by :func:`score_of`. The SB3 logger gets the summary
+    called when an evaluation beats every earlier one by :func:`score_of`; ``on_evaluation(row)``, when given,
+    with every evaluation's row once it is logged (a sweep reports it to Ray Tune). The SB3 logger gets the summary
     under ``<log_prefix>/`` (``success_rate``, ``mean_t_ratio``, ...).
     """
 
     def __init__(self, make_env: Callable[[], gym.Env], seeds: Sequence[int], eval_freq: int,
                  log_path: str | Path | None, save_best: Callable[[Any], None] | None = None,
                  normalizer=None, history: Sequence[Mapping[str, Any]] = (), wall_time_offset: float = 0.0,
-                 verbose: int = 1, deterministic: bool = True, log_prefix: str = "eval") -> None:
+                 verbose: int = 1, deterministic: bool = True, log_prefix: str = "eval",
+                 on_evaluation: Callable[[dict[str, Any]], None] | None = None) -> None:
         super().__init__(verbose)
         if isinstance(eval_freq, bool) or not isinstance(eval_freq, (int, np.integer)) or eval_freq < 1:
             raise ValueError(f"eval_freq must be a positive number of environment steps, got {eval_freq!r}")
@@ -114,6 +116,7 @@ class ReferenceEvalCallback(BaseCallback):
         self.log_path = None if log_path is None else Path(log_path)
         self.deterministic = bool(deterministic)
         self.log_prefix = log_prefix
+        self.on_evaluation = on_evaluation
         self.save_best = save_best
         self.normalizer = normalizer
         self.history: list[dict[str, Any]] = [dict(r) for r in history]
@@ -187,6 +190,8 @@ class ReferenceEvalCallback(BaseCallback):
                   f"mean time {row['mean_time']:7.1f} s, mean t/t* {row['mean_t_ratio']:.3f}, "
                   f"worst t/t* {row['worst_t_ratio']:.3f}" + ("  (new best)" if row["is_best"] else ""),
                   flush=True)
+        if self.on_evaluation is not None:
+            self.on_evaluation(row)
         return row
 
     def _write_log(self) -> None:
