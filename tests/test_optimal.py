@@ -328,10 +328,15 @@ def test_island_discards_the_faster_extremal(vortex_pair, vortex_solution):
     assert np.all(island(s.x, s.y))
 
 
-def test_island_blocking_the_only_extremal():
+def test_island_blocking_the_only_extremal_is_passed_along_its_coast():
+    """The only free extremal (the straight line) crosses the island: rejected, and the coast stage finds the
+    still-water optimum round it, tangent-arc-tangent (was "blocked")."""
+    from baselines.land import tangent_arc_tangent
+
     s = solve_min_time(UniformCurrent(0.0, 0.0), (0.0, 0.0), (300.0, 0.0), 1.0,
                        valid=disc_island(150.0, 0.0, 20.0))
-    assert s.status == "blocked" and s.t is None and s.time == np.inf
+    assert s.status == "optimal"
+    assert s.time == pytest.approx(tangent_arc_tangent((0.0, 0.0), (300.0, 0.0), (150.0, 0.0), 20.0), rel=1e-4)
     assert len(s.rejected) == 1 and s.rejected[0].time == pytest.approx(300.0, rel=1e-9)
     with pytest.raises(ValueError, match="valid water"):
         solve_min_time(UniformCurrent(0.0, 0.0), (150.0, 0.0), (300.0, 0.0), 1.0, valid=disc_island(150, 0, 20))
