@@ -3,8 +3,8 @@
 Commands::
 
     auv-eval paper     [--out DIR]                     Tables III, V, VI beside the paper's, with the figures
-    auv-eval evaluate  --scenario NAME|FILE|ID --policies pn,tracking,optimal,optimal-replan,model:PATH
-                       [--episodes N] [--seed S] [--out DIR] [--env-kwargs k=v ...] [--no-plots]
+    auv-eval evaluate  --scenario NAME|FILE|ID --policies pn,tracking,optimal,optimal-replan,model:PATH,rllib:PATH
+                       [--episodes N] [--seed S] [--out DIR] [--env-kwargs k=v ...] [--no-plots] [--ray [ADDRESS]]
     auv-eval solve     --scenario NAME|FILE|ID [--method extremals|aren] [--seed S] [--json] [--out DIR]
     auv-eval plot-field --scenario NAME|FILE|ID|NETCDF [--time T] [--out FILE]
     auv-eval scenarios
@@ -78,7 +78,7 @@ def cmd_evaluate(args) -> int:
     compile_seconds = compile_kernels()
     t0 = time.perf_counter()
     ev = evaluate(args.scenario, policies, episodes=args.episodes, seed=args.seed,
-                  env_kwargs=env_kwargs, progress=None if not args.quiet else False)
+                  env_kwargs=env_kwargs, progress=None if not args.quiet else False, ray_address=args.ray)
     print(summary_table(ev))
     if args.out:
         written = write_evaluation(ev, args.out, plots=not args.no_plots)
@@ -196,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="env options, e.g. goal_radius=3")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help="run the episodes and reference solves as Ray tasks (the ray extra): on the cluster at "
+                        "ADDRESS, else RAY_ADDRESS, else a Ray started here; same output as without")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("solve", help="the minimum-time reference of a scenario, with its path drawn")

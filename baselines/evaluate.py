@@ -125,7 +125,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, episode: int = 0,
 
 def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, episodes: int = 1, seed: int = 0,
              env_kwargs: Mapping[str, Any] | None = None, progress: bool | None = None,
-             with_reference: bool = True) -> Evaluation:
+             with_reference: bool = True, ray_address: str | None = None) -> Evaluation:
     """Fly each policy for ``episodes`` seeded episodes of ``scenario``.
 
     ``scenario``: a :class:`Scenario`, a built-in scenario name, a YAML scenario file or a registered env id
@@ -133,7 +133,9 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
     passed to ``gymnasium.make`` for every policy, baselines included, over the options an env id fixes; a
     policy's own ``env_overrides`` (its action mode, or the options a model was trained with) take precedence.
     Both are kept in the :class:`Evaluation` and printed by :func:`summary_table`. ``progress`` shows a tqdm bar
-    (default: when there are more than 4 episodes in all).
+    (default: when there are more than 4 episodes in all). ``ray_address`` (None: here, serially) runs the
+    episodes and reference solves as Ray tasks (:func:`baselines.distributed.evaluate_on_ray`; ``""``: a local
+    Ray or ``RAY_ADDRESS``) with the same result.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
@@ -147,6 +149,11 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
     if isinstance(scenario, str):
         scenario, fixed = scenario_and_kwargs(scenario)
         env_kwargs = {**fixed, **env_kwargs}
+    if ray_address is not None:
+        from baselines.distributed import evaluate_on_ray
+
+        return evaluate_on_ray(scenario, resolved, episodes=int(episodes), seed=int(seed), env_kwargs=env_kwargs,
+                               with_reference=with_reference, address=ray_address, progress=bool(progress))
     total = len(resolved) * episodes
     show = progress if progress is not None else total > 4
     bar = None
