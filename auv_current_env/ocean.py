@@ -9,13 +9,15 @@ in local metres:
   ``northward_sea_water_velocity`` (also the ``surface_`` and ``baroclinic_`` variants); override with
   ``u_var=`` / ``v_var=``.
 * **Coordinates**: ``longitude``/``lon``, ``latitude``/``lat`` (or by CF ``standard_name`` / ``axis``),
-  ``depth`` (or ``z``, ``lev``, ``deptht``) and ``time``.
+  ``depth`` (or ``z``, ``lev``, ``deptht``) and ``time``. A 2-D ``nav_lon(y, x)`` / ``nav_lat(y, x)`` (NEMO) is
+  read when the grid is rectilinear; a curvilinear grid is a ``ValueError``: regrid it first.
 * **Projection**: local equirectangular about ``origin = (lon0, lat0)`` (default: the centre of the cut
   region)::
 
       x = R cos(lat0) (lon - lon0),    y = R (lat - lat0),    R = 6 371 008.8 m (mean Earth radius)
 
-  A regular lon-lat grid stays a regular x-y grid. East-west distances at latitude ``lat`` are off by the
+  A regular lon-lat grid stays a regular x-y grid. An ``origin`` within 1 deg of a pole, or farther from the
+  data than the data's own width or height, is a ``ValueError``. East-west distances at latitude ``lat`` are off by the
   factor ``cos(lat) / cos(lat0)``; over a domain reaching ``dphi`` radians north or south of ``lat0`` the
   relative distance error is at most about ``|tan(lat0)| dphi + dphi^2`` (plus the 0.5 % of the spherical
   Earth itself), which :func:`projection_error_bound` returns and the field records in ``metadata``. At 43 deg N
@@ -159,6 +161,75 @@ def find_velocity_variables(ds, u_var: str | None = None, v_var: str | None = No
                      + ", ".join(f"{u}/{v}" for u, v in VARIABLE_PAIRS)
                      + " and CF standard names eastward_/northward_sea_water_velocity; the dataset has: "
                      + (", ".join(described) or "no data variables") + ". Pass u_var= and v_var=.")
+
+
+#: Largest difference [deg] between the rows of a 2-D longitude (or the columns of a 2-D latitude) for the grid to
+#: count as rectilinear (about 1 cm on the Earth).
+RECTILINEAR_TOLERANCE = 1e-7
+#: The projection origin's latitude must be within this many degrees of the equator: at a pole ``cos(lat0)``
+#: vanishes and every longitude projects to x = 0.
+MAX_ORIGIN_LATITUDE = 89.0
+
+
+def _one_dimensional_axes(ds, lon_name: str, lat_name: str):
+    """``ds`` with ``lon_name`` and ``lat_name`` as 1-D dimension coordinates.
+
+    NEMO and other models store ``nav_lon(y, x)`` / ``nav_lat(y, x)``: when the longitude does not change along
+    one dimension and the latitude not along the other (a rectilinear grid written in 2-D, within
+    :data:`RECTILINEAR_TOLERANCE`), the axes are taken from one row and one column. A curvilinear grid (rotated
+    or tripolar) cannot be projected cell by cell onto the regular x-y grid this field needs: a ``ValueError``
+    says to regrid it first. A 1-D coordinate on another dimension (``lon(x)``) becomes that dimension's index.
+    """
+    lon, lat = ds[lon_name], ds[lat_name]
+    if lon.ndim != lat.ndim or lon.ndim not in (1, 2):
+        raise ValueError(f"longitude {lon_name!r} and latitude {lat_name!r} must both be 1-D or both 2-D, got "
+                         f"dimensions {lon.dims} and {lat.dims}")
+    if lon.ndim == 1:
+        for name, coord in ((lon_name, lon), (lat_name, lat)):
+            if coord.dims[0] != name:
+                ds = ds.swap_dims({coord.dims[0]: name})
+        return ds
+    if set(lon.dims) != set(lat.dims):
+        raise ValueError(f"2-D longitude {lon_name!r} {lon.dims} and latitude {lat_name!r} {lat.dims} must share "
+                         "their two dimensions")
+    lon_v, lat_v = np.asarray(lon.values, float), np.asarray(lat.transpose(*lon.dims).values, float)
+    if not (np.all(np.isfinite(lon_v)) and np.all(np.isfinite(lat_v))):
+        raise ValueError(f"2-D longitude {lon_name!r} / latitude {lat_name!r} hold missing values (NEMO land "
+                         "processors?): regrid to a regular longitude-latitude grid first")
+    row_dim, col_dim = lon.dims  # lon varies along col_dim, lat along row_dim, or the other way round
+    spread = {order: max(float(np.ptp(a, axis=axis).max()) for a, axis in pair)
+              for order, pair in (((row_dim, col_dim), ((lon_v, 0), (lat_v, 1))),
+                                  ((col_dim, row_dim), ((lon_v, 1), (lat_v, 0))))}
+    (y_dim, x_dim), worst = min(spread.items(), key=lambda item: item[1])
+    if worst > RECTILINEAR_TOLERANCE:
+        raise ValueError(f"longitude {lon_name!r} and latitude {lat_name!r} are 2-D and the grid is curvilinear "
+                         f"(along a grid line of constant latitude the longitude, or vice versa, changes by up to "
+                         f"{worst:.3g} deg): regrid it to a regular longitude-latitude grid first (e.g. with xESMF "
+                         "or CDO remapbil); this loader projects rectilinear grids only")
+    lon_1d = lon_v[0, :] if x_dim == col_dim else lon_v[:, 0]
+    lat_1d = lat_v[:, 0] if y_dim == row_dim else lat_v[0, :]
+    attrs = (dict(lon.attrs), dict(lat.attrs))
+    out = ds.drop_vars([lon_name, lat_name]).rename({x_dim: lon_name, y_dim: lat_name})
+    return out.assign_coords({lon_name: (lon_name, lon_1d, attrs[0]), lat_name: (lat_name, lat_1d, attrs[1])})
+
+
+def _check_origin(lon0: float, lat0: float, lon: np.ndarray, lat: np.ndarray) -> None:
+    """Refuse a projection origin at a pole or far from the data (lon0 already in the grid's convention).
+
+    The origin must lie within the data's longitude-latitude box widened on each side by the box's own width
+    and height (at least 0.01 deg): the projection is accurate only near its origin, and an origin elsewhere is
+    a typo (a sign, a swapped pair) more often than a choice.
+    """
+    if abs(lat0) > MAX_ORIGIN_LATITUDE:
+        raise ValueError(f"origin latitude {lat0:g} deg is too close to a pole (allowed: |lat0| <= "
+                         f"{MAX_ORIGIN_LATITUDE:g}): the local projection's east-west scale cos(lat0) vanishes "
+                         "there and the grid would collapse")
+    width, height = max(float(lon[-1] - lon[0]), 0.01), max(float(lat[-1] - lat[0]), 0.01)
+    if not (lon[0] - width <= lon0 <= lon[-1] + width and lat[0] - height <= lat0 <= lat[-1] + height):
+        raise ValueError(f"origin ({_wrap180(lon0):g}, {lat0:g}) deg lies far from the data, which spans longitudes "
+                         f"{_wrap180(lon[0]):g} .. {_wrap180(lon[0]) + float(lon[-1] - lon[0]):g} and latitudes "
+                         f"{lat[0]:g} .. {lat[-1]:g}: the local projection is accurate only near its origin; give "
+                         "one within the data's box widened by its own size (default: the box's centre)")
 
 
 def _axis_increasing(values: np.ndarray, name: str) -> None:
@@ -475,7 +546,11 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     lat_name = _coord(ds, _LAT_NAMES, ("latitude",), "Y", "latitude")
     depth_name = _coord(ds, _DEPTH_NAMES, ("depth",), "Z", "depth", required=False)
     time_name = "time" if "time" in ds.dims else _coord(ds, ("time", "t"), ("time",), "T", "time", required=False)
+    if depth is not None and (isinstance(depth, (bool, np.bool_)) or not isinstance(depth, (int, float, np.number))
+                              or not math.isfinite(depth) or depth < 0):
+        raise ValueError(f"depth must be a finite number of metres below the surface (>= 0), got {depth!r}")
     factors = _velocity_factors(ds, (u_name, v_name), velocity_units)
+    ds = _one_dimensional_axes(ds, lon_name, lat_name)
     sub = ds[[u_name, v_name]]
     if sub[lat_name].size > 1 and float(sub[lat_name][0]) > float(sub[lat_name][-1]):
         sub = sub.isel({lat_name: slice(None, None, -1)})  # some products store latitude north to south
@@ -508,6 +583,7 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
         origin = (0.5 * (lon[0] + lon[-1]), 0.5 * (lat[0] + lat[-1]))
     lon0, lat0 = _degrees(origin, 2, "origin", "(lon0, lat0)")
     lon0 += 360.0 * round((0.5 * (lon[0] + lon[-1]) - lon0) / 360.0)  # in the grid's convention
+    _check_origin(lon0, lat0, lon, lat)
     origin = (lon0, lat0)
     x, _ = lonlat_to_xy(lon, np.full_like(lon, origin[1]), origin)
     _, y = lonlat_to_xy(np.full_like(lat, origin[0]), lat, origin)
@@ -564,10 +640,17 @@ def field_from_netcdf(path: str | os.PathLike, **options):
     are cut before any velocity is read); the keywords are those :meth:`GriddedField.from_netcdf
     <auv_current_env.currents.GriddedField.from_netcdf>` states. A missing or unreadable file is a
     ``ValueError``."""
+    import stat
+
     xr = _require_xarray()
+    if not isinstance(path, (str, os.PathLike)):
+        raise ValueError(f"path must be a NetCDF file name (a string), got {type(path).__name__}")
     path = os.fspath(path)
     if not os.path.exists(path):
         raise ValueError(f"NetCDF file {path!r} does not exist")
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        # A FIFO would block the NetCDF library's open for good; a folder is no file.
+        raise ValueError(f"NetCDF file {path!r} is not a regular file")
     try:
         ds = xr.open_dataset(path)
     except (OSError, ValueError) as exc:
