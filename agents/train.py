@@ -558,6 +558,12 @@ def run(setup: dict[str, Any]) -> int:
         with _signals_deferred():
             return folder.save_checkpoint(model_, {"resumes": state["resumes"], "wall_time_s": round(wall, 1)})
 
+    # Hook of a sweep (agents.sweep): setup["on_evaluation"](row, checkpoint) after every evaluation, with a
+    # checkpoint of that step written first, so the reported checkpoint resumes the run exactly there.
+    on_evaluation = setup.get("on_evaluation")
+    if eval_cb is not None and on_evaluation is not None:
+        eval_cb.on_evaluation = lambda row: on_evaluation(row, checkpoint_now(model))
+
     callbacks = [TrainingStartCallback(started)]
     if hp["checkpoint_freq"] > 0:
         callbacks.append(PeriodicCallback(hp["checkpoint_freq"], checkpoint_now))

@@ -1,0 +1,437 @@
+"""Sweeps on Ray Tune (agents.sweep), distributed evaluation (baselines.distributed): on real Ray clusters.
+
+Every cluster is started here (``ray start --block`` processes, 127.0.0.1, free ports, one CPU a node, no
+dashboard, a 100 MB object store) and stopped by its fixture, also when a test fails. The statistics of the
+sweep summary are checked against hand-computed values first (no cluster).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+# The clusters here run on 127.0.0.1 without Ray's token authentication (Ray 2.61 would otherwise write a token
+# to ~/.ray); this process must agree before Ray reads its configuration, i.e. before the import.
+os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+ray = pytest.importorskip("ray", reason="the ray extra (pip install -e '.[ray]')")
+
+from agents.sweep import (  # noqa: E402
+    SweepError,
+    aggregate,
+    bootstrap_interval,
+    configurations,
+    iqm,
+    parse_values,
+    tune_score,
+)
+
+ENV_ID = "auv_current_env/R2D4-VortexPair3-v0"
+# A few hundred env steps a trial: 64-step rollouts, one epoch, a 16-unit network, evaluated every rollout.
+TINY_PPO = """\
+default:
+  policy: MlpPolicy
+  n_timesteps: 512
+  n_envs: 1
+  normalize: {norm_obs: true, norm_reward: false}
+  env_kwargs: {action_mode: heading-los, control_period: 30.0}
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  learning_rate: 3.0e-4
+  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]), activation_fn=nn.Tanh, log_std_init=-1.5)"
+"""
+STEPS, EVAL_FREQ = 512, 64
+
+
+# -- statistics and the search space (no cluster) ---------------------------------------------------------------
+def test_iqm_cuts_a_quarter_from_each_end():
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 100]) == pytest.approx(4.5)     # mean of 3, 4, 5, 6
+    assert iqm([100, 1, 3, 2]) == pytest.approx(2.5)                  # sorted 1 2 3 100 -> 2, 3
+    assert iqm([0.2, 0.4, 0.9]) == pytest.approx(0.5)                 # under 4 values: the mean
+    assert math.isnan(iqm([]))
+
+
+def test_bootstrap_interval_closed_forms():
+    # Two values 0 and 1: a resample's mean is 0, 1/2 or 1 with probabilities 1/4, 1/2, 1/4, so the 2.5 % and
+    # 97.5 % quantiles of 2000 resampled means are 0 and 1.
+    assert bootstrap_interval([0.0, 1.0]) == (0.0, 1.0)
+    assert bootstrap_interval([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7))
+    assert bootstrap_interval([3.0]) == (3.0, 3.0)
+    low, high = bootstrap_interval([0.0] * 9 + [1.0])
+    assert low == 0.0 and 0.2 <= high <= 0.4     # Binomial(10, 0.1) / 10: the 97.5 % quantile is 0.3
+    assert all(math.isnan(v) for v in bootstrap_interval([]))
+    with pytest.raises(ValueError, match="level must be between 0 and 1"):
+        bootstrap_interval([1.0], level=1.5)
+
+
+def test_aggregate_groups_by_configuration_across_seeds():
+    trials = [
+        {"config_id": 1, "seed": 0, "hyperparameters": {"learning_rate": 1e-3},
+         "final": {"success_rate": 1.0, "mean_t_ratio": 1.2}},
+        {"config_id": 0, "seed": 0, "hyperparameters": {"learning_rate": 3e-4},
+         "final": {"success_rate": 0.0, "mean_t_ratio": math.nan}},
+        {"config_id": 0, "seed": 1, "hyperparameters": {"learning_rate": 3e-4},
+         "final": {"success_rate": 1.0, "mean_t_ratio": 1.1}},
+        {"config_id": 1, "seed": 1, "hyperparameters": {"learning_rate": 1e-3}, "final": None},
+    ]
+    rows = aggregate(trials)
+    assert [r["config_id"] for r in rows] == [0, 1]
+    assert rows[0]["seeds"] == [0, 1] and rows[0]["success_rate"]["mean"] == 0.5
+    assert rows[0]["success_rate"]["ci_low"] == 0.0 and rows[0]["success_rate"]["ci_high"] == 1.0
+    assert rows[0]["t_ratio"]["n"] == 1 and rows[0]["t_ratio"]["mean"] == pytest.approx(1.1)
+    assert rows[1]["seeds"] == [0] and rows[1]["failed_seeds"] == [1]
+    assert rows[1]["t_ratio"]["iqm"] == pytest.approx(1.2)
+
+
+def test_configurations_grid_and_random():
+    assert configurations({"a": [1, 2], "b": ["x", "y"]}) == [
+        {"a": 1, "b": "x"}, {"a": 1, "b": "y"}, {"a": 2, "b": "x"}, {"a": 2, "b": "y"}]
+    drawn = configurations({"a": [1]}, loguniform={"lr": (1e-4, 1e-2)}, choice={"n": [64, 128]}, num_samples=5,
+                           seed=3)
+    assert len(drawn) == 5 and all(1e-4 <= c["lr"] <= 1e-2 and c["n"] in (64, 128) and c["a"] == 1 for c in drawn)
+    assert drawn == configurations({"a": [1]}, loguniform={"lr": (1e-4, 1e-2)}, choice={"n": [64, 128]},
+                                   num_samples=5, seed=3)
+    with pytest.raises(SweepError, match="needs a random key"):
+        configurations({"a": [1, 2]}, num_samples=2)
+    with pytest.raises(SweepError, match="swept once; repeated: a"):
+        configurations({"a": [1]}, choice={"a": [2]})
+
+
+def test_parse_values_and_score():
+    assert parse_values("learning_rate=3e-4,1e-3", "--grid") == ("learning_rate", [3e-4, 1e-3])
+    assert parse_values("net=[64,64],[32]", "--grid") == ("net", [[64, 64], [32]])
+    assert parse_values("mode=heading,heading-los", "--grid") == ("mode", ["heading", "heading-los"])
+    with pytest.raises(SweepError, match="--grid entries must look like KEY=V1,V2"):
+        parse_values("learning_rate", "--grid")
+    # success dominates; then the lower t/t*; no t/t* counts as 10
+    assert tune_score({"success_rate": 1.0, "mean_t_ratio": 1.2}) == pytest.approx(1.0 - 1.2e-4)
+    assert tune_score({"success_rate": 0.0, "mean_t_ratio": math.nan}) == pytest.approx(-1e-3)
+    assert tune_score({"success_rate": 0.5, "mean_t_ratio": 50.0}) == pytest.approx(0.5 - 1e-3)
+
+
+def test_sweep_rejects_a_hyperparameter_typo_before_any_trial(tmp_path, monkeypatch, capsys):
+    from agents import sweep
+
+    monkeypatch.setattr(sweep, "_init_ray", lambda *a: None)   # the check comes before any cluster work
+    status = sweep.main(["--algo", "ppo", "--env", ENV_ID, "--grid", "learning_rat=1e-3,3e-4",
+                         "--storage", str(tmp_path)])
+    assert status == 2
+    assert "unknown hyperparameter 'learning_rat' for ppo; did you mean 'learning_rate'?" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+# -- clusters -----------------------------------------------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _children(pid: int) -> list[int]:
+    """The child processes of ``pid``, whichever of its threads started them."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError):
+            out += [int(p) for p in (task / "children").read_text().split()]
+    return out
+
+
+def _comm(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        return ""
+
+
+def _ray_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    # 127.0.0.1 only and started by this test: no token (Ray 2.61 would otherwise write one to ~/.ray).
+    env.update(RAY_AUTH_MODE="disabled", RAY_USAGE_STATS_ENABLED="0", MPLBACKEND="Agg",
+               # a dead node noticed within a few seconds, not the default ~30 s
+               RAY_health_check_period_ms="500", RAY_health_check_timeout_ms="1000",
+               RAY_health_check_failure_threshold="3", RAY_health_check_initial_delay_ms="1000",
+               TUNE_GLOBAL_CHECKPOINT_S="1")
+    return env
+
+
+class Cluster:
+    """Head (and workers) as ``ray start --block`` processes of this test; :meth:`stop` ends them all."""
+
+    def __init__(self) -> None:
+        self.temp = tempfile.mkdtemp(prefix="rt", dir="/tmp")   # short: Ray's socket paths are length-limited
+        self.port = _free_port()
+        self.address = f"127.0.0.1:{self.port}"
+        self.env = _ray_env()
+        self.nodes: list[subprocess.Popen] = []
+        self.logs: list[Path] = []
+
+    def _start(self, extra: list[str]) -> subprocess.Popen:
+        log = Path(self.temp) / f"node{len(self.nodes)}.log"
+        self.logs.append(log)
+        cmd = [str(Path(sys.executable).with_name("ray")), "start", *extra, "--node-ip-address=127.0.0.1",
+               "--num-cpus=1", "--num-gpus=0", "--object-store-memory=100000000", "--disable-usage-stats", "--block"]
+        with open(log, "w") as fh:
+            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+        self.nodes.append(proc)
+        return proc
+
+    def start_head(self) -> None:
+        self._start(["--head", f"--port={self.port}", "--include-dashboard=false", f"--temp-dir={self.temp}"])
+        self.wait_for_nodes(1)
+
+    def add_worker(self) -> subprocess.Popen:
+        proc = self._start([f"--address={self.address}"])
+        self.wait_for_nodes(len(self.nodes))
+        return proc
+
+    def raylet_of(self, node: subprocess.Popen) -> int:
+        for pid in _children(node.pid):
+            if _comm(pid) == "raylet":
+                return pid
+        raise AssertionError(f"no raylet under ray start {node.pid}: {self.log_text()}")
+
+    def wait_for_nodes(self, n: int, timeout: float = 120.0) -> None:
+        code = (f"import ray, time\nray.init(address={self.address!r}, logging_level='ERROR')\n"
+                f"t = time.time()\nwhile sum(x['Alive'] for x in ray.nodes()) < {n}:\n"
+                f"    assert time.time() - t < {timeout}, 'nodes did not come up'\n    time.sleep(0.3)\n")
+        deadline = time.monotonic() + timeout
+        while True:
+            done = subprocess.run([sys.executable, "-c", code], env=self.env, capture_output=True, text=True,
+                                  timeout=timeout)
+            if done.returncode == 0:
+                return
+            if time.monotonic() > deadline or any(p.poll() is not None for p in self.nodes[:1]):
+                raise AssertionError(f"cluster did not start: {done.stderr[-2000:]}\n{self.log_text()}")
+            time.sleep(1.0)
+
+    def log_text(self) -> str:
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-1500:]}" for p in self.logs if p.exists())
+
+    def stop(self) -> None:
+        for proc in reversed(self.nodes):       # workers first, the head last
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    proc.send_signal(signal.SIGTERM)
+        for proc in reversed(self.nodes):
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+        shutil.rmtree(self.temp, ignore_errors=True)
+
+
+@pytest.fixture
+def cluster():
+    c = Cluster()
+    try:
+        c.start_head()
+        yield c
+    finally:
+        c.stop()
+
+
+def _sweep_cmd(tmp_path: Path, address: str, name: str) -> list[str]:
+    hp = tmp_path / "tiny-ppo.yml"
+    hp.write_text(TINY_PPO, encoding="utf-8")
+    return [str(Path(sys.executable).with_name("auv-sweep")), "--algo", "ppo", "--env", ENV_ID,
+            "--hyperparams", str(hp), "--seeds", "0", "1", "--grid", "learning_rate=3e-4,1e-3",
+            "-n", str(STEPS), "--eval-freq", str(EVAL_FREQ), "--eval-episodes", "1", "--address", address,
+            "--storage", str(tmp_path / "store"), "--name", name, "--max-failures", "3"]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+
+
+def _reported(experiment: Path, trial: str) -> int:
+    """How many checkpoints (one per evaluation) a trial has reported to Tune's storage."""
+    return len(list((experiment / trial).glob("checkpoint_*")))
+
+
+def _trainers(raylet: int) -> list[tuple[int, Path]]:
+    """``(pid, trial name)`` of every auv-train process (the spawned child of a Tune trial actor) under this
+    raylet; the actor runs in a working folder named after its trial."""
+    out = []
+    for actor in _children(raylet):
+        for child in _children(actor):
+            with contextlib.suppress(OSError):
+                if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    out.append((child, Path(os.readlink(f"/proc/{actor}/cwd")).name))
+    return out
+
+
+def _summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def _timesteps(trial: dict) -> list[int]:
+    return [int(e["timesteps"]) for e in trial["evaluations"]]
+
+
+def test_sweep_survives_a_worker_node_killed_mid_sweep(cluster, tmp_path):
+    """Four trials over two one-CPU nodes; the worker's raylet is SIGKILLed while a trial trains on it, after it
+    reported two evaluations; every trial finishes, the killed one from its last checkpoint."""
+    worker = cluster.add_worker()
+    worker_raylet = cluster.raylet_of(worker)
+    experiment = tmp_path / "store" / "killnode"
+    log = tmp_path / "driver.log"
+    with open(log, "w") as fh:
+        driver = subprocess.Popen(_sweep_cmd(tmp_path, cluster.address, "killnode"), stdout=fh,
+                                  stderr=subprocess.STDOUT, env=cluster.env, cwd=tmp_path, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+        killed_in = None
+        while killed_in is None:
+            assert driver.poll() is None, f"the sweep ended before the kill:\n{log.read_text()[-3000:]}"
+            assert time.monotonic() < deadline, f"no trial trained on the worker:\n{log.read_text()[-3000:]}"
+            for trainer, name in _trainers(worker_raylet):
+                if _reported(experiment, name) >= 2:
+                    # Held still, so that the kill lands mid-training whatever the machine's load.
+                    os.kill(trainer, signal.SIGSTOP)
+                    if _reported(experiment, name) < STEPS // EVAL_FREQ:
+                        os.kill(worker_raylet, signal.SIGKILL)
+                        killed_in = name
+                        break
+                    os.kill(trainer, signal.SIGCONT)
+            time.sleep(0.1)
+        assert driver.wait(timeout=300) == 0, log.read_text()[-4000:]
+    finally:
+        _stop(driver)
+    summary = _summary(experiment)
+    trials = summary["trials"]
+    assert len(trials) == 4 and all(t["final"] is not None for t in trials), summary
+    assert all(t["final"]["timesteps"] == STEPS and t["final"]["final"] for t in trials)
+    on_worker = [t for t in trials if any(e["raylet_pid"] == worker_raylet for e in t["evaluations"])]
+    assert on_worker, "no trial ran on the worker node"
+    resumed = [t for t in trials if t["final"]["start_timesteps"] > 0]
+    assert resumed and all(t in on_worker for t in resumed)
+    assert killed_in in [Path(t["path"]).name for t in resumed], killed_in
+    for t in resumed:
+        steps = _timesteps(t)
+        before = [e for e in t["evaluations"] if e["raylet_pid"] == worker_raylet]
+        after = [e for e in t["evaluations"] if e["raylet_pid"] != worker_raylet]
+        # the step count runs on from the last reported checkpoint: never back to the first evaluation
+        assert steps == sorted(steps) and steps.count(EVAL_FREQ) == 1, steps
+        assert len(before) >= 2 and after
+        assert {e["start_timesteps"] for e in after} == {int(before[-1]["checkpoint_steps"])}
+        assert {e["resumes"] for e in before} == {0} and {e["resumes"] for e in after} == {1}
+    # the best run's folder is a model auv-eval can fly
+    best = Path(summary["best"]["folder"])
+    assert (best / "best_model.zip").exists() and json.loads((best / "config.json").read_text())["status"] == \
+        "completed"
+    from baselines.policies import make_policy
+
+    assert make_policy(f"model:{best}").env_overrides["control_period"] == 30.0
+
+
+def _completed_trial_dirs(experiment: Path) -> dict[str, list[str]]:
+    """Trial folder -> its checkpoint folders, for trials whose newest checkpoint says training completed."""
+    out = {}
+    for trial in sorted(experiment.glob("trial_*")):
+        checkpoints = sorted(p.name for p in trial.glob("checkpoint_*"))
+        if checkpoints:
+            with contextlib.suppress(OSError, ValueError):
+                config = json.loads((trial / checkpoints[-1] / "config.json").read_text())
+                if config.get("status") == "completed":
+                    out[trial.name] = checkpoints
+    return out
+
+
+def test_sweep_restored_after_its_driver_is_killed(cluster, tmp_path):
+    """The driver is SIGKILLed once a trial has completed; --restore finishes the sweep, and the completed trials
+    are not run again (their checkpoints are untouched and their results kept)."""
+    experiment = tmp_path / "store" / "killdriver"
+    log = tmp_path / "driver.log"
+    with open(log, "w") as fh:
+        driver = subprocess.Popen(_sweep_cmd(tmp_path, cluster.address, "killdriver"), stdout=fh,
+                                  stderr=subprocess.STDOUT, env=cluster.env, cwd=tmp_path, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+        while True:
+            assert driver.poll() is None, f"the sweep ended before the kill:\n{log.read_text()[-3000:]}"
+            assert time.monotonic() < deadline, log.read_text()[-3000:]
+            completed = _completed_trial_dirs(experiment)
+            if completed:
+                time.sleep(2.0)     # the experiment state (written every second) records the completion
+                completed = _completed_trial_dirs(experiment)
+                break
+            time.sleep(0.2)
+        os.killpg(driver.pid, signal.SIGKILL)
+        driver.wait(timeout=30)
+    finally:
+        _stop(driver)
+    assert 1 <= len(completed) < 4
+    stamps = {name: [(experiment / name / c).stat().st_mtime_ns for c in cps] for name, cps in completed.items()}
+    log2 = tmp_path / "restore.log"
+    with open(log2, "w") as fh:
+        restore = subprocess.Popen([str(Path(sys.executable).with_name("auv-sweep")), "--restore", str(experiment),
+                                    "--address", cluster.address], stdout=fh, stderr=subprocess.STDOUT,
+                                   env=cluster.env, cwd=tmp_path, start_new_session=True)
+    try:
+        assert restore.wait(timeout=300) == 0, log2.read_text()[-4000:]
+    finally:
+        _stop(restore)
+    summary = _summary(experiment)
+    assert len(summary["trials"]) == 4 and all(t["final"] is not None for t in summary["trials"])
+    for name, checkpoints in completed.items():
+        assert sorted(p.name for p in (experiment / name).glob("checkpoint_*")) == checkpoints
+        assert [(experiment / name / c).stat().st_mtime_ns for c in checkpoints] == stamps[name]
+    by_folder = {Path(t["path"]).name: t for t in summary["trials"]}
+    for name in completed:
+        steps = _timesteps(by_folder[name])
+        assert steps == sorted(steps) and steps.count(EVAL_FREQ) == 1   # one run, not two
+
+
+def _without_solver_clocks(payload: dict) -> dict:
+    """evaluation.json without the solver's wall-clock diagnostics (they differ between any two runs)."""
+    for ref in payload["references"].values():
+        for key in ("reference_s", "wall_s"):
+            ref["diagnostics"].pop(key)
+    return payload
+
+
+def test_distributed_evaluation_equals_serial(cluster, tmp_path, monkeypatch):
+    from baselines.evaluate import evaluate, write_evaluation
+
+    for key, value in cluster.env.items():
+        if key.startswith("RAY_"):
+            monkeypatch.setenv(key, value)
+    policies = ["pn", "optimal", "model:agents/pretrained/random-eddies"]
+    root = Path(__file__).resolve().parent.parent
+    monkeypatch.chdir(root)
+    serial = evaluate("random-eddies", policies, episodes=3, seed=11, progress=False)
+    ray.init(address=cluster.address, logging_level="ERROR")
+    try:
+        distributed = evaluate("random-eddies", policies, episodes=3, seed=11, progress=False,
+                               ray_address=cluster.address)
+        assert ray.is_initialized()      # a Ray the caller initialised is left running
+    finally:
+        ray.shutdown()
+    write_evaluation(serial, tmp_path / "serial", plots=False)
+    write_evaluation(distributed, tmp_path / "ray", plots=False)
+    assert (tmp_path / "serial" / "episodes.csv").read_bytes() == (tmp_path / "ray" / "episodes.csv").read_bytes()
+    one, two = (json.loads((tmp_path / d / "evaluation.json").read_text()) for d in ("serial", "ray"))
+    assert _without_solver_clocks(one) == _without_solver_clocks(two)
+    # the time series too, bit for bit
+    for a, b in zip(serial.episodes, distributed.episodes, strict=True):
+        for key in a.series:
+            np.testing.assert_array_equal(a.series[key], b.series[key])
+    assert [e.seed for e in distributed.episodes] == [11, 12, 13] * 3
