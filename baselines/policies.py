@@ -32,7 +32,7 @@ from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
 from baselines.guidance import pn_heading, tracking_heading
 from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
-from baselines.reference import reference_for, water_mask
+from baselines.reference import PLAN_CLEARANCE, clearance_water, plan_for, water_mask
 
 __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPolicy", "OptimalReplanPolicy",
            "ModelPolicy", "make_policy", "POLICY_NAMES"]
@@ -138,6 +138,12 @@ class TrackingPolicy(HeadingPolicy):
                                       self.max_correction))
 
 
+def _check_clearance(clearance) -> None:
+    if not (_real(clearance) and math.isfinite(clearance) and clearance >= 0):
+        raise ValueError(f"clearance must be a non-negative number of metres (0: plan on the exact coast), "
+                         f"got {clearance!r}")
+
+
 class OptimalPolicy(HeadingPolicy):
     """The paper's optimal guidance: open-loop tracking of the optimal heading series psi*(t).
 
@@ -155,24 +161,27 @@ class OptimalPolicy(HeadingPolicy):
 
     name = "optimal"
 
-    def __init__(self, lead: float = 6.0, homing_distance: float = 50.0, **solver_options) -> None:
+    def __init__(self, lead: float = 6.0, homing_distance: float = 50.0, clearance: float = PLAN_CLEARANCE,
+                 **solver_options) -> None:
         super().__init__()
         if not (math.isfinite(lead) and lead >= 0):
             raise ValueError(f"lead must be a non-negative number of seconds, got {lead!r}")
         if not (math.isfinite(homing_distance) and homing_distance >= 0):
             raise ValueError(f"homing_distance must be >= 0 m, got {homing_distance!r}")
+        _check_clearance(clearance)
         self.lead = lead
         self.homing_distance = homing_distance
+        self.clearance = float(clearance)
         self.solver_options = solver_options
         self.solution: OptimalSolution | None = None
 
     def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
-        sol = reference_for(scenario, params.design_speed, **self.solver_options)
+        sol = plan_for(scenario, params.design_speed, self.clearance, **self.solver_options)
         return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
 
     def reset(self, env) -> None:
         super().reset(env)
-        self.solution = reference_for(env.scenario, env.params.design_speed, **self.solver_options)
+        self.solution = plan_for(env.scenario, env.params.design_speed, self.clearance, **self.solver_options)
 
     def heading_command(self, obs, info):
         sol = self.solution
@@ -196,27 +205,33 @@ class OptimalReplanPolicy(HeadingPolicy):
 
     name = "optimal-replan"
 
-    def __init__(self, replan_interval: float = 30.0, terminal_distance: float = 30.0, **solver_options) -> None:
+    def __init__(self, replan_interval: float = 30.0, terminal_distance: float = 30.0,
+                 clearance: float = PLAN_CLEARANCE, **solver_options) -> None:
         super().__init__()
         if not (_real(replan_interval) and math.isfinite(replan_interval) and replan_interval > 0):
             raise ValueError(f"replan_interval must be a positive number of seconds, got {replan_interval!r}")
         if not (_real(terminal_distance) and math.isfinite(terminal_distance) and terminal_distance >= 0):
             raise ValueError(f"terminal_distance must be >= 0 m, got {terminal_distance!r}")
+        _check_clearance(clearance)
         self.replan_interval = replan_interval
         self.terminal_distance = terminal_distance
+        self.clearance = float(clearance)
         self.solver_options = solver_options
         self.plan: OptimalSolution | None = None
         self._plan_time = -math.inf
         self._attempt_time = -math.inf  # the last re-solve, successful or not
+        self._water = None  # the scenario's water at the clearance (None in open water)
         self.replans = 0
 
     def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
-        sol = reference_for(scenario, params.design_speed, **self.solver_options)
+        sol = plan_for(scenario, params.design_speed, self.clearance, **self.solver_options)
         return {"start_heading": float(sol.initial_heading)} if sol.has_path else {}
 
     def reset(self, env) -> None:
         super().reset(env)
-        self.plan = reference_for(env.scenario, env.params.design_speed, **self.solver_options)
+        self.plan = plan_for(env.scenario, env.params.design_speed, self.clearance, **self.solver_options)
+        self._water = (clearance_water(env.scenario, self.clearance) if self.clearance > 0 else None) \
+            if env.scenario.land is not None else None
         self._plan_time = self._attempt_time = 0.0
         self.replans = 0
 
@@ -235,14 +250,50 @@ class OptimalReplanPolicy(HeadingPolicy):
                                            t0=t)
                 except ValueError:
                     warm = None
-                land = self.env.scenario.land
-                if warm is not None and (land is None or not np.any(land(warm.x, warm.y))):
+                water = self._valid((x, y))
+                if warm is not None and (water is None or np.all(water(warm.x, warm.y))):
                     return warm
         try:
             return solve_min_time(field_, (x, y), goal, speed, t0=t,
-                                  **{"valid": water_mask(self.env.scenario), **self.solver_options})
+                                  **{"valid": self._valid((x, y)), **self.solver_options})
         except ValueError:
             return None
+
+    def _valid(self, position):
+        """The water a re-plan from ``position`` may use: the clearance water from there, the exact water
+        (clearance 0), or None in open water."""
+        if self._water is not None:
+            return self._water.from_start(position)
+        return water_mask(self.env.scenario)
+
+    def _land_replan(self, x: float, y: float, goal, t: float) -> bool:
+        """With land: a warm start from the present plan when it is no slower than the rest of the plan and
+        stays in the clearance water; else, while the vehicle is within half the clearance of the plan, the
+        plan re-synchronised to the vehicle (its clock set to the nearest plan point), no re-solve; else a
+        full re-solve. Whether the plan changed."""
+        plan = self.plan
+        if plan is not None and plan.has_path:
+            tau, off = _nearest_on_path(plan, x, y, t - self._plan_time, 2.0 * self.replan_interval)
+            remaining = plan.time - tau
+            if remaining > 1.0:
+                try:
+                    warm = refine_extremal(self.env.scenario.field, (x, y), goal, self.env.params.design_speed,
+                                           float(plan.heading_at(tau)), remaining, t0=t)
+                except ValueError:
+                    warm = None
+                water = self._valid((x, y))
+                if warm is not None and warm.time <= remaining * (1.0 + 1e-3) \
+                        and (water is None or np.all(water(warm.x, warm.y))):
+                    self.plan, self._plan_time = warm, t
+                    return True
+                if off <= max(0.5 * self.clearance, 2.0):
+                    self._plan_time = t - tau
+                    return False
+        new = self._replan(x, y, goal, t)
+        if new is not None and new.has_path:
+            self.plan, self._plan_time = new, t
+            return True
+        return False
 
     def heading_command(self, obs, info):
         x, y = info["position"]
@@ -253,14 +304,34 @@ class OptimalReplanPolicy(HeadingPolicy):
         # a failed re-solve (no path from here) is retried one interval later, not at every step
         if t - max(self._plan_time, self._attempt_time) >= self.replan_interval - 1e-9:
             self._attempt_time = t
-            new = self._replan(x, y, goal, t)
-            if new is not None and new.has_path:
-                self.plan, self._plan_time = new, t
-                self.replans += 1
+            if self._water is not None:
+                self.replans += int(self._land_replan(x, y, goal, t))
+            else:
+                new = self._replan(x, y, goal, t)
+                if new is not None and new.has_path:
+                    self.plan, self._plan_time = new, t
+                    self.replans += 1
         plan = self.plan
         if plan is None or not plan.has_path or t - self._plan_time >= plan.time:
             return float(pn_heading(x, y, goal))
         return float(plan.heading_at(t - self._plan_time))
+
+
+def _nearest_on_path(plan: OptimalSolution, x: float, y: float, tau: float, window: float) -> tuple[float, float]:
+    """The plan time of the point of ``plan``'s path nearest to ``(x, y)`` among its segments within ``window``
+    seconds of plan time ``tau``, and the distance [m] to it."""
+    t, px, py = plan.t, plan.x, plan.y
+    lo = max(int(np.searchsorted(t, tau - window)) - 1, 0)
+    hi = min(int(np.searchsorted(t, tau + window)) + 1, t.size - 1)
+    if hi <= lo:
+        return float(min(max(tau, t[0]), t[-1])), float(np.hypot(px[-1] - x, py[-1] - y))
+    ax, ay, bx, by = px[lo:hi], py[lo:hi], px[lo + 1:hi + 1], py[lo + 1:hi + 1]
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    u = np.clip(((x - ax) * dx + (y - ay) * dy) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    d = np.hypot(ax + u * dx - x, ay + u * dy - y)
+    k = int(np.argmin(d))
+    return float(t[lo + k] + u[k] * (t[lo + k + 1] - t[lo + k])), float(d[k])
 
 
 class ModelPolicy:

@@ -15,7 +15,7 @@ import numpy as np
 from auv_current_env.scenarios import Scenario
 from baselines.optimal import OptimalSolution, solve_min_time
 
-__all__ = ["field_fingerprint", "reference_for", "water_mask"]
+__all__ = ["field_fingerprint", "reference_for", "water_mask", "clearance_water", "plan_for", "PLAN_CLEARANCE"]
 
 
 def water_mask(scenario: Scenario):
@@ -51,6 +51,48 @@ def reference_for(scenario: Scenario, speed: float, **solver_options) -> Optimal
     if sol is None:
         sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed,
                              **{"valid": water_mask(scenario), **solver_options})
+        if len(_REFERENCE_CACHE) >= 1024:
+            _REFERENCE_CACHE.clear()
+        _REFERENCE_CACHE[key] = sol
+    return sol
+
+
+#: Default clearance [m] of the optimal policies' plans near land (docs/land.md, "Flying it").
+PLAN_CLEARANCE = 25.0
+
+_WATER_CACHE: dict[str, object] = {}
+
+
+def clearance_water(scenario: Scenario, clearance: float):
+    """The scenario's water eroded by ``clearance`` [m] (:class:`baselines.land.ClearanceWater` over its bounds,
+    from its start to its goal), cached by :func:`field_fingerprint`; None when the field marks no land."""
+    from baselines.land import ClearanceWater
+
+    land = water_mask(scenario)
+    if land is None:
+        return None
+    key = f"{field_fingerprint(scenario)}:{clearance!r}"
+    water = _WATER_CACHE.get(key)
+    if water is None:
+        water = ClearanceWater(land, scenario.bounds, clearance, scenario.start, scenario.goal)
+        if len(_WATER_CACHE) >= 64:
+            _WATER_CACHE.clear()
+        _WATER_CACHE[key] = water
+    return water
+
+
+def plan_for(scenario: Scenario, speed: float, clearance: float | None = PLAN_CLEARANCE,
+             **solver_options) -> OptimalSolution:
+    """The plan an optimal policy flies: :func:`reference_for` in open water (or with ``clearance`` None or 0),
+    else the minimum-time route in the water at least ``clearance`` [m] from land (:func:`clearance_water`),
+    cached likewise. Its time is above the reference t*, which keeps the exact coast."""
+    if clearance is None or clearance == 0 or scenario.land is None:
+        return reference_for(scenario, speed, **solver_options)
+    key = f"plan:{field_fingerprint(scenario)}:{speed!r}:{clearance!r}:{sorted(solver_options.items())!r}"
+    sol = _REFERENCE_CACHE.get(key)
+    if sol is None:
+        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed,
+                             **{"valid": clearance_water(scenario, clearance), **solver_options})
         if len(_REFERENCE_CACHE) >= 1024:
             _REFERENCE_CACHE.clear()
         _REFERENCE_CACHE[key] = sol
