@@ -186,3 +186,86 @@ def test_stencil_and_segment_times():
 def test_land_options_are_checked(kwargs, match):
     with pytest.raises(ValueError, match=match):
         solve_min_time(UniformCurrent(0.0, 0.0), START, GOAL, U0, valid=disc_water(0, 0, 150), **kwargs)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the optimal policies near land: plans with a clearance (docs/land.md, "Flying it")
+
+
+def island_scenario():
+    """A round island of radius 150 m (a 10 m land mask) across the straight line, in a uniform current."""
+    from auv_current_env.currents import SumField
+    from auv_current_env.scenarios import Scenario
+
+    x = np.arange(-1000.0, 1000.0 + 1e-9, 10.0)
+    X, Y = np.meshgrid(x, x)
+    island = GriddedField(x, x, np.zeros_like(X), np.zeros_like(X), land=X**2 + Y**2 <= 150.0**2)
+    return Scenario(name="island", field=SumField([UniformCurrent(0.3, 0.2), island]), start=START, goal=GOAL,
+                    bounds=(-1000.0, 1000.0, -1000.0, 1000.0), time_limit=3000.0)
+
+
+def test_clearance_water_is_the_coast_moved_out_by_the_margin():
+    from baselines.land import ClearanceWater
+
+    water = ClearanceWater(disc_water(0, 0, 150), (-800, 800, -800, 800), 25.0, START, GOAL)
+    h = water.h
+    assert h == 25.0 / 4
+    # distance to land along a ray: r - 150 to within a raster cell
+    r = np.array([200.0, 300.0, 437.0])
+    assert np.all(np.abs(water.distance_to_land(r * 0.6, r * 0.8) - (r - 150.0)) <= h)
+    # eroded: water beyond 150 + 25 (one cell either side), away from start and goal
+    assert not water(np.array([0.0]), np.array([150.0 + 25.0 - 2 * h]))[0]
+    assert water(np.array([0.0]), np.array([150.0 + 25.0 + 2 * h]))[0]
+    # the requirement tapers to the end points: a start 10 m from the coast stays water
+    near = ClearanceWater(disc_water(0, 0, 150), (-800, 800, -800, 800), 25.0, (-160.0, 0.0), GOAL)
+    assert near(np.array([-160.0]), np.array([0.0]))[0]
+    assert near.from_start((-300.0, 0.0)).c_start == pytest.approx(0.5 * 150.0, abs=h)
+    with pytest.raises(ValueError, match="clearance"):
+        ClearanceWater(disc_water(0, 0, 150), (-800, 800, -800, 800), -1.0, START, GOAL)
+
+
+def test_plan_with_clearance_is_tangent_arc_tangent_round_the_widened_island():
+    from auv_current_env.scenarios import Scenario
+    from baselines.reference import plan_for, reference_for
+
+    x = np.arange(-1000.0, 1000.0 + 1e-9, 5.0)
+    X, Y = np.meshgrid(x, x)
+    field = GriddedField(x, x, np.zeros_like(X), np.zeros_like(X), land=X**2 + Y**2 <= 150.0**2)
+    sc = Scenario(name="still-island", field=field, start=START, goal=GOAL, bounds=(-1000, 1000, -1000, 1000),
+                  time_limit=3000.0)
+    ref, plan = reference_for(sc, U0), plan_for(sc, U0, 25.0)
+    assert plan.status == "optimal" and plan.time > ref.time
+    # the coast moved out by 25 m: tangent-arc-tangent round R = 175 m, to the raster's cell (6.25 m) and the
+    # mask's half diagonal (3.5 m)
+    slack = 25.0 / 4 + 5.0 / math.sqrt(2)
+    assert tangent_arc_tangent(START, GOAL, (0, 0), 175.0 - slack) / U0 <= plan.time
+    assert plan.time <= tangent_arc_tangent(START, GOAL, (0, 0), 175.0 + slack) / U0
+    assert np.min(np.hypot(plan.x, plan.y)) >= 175.0 - slack
+    assert reference_for(sc, U0) is ref  # the reference t* keeps the exact coast, cached apart
+
+
+def _outcomes(scenario):
+    from baselines.evaluate import evaluate
+
+    ev = evaluate(scenario, ["pn", "tracking", "optimal", "optimal-replan"], progress=False)
+    return {e.policy: e for e in ev.episodes}, ev.references[0]
+
+
+def test_harbour_pursuit_and_tracking_run_aground_the_optimal_policies_arrive():
+    # before the clearance the open-loop flight of the coast-hugging plan ran aground at 1,149 s (the plan
+    # touches the coast; the vehicle turned up to 3.5 m inside it)
+    out, ref = _outcomes(str(HARBOUR))
+    assert out["pn"].reason == "land" and out["tracking"].reason == "land"
+    for name in ("optimal", "optimal-replan"):
+        assert out[name].reason == "goal", name
+        assert 1.0 - 5.0 / (U0 * ref.time) < out[name].t_ratio < 1.01, name  # within 1 % of the exact t*
+    assert ref.status == "optimal" and ref.diagnostics["land"]["route"] == "coast"
+
+
+def test_island_in_a_current_pursuit_and_tracking_run_aground_the_optimal_policies_arrive():
+    out, ref = _outcomes(island_scenario())
+    assert out["pn"].reason == "land" and out["tracking"].reason == "land"
+    for name in ("optimal", "optimal-replan"):
+        assert out[name].reason == "goal", name
+        assert out[name].t_ratio < 1.02, name
+    assert ref.status == "optimal"
