@@ -40,7 +40,7 @@ __all__ = ["LivePolicy", "ReferenceEvalCallback", "MinTimeEvalCallback", "Period
            "EVAL_FIELDS", "score_of"]
 
 EVAL_FIELDS = ("timesteps", "wall_time_s", "episodes", "success_rate", "mean_time", "mean_t_ratio",
-               "worst_t_ratio", "mean_energy_kj", "is_best")
+               "worst_t_ratio", "mean_energy_kj", "is_best", "segment", "superseded")
 
 
 class LivePolicy:
@@ -96,15 +96,23 @@ class ReferenceEvalCallback(BaseCallback):
     ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation; None: no files);
     ``history`` holds the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is
     called when an evaluation beats every earlier one by :func:`score_of`; ``on_evaluation(row)``, when given,
-    with every evaluation's row once it is logged (a sweep reports it to Ray Tune). The SB3 logger gets the summary
-    under ``<log_prefix>/`` (``success_rate``, ``mean_t_ratio``, ...).
+    with every evaluation's row once it is logged (a sweep reports it to Ray Tune). ``publish(model,
+    render_logs)``, when given, replaces ``save_best`` and the log writing: it writes the new best model
+    (``model``; None when the evaluation is not a new best) and the log files ``render_logs(files)`` returns
+    together or not at all, ``files`` being the SHA-256 of the model files it wrote (recorded in the row). A
+    failed publish (a full disk) leaves the history as it was and re-raises; the row was printed before.
+    ``row_extra`` is added to every row (auv-train's ``segment``). The SB3 logger gets the summary under
+    ``<log_prefix>/`` (``success_rate``, ``mean_t_ratio``, ...). ``last_evaluated`` is the step count of the latest
+    evaluation (None before the first).
     """
 
     def __init__(self, make_env: Callable[[], gym.Env], seeds: Sequence[int], eval_freq: int,
                  log_path: str | Path | None, save_best: Callable[[Any], None] | None = None,
                  normalizer=None, history: Sequence[Mapping[str, Any]] = (), wall_time_offset: float = 0.0,
                  verbose: int = 1, deterministic: bool = True, log_prefix: str = "eval",
-                 on_evaluation: Callable[[dict[str, Any]], None] | None = None) -> None:
+                 on_evaluation: Callable[[dict[str, Any]], None] | None = None,
+                 publish: Callable[[Any, Callable[[dict[str, str]], dict[str, str]]], Any] | None = None,
+                 row_extra: Mapping[str, Any] | None = None) -> None:
         super().__init__(verbose)
         if isinstance(eval_freq, bool) or not isinstance(eval_freq, (int, np.integer)) or eval_freq < 1:
             raise ValueError(f"eval_freq must be a positive number of environment steps, got {eval_freq!r}")
@@ -118,6 +126,9 @@ class ReferenceEvalCallback(BaseCallback):
         self.log_prefix = log_prefix
         self.on_evaluation = on_evaluation
         self.save_best = save_best
+        self.publish = publish
+        self.row_extra = dict(row_extra or {})
+        self.last_evaluated: int | None = None
         self.normalizer = normalizer
         self.history: list[dict[str, Any]] = [dict(r) for r in history]
         self.best_score = max((score_of(r) for r in self.history), default=None)
@@ -173,39 +184,60 @@ class ReferenceEvalCallback(BaseCallback):
             "worst_t_ratio": summary["worst_t_ratio"],
             "mean_energy_kj": summary["mean_energy_kj"],
         }
+        row.update(self.row_extra)
         score = score_of(row)
         row["is_best"] = self.best_score is None or score > self.best_score
-        if row["is_best"]:
-            self.best_score = score
-            if self.save_best is not None:
-                self.save_best(self.model)
-        self.history.append(row)
-        self._write_log()
-        for key in ("success_rate", "mean_time", "mean_t_ratio", "worst_t_ratio", "mean_energy_kj"):
-            if row[key] is not None and math.isfinite(row[key]):
-                self.logger.record(f"{self.log_prefix}/{key}", row[key])
-        self.logger.dump(self.model.num_timesteps)
-        if self.verbose:
+        self.last_evaluated = row["timesteps"]
+        if self.verbose:  # first: a failing write below must not lose the result
             print(f"eval @ {row['timesteps']:>9d} steps: success {100 * row['success_rate']:5.1f} %, "
                   f"mean time {row['mean_time']:7.1f} s, mean t/t* {row['mean_t_ratio']:.3f}, "
                   f"worst t/t* {row['worst_t_ratio']:.3f}" + ("  (new best)" if row["is_best"] else ""),
                   flush=True)
+        self.history.append(row)
+        try:
+            if self.publish is not None:
+                def render(files: dict[str, str]) -> dict[str, str]:
+                    if files:
+                        row["files"] = dict(files)
+                    return self._log_texts()
+
+                self.publish(self.model if row["is_best"] else None, render)
+            else:
+                if row["is_best"] and self.save_best is not None:
+                    self.save_best(self.model)
+                self._write_log()
+        except BaseException:
+            self.history.pop()
+            row.pop("files", None)
+            raise
+        if row["is_best"]:
+            self.best_score = score
+        for key in ("success_rate", "mean_time", "mean_t_ratio", "worst_t_ratio", "mean_energy_kj"):
+            if row[key] is not None and math.isfinite(row[key]):
+                self.logger.record(f"{self.log_prefix}/{key}", row[key])
+        self.logger.dump(self.model.num_timesteps)
         if self.on_evaluation is not None:
             self.on_evaluation(row)
         return row
 
-    def _write_log(self) -> None:
+    def _log_texts(self) -> dict[str, str]:
+        """The evaluation log files (name -> text) of the history so far ({} without a ``log_path``)."""
         if self.log_path is None:
-            return
-        self.log_path.mkdir(parents=True, exist_ok=True)
+            return {}
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=list(EVAL_FIELDS))
         writer.writeheader()
         for row in self.history:
             writer.writerow({k: _clean(row.get(k)) for k in EVAL_FIELDS})
-        atomic_write_text(self.log_path / "evaluations.csv", buf.getvalue())
         payload = {"seeds": self.seeds, "evaluations": [{k: _clean(v) for k, v in r.items()} for r in self.history]}
-        atomic_write_text(self.log_path / "evaluations.json", json.dumps(payload, indent=1) + "\n")
+        return {"evaluations.csv": buf.getvalue(), "evaluations.json": json.dumps(payload, indent=1) + "\n"}
+
+    def _write_log(self) -> None:
+        if self.log_path is None:
+            return
+        self.log_path.mkdir(parents=True, exist_ok=True)
+        for name, text in self._log_texts().items():
+            atomic_write_text(self.log_path / name, text)
 
     def _on_training_end(self) -> None:
         pass
@@ -263,7 +295,6 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
                          log_prefix="min_time_eval")
         self.env_id: str | None = None
         self.env_kwargs: dict[str, Any] = {}
-        self._last_evaluated: int | None = None
 
     def _init_callback(self) -> None:
         [spec] = self.training_env.get_attr("spec", indices=[0])
@@ -278,13 +309,9 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
 
         return gym.make(self.env_id, **self.env_kwargs)
 
-    def evaluate(self) -> dict[str, Any]:
-        self._last_evaluated = int(self.model.num_timesteps)
-        return super().evaluate()
-
     def _on_training_end(self) -> None:
         # rl-zoo3 calls its first callback's on_training_end once more after training: evaluate once per step count.
-        if self._last_evaluated != int(self.model.num_timesteps):
+        if self.last_evaluated != int(self.model.num_timesteps):
             self.evaluate()
         self.close()
 

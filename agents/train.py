@@ -12,8 +12,15 @@ scenario file (then the generic ``auv_current_env/R2D4-v0`` with ``scenario=...`
 takes them (:func:`auv_current_env.ids.resolve_env`). The hyperparameter file is rl-zoo3's layout
 (:mod:`agents.config`); the evaluation and checkpoint settings are flags, as in the zoo.
 
-Run folder (every file written atomically; a checkpoint folder appears whole or not at all; nothing is written
-until training has started, so a failed start leaves nothing that blocks a retry with the same ``--out``)::
+Run folder (every file written atomically; a checkpoint folder appears whole or not at all; files that belong
+together -- the best model, its statistics and the evaluation log naming them -- are published together or not
+at all; nothing but the lock file is written until training has started, so a failed start leaves nothing that
+blocks a retry with the same ``--out``)::
+
+    RUN/auv-train.lock       held (``fcntl.flock``, exclusive) by the run for as long as it runs: a second
+                             auv-train on the same folder is refused with the holder's pid; the OS releases it
+                             when the process ends, however it ends. POSIX only: elsewhere the folder is not
+                             locked (with a warning)
 
     RUN/config.json          algo, env id, scenario, env_kwargs, resolved hyperparameters, seed, timesteps,
                              n_envs, evaluation seeds, versions, status
@@ -22,18 +29,30 @@ until training has started, so a failed start leaves nothing that blocks a retry
     RUN/vecnormalize.pkl     its normalisation stats   } (when normalising)
     RUN/final/final_model.zip, RUN/final/vecnormalize.pkl    the model at the end of training
     RUN/checkpoints/<steps>/model.zip, vecnormalize.pkl, replay_buffer.pkl, config.json, state.json
-    RUN/evaluations.csv, RUN/evaluations.json                 the evaluation log
+                             (state.json, written last, holds the size and SHA-256 of the others)
+    RUN/evaluations.csv, RUN/evaluations.json                 the evaluation log: one row per evaluation, with
+                             its ``segment`` (0, then 1 after the first resume, ...); rows of a continuation that
+                             a resume abandoned (later than the checkpoint resumed from) are kept, marked
+                             ``superseded``; the best row names the SHA-256 of best_model.zip and
+                             vecnormalize.pkl
     RUN/tb/                  TensorBoard events (with --tensorboard)
 
 Ctrl-C (SIGINT) or SIGTERM saves a checkpoint and exits (status 130 / 143); ``--resume RUN`` continues from
-the newest checkpoint with the step count running on (and the replay buffer and normalisation statistics
-restored), until the run's total ``--timesteps``.
+the newest intact checkpoint with the step count running on (and the replay buffer and normalisation statistics
+restored), until the run's total ``--timesteps``; a damaged newest checkpoint (truncated by a crash or a full
+disk) is set aside as ``checkpoints/.damaged-<steps>`` with a warning and the previous one is used. A run killed
+before its first checkpoint is started afresh by the same command (what an earlier attempt left that has
+value, a best model or an evaluation log, is moved to ``RUN/abandoned-<n>/``). Leftover temporary checkpoint
+folders of a killed run are removed when the folder is next used. A write that fails (a full disk, a read-only
+folder) ends the run with one line naming the file and the newest intact checkpoint, status 1.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
+import hashlib
 import json
 import os
 import platform
@@ -48,13 +67,20 @@ from typing import Any
 
 from agents.config import EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS
 
-__all__ = ["main", "build_parser", "TrainingSetupError", "latest_checkpoint", "HYPERPARAMS_DIR"]
+__all__ = ["main", "build_parser", "TrainingSetupError", "latest_checkpoint", "checkpoint_problem", "RunLock",
+           "HYPERPARAMS_DIR", "LOCK_NAME"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 OFF_POLICY = ("sac", "td3")
 # The flags that set a run's evaluation and checkpoint settings, and their keys in config.json.
 _RUN_FLAGS = {"eval_freq": "eval_freq", "eval_episodes": "eval_episodes", "eval_seed": "eval_seed",
               "save_freq": "checkpoint_freq", "keep_checkpoints": "keep_checkpoints"}
+LOCK_NAME = "auv-train.lock"
+# What an interrupted first attempt may leave beside config.json and command.txt, set aside on a fresh start.
+_ATTEMPT_FILES = ("best_model.zip", "vecnormalize.pkl", "evaluations.csv", "evaluations.json", "final", "tb")
+# The keys of config.json a resume reads, and their types.
+_CONFIG_KEYS = {"algo": str, "env_id": str, "env_kwargs": dict, "hyperparameters": dict, "seed": int,
+                "timesteps": int, "n_envs": int, "eval_seeds": list}
 
 
 class TrainingSetupError(ValueError):
@@ -128,13 +154,144 @@ def _progress_bar_available() -> bool:
     return True
 
 
-def latest_checkpoint(run: str | os.PathLike) -> Path | None:
-    """The newest complete checkpoint folder of a run (``RUN/checkpoints/<steps>/``), or None."""
+def _checkpoint_folders(run: str | os.PathLike) -> list[Path]:
+    """Every ``RUN/checkpoints/<steps>/`` folder, newest first (intact or not)."""
     folder = Path(run) / "checkpoints"
     if not folder.is_dir():
-        return None
-    done = [p for p in folder.iterdir() if p.is_dir() and p.name.isdigit() and (p / "model.zip").exists()]
-    return max(done, key=lambda p: int(p.name)) if done else None
+        return []
+    return sorted((p for p in folder.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: -int(p.name))
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def checkpoint_problem(checkpoint: Path) -> str | None:
+    """Why a checkpoint folder cannot be resumed from (a missing, truncated or altered file), or None.
+
+    ``state.json`` is written last and lists the size and SHA-256 of every other file; a checkpoint written
+    before it did so must have a readable ``state.json`` and a ``model.zip`` whose members pass their CRC check.
+    """
+    import zipfile
+
+    from auv_current_env.io import read_json
+
+    try:
+        state = read_json(checkpoint / "state.json", "checkpoint state")
+    except ValueError as exc:
+        return str(exc)
+    files = state.get("files")
+    if isinstance(files, dict):
+        for name, (size, digest) in ((n, (f.get("bytes"), f.get("sha256"))) for n, f in files.items()
+                                     if isinstance(f, dict)):
+            path = checkpoint / str(name)
+            if not path.is_file():
+                return f"{name} is missing"
+            if path.stat().st_size != size:
+                return f"{name} holds {path.stat().st_size} bytes, {size} were written (truncated)"
+            if _sha256(path) != digest:
+                return f"{name} differs from what was written (its SHA-256 does not match)"
+        return None if "model.zip" in files else "state.json lists no model.zip"
+    try:
+        with zipfile.ZipFile(checkpoint / "model.zip") as archive:
+            bad = archive.testzip()
+    except (OSError, zipfile.BadZipFile) as exc:
+        return f"model.zip cannot be read: {exc}"
+    return f"model.zip member {bad} is damaged" if bad else None
+
+
+def latest_checkpoint(run: str | os.PathLike) -> Path | None:
+    """The newest intact checkpoint folder of a run (``RUN/checkpoints/<steps>/``), or None."""
+    return next((p for p in _checkpoint_folders(run) if checkpoint_problem(p) is None), None)
+
+
+class RunLock:
+    """An exclusive lock on a run folder: ``fcntl.flock`` on ``RUN/auv-train.lock``, held until :meth:`release`.
+
+    The lock belongs to the open file, so the operating system drops it when the process ends, also on a crash
+    or SIGKILL: a stale lock file never blocks. The file holds the holder's pid, host and start time, quoted to a
+    second run that is refused. ``create``: make the folder (a new run); a folder this lock created and that still
+    holds only the lock file when it is released is removed again, so a refused start leaves nothing behind.
+    Without ``fcntl`` (Windows) the folder is not locked, with a warning.
+    """
+
+    def __init__(self, run: Path, flag: str, create: bool) -> None:
+        self.run, self.flag, self.create = Path(run), flag, create
+        self.path = self.run / LOCK_NAME
+        self.fd: int | None = None
+        self.created = False
+
+    def acquire(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            fcntl = None
+        if self.create and not self.run.exists():
+            try:
+                self.run.mkdir(parents=True)
+                self.created = True
+            except OSError as exc:
+                raise TrainingSetupError(f"{self.flag}: cannot create the run folder {str(self.run)!r}: "
+                                         f"{exc.strerror or exc}") from None
+        for _ in range(10):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                self._remove_created()
+                raise TrainingSetupError(f"{self.flag}: cannot write in the run folder {str(self.run)!r}: "
+                                         f"{exc.strerror or exc} (a read-only folder or file system?)") from None
+            if fcntl is None:  # pragma: no cover - not POSIX
+                print(f"auv-train: warning: {str(self.run)!r} is not locked (no fcntl on this platform): do not "
+                      "start a second run on it", file=sys.stderr)
+                self.fd = fd
+                return
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                holder = os.read(fd, 200).decode("utf-8", "replace").strip() or "another process"
+                os.close(fd)
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise TrainingSetupError(f"{self.flag}: cannot lock {str(self.path)!r}: {exc.strerror}") from None
+                raise TrainingSetupError(f"{self.flag}: {str(self.run)!r} is in use by another auv-train run "
+                                         f"({holder}); wait for it to end or pick another folder") from None
+            # A holder that released and removed the file between our open and our lock: lock the new one.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        else:  # pragma: no cover - ten races in a row
+            raise TrainingSetupError(f"{self.flag}: could not lock {str(self.path)!r}")
+        self.fd = fd
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()} on {platform.node()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+                     .encode())
+        except OSError as exc:
+            self.release()
+            raise TrainingSetupError(f"{self.flag}: cannot write in the run folder {str(self.run)!r}: "
+                                     f"{exc.strerror or exc}") from None
+
+    def _remove_created(self) -> None:
+        if self.created:
+            with contextlib.suppress(OSError):
+                self.path.unlink(missing_ok=True)
+                self.run.rmdir()
+            self.created = False
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        if self.created and {p.name for p in self.run.iterdir()} <= {LOCK_NAME}:
+            self._remove_created()   # unlinked while still held, so no other run locks a file about to vanish
+        os.close(self.fd)
+        self.fd = None
 
 
 # -- the command line -----------------------------------------------------------------------------------------
@@ -195,14 +352,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from baselines.cli import run_reporting_errors
+
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    # Bad input (TrainingSetupError is a ValueError), unreadable files and a failing disk: one line, no traceback.
+    return run_reporting_errors("auv-train", _locked_main, args, argv)
+
+
+def _locked_main(args: argparse.Namespace, argv: list[str]) -> int:
+    """Prepare and run with the run folder locked for the whole of it (a resume of a folder that is not there
+    is left to :func:`prepare` to report)."""
+    lock = None
+    if args.resume and Path(args.resume).is_dir():
+        lock = RunLock(Path(args.resume), "--resume", create=False)
+    elif not args.resume and args.out and args.algo and args.env:
+        lock = RunLock(Path(args.out), "--out", create=True)
     try:
-        setup = prepare(args, argv)
-    except TrainingSetupError as exc:
-        print(f"auv-train: error: {exc}", file=sys.stderr)
-        return 2
-    return run(setup)
+        if lock is not None:
+            lock.acquire()
+        return run(prepare(args, argv))
+    finally:
+        if lock is not None:
+            lock.release()
 
 
 # -- setup ----------------------------------------------------------------------------------------------------
@@ -219,9 +391,47 @@ def _resolve_env(spec: str) -> tuple[str, dict[str, Any]]:
 
 
 def _failed_start(run: Path) -> bool:
-    """A run folder that an interrupted start left: a config.json but no checkpoint and no model."""
-    return ((run / "config.json").exists() and latest_checkpoint(run) is None
-            and not (run / "best_model.zip").exists() and not (run / "final" / "final_model.zip").exists())
+    """A run folder that an interrupted start left: a config.json but no checkpoint folder (a kill before the
+    first checkpoint; an evaluation may have written a best model already)."""
+    return (run / "config.json").exists() and not _checkpoint_folders(run)
+
+
+def _read_run_config(path: Path) -> dict[str, Any]:
+    from auv_current_env.io import read_json
+
+    return read_json(path, "run configuration", TrainingSetupError)
+
+
+def _check_run_config(config: dict[str, Any], path: Path) -> None:
+    """The keys a resume reads, of the types auv-train writes them (a hand-edited or damaged file fails here)."""
+    from auv_current_env.io import short_repr
+
+    for key, kind in _CONFIG_KEYS.items():
+        value = config.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: {key} must be a JSON "
+                                     f"{ {str: 'string', dict: 'object', int: 'integer', list: 'list'}[kind]}, got "
+                                     f"{short_repr(value)}; restore the file (every checkpoint holds a copy)")
+    if config["algo"] not in ("ppo", "sac", "td3"):
+        raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: algo {short_repr(config['algo'])}")
+
+
+def _resumable_checkpoints(run: Path) -> list[Path]:
+    """The run's checkpoints to try, newest first: each damaged one newer than the first intact one is set aside
+    (``checkpoints/.damaged-<steps>``) with a warning."""
+    found = []
+    for checkpoint in _checkpoint_folders(run):
+        problem = checkpoint_problem(checkpoint)
+        if problem is None:
+            found.append(checkpoint)
+            continue
+        aside = checkpoint.with_name(f".damaged-{checkpoint.name}")
+        if not aside.exists():
+            with contextlib.suppress(OSError):
+                checkpoint.rename(aside)
+        print(f"auv-train: warning: checkpoint {checkpoint.name} is damaged ({problem}); set aside as "
+              f"{aside.name}, resuming from the previous one", file=sys.stderr, flush=True)
+    return found
 
 
 def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
@@ -234,25 +444,30 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         cfg_path = run / "config.json"
         if not cfg_path.exists():
             raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
-        config = json.loads(cfg_path.read_text(encoding="utf-8"))
-        if args.algo is not None and args.algo != config["algo"]:
+        config = _read_run_config(cfg_path)
+        if args.algo is not None and args.algo != config.get("algo"):
             raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {config['algo']!r}; "
                                      f"a resumed run keeps its configuration")
-        if args.env is not None and _resolve_env(args.env)[0] != config["env_id"]:
+        if args.env is not None and _resolve_env(args.env)[0] != config.get("env_id"):
             raise TrainingSetupError(f"--env {args.env!r} differs from the run's {config['env_id']!r}; "
                                      f"a resumed run keeps its configuration")
         for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer"):
             if getattr(args, flag) not in (None, False, []):
                 raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
                                          f"(the run keeps its configuration; start a new run instead)")
-        checkpoint = latest_checkpoint(run)
-        if checkpoint is None:
-            hint = ("; it stopped before its first checkpoint: start it again with the same command and --out "
-                    "(a folder without a checkpoint or model is started afresh)" if _failed_start(run) else "")
-            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from{hint}")
+        if _failed_start(run):
+            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from; it stopped "
+                                     "before its first checkpoint: start it again with the same command and --out "
+                                     "(a folder without a checkpoint is started afresh)")
+        checkpoints = _resumable_checkpoints(run)
+        if not checkpoints:
+            raise TrainingSetupError(f"--resume: {str(run)!r} has no intact checkpoint to resume from (every one "
+                                     "is damaged, see the warnings)")
+        _check_run_config(config, cfg_path)
         if args.timesteps:
             config["timesteps"] = args.timesteps
-        return {"run": run, "config": config, "checkpoint": checkpoint, "args": args, "argv": argv}
+        return {"run": run, "config": config, "checkpoint": checkpoints[0], "checkpoints": checkpoints,
+                "args": args, "argv": argv}
 
     for flag in ("algo", "env", "out"):
         if not getattr(args, flag):
@@ -428,6 +643,11 @@ def _save_vecnorm(vecnorm, path: Path) -> None:
         vecnorm.save(str(tmp))
 
 
+def _fsync(path: Path) -> None:
+    with open(path, "rb") as fh:
+        os.fsync(fh.fileno())
+
+
 class RunFolder:
     """Writes the files of one run folder."""
 
@@ -440,19 +660,43 @@ class RunFolder:
         _write_json(self.run / "config.json", self.config)
 
     def save_best(self, model) -> None:
-        # The stats first: a crash between the two leaves the previous best model with newer stats for a
-        # moment; the model is what ModelPolicy looks for first.
-        _save_vecnorm(self.vecnorm, self.run / "vecnormalize.pkl")
-        _save_model(model, self.run / "best_model.zip")
+        """The best model and its statistics, published together (see :meth:`publish_evaluation`)."""
+        self.publish_evaluation(model, lambda files: {})
+
+    def publish_evaluation(self, model, render_logs) -> dict[str, str]:
+        """Publish an evaluation: the log files ``render_logs(files)`` returns (name -> text), and, when
+        ``model`` is given (a new best), ``best_model.zip`` and ``vecnormalize.pkl``, whose SHA-256 are ``files``.
+        Everything is written to temporary files first and renamed into place only when all are written: a full
+        disk leaves the previous best model, statistics and log as they were. Returns ``files``."""
+        from auv_current_env.io import atomic_paths, write_synced
+
+        names = ["best_model.zip", *(["vecnormalize.pkl"] if self.vecnorm is not None else [])] if model else []
+        self.run.mkdir(parents=True, exist_ok=True)
+        with atomic_paths([self.run / n for n in names]) as staged:
+            files: dict[str, str] = {}
+            for name, tmp in zip(names, staged, strict=True):
+                (model if name == "best_model.zip" else self.vecnorm).save(str(tmp))
+                _fsync(tmp)
+                files[name] = _sha256(tmp)
+            logs = render_logs(files)
+            with atomic_paths([self.run / n for n in logs]) as staged_logs:
+                for tmp, text in zip(staged_logs, logs.values(), strict=True):
+                    write_synced(tmp, text.encode("utf-8"))
+        return files
 
     def save_final(self, model) -> None:
+        from auv_current_env.io import atomic_paths
+
         final = self.run / "final"
         final.mkdir(parents=True, exist_ok=True)
-        _save_vecnorm(self.vecnorm, final / "vecnormalize.pkl")
-        _save_model(model, final / "final_model.zip")
+        names = ["final_model.zip", *(["vecnormalize.pkl"] if self.vecnorm is not None else [])]
+        with atomic_paths([final / n for n in names]) as staged:
+            for name, tmp in zip(names, staged, strict=True):
+                (model if name == "final_model.zip" else self.vecnorm).save(str(tmp))
 
     def save_checkpoint(self, model, state: dict[str, Any]) -> Path:
-        """Write ``checkpoints/<steps>/`` into a temporary folder and rename it into place."""
+        """Write ``checkpoints/<steps>/`` into a temporary folder and rename it into place; a failed write (a full
+        disk) removes the temporary folder and re-raises."""
         hp = self.config["hyperparameters"]
         folder = self.run / "checkpoints"
         folder.mkdir(parents=True, exist_ok=True)
@@ -462,16 +706,23 @@ class RunFolder:
         if tmp.exists():
             shutil.rmtree(tmp)
         tmp.mkdir()
-        model.save(str(tmp / "model.zip"))
-        if self.vecnorm is not None:
-            self.vecnorm.save(str(tmp / "vecnormalize.pkl"))
-        if self.config["algo"] in OFF_POLICY and hp.get("save_replay_buffer", True):
-            model.save_replay_buffer(str(tmp / "replay_buffer.pkl"))
-        _write_json(tmp / "config.json", self.config)
-        _write_json(tmp / "state.json", {**state, "num_timesteps": steps})
-        for f in tmp.iterdir():
-            with open(f, "rb") as fh:
-                os.fsync(fh.fileno())
+        try:
+            model.save(str(tmp / "model.zip"))
+            if self.vecnorm is not None:
+                self.vecnorm.save(str(tmp / "vecnormalize.pkl"))
+            if self.config["algo"] in OFF_POLICY and hp.get("save_replay_buffer", True):
+                model.save_replay_buffer(str(tmp / "replay_buffer.pkl"))
+            _write_json(tmp / "config.json", self.config)
+            files = {}
+            for f in sorted(tmp.iterdir()):
+                _fsync(f)
+                files[f.name] = {"bytes": f.stat().st_size, "sha256": _sha256(f)}
+            # Last: its presence and its list of sizes and digests are what make the checkpoint intact.
+            _write_json(tmp / "state.json", {**state, "num_timesteps": steps, "files": files})
+            _fsync(tmp / "state.json")
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
         if final.exists():
             shutil.rmtree(final)
         os.rename(tmp, final)
@@ -480,8 +731,104 @@ class RunFolder:
             shutil.rmtree(old, ignore_errors=True)
         return final
 
+    def remove_leftovers(self) -> list[str]:
+        """Remove the temporary checkpoint folders a killed run left (``checkpoints/.tmp-<steps>-<pid>/``); the
+        run holds the folder's lock, so no other process is writing them."""
+        folder = self.run / "checkpoints"
+        removed = []
+        if folder.is_dir():
+            for p in folder.iterdir():
+                if p.name.startswith(".tmp-"):
+                    shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+                    removed.append(p.name)
+        return removed
+
+    def set_aside_attempt(self) -> Path | None:
+        """Move what an interrupted first attempt left of value (a best model, an evaluation log, a final model)
+        to ``RUN/abandoned-<n>/`` before the run starts afresh; None when there was nothing."""
+        present = [n for n in _ATTEMPT_FILES if (self.run / n).exists()]
+        if not any(n in present for n in ("best_model.zip", "evaluations.json", "final")):
+            return None
+        n = 1
+        while (self.run / f"abandoned-{n}").exists():
+            n += 1
+        aside = self.run / f"abandoned-{n}"
+        aside.mkdir()
+        for name in [*present, "config.json", "command.txt"]:
+            if (self.run / name).exists():
+                os.replace(self.run / name, aside / name)
+        return aside
+
+
+def _load_history(run_dir: Path, resumed_at: int, segment: int) -> list[dict[str, Any]]:
+    """The evaluation log's rows, rows later than ``resumed_at`` marked ``superseded`` (their continuation was
+    abandoned by this resume; they stay, as best_model.zip may come from one of them)."""
+    from auv_current_env.io import read_json
+
+    log = run_dir / "evaluations.json"
+    if not log.exists():
+        return []
+    payload = read_json(log, "evaluation log", TrainingSetupError)
+    rows = payload.get("evaluations")
+    if not isinstance(rows, list) or not all(isinstance(r, dict) and isinstance(r.get("timesteps"), int)
+                                             for r in rows):
+        raise TrainingSetupError(f"evaluation log {str(log)!r} is damaged: 'evaluations' must be a list of rows "
+                                 "with integer timesteps; restore it, or move it aside to resume with a new log")
+    for row in rows:
+        row.setdefault("segment", 0)
+        if row["timesteps"] > resumed_at and not row.get("superseded"):
+            row["superseded"] = segment
+    return rows
+
+
+def _disk_error(exc: OSError, run_dir: Path) -> str:
+    newest = latest_checkpoint(run_dir)
+    where = f" to {exc.filename!r}" if getattr(exc, "filename", None) else ""
+    reason = "the disk is full" if exc.errno == errno.ENOSPC else exc.strerror or str(exc)
+    resume = (f"the newest intact checkpoint is {newest.name}: free space (or fix the folder), then "
+              f"auv-train --resume {run_dir}" if newest is not None else "no checkpoint was written yet")
+    return (f"auv-train: error: writing the run folder failed{where}: {reason}; nothing half-written was kept "
+            f"(the files it would have replaced are as they were); {resume}")
+
 
 # -- training -------------------------------------------------------------------------------------------------
+def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: str | None, verbose: int):
+    """``(venv, model, checkpoint, state)`` from the newest checkpoint that loads; a checkpoint that does not
+    (checked intact, yet unloadable) is reported and the previous one tried."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.config import normalize_kwargs
+    from auv_current_env.io import read_json
+
+    config = setup["config"]
+    failures = []
+    for checkpoint in setup["checkpoints"]:
+        venv = None
+        try:
+            state = read_json(checkpoint / "state.json", "checkpoint state", TrainingSetupError)
+            resumes = int(state.get("resumes", 0)) + 1
+            venv = build_vec_env(config, setup["args"].vec_env, config["seed"] + config["n_envs"] * resumes)
+            if normalize_kwargs(hp["normalize"]) is not None:
+                if not (checkpoint / "vecnormalize.pkl").exists():
+                    raise TrainingSetupError("vecnormalize.pkl is missing")
+                venv = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), venv)
+                venv.training = True
+            model = algo_cls.load(str(checkpoint / "model.zip"), env=venv, device="cpu", tensorboard_log=tb,
+                                  verbose=verbose)
+            if (checkpoint / "replay_buffer.pkl").exists():
+                model.load_replay_buffer(str(checkpoint / "replay_buffer.pkl"))
+        except Exception as exc:  # noqa: BLE001 - any failure to unpickle: try the previous checkpoint
+            if venv is not None:
+                venv.close()
+            failures.append(f"{checkpoint.name}: {type(exc).__name__}: {exc}")
+            print(f"auv-train: warning: checkpoint {checkpoint.name} does not load ({type(exc).__name__}: "
+                  f"{str(exc)[:300]}); trying the previous one", file=sys.stderr, flush=True)
+            continue
+        state["resumes"] = resumes
+        return venv, model, checkpoint, state
+    raise TrainingSetupError(f"--resume: no checkpoint of {str(setup['run'])!r} loads ({'; '.join(failures)[:800]})")
+
+
 def run(setup: dict[str, Any]) -> int:
     import gymnasium as gym
     import stable_baselines3 as sb3
@@ -495,29 +842,30 @@ def run(setup: dict[str, Any]) -> int:
     hp = config["hyperparameters"]
     algo_cls = getattr(sb3, config["algo"].upper())
     folder = RunFolder(run_dir, config)
+    if run_dir.is_dir():
+        folder.remove_leftovers()
+    tb = str(run_dir / "tb") if args.tensorboard else None
 
     state: dict[str, Any] = {"resumes": 0, "wall_time_s": 0.0}
     history: list[dict[str, Any]] = []
     if checkpoint is not None:
-        state = json.loads((checkpoint / "state.json").read_text(encoding="utf-8"))
-        state["resumes"] = int(state.get("resumes", 0)) + 1
-        log = run_dir / "evaluations.json"
-        if log.exists():
+        venv, model, checkpoint, state = _load_checkpoint(setup, algo_cls, hp, tb, args.verbose)
+        try:
             # All of it, also evaluations after the checkpoint: best_model.zip may come from one of them.
-            history = json.loads(log.read_text(encoding="utf-8"))["evaluations"]
-    # Each (re)start seeds its training envs afresh, on seeds that never reach the evaluation seeds.
-    train_seed = config["seed"] + config["n_envs"] * state["resumes"]
-    venv = build_vec_env(config, args.vec_env, train_seed)
-    norm = normalize_kwargs(hp["normalize"])
-    if norm is not None:
-        if checkpoint is not None and (checkpoint / "vecnormalize.pkl").exists():
-            venv = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), venv)
-            venv.training = True
-        else:
+            history = _load_history(run_dir, int(model.num_timesteps), state["resumes"])
+        except TrainingSetupError:
+            venv.close()
+            raise
+        if isinstance(venv, VecNormalize):
+            folder.vecnorm = venv
+        print(f"resuming {run_dir} from {checkpoint.name} ({model.num_timesteps} steps)", flush=True)
+    else:
+        # Each (re)start seeds its training envs afresh, on seeds that never reach the evaluation seeds.
+        venv = build_vec_env(config, args.vec_env, config["seed"])
+        norm = normalize_kwargs(hp["normalize"])
+        if norm is not None:
             venv = VecNormalize(venv, **{"gamma": hp.get("gamma", 0.99), **norm})
-        folder.vecnorm = venv
-    tb = str(run_dir / "tb") if args.tensorboard else None
-    if checkpoint is None:
+            folder.vecnorm = venv
         kwargs = build_algo_kwargs(hp, config["algo"], int(venv.action_space.shape[0]))
         try:
             model = algo_cls(hp["policy"], venv, seed=config["seed"], verbose=args.verbose, device="cpu",
@@ -526,17 +874,16 @@ def run(setup: dict[str, Any]) -> int:
             venv.close()
             print(f"auv-train: error: the hyperparameters do not fit {config['algo']}: {exc}", file=sys.stderr)
             return 2
-    else:
-        model = algo_cls.load(str(checkpoint / "model.zip"), env=venv, device="cpu", tensorboard_log=tb,
-                              verbose=args.verbose)
-        if (checkpoint / "replay_buffer.pkl").exists():
-            model.load_replay_buffer(str(checkpoint / "replay_buffer.pkl"))
-        print(f"resuming {run_dir} from {checkpoint.name} ({model.num_timesteps} steps)", flush=True)
 
     def started() -> None:
         # The run folder is written only now, so a failed start (a missing progress-bar package, a bad
         # hyperparameter) leaves nothing that blocks a retry with the same --out.
         run_dir.mkdir(parents=True, exist_ok=True)
+        if checkpoint is None:
+            aside = folder.set_aside_attempt()
+            if aside is not None:
+                print(f"auv-train: note: {run_dir} held an attempt stopped before its first checkpoint; its "
+                      f"files are in {aside}", file=sys.stderr, flush=True)
         _append_command(run_dir, setup["argv"], fresh=checkpoint is None)
         config["status"] = "training"
         folder.write_config()
@@ -547,8 +894,9 @@ def run(setup: dict[str, Any]) -> int:
     eval_cb = None
     if hp["eval_freq"] > 0:
         eval_cb = ReferenceEvalCallback(make_eval_env, config["eval_seeds"], hp["eval_freq"], run_dir,
-                                        save_best=folder.save_best, normalizer=folder.vecnorm, history=history,
-                                        wall_time_offset=float(state.get("wall_time_s", 0.0)), verbose=1)
+                                        publish=folder.publish_evaluation, normalizer=folder.vecnorm,
+                                        history=history, wall_time_offset=float(state.get("wall_time_s", 0.0)),
+                                        row_extra={"segment": state["resumes"]}, verbose=1)
     t_start = time.monotonic()
 
     def checkpoint_now(model_) -> Path:
@@ -582,32 +930,37 @@ def run(setup: dict[str, Any]) -> int:
     previous = signal.signal(signal.SIGTERM, on_term)
     status = 0
     try:
-        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
-                    reset_num_timesteps=checkpoint is None, progress_bar=progress, tb_log_name="tb")
-    except KeyboardInterrupt as exc:
-        # Ignore a second signal while the checkpoint is written.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        path = checkpoint_now(model)
-        status = 143 if isinstance(exc, _Terminated) else 130
-        config["status"] = f"interrupted at {model.num_timesteps} steps"
-        folder.write_config()
-        print(f"\ninterrupted: checkpoint saved to {path}; continue with: auv-train --resume {run_dir}",
-              file=sys.stderr, flush=True)
-    else:
-        checkpoint_now(model)
-        folder.save_final(model)
-        if eval_cb is not None:
-            eval_cb.evaluate()
-        if not (run_dir / "best_model.zip").exists():
-            folder.save_best(model)
-        wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
-        config["status"] = "completed"
-        config["wall_time_s"] = round(wall, 1)
-        config["trained_timesteps"] = int(model.num_timesteps)
-        folder.write_config()
-        print(f"done: {model.num_timesteps} steps in {wall:.0f} s; best model {run_dir / 'best_model.zip'}",
-              flush=True)
+        try:
+            model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
+                        reset_num_timesteps=checkpoint is None, progress_bar=progress, tb_log_name="tb")
+        except KeyboardInterrupt as exc:
+            # Ignore a second signal while the checkpoint is written.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            path = checkpoint_now(model)
+            status = 143 if isinstance(exc, _Terminated) else 130
+            config["status"] = f"interrupted at {model.num_timesteps} steps"
+            folder.write_config()
+            print(f"\ninterrupted: checkpoint saved to {path}; continue with: auv-train --resume {run_dir}",
+                  file=sys.stderr, flush=True)
+        else:
+            checkpoint_now(model)
+            folder.save_final(model)
+            if eval_cb is not None and eval_cb.last_evaluated != int(model.num_timesteps):
+                eval_cb.evaluate()   # the last step, unless an evaluation fell on it
+            if not (run_dir / "best_model.zip").exists():
+                folder.save_best(model)
+            wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
+            config["status"] = "completed"
+            config["wall_time_s"] = round(wall, 1)
+            config["trained_timesteps"] = int(model.num_timesteps)
+            folder.write_config()
+            print(f"done: {model.num_timesteps} steps in {wall:.0f} s; best model {run_dir / 'best_model.zip'}",
+                  flush=True)
+    except OSError as exc:
+        # A full disk or a folder made read-only mid-run: every write is atomic, so what is there is whole.
+        print(_disk_error(exc, run_dir), file=sys.stderr, flush=True)
+        status = 1
     finally:
         signal.signal(signal.SIGTERM, previous)
         if eval_cb is not None:

@@ -1,17 +1,61 @@
 """File and input helpers: atomic writes (a result, figure or model is whole on disk or not there at all),
-safe YAML reading, and the one "unknown name, did you mean" error every reader uses (with its keyword-argument
-form, :class:`UnexpectedKeywordError`)."""
+bounded reading of YAML and JSON files, bounded reprs for error messages, and the one "unknown name, did you
+mean" error every reader uses (with its keyword-argument form, :class:`UnexpectedKeywordError`).
+
+The readers treat a file as possibly hostile: they open only regular files (a FIFO or a device would block or
+never end), refuse files above a size limit, and parse YAML with ``yaml.SafeLoader`` extended to refuse aliases
+(a 400-byte "billion laughs" file otherwise expands to gigabytes), nesting deeper than :data:`MAX_NESTING` and
+duplicate keys (which would keep the last value silently). Every failure is one ``ValueError`` (or the class
+the caller names) on one line, naming the file.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import reprlib
+import stat
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "read_yaml", "unknown_name_error",
-           "UnexpectedKeywordError", "unexpected_keyword_error"]
+__all__ = ["atomic_path", "atomic_paths", "atomic_write_text", "atomic_write_bytes", "write_synced", "read_yaml",
+           "read_json", "read_regular_file", "short_repr", "one_line", "unknown_name_error", "UnexpectedKeywordError",
+           "unexpected_keyword_error", "MAX_YAML_BYTES", "MAX_JSON_BYTES", "MAX_NESTING", "MAX_REPR"]
+
+#: Largest YAML file read [bytes]: the pure-Python parser reads about a megabyte a second, and a field this
+#: large belongs in a NetCDF file.
+MAX_YAML_BYTES = 8 * 2**20
+#: Largest JSON file read [bytes] (a run's evaluation log of 10,000 evaluations is about 3 MB).
+MAX_JSON_BYTES = 64 * 2**20
+#: Deepest nesting of lists and mappings accepted in a YAML or JSON file.
+MAX_NESTING = 64
+#: Longest repr of a value quoted in an error message [characters].
+MAX_REPR = 160
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxtuple, _REPR.maxlist, _REPR.maxdict, _REPR.maxset = 3, 8, 8, 6, 6
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 80, 80, 40
+
+
+def short_repr(value, limit: int = MAX_REPR) -> str:
+    """``repr(value)`` bounded in size and cost: containers cut after a few items and three levels, long strings
+    and numbers elided in the middle, the whole at most ``limit`` characters (an error message quoting a value
+    from a hostile file must not grow with it)."""
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # noqa: BLE001 - a repr that fails must not hide the error being reported
+        text = f"<{type(value).__name__} object>"
+    if len(text) > limit:
+        text = text[: limit - 4] + "..." + text[-1:]
+    return text
+
+
+def one_line(text: str, limit: int = 2000) -> str:
+    """``text`` on one line (runs of whitespace made one space) and at most ``limit`` characters: what a command
+    line prints for an error."""
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= limit else flat[: limit - 3] + "..."
 
 
 @contextlib.contextmanager
@@ -37,12 +81,33 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (fsync'd before the rename)."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+@contextlib.contextmanager
+def atomic_paths(paths) -> Iterator[list[Path]]:
+    """Temporary paths beside each of ``paths`` (as :func:`atomic_path`); when the block succeeds they are renamed
+    over their targets one after another, when it fails they are all removed and every target is left as it was.
+
+    Files that belong together (a model and its normalisation statistics, and the log row naming them) are so
+    published together or not at all: a full disk fails a write inside the block, never a rename. Only a kill
+    between two renames (microseconds) can publish part of them.
+    """
+    with contextlib.ExitStack() as stack:
+        tmps = [stack.enter_context(atomic_path(p)) for p in paths]
+        yield tmps
+
+
+def write_synced(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` and fsync it: for the temporary paths of :func:`atomic_path` and
+    :func:`atomic_paths`, whose rename then publishes a file that is on disk."""
+    with open(path, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (fsync'd before the rename)."""
+    with atomic_path(path) as tmp:
+        write_synced(tmp, data)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -50,21 +115,158 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = ValueError):
-    """Read a YAML file with ``yaml.safe_load`` only; unreadable or malformed files raise ``error`` naming
-    ``what`` (e.g. "scenario file") and the path."""
+def read_regular_file(path: str | os.PathLike, what: str, error: type[Exception] = ValueError,
+                      max_bytes: int = MAX_JSON_BYTES) -> bytes:
+    """The bytes of ``path``, which must be a regular file of at most ``max_bytes`` bytes.
+
+    The file is opened without blocking (``O_NONBLOCK``) and checked with ``fstat`` on the open descriptor, so a
+    FIFO, socket or device is refused instead of blocking or streaming forever, and a file swapped for one
+    between a check and the open is caught too. Anything else is ``error`` naming ``what`` and the path.
+    """
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise error(f"{what} path must be a string, got {short_repr(path)}")
+    path = os.fspath(path)
+    shown = short_repr(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    except OSError as exc:
+        raise error(f"cannot read {what} {shown}: {exc.strerror or exc}") from None
+    except ValueError as exc:  # an embedded NUL byte
+        raise error(f"cannot read {what} {shown}: {exc}") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise error(f"cannot read {what} {shown}: Is a directory")
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "a device or socket"
+            raise error(f"cannot read {what} {shown}: it is {kind}, not a regular file")
+        if info.st_size > max_bytes:
+            raise error(f"{what} {shown} is {info.st_size} bytes; at most {max_bytes} are read")
+        chunks, total = [], 0
+        while True:
+            try:
+                chunk = os.read(fd, 1 << 20)
+            except OSError as exc:
+                raise error(f"cannot read {what} {shown}: {exc.strerror or exc}") from None
+            if not chunk:
+                break
+            total += len(chunk)
+            if total > max_bytes:  # a file that grows while it is read
+                raise error(f"{what} {shown} is more than {max_bytes} bytes; at most {max_bytes} are read")
+            chunks.append(chunk)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+def _decode(data: bytes, what: str, shown: str, error: type[Exception]) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {shown} is not UTF-8 text: {exc.reason} at byte {exc.start}") from None
+
+
+def _strict_loader(duplicates: str = "error"):
+    """``yaml.SafeLoader`` that refuses aliases, nesting deeper than :data:`MAX_NESTING` and duplicate keys
+    (``duplicates="warn"``: a ``UserWarning`` for each, the last value kept)."""
+    import yaml
+    from yaml.composer import ComposerError
+    from yaml.constructor import ConstructorError
+
+    class StrictLoader(yaml.SafeLoader):
+        depth = 0
+
+        def compose_node(self, parent, index):
+            if self.check_event(yaml.AliasEvent):
+                event = self.peek_event()
+                raise ComposerError(None, None, f"aliases (*{event.anchor}) are not allowed: write the value out "
+                                                "(aliases let a small file expand without bound)", event.start_mark)
+            self.depth += 1
+            try:
+                if self.depth > MAX_NESTING:
+                    raise ComposerError(None, None, f"lists and mappings are nested more than {MAX_NESTING} deep",
+                                        self.peek_event().start_mark)
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
+
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, yaml.MappingNode):
+                seen = set()
+                for key_node, _ in node.value:
+                    key = self.construct_object(key_node, deep=True)
+                    try:
+                        duplicate = key in seen
+                        seen.add(key)
+                    except TypeError:  # unhashable: the base class says so
+                        continue
+                    if duplicate and duplicates == "warn":
+                        import warnings
+
+                        warnings.warn(f"{self.name}: duplicate key {short_repr(key)} on line "
+                                      f"{key_node.start_mark.line + 1}: the last value is kept (as rl-zoo3 does); "
+                                      "give each key once", UserWarning, stacklevel=2)
+                    elif duplicate:
+                        raise ConstructorError(None, None, f"duplicate key {short_repr(key)} (each key may appear "
+                                                           "once)", key_node.start_mark)
+            return super().construct_mapping(node, deep=deep)
+
+    return StrictLoader
+
+
+def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = ValueError, duplicates: str = "error"):
+    """Read a YAML file: a regular file of at most :data:`MAX_YAML_BYTES`, UTF-8, parsed by ``yaml.SafeLoader``
+    (no Python tags) without aliases, duplicate keys or nesting deeper than :data:`MAX_NESTING`. Any failure is
+    ``error`` naming ``what`` (e.g. "scenario file"), the path and the line (PyYAML's text, which may span
+    lines: command lines print it with :func:`one_line`). ``duplicates="warn"`` keeps the last of duplicate keys
+    with a ``UserWarning`` instead (hyperparameter files, which rl-zoo3 reads that way)."""
     import yaml
 
-    path = os.fspath(path)
+    data = read_regular_file(path, what, error, MAX_YAML_BYTES)
+    shown = short_repr(os.fspath(path))
+    text = _decode(data, what, shown, error)
+    if duplicates not in ("error", "warn"):
+        raise ValueError(f"duplicates must be 'error' or 'warn', got {duplicates!r}")
+    loader = _strict_loader(duplicates)(text)
+    loader.name = os.fspath(path)  # what the error marks name
     try:
-        with open(path, encoding="utf-8") as fh:
-            return yaml.safe_load(fh)
-    except OSError as exc:
-        raise error(f"cannot read {what} {path!r}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise error(f"{what} {path!r} is not valid YAML: {exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise error(f"{what} {path!r} is not UTF-8 text: {exc.reason} at byte {exc.start}") from exc
+        return loader.get_single_data()
+    except yaml.YAMLError as exc:  # its text quotes at most a line's snippet (PyYAML cuts it)
+        raise error(f"{what} {shown} is not valid YAML: {exc}") from None
+    except RecursionError:
+        raise error(f"{what} {shown} is nested too deeply") from None
+    finally:
+        loader.dispose()
+
+
+def read_json(path: str | os.PathLike, what: str, error: type[Exception] = ValueError, kind: type | None = dict):
+    """Read a JSON file: a regular file of at most :data:`MAX_JSON_BYTES`, UTF-8, without duplicate keys, whose
+    top level is a ``kind`` (None: anything). Any failure (nesting too deep for the parser too) is one ``error``
+    naming ``what`` (e.g. "run configuration") and the path."""
+    import json
+
+    data = read_regular_file(path, what, error, MAX_JSON_BYTES)
+    shown = short_repr(os.fspath(path))
+    text = _decode(data, what, shown, error)
+
+    def pairs(items):
+        out = {}
+        for key, value in items:
+            if key in out:
+                raise ValueError(f"duplicate key {short_repr(key)}")
+            out[key] = value
+        return out
+
+    try:
+        value = json.loads(text, object_pairs_hook=pairs)
+    except RecursionError:
+        raise error(f"{what} {shown} is nested too deeply") from None
+    except ValueError as exc:  # json.JSONDecodeError, or a duplicate key
+        raise error(one_line(f"{what} {shown} is not valid JSON: {exc}", 600)) from None
+    if kind is not None and not isinstance(value, kind):
+        raise error(f"{what} {shown} must hold a JSON {'object' if kind is dict else kind.__name__}, got "
+                    f"{type(value).__name__}")
+    return value
 
 
 def unknown_name_error(name, valid, what: str, cutoff: float = 0.6) -> ValueError:
@@ -73,9 +275,11 @@ def unknown_name_error(name, valid, what: str, cutoff: float = 0.6) -> ValueErro
     import difflib
 
     valid = [str(v) for v in valid]
-    close = difflib.get_close_matches(str(name), valid, n=1, cutoff=cutoff)
+    # Only a short string can be close to a valid name (and str() of a hostile value must not expand it).
+    close = difflib.get_close_matches(name, valid, n=1, cutoff=cutoff) if isinstance(name, str) and len(
+        name) <= 200 else []
     hint = f"; did you mean {close[0]!r}?" if close else ""
-    return ValueError(f"unknown {what} {name!r}{hint} (valid: {', '.join(valid)})")
+    return ValueError(f"unknown {what} {short_repr(name)}{hint} (valid: {', '.join(valid)})")
 
 
 class UnexpectedKeywordError(TypeError, ValueError):
@@ -92,5 +296,5 @@ def unexpected_keyword_error(caller: str, name, valid, what: str) -> UnexpectedK
     """:class:`UnexpectedKeywordError` for the keyword ``name`` passed to ``caller`` (e.g.
     ``"AUVCurrentEnv.__init__()"``): Python's wording first, then :func:`unknown_name_error`'s "did you mean" and
     the list of ``valid`` names."""
-    return UnexpectedKeywordError(f"{caller} got an unexpected keyword argument {str(name)!r}: "
+    return UnexpectedKeywordError(f"{caller} got an unexpected keyword argument {short_repr(str(name))}: "
                                   f"{unknown_name_error(name, valid, what)}")

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from auv_current_env import currents as cur
-from auv_current_env.io import read_yaml, unknown_name_error
+from auv_current_env.io import read_yaml, short_repr, unknown_name_error
 
 __all__ = ["Scenario", "ScenarioFactory", "SCENARIOS", "make_scenario", "list_scenarios", "load_scenario_file",
            "scenario_from_dict", "field_from_config", "land_check", "DESIGN_SPEED"]
@@ -49,17 +49,37 @@ DESIGN_SPEED = 1.544  # m/s, R2D4's designed speed (Table I)
 
 def _point(name: str, value) -> np.ndarray:
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        arr = None if _holds_bool(value) else np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
         arr = None
     if arr is None or arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be two finite numbers (x, y) in metres, got {value!r}")
+        raise ValueError(f"{name} must be two finite numbers (x, y) in metres, got {short_repr(value)}")
     return arr
 
 
 def _real(value) -> bool:
     """A real number (not a bool)."""
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _finite(value) -> bool:
+    """A real number (not a bool) that is finite as a float (an integer too large for a float is not)."""
+    try:
+        return _real(value) and math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def _holds_bool(value, depth: int = 0) -> bool:
+    """Whether ``value`` is a bool or a list / tuple / array holding one (YAML's ``true`` where a number belongs
+    would otherwise be read as 1)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype == bool
+    if isinstance(value, (list, tuple)) and depth < 8:
+        return any(_holds_bool(v, depth + 1) for v in value)
+    return False
 
 
 def land_check(field_: cur.CurrentField) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
@@ -96,19 +116,19 @@ class Scenario:
         object.__setattr__(self, "start", _point("start", self.start))
         object.__setattr__(self, "goal", _point("goal", self.goal))
         try:
-            bounds = np.asarray(self.bounds, dtype=float)
-        except (TypeError, ValueError):
+            bounds = np.zeros(0) if _holds_bool(self.bounds) else np.asarray(self.bounds, dtype=float)
+        except (TypeError, ValueError, OverflowError):
             bounds = np.zeros(0)
         if bounds.shape != (4,) or not np.all(np.isfinite(bounds)) or bounds[0] >= bounds[1] \
                 or bounds[2] >= bounds[3]:
             raise ValueError(f"bounds must be four finite numbers (xmin, xmax, ymin, ymax) with xmin < xmax and "
-                             f"ymin < ymax, got {self.bounds!r}")
+                             f"ymin < ymax, got {short_repr(self.bounds)}")
         object.__setattr__(self, "bounds", bounds)
         if not isinstance(self.field, cur.CurrentField):
-            raise ValueError(f"field must be a current field (velocity and gradient methods), got {self.field!r}")
-        if not (_real(self.time_limit) and math.isfinite(self.time_limit)
-                and self.time_limit > 0):
-            raise ValueError(f"time_limit must be a positive number of seconds, got {self.time_limit!r}")
+            raise ValueError(f"field must be a current field (velocity and gradient methods), got "
+                             f"{short_repr(self.field)}")
+        if not (_finite(self.time_limit) and self.time_limit > 0):
+            raise ValueError(f"time_limit must be a positive number of seconds, got {short_repr(self.time_limit)}")
         object.__setattr__(self, "time_limit", float(self.time_limit))
         for label, p in (("start", self.start), ("goal", self.goal)):
             if not (bounds[0] <= p[0] <= bounds[1] and bounds[2] <= p[1] <= bounds[3]):
@@ -122,8 +142,9 @@ class Scenario:
                 if bool(land(np.array([p[0]]), np.array([p[1]]))[0]):
                     raise ValueError(f"{label} {tuple(p.tolist())} lies on land")
         if self.start_heading is not None:
-            if not (_real(self.start_heading) and math.isfinite(self.start_heading)):
-                raise ValueError(f"start_heading must be finite (radians) or None, got {self.start_heading!r}")
+            if not _finite(self.start_heading):
+                raise ValueError(f"start_heading must be finite (radians) or None, got "
+                                 f"{short_repr(self.start_heading)}")
             object.__setattr__(self, "start_heading", float(self.start_heading))
 
     @property
@@ -478,8 +499,14 @@ def make_scenario(spec: str | Scenario, rng: np.random.Generator | None = None, 
 # Fields and scenarios from plain data (YAML)
 # ---------------------------------------------------------------------------------------------------------------
 
+# Keys whose values are text or dates; every other key of a field or scenario takes numbers (or a field), where
+# a YAML boolean is refused rather than read as 0 or 1.
+_TEXT_KEYS = frozenset({"type", "name", "description", "field", "parts", "outside", "path", "u_var", "v_var",
+                        "depth_method", "velocity_units", "time_window", "time_origin"})
+
+
 def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:
-    unknown = [k for k in cfg if k not in allowed and k != "type"]
+    unknown = [k for k in cfg if not isinstance(k, str) or (k not in allowed and k != "type")]
     if unknown:
         raise unknown_name_error(unknown[0], list(allowed), f"{what} key")
     out = dict(allowed)
@@ -487,6 +514,9 @@ def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:
     missing = [k for k, v in out.items() if v is _REQUIRED]
     if missing:
         raise ValueError(f"{what} needs key(s) {missing}")
+    for key, value in out.items():
+        if key not in _TEXT_KEYS and _holds_bool(value):
+            raise ValueError(f"{what}: {key} must be a number (or numbers), got the boolean {short_repr(value)}")
     return out
 
 
@@ -506,7 +536,8 @@ _FIELD_TYPES: dict[str, tuple[dict[str, Any], Callable[..., cur.CurrentField]]] 
                      "y0": 0.0}, lambda **k: cur.DoubleGyre(**k)),
     "tidal": ({"mean": (0.0, 0.0), "amplitude": (0.0, 0.0), "period": 44712.0, "phase": 0.0},
               lambda **k: cur.TidalCurrent(**k)),
-    "gridded": ({"x": _REQUIRED, "y": _REQUIRED, "u": _REQUIRED, "v": _REQUIRED, "t": None, "outside": "hold"},
+    "gridded": ({"x": _REQUIRED, "y": _REQUIRED, "u": _REQUIRED, "v": _REQUIRED, "t": None, "outside": "hold",
+                 "land": None},
                 lambda **k: cur.GriddedField(**k)),
     "netcdf": ({"path": _REQUIRED, "u_var": None, "v_var": None, "origin": None, "depth": None,
                 "depth_method": "nearest", "region": None, "time_window": None, "time_origin": None,
@@ -525,8 +556,11 @@ def field_from_config(cfg: Mapping, base_dir: str | os.PathLike | None = None) -
     radians.
     """
     if not isinstance(cfg, Mapping) or "type" not in cfg:
-        raise ValueError(f"a field must be a mapping with a 'type' key, got {cfg!r}")
+        raise ValueError(f"a field must be a mapping with a 'type' key, got {short_repr(cfg)}")
     kind = cfg["type"]
+    if not isinstance(kind, str):
+        raise ValueError(f"a field's type must be a name ({', '.join([*_FIELD_TYPES, 'sum'])}), got "
+                         f"{short_repr(kind)}")
     if kind == "sum":
         _take(cfg, {"parts": _REQUIRED}, "field 'sum'")
         parts = cfg["parts"]
@@ -542,19 +576,32 @@ def field_from_config(cfg: Mapping, base_dir: str | os.PathLike | None = None) -
             if kwargs[key] is not None:
                 try:
                     kwargs[key] = np.asarray(kwargs[key], dtype=float)
-                except (TypeError, ValueError):
+                except (TypeError, ValueError, OverflowError):
                     raise ValueError(f"field 'gridded': {key} must be an array of numbers (nested lists), got "
-                                     f"{kwargs[key]!r}") from None
+                                     f"{short_repr(kwargs[key])}") from None
+        if kwargs["land"] is not None:
+            # the land mask (ny, nx): 1 (or true) at land nodes, 0 (or false) in water
+            try:
+                mask = np.asarray(kwargs["land"])
+                ok = mask.dtype == bool or (mask.dtype.kind in "iuf" and bool(np.all((mask == 0) | (mask == 1))))
+            except (TypeError, ValueError, OverflowError):
+                ok = False
+            if not ok:
+                raise ValueError(f"field 'gridded': land must be an array (ny, nx) of 0/1 or true/false (1 at land "
+                                 f"nodes), got {short_repr(kwargs['land'])}")
+            kwargs["land"] = np.asarray(mask, dtype=bool)
     if kind == "netcdf":
-        path = os.fspath(kwargs["path"])
+        if not isinstance(kwargs["path"], str) or not kwargs["path"]:
+            raise ValueError(f"field 'netcdf': path must be a file name (a string), got {short_repr(kwargs['path'])}")
+        path = kwargs["path"]
         if base_dir is not None and not os.path.isabs(path):
             path = os.path.join(os.fspath(base_dir), path)
         kwargs["path"] = path
         kwargs = {k: v for k, v in kwargs.items() if v is not None or k == "path"}
     try:
         return build(**kwargs)
-    except TypeError as exc:  # a wrong value type reaching a constructor
-        raise ValueError(f"field {kind!r}: {exc}") from exc
+    except (TypeError, OverflowError) as exc:  # a wrong value type, or an integer too large for a float
+        raise ValueError(f"field {kind!r}: {short_repr(str(exc), 400)}") from None
 
 
 _SCENARIO_KEYS = {"name": None, "description": "", "field": _REQUIRED, "start": _REQUIRED, "goal": _REQUIRED,
@@ -568,8 +615,12 @@ def scenario_from_dict(cfg: Mapping, default_name: str = "custom",
         raise ValueError(f"a scenario must be a mapping of keys to values, got {type(cfg).__name__}")
     kw = _take(cfg, _SCENARIO_KEYS, "scenario")
     heading = kw["start_heading_deg"]
-    if heading is not None and not (_real(heading) and math.isfinite(heading)):
-        raise ValueError(f"start_heading_deg must be a finite number of degrees (or absent), got {heading!r}")
+    if heading is not None and not _finite(heading):
+        raise ValueError(f"start_heading_deg must be a finite number of degrees (or absent), got "
+                         f"{short_repr(heading)}")
+    for key in ("name", "description"):
+        if kw[key] is not None and not isinstance(kw[key], str):
+            raise ValueError(f"scenario {key} must be text, got {short_repr(kw[key])}")
     return Scenario(
         name=str(kw["name"] or default_name), field=field_from_config(kw["field"], base_dir),
         start=kw["start"], goal=kw["goal"], bounds=kw["bounds"], time_limit=kw["time_limit"],
@@ -579,7 +630,8 @@ def scenario_from_dict(cfg: Mapping, default_name: str = "custom",
 
 
 def load_scenario_file(path: str | os.PathLike) -> Scenario:
-    """Read a scenario from a YAML file (``yaml.safe_load`` only)::
+    """Read a scenario from a YAML file (:func:`auv_current_env.io.read_yaml`: a regular file, ``yaml.SafeLoader``
+    without aliases or duplicate keys)::
 
         name: cross-current
         description: 0.5 m/s across an 800 m leg
@@ -595,4 +647,8 @@ def load_scenario_file(path: str | os.PathLike) -> Scenario:
         return scenario_from_dict(data, default_name=os.path.splitext(os.path.basename(path))[0],
                                   base_dir=os.path.dirname(os.path.abspath(path)))
     except ValueError as exc:
-        raise ValueError(f"scenario file {path!r}: {exc}") from exc
+        raise ValueError(f"scenario file {short_repr(path)}: {exc}") from exc
+    except (TypeError, OverflowError, RecursionError, ZeroDivisionError) as exc:
+        # A value of a type or size no check above foresaw: still the file's fault, and still a ValueError.
+        raise ValueError(f"scenario file {short_repr(path)}: a value of the wrong type or size "
+                         f"({type(exc).__name__}: {short_repr(str(exc), 300)})") from exc
