@@ -464,7 +464,8 @@ CFG_MODE, CFG_DT, CFG_RADIUS, CFG_SPEED, CFG_MAX_DEFLECTION, CFG_GAINS, CFG_MODE
 _MODEL_SCALARS = len(ModelConstants._fields) - 2   # all but quad_x, quad_w
 CFG_QUAD_COUNT = CFG_MODEL + _MODEL_SCALARS
 
-FLAG_ARRIVED, FLAG_LEFT = 1, 2
+FLAG_ARRIVED, FLAG_LEFT, FLAG_LAND, FLAG_FAILED = (simulation.FLAG_ARRIVED, simulation.FLAG_LEFT,
+                                                   simulation.FLAG_LAND, simulation.FLAG_FAILED)
 
 #: Smallest batch for which ``parallel=True`` uses the prange kernel (below it threads cost more than they give).
 PARALLEL_THRESHOLD = 128
@@ -555,14 +556,47 @@ def _rk4(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, bl
 
 
 @njit(**_INLINE)
+def _finite7(a, b, c, d, e, f, g):
+    """All seven finite: ``x - x`` is 0 for a finite x and NaN for inf or NaN (one branch for the state)."""
+    return (a - a) + (b - b) + (c - c) + (d - d) + (e - e) + (f - f) + (g - g) == 0.0
+
+
+@njit(**_JIT)
+def _current_finite_over_step(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, blob):
+    """``simulation.current_finite_over_step`` for one vehicle: whether the current (velocity and gradient) was
+    finite at every point one :func:`_rk4` substep samples, up to the first stage point that is itself
+    non-finite. Compiled apart (not inlined): it runs only after a substep gave a non-finite state."""
+    y0, y1, y2, y3, y4, y5, y6, time = s0, s1, s2, s3, s4, s5, s6, t
+    for stage in range(4):
+        if not _finite7(y0, y1, y2, y3, y4, y5, y6):
+            return True  # the state failed first: nothing more to say about the current
+        uc, vc, ux, uy, vx, vy = _field_at(kinds, params, count, blob, y0, y1, time)
+        if not _finite7(uc, vc, ux, uy, vx, vy, 0.0):
+            return False
+        if stage == 3:
+            break
+        k0, k1, k2, k3, k4, k5, k6 = rhs(y2, y3, y4, y5, y6, command, uc, vc, ux, uy, vx, vy, c)
+        step = 0.5 * dt if stage < 2 else dt
+        time = t + step
+        y0, y1, y2, y3, y4, y5, y6 = (s0 + step * k0, s1 + step * k1, s2 + step * k2, s3 + step * k3,
+                                      s4 + step * k4, s5 + step * k5, s6 + step * k6)
+    return True
+
+
+@njit(**_INLINE)
 def _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
     """Current at vehicle ``i`` and its distance to the goal into ``sim``, its observation into ``obs[i]``
-    (clipped, float32)."""
+    (clipped, float32). A non-finite current is observed (and stored) as still water, as
+    ``simulation.current_at`` does; returns whether the current at the vehicle was finite."""
     s = sim[i]
     g = geo[i]
     x, y, psi, t = s[0], s[1], s[2], s[SIM_TIME]
     speed = cfg[CFG_SPEED]
     uc, vc, _, _, _, _ = _field_at(kinds[i], params[i], counts[i], blob, x, y, t)
+    water = (uc - uc) + (vc - vc) == 0.0
+    if not water:
+        uc = 0.0
+        vc = 0.0
     s[SIM_CURRENT] = uc
     s[SIM_CURRENT + 1] = vc
     s[SIM_DIST_AFTER] = math.hypot(x - g[0], y - g[1])
@@ -580,10 +614,14 @@ def _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_b
             fwd, port = patch[0, j], patch[1, j]
             pu, pv, _, _, _, _ = _field_at(kinds[i], params[i], counts[i], blob, x + cos_psi * fwd - sin_psi * port,
                                            y + sin_psi * fwd + cos_psi * port, t)
+            if (pu - pu) + (pv - pv) != 0.0:  # NaN too: a non-finite sample is still water
+                pu = 0.0
+                pv = 0.0
             bu, bv = _body_frame(pu, pv, psi)
             for value in (bu / speed, bv / speed):
                 row[k] = min(max(value, low[k]), high[k]) if value == value else value
                 k += 1
+    return water
 
 
 @njit(**_INLINE)
@@ -608,15 +646,23 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
     elapsed = 0.0
     arrived = False
     left = False
+    stopped = 0  # FLAG_LAND or FLAG_FAILED: a substep would have made the state non-finite (not taken)
     for _ in range(n_sub):
         if arrived or left:
             break
         if mode != 0:
-            deflection_cmd, integral, reference = pid_command(command, s2, s5, integral, reference, dt, gains)
+            deflection_cmd, new_integral, new_reference = pid_command(command, s2, s5, integral, reference, dt,
+                                                                      gains)
         else:
-            deflection_cmd = command
+            deflection_cmd, new_integral, new_reference = command, integral, reference
         n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c, kinds_i,
                                           params_i, count, blob)
+        if not _finite7(n0, n1, n2, n3, n4, n5, n6):
+            water = _current_finite_over_step(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c,
+                                              kinds_i, params_i, count, blob)
+            stopped = FLAG_FAILED if water else FLAG_LAND
+            break
+        integral, reference = new_integral, new_reference
         ex, ey = n0 - gx, n1 - gy
         hit = ex * ex + ey * ey <= radius_sq  # as simulation.advance: distances only at a hit
         outside = (not hit) and (n0 < xmin or n0 > xmax or n1 < ymin or n1 > ymax)
@@ -632,8 +678,10 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
     s[SIM_INTEGRAL], s[SIM_REFERENCE] = integral, reference
     s[SIM_TIME] = t + elapsed
     s[SIM_ELAPSED] = elapsed
-    flags[i] = (FLAG_ARRIVED if arrived else 0) | (FLAG_LEFT if left else 0)
-    _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
+    flags[i] = (FLAG_ARRIVED if arrived else 0) | (FLAG_LEFT if left else 0) | stopped
+    water = _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
+    if not water and flags[i] == 0:
+        flags[i] = FLAG_LAND  # a non-finite current at the vehicle is land
 
 
 @njit(**_JIT)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,21 +19,37 @@ from auv_current_env.io import unexpected_keyword_error, unknown_name_error
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import (
     ACTION_MODES,
+    FLAG_ARRIVED,
+    FLAG_FAILED,
+    FLAG_LAND,
+    FLAG_LEFT,
     OBS_NAMES,
+    REWARD_LIMIT,
     action_to_command,
     advance,
+    current_at,
     initial_autopilot_state,
     observation_size,
     observe,
     step_reward,
 )
-from auv_current_env.vehicle import DELTA, PSI, R2D4Params, X, Y, cruise_state
+from auv_current_env.vehicle import DELTA, PSI, RK4_REAL_LIMIT, R2D4Params, X, Y, cruise_state
 
 __all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "step_reward",
-           "kernels_enabled", "reject_unknown_options"]
+           "kernels_enabled", "reject_unknown_options", "check_scenario", "real_array", "check_seed",
+           "check_reset_options", "MAX_SUBSTEPS_PER_STEP", "MAX_STEPS_PER_EPISODE", "REWARD_TIME_SCALE_RANGE",
+           "MAX_SHAPING", "MAX_STEP_REWARD", "START_DRAWS"]
 
 REWARD_MODES = ("time", "energy")
 RENDER_MODES = ("human", "rgb_array")
+
+# Bounds that keep every accepted configuration finite and finishing (issue 16; docs/reliability.md).
+MAX_SUBSTEPS_PER_STEP = 10_000        # control_period / physics_dt: one step() stays well under a second
+MAX_STEPS_PER_EPISODE = 1_000_000     # time_limit / control_period: an episode ends
+REWARD_TIME_SCALE_RANGE = (1e-3, 1e9)  # s, tau
+MAX_SHAPING = 1e3                     # weight of the shaping term
+MAX_STEP_REWARD = 1e12                # bound on |reward| of a step that the configuration may imply
+START_DRAWS = 1000                    # start_position_noise: draws before giving up on a start in water
 
 
 def _number(name: str, value, *, low: float | None = None, high: float | None = None, strict_low: bool = True):
@@ -46,23 +63,65 @@ def _number(name: str, value, *, low: float | None = None, high: float | None = 
     return float(value)
 
 
-def _action_value(action) -> float:
-    """The one action value, clipped to [-1, 1]; ValueError for a wrong shape, a non-number or a non-finite value."""
-    values = action  # the common case, an array of shape (1,), skips the array round trip below
-    if type(action) is not np.ndarray or action.shape != (1,):
-        try:
-            values = np.asarray(action, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be one real number (shape (1,)), got {action!r}") from None
-        if values.size != 1:
-            raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {np.shape(action)}")
+def _short(value, limit: int = 120) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + " ..."
+
+
+def real_array(value, name: str) -> np.ndarray:
+    """``value`` as a float64 array of real numbers, or a ValueError naming ``name``.
+
+    Accepted: Python and numpy integers and floats, and arrays or nested sequences of them; torch tensors are
+    taken by value (detached, also with ``requires_grad``, copied to the CPU). Refused: strings and bytes
+    (numpy would parse ``'0.5'`` and ``b'1'``), booleans, complex numbers (numpy would drop the imaginary part),
+    masked values of a masked array, objects, and integers too large for a float.
+    """
+    if type(value).__module__.partition(".")[0] == "torch" and callable(getattr(value, "detach", None)):
+        value = value.detach().cpu().numpy()
+    if isinstance(value, np.ma.MaskedArray):
+        if np.ma.getmaskarray(value).any():
+            raise ValueError(f"{name} must not hold masked values, got {_short(value)}")
+        value = np.ma.getdata(value)
     try:
-        a = float(values[0])
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be one real number (shape (1,)), got {action!r}") from None
+        array = np.asarray(value)
+    except Exception:  # noqa: BLE001 - whatever a foreign object's __array__ raises, the answer is the same
+        raise ValueError(f"{name} must be real numbers, got {_short(value)}") from None
+    if array.dtype.kind not in "fiu":
+        raise ValueError(f"{name} must be real numbers (int or float), got {_short(value)} "
+                         f"(dtype {array.dtype})")
+    return array.astype(np.float64, copy=False)
+
+
+def _action_value(action) -> float:
+    """The one action value, clipped to [-1, 1]; ValueError for a wrong shape, a non-number (see
+    :func:`real_array`) or a non-finite value."""
+    values = action  # the common case, a real array of shape (1,), skips the checks below
+    if type(action) is not np.ndarray or action.shape != (1,) or action.dtype.kind not in "fiu":
+        values = real_array(action, "action").reshape(-1)
+        if values.size != 1:
+            raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {values.shape}")
+    a = float(values[0])
     if not math.isfinite(a):
-        raise ValueError(f"action must be finite, got {action!r}")
+        raise ValueError(f"action must be finite, got {_short(action)}")
     return min(max(a, -1.0), 1.0)
+
+
+def check_seed(seed, name: str = "seed") -> int | None:
+    """``seed`` as a Python int (or None); ValueError unless it is None or a non-negative integer (not a bool)."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name} must be None or a non-negative integer, got {_short(seed)}")
+    return int(seed)
+
+
+def check_reset_options(options) -> dict[str, Any]:
+    """A copy of reset's ``options`` as a dict; ValueError unless it is None or a mapping with string keys."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
+        raise ValueError(f"options must be None or a dict of named reset options, got {_short(options)}")
+    return dict(options)
 
 
 @dataclass(frozen=True)
@@ -94,6 +153,10 @@ class EnvConfig:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         set_("control_period", _number("control_period", self.control_period, low=0.0))
         set_("physics_dt", _number("physics_dt", self.physics_dt, low=0.0, high=self.control_period))
+        if self.control_period > MAX_SUBSTEPS_PER_STEP * self.physics_dt:
+            raise ValueError(f"control_period / physics_dt must be at most {MAX_SUBSTEPS_PER_STEP:,} RK4 substeps per "
+                             f"step, got control_period={self.control_period:g} s / physics_dt={self.physics_dt:g} s "
+                             f"= {self.control_period / self.physics_dt:.4g}: raise physics_dt or lower control_period")
         n = round(self.control_period / self.physics_dt)
         if abs(n * self.physics_dt - self.control_period) > 1e-9 * self.control_period:
             raise ValueError(f"control_period ({self.control_period:g} s) must be a whole multiple of physics_dt "
@@ -115,7 +178,11 @@ class EnvConfig:
                              f"got {self.current_patch!r}")
         set_("patch_spacing", _number("patch_spacing", self.patch_spacing, low=0.0))
         set_("reward_time_scale", _number("reward_time_scale", self.reward_time_scale, low=0.0))
-        set_("shaping", _number("shaping", self.shaping, low=0.0, strict_low=False))
+        low, high = REWARD_TIME_SCALE_RANGE
+        if not low <= self.reward_time_scale <= high:
+            raise ValueError(f"reward_time_scale must be in [{low:g}, {high:g}] s (the reward's unit of time), "
+                             f"got {self.reward_time_scale!r}")
+        set_("shaping", _number("shaping", self.shaping, low=0.0, strict_low=False, high=MAX_SHAPING))
         set_("start_position_noise", _number("start_position_noise", self.start_position_noise, low=0.0,
                                              strict_low=False))
         set_("start_heading_noise", _number("start_heading_noise", self.start_heading_noise, low=0.0,
@@ -124,6 +191,12 @@ class EnvConfig:
             set_("vehicle", R2D4Params.from_dict(dict(self.vehicle)))
         elif not isinstance(self.vehicle, R2D4Params):
             raise ValueError(f"vehicle must be R2D4Params or a mapping of its fields, got {self.vehicle!r}")
+        stable = self.vehicle.max_stable_step()
+        if self.physics_dt > stable:
+            raise ValueError(f"physics_dt={self.physics_dt:g} s is beyond RK4's stability limit for this vehicle: "
+                             f"the largest stable step is {stable:.4g} s (the stiffest mode of the surge/sway/yaw/"
+                             f"actuator model linearised about cruise, vehicle.linearised_eigenvalues); lower "
+                             f"physics_dt or check the vehicle parameters")
         if isinstance(self.autopilot, Mapping):
             names = [f.name for f in dataclasses.fields(PIDGains)]
             for key in self.autopilot:
@@ -162,19 +235,84 @@ def kernels_enabled() -> bool:
     return os.environ.get("AUV_CURRENT_ENV_NUMPY", "") in ("", "0")
 
 
+def _in_water(scenario: Scenario, land, point: np.ndarray) -> bool:
+    """Strictly inside the bounds, off the land mask, and where the current is finite (a non-finite current is
+    land)."""
+    xmin, xmax, ymin, ymax = scenario.bounds
+    if not (xmin < point[0] < xmax and ymin < point[1] < ymax):
+        return False
+    if land is not None and bool(land(point[:1], point[1:2])[0]):
+        return False
+    return bool(current_at(scenario.field, point[:1], point[1:2], 0.0)[2][0])
+
+
+def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
+    """ValueError for a scenario that this configuration cannot run to a finite, finishing episode.
+
+    * ``time_limit / control_period`` at most :data:`MAX_STEPS_PER_EPISODE` steps;
+    * a finite current at the start and the goal (a non-finite current is land);
+    * a current gradient there that an RK4 step resolves, ``||grad V|| physics_dt <= 2.785`` (the current the
+      vehicle meets changes at that rate, and the gradient enters its accelerations, vehicle.rhs);
+    * a bound on the step reward's magnitude, ``((time_limit + control_period) / tau + 1 + w D / (U0 tau))`` times
+      the energy unit, at most :data:`MAX_STEP_REWARD` (``D`` the domain diagonal).
+    """
+    time_limit = config.time_limit if config.time_limit is not None else scenario.time_limit
+    if time_limit > MAX_STEPS_PER_EPISODE * config.control_period:
+        raise ValueError(f"time_limit / control_period must be at most {MAX_STEPS_PER_EPISODE:,} steps per episode, "
+                         f"got time_limit={time_limit:g} s / control_period={config.control_period:g} s = "
+                         f"{time_limit / config.control_period:.4g}: raise control_period or lower time_limit")
+    field_ = scenario.field
+    for label, point in (("start", scenario.start), ("goal", scenario.goal)):
+        x, y = np.array([point[0]]), np.array([point[1]])
+        u, v = field_.velocity(x, y, 0.0)
+        if not (np.isfinite(u[0]) and np.isfinite(v[0])):
+            raise ValueError(f"the current at the {label} {tuple(point.tolist())} is not finite (u={float(u[0])!r}, "
+                             f"v={float(v[0])!r} m/s); a non-finite current counts as land: put the {label} in water")
+        gradient = np.array([float(g[0]) for g in field_.gradient(x, y, 0.0)])
+        norm = float(np.linalg.norm(gradient.reshape(2, 2), 2)) if np.isfinite(gradient).all() else math.inf
+        if not norm * config.physics_dt <= RK4_REAL_LIMIT:
+            raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is {norm:.4g} 1/s; an "
+                             f"RK4 step of physics_dt={config.physics_dt:g} s resolves at most "
+                             f"{RK4_REAL_LIMIT / config.physics_dt:.4g} 1/s "
+                             f"(||grad V|| physics_dt <= {RK4_REAL_LIMIT})")
+    params: R2D4Params = config.vehicle  # type: ignore[assignment]
+    tau = config.reward_time_scale
+    diagonal = math.hypot(scenario.bounds[1] - scenario.bounds[0], scenario.bounds[3] - scenario.bounds[2])
+    unit = params.propulsive_power * tau / 1e3 if config.reward == "energy" else 1.0
+    bound = unit * ((time_limit + config.control_period) / tau + 1.0
+                    + config.shaping * diagonal / (params.design_speed * tau))
+    if not bound <= MAX_STEP_REWARD:
+        raise ValueError(f"a step reward could reach {bound:.4g}, beyond {MAX_STEP_REWARD:g}: ((time_limit + "
+                         f"control_period) / reward_time_scale + 1 + shaping x domain diagonal / (design_speed x "
+                         f"reward_time_scale)) with time_limit={time_limit:g} s, reward_time_scale={tau:g} s, "
+                         f"shaping={config.shaping:g}, diagonal={diagonal:.4g} m: raise reward_time_scale, lower "
+                         f"shaping or use a smaller domain")
+
+
 def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvConfig, params: R2D4Params,
                       rng: np.random.Generator, start_heading=None) -> tuple[Scenario, np.ndarray]:
     """The scenario and start state of a new episode, drawn from ``rng`` (shared by the single and vector env).
 
-    A random factory draws a new scenario first, then the start-position and start-heading jitter.
+    A random factory draws a new scenario first (checked by :func:`check_scenario`), then the start-position
+    and start-heading jitter. A jittered start is redrawn from the same generator until it lies strictly inside
+    the bounds, off land and where the current is finite (at most :data:`START_DRAWS` draws, then a
+    ValueError): a truncated Gaussian, so the same seed gives the same start.
     """
     if factory.randomized:
         scenario = factory(rng, **config.scenario_options)
+        check_scenario(scenario, config)
     heading = scenario.initial_heading if start_heading is None else _number("start_heading", start_heading)
     start = scenario.start.copy()
     if config.start_position_noise > 0:
-        start = start + rng.normal(0.0, config.start_position_noise, size=2)
-        start = np.clip(start, scenario.bounds[[0, 2]], scenario.bounds[[1, 3]])
+        land = scenario.land
+        for _ in range(START_DRAWS):
+            start = scenario.start + rng.normal(0.0, config.start_position_noise, size=2)
+            if _in_water(scenario, land, start):
+                break
+        else:
+            raise ValueError(f"start_position_noise={config.start_position_noise:g} m: no start in water inside the "
+                             f"bounds in {START_DRAWS} draws round {tuple(scenario.start.tolist())}; lower "
+                             f"start_position_noise")
     if config.start_heading_noise > 0:
         heading = heading + float(rng.normal(0.0, config.start_heading_noise))
     return scenario, cruise_state(start[0], start[1], heading, params)
@@ -195,7 +333,10 @@ class AUVCurrentEnv(gym.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, (1,), float32)``, clipped to [-1, 1]; a non-finite action raises ``ValueError``.
+    ``Box(-1, 1, (1,), float32)``, clipped to [-1, 1]. The action is one real number: a float or integer, or
+    an array or sequence holding one; a torch tensor is taken by value (detached, so ``requires_grad`` is
+    fine). Anything else raises ``ValueError``: a non-finite value, strings and bytes (``'0.5'``, ``b'1'``),
+    booleans, complex numbers, masked values, integers too large for a float (:func:`real_array`).
 
     * ``action_mode="deflection"`` (default): thruster-deflection command ``a * 20 deg``. The actuator follows
       with a 0.5 s lag and a 10 deg/s rate limit; positive turns the vehicle counter-clockwise.
@@ -256,13 +397,25 @@ class AUVCurrentEnv(gym.Env):
     * Terminated with failure (``reason = "left_domain"``) when it leaves the scenario's bounds, or
       (``reason = "land"``) when it runs aground: a field with a land mask (NaN cells of an ocean product,
       :mod:`auv_current_env.ocean`) is checked at the end of every control step. Both cost the same penalty.
+      A non-finite current is land too (``reason = "land"``): where the field gives NaN or inf (a
+      :class:`~auv_current_env.currents.FunctionField` returning NaN over a region, a gridded field with
+      ``outside="nan"``), the vehicle stops at its last finite state, in the physics substep that would have
+      sampled it.
+    * Terminated with failure (``reason = "numerical_error"``, the same penalty, a ``RuntimeWarning``) when the
+      integration would give a non-finite state in a finite current, or a step reward beyond
+      ``simulation.REWARD_LIMIT``: the vehicle stops at its last finite state. The configuration checks below
+      make this a safety net that no accepted configuration is known to reach.
     * Truncated (``reason = "time_limit"``) when the simulated time reaches the time limit.
+
+    No observation, reward or info value is ever non-finite: a non-finite current at the vehicle, or in the
+    current patch, is observed and reported as still water (0, 0), as the land cells of an ocean grid are.
 
     ``info`` always carries ``elapsed_time`` [s], ``energy_kj`` [kJ], ``distance_to_goal`` [m],
     ``deflection`` [rad], ``current`` (u, v) [m/s] at the vehicle, ``position`` [m], ``heading`` [rad],
     ``is_success`` and ``reason``, always a ``str``: ``""`` while running (at reset and on every step that does
-    not end the episode), else ``"goal"``, ``"left_domain"``, ``"land"`` or ``"time_limit"``: one type at every
-    step, as dataset recorders need (Minari's ``record_infos`` writes each key as one HDF5 column).
+    not end the episode), else ``"goal"``, ``"left_domain"``, ``"land"``, ``"numerical_error"`` or
+    ``"time_limit"``: one type at every step, as dataset recorders need (Minari's ``record_infos`` writes each
+    key as one HDF5 column).
 
     ## Arguments
 
@@ -271,6 +424,16 @@ class AUVCurrentEnv(gym.Env):
     raises :class:`~auv_current_env.io.UnexpectedKeywordError`, a ``TypeError`` in Python's wording ("got an
     unexpected keyword argument 'x'", which libraries that probe constructors, such as torchrl's ``GymEnv``,
     catch) that is also a ``ValueError``, naming the closest valid one.
+
+    Configurations whose numbers would make the model meaningless or an episode endless are refused at
+    construction (and, for random scenarios, at reset) with a ``ValueError`` naming the parameter and the limit:
+    ``physics_dt`` beyond RK4's stability limit for the vehicle (:meth:`R2D4Params.max_stable_step`), vehicle
+    coefficients outside their plausible ranges (:class:`R2D4Params`), more than
+    :data:`MAX_SUBSTEPS_PER_STEP` substeps per step or :data:`MAX_STEPS_PER_EPISODE` steps per episode,
+    ``reward_time_scale`` outside :data:`REWARD_TIME_SCALE_RANGE`, ``shaping`` above :data:`MAX_SHAPING`, and
+    scenarios with a non-finite current or an unresolvable gradient at the start or goal
+    (:func:`check_scenario`). ``reset`` takes ``seed`` None or a non-negative integer and ``options`` None or a
+    dict (else ``ValueError``).
 
     ## Version History
 
@@ -298,6 +461,7 @@ class AUVCurrentEnv(gym.Env):
         # A fixed scenario is built once (and validated now); a random one is drawn at each reset.
         self.scenario: Scenario = (self._factory(np.random.default_rng(0), **cfg.scenario_options)
                                    if self._factory.randomized else self._factory(**cfg.scenario_options))
+        check_scenario(self.scenario, cfg)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         n = observation_size(cfg.current_patch)
         high = np.full(n, 10.0, dtype=np.float32)
@@ -370,9 +534,10 @@ class AUVCurrentEnv(gym.Env):
                       self.config.patch_spacing)
         return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
 
-    def _current_here(self) -> tuple[float, float]:
-        uc, vc = self.scenario.field.velocity(self._state[X], self._state[Y], self._time)
-        return float(uc), float(vc)
+    def _current_here(self) -> tuple[tuple[float, float], bool]:
+        """The current at the vehicle (still water where it is not finite) and whether it was finite."""
+        uc, vc, finite = current_at(self.scenario.field, self._state[X], self._state[Y], self._time)
+        return (float(uc), float(vc)), bool(finite)
 
     def _info(self, reason: str, distance: float) -> dict[str, Any]:
         state = self._state
@@ -390,8 +555,9 @@ class AUVCurrentEnv(gym.Env):
 
     # -- Gymnasium API ------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        seed = check_seed(seed)
+        options = check_reset_options(options)
         super().reset(seed=seed)
-        options = dict(options or {})
         start_heading = options.pop("start_heading", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading')")
@@ -414,7 +580,7 @@ class AUVCurrentEnv(gym.Env):
         else:
             self._state = state
             obs = self._observation()
-            self._current = self._current_here()
+            self._current = self._current_here()[0]
             distance = self._distance()
         if self._renderer is not None:
             self._renderer.reset(self)
@@ -464,7 +630,8 @@ class AUVCurrentEnv(gym.Env):
             self._time = float(sim[9])
             dt, distance_before, distance_after = float(sim[10]), float(sim[11]), float(sim[12])
             self._current = (float(sim[13]), float(sim[14]))
-            arrived, left = bool(flags & 1), bool(flags & 2)
+            arrived, left = flags == FLAG_ARRIVED, flags == FLAG_LEFT
+            grounded, failed = flags == FLAG_LAND, flags == FLAG_FAILED
         else:
             s = self.scenario
             command = action_to_command(a, cfg.action_mode, self._state, s.goal, self.params.max_deflection)
@@ -476,26 +643,41 @@ class AUVCurrentEnv(gym.Env):
             dt = float(result.elapsed)
             self._time += dt
             arrived, left = bool(result.arrived), bool(result.left_domain)
+            grounded, failed = bool(result.grounded), bool(result.failed)
             distance_after = self._distance()
             obs = self._observation()
-            self._current = self._current_here()
-        on_land = False
-        if self._land is not None and not arrived and not left:
+            self._current, water = self._current_here()
+            grounded = grounded or not (water or arrived or left or failed)
+        on_land = grounded
+        if self._land is not None and not (arrived or left or grounded or failed):
             on_land = bool(self._land(np.array([self._state[X]]), np.array([self._state[Y]]))[0])
-            left = on_land  # a grounding costs what leaving the domain costs
-        reason = "goal" if arrived else "land" if on_land else "left_domain" if left else ""
+        left = left or on_land or failed  # a grounding or a failure costs what leaving the domain costs
+        reason = ("goal" if arrived else "numerical_error" if failed else "land" if on_land
+                  else "left_domain" if left else "")
         terminated = arrived or left
         truncated = not terminated and self._time >= self._time_limit - 1e-9
         if truncated:
             reason = "time_limit"
         reward = step_reward(dt, distance_before, distance_after, float(arrived), float(left), self._time_limit,
                              cfg.reward_time_scale, cfg.shaping, self.params.design_speed, self._unit)
+        if not abs(reward) <= REWARD_LIMIT:  # NaN too
+            reward, terminated, truncated, failed = self._failure_reward(), True, False, True
+            reason = "numerical_error"
+        if failed:
+            warnings.warn(f"{type(self).__name__}: the episode ended with reason 'numerical_error' at t = "
+                          f"{self._time:g} s (the integration gave a non-finite state, or a step reward beyond "
+                          f"{REWARD_LIMIT:g}, in a finite current); the vehicle stopped at its last finite state",
+                          RuntimeWarning, stacklevel=2)
         self._done = terminated or truncated
         if self.render_mode is not None:
             self._trajectory.append((self._time, float(self._state[X]), float(self._state[Y])))
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, self._info(reason, distance_after)
+
+    def _failure_reward(self) -> float:
+        """The reward of a step that ended in a numerical failure: the penalty of leaving the domain alone."""
+        return -(self._time_limit / self.config.reward_time_scale + 1.0) * self._unit
 
     def render(self):
         if self.render_mode is None:

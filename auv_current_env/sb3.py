@@ -29,8 +29,10 @@ class SB3VecEnv(VecEnv):
 
     ``infos`` holds, for the sub-envs that ended in the step, ``terminal_observation``,
     ``TimeLimit.truncated``, ``is_success`` and ``reason`` (a ``str``: ``"goal"``, ``"left_domain"``,
-    ``"land"`` or ``"time_limit"``); the others get empty dicts (building the single env's full info for every
-    sub-env at every step would cost more than the physics).
+    ``"land"``, ``"numerical_error"`` or ``"time_limit"``); the others get empty dicts (building the single env's
+    full info for every sub-env at every step would cost more than the physics). Observations and rewards follow
+    the envs' rule for non-finite numbers (:mod:`auv_current_env.simulation`): never non-finite, rewards within
+    ``simulation.REWARD_LIMIT`` so their float32 cast is finite too; actions are checked as the vector env's.
     """
 
     def __init__(self, venv: AUVCurrentVectorEnv):

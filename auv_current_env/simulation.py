@@ -8,6 +8,14 @@ Everything here is a pure function over arrays with any leading batch shape (``(
   is a heading, and stopping each vehicle at the substep where it reaches the goal radius (with the arrival
   time interpolated inside that substep) or leaves the domain;
 * :func:`observe` builds the observation vector documented in :mod:`auv_current_env.env`.
+
+Non-finite numbers (issue 16) follow one rule, here and in the compiled step alike: a vehicle whose RK4 substep
+would give a non-finite state stops at its last finite state. If the current was non-finite where that substep
+sampled it (:func:`current_finite_over_step`), the vehicle ran aground (``FLAG_LAND``: a non-finite current is
+land, as the NaN cells of an ocean grid are); otherwise the integration itself failed (``FLAG_FAILED``, the
+envs' ``"numerical_error"``). A non-finite current at the vehicle after a step is land too, and is observed as
+still water (:func:`current_at`), as land cells of an ocean grid hold zero velocity. So no state, observation or
+reward is ever non-finite.
 """
 
 from __future__ import annotations
@@ -18,10 +26,12 @@ import numpy as np
 
 from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
 from auv_current_env.currents import CurrentField
-from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rk4_step
+from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rhs, rk4_step
 
 __all__ = ["ACTION_MODES", "StepResult", "action_to_command", "command_from_action", "advance", "observe",
-           "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE", "step_reward", "step_outcome"]
+           "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE", "step_reward", "step_outcome",
+           "current_at", "current_finite_over_step", "FLAG_ARRIVED", "FLAG_LEFT", "FLAG_LAND", "FLAG_FAILED",
+           "REWARD_LIMIT"]
 
 ACTION_MODES = ("deflection", "heading", "heading-los")
 
@@ -46,6 +56,15 @@ OBS_NAMES = (
 )
 
 
+#: Outcome flags of a control step (one per vehicle; at most one is set): reached the goal, left the domain,
+#: met a non-finite current (land), or the integration gave a non-finite state with a finite current.
+FLAG_ARRIVED, FLAG_LEFT, FLAG_LAND, FLAG_FAILED = 1, 2, 4, 8
+
+#: A step reward beyond this magnitude (or NaN) is a numerical failure; the envs' configuration checks keep
+#: every step reward of a sane episode many orders below it (and it is finite in float32, SB3's reward type).
+REWARD_LIMIT = 1e30
+
+
 def observation_size(patch_size: int) -> int:
     """Length of the observation vector with a ``patch_size`` x ``patch_size`` current patch (0 = none)."""
     return len(OBS_NAMES) + 2 * patch_size * patch_size
@@ -61,6 +80,8 @@ class StepResult:
     elapsed: np.ndarray        # simulated time spent in this period [s] (shorter on arrival / exit)
     arrived: np.ndarray        # bool: reached the goal radius in this period
     left_domain: np.ndarray    # bool: left the domain in this period
+    grounded: np.ndarray       # bool: met a non-finite current (land); stopped at the last finite state
+    failed: np.ndarray         # bool: the integration gave a non-finite state in a finite current; stopped likewise
 
 
 def action_to_command(action, mode: str, state: np.ndarray, goal: np.ndarray, max_deflection: float):
@@ -99,7 +120,9 @@ def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, comm
     ``command`` is a deflection [rad] in mode ``"deflection"`` and a heading [rad] otherwise (then the
     autopilot turns it into a deflection at every substep). ``goal`` has shape (..., 2), ``bounds`` is
     ``(xmin, xmax, ymin, ymax)`` (shape (..., 4) or (4,)). A vehicle that reaches the goal or leaves the
-    domain stops there; its ``elapsed`` time is interpolated to the crossing inside the substep.
+    domain stops there; its ``elapsed`` time is interpolated to the crossing inside the substep. A substep that
+    would make a vehicle's state non-finite is not taken: the vehicle stops at its last finite state, ``grounded``
+    if the current was non-finite where the substep sampled it, else ``failed`` (see the module docstring).
     """
     n_sub = round(control_period / physics_dt)
     state = np.array(state, dtype=float)
@@ -109,43 +132,102 @@ def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, comm
     elapsed = np.zeros(shape)
     arrived = np.zeros(shape, dtype=bool)
     left = np.zeros(shape, dtype=bool)
+    grounded = np.zeros(shape, dtype=bool)
+    failed = np.zeros(shape, dtype=bool)
     t = np.asarray(t, dtype=float)
     gx, gy = goal[..., 0], goal[..., 1]
     xmin, xmax, ymin, ymax = (bounds[..., k] for k in range(4))
     radius_sq = goal_radius * goal_radius
     heading_mode = mode != "deflection"
     # The time argument of the field must be scalar for a single env; vectors may share or differ.
-    for _ in range(n_sub):
-        active = ~(arrived | left)
-        if not np.any(active):
-            break
-        if heading_mode:
-            deflection_cmd, new_integral, new_reference = pid_command(
-                command, state[..., PSI], state[..., R], integral, reference, physics_dt, gains)
-            integral = np.where(active, new_integral, integral)
-            reference = np.where(active, new_reference, reference)
-        else:
-            deflection_cmd = command
-        new_state = rk4_step(state, deflection_cmd, field, t + elapsed, physics_dt, constants)
-        ex, ey = new_state[..., X] - gx, new_state[..., Y] - gy
-        # the goal test on squared distances (the compiled step takes square roots only at a hit)
-        hit = active & (ex * ex + ey * ey <= radius_sq)
-        outside = active & ~hit & ((new_state[..., X] < xmin) | (new_state[..., X] > xmax)
-                                   | (new_state[..., Y] < ymin) | (new_state[..., Y] > ymax))
-        # Arrival time inside the substep: the distance is close to linear over 0.1 s.
-        if np.any(hit):
-            dist = np.hypot(state[..., X] - gx, state[..., Y] - gy)
-            new_dist = np.hypot(ex, ey)
-            fraction = np.where(hit, np.clip((dist - goal_radius) / np.maximum(dist - new_dist, 1e-12), 0.0,
-                                             1.0), 1.0)
-        else:
-            fraction = 1.0
-        elapsed = np.where(active, elapsed + fraction * physics_dt, elapsed)
-        state = np.where(active[..., None], new_state, state)
-        arrived |= hit
-        left |= outside
+    with np.errstate(over="ignore", invalid="ignore"):  # non-finite results are handled below, by the rule
+        for _ in range(n_sub):
+            active = ~(arrived | left | grounded | failed)
+            if not np.any(active):
+                break
+            if heading_mode:
+                deflection_cmd, new_integral, new_reference = pid_command(
+                    command, state[..., PSI], state[..., R], integral, reference, physics_dt, gains)
+            else:
+                deflection_cmd = command
+            new_state = rk4_step(state, deflection_cmd, field, t + elapsed, physics_dt, constants)
+            finite = np.isfinite(new_state).all(axis=-1)
+            if not np.all(finite):  # rare: those vehicles stop at their last finite state; say why
+                broken = active & ~finite
+                water = current_finite_over_step(state, deflection_cmd, field, t + elapsed, physics_dt, constants)
+                grounded |= broken & ~water
+                failed |= broken & water
+                active = active & finite
+            if heading_mode:
+                integral = np.where(active, new_integral, integral)
+                reference = np.where(active, new_reference, reference)
+            ex, ey = new_state[..., X] - gx, new_state[..., Y] - gy
+            # the goal test on squared distances (the compiled step takes square roots only at a hit)
+            hit = active & (ex * ex + ey * ey <= radius_sq)
+            outside = active & ~hit & ((new_state[..., X] < xmin) | (new_state[..., X] > xmax)
+                                       | (new_state[..., Y] < ymin) | (new_state[..., Y] > ymax))
+            # Arrival time inside the substep: the distance is close to linear over 0.1 s.
+            if np.any(hit):
+                dist = np.hypot(state[..., X] - gx, state[..., Y] - gy)
+                new_dist = np.hypot(ex, ey)
+                fraction = np.where(hit, np.clip((dist - goal_radius) / np.maximum(dist - new_dist, 1e-12), 0.0,
+                                                 1.0), 1.0)
+            else:
+                fraction = 1.0
+            elapsed = np.where(active, elapsed + fraction * physics_dt, elapsed)
+            state = np.where(active[..., None], new_state, state)
+            arrived |= hit
+            left |= outside
     return StepResult(state=state, integral=integral, reference=reference, elapsed=elapsed, arrived=arrived,
-                      left_domain=left)
+                      left_domain=left, grounded=grounded, failed=failed)
+
+
+def _current_finite(field: CurrentField, x, y, t) -> tuple[np.ndarray, tuple]:
+    """Whether velocity and gradient of ``field`` are finite at the points, and their values."""
+    uc, vc = field.velocity(x, y, t)
+    grads = field.gradient(x, y, t)
+    finite = np.isfinite(uc) & np.isfinite(vc)
+    for g in grads:
+        finite = finite & np.isfinite(g)
+    return finite, (uc, vc) + tuple(grads)
+
+
+def current_finite_over_step(state: np.ndarray, delta_cmd, field: CurrentField, t, dt: float,
+                             constants: ModelConstants) -> np.ndarray:
+    """True where the current (velocity and gradient) was finite at every point where one RK4 substep from
+    ``state`` (:func:`auv_current_env.vehicle.rk4_step`, the same stages) samples it, up to its first stage point
+    that is itself non-finite (from there on the state, not the current, is what failed). Bool, batch shape.
+
+    Called only for a substep that gave a non-finite state, to tell land (a non-finite current) from a
+    numerical failure.
+    """
+    state = np.asarray(state, dtype=float)
+    water = np.ones(state.shape[:-1], dtype=bool)
+    sampling = np.ones(state.shape[:-1], dtype=bool)
+    point, time = state, t
+    for stage in range(4):
+        sampling = sampling & np.isfinite(point).all(axis=-1)
+        here = np.where(sampling[..., None], point, state)  # evaluate the field at finite points only
+        finite, (uc, vc, ux, uy, vx, vy) = _current_finite(field, here[..., X], here[..., Y], time)
+        water = water & (~sampling | finite)
+        if stage == 3:
+            break
+        k = np.stack(np.broadcast_arrays(*rhs(here[..., PSI], here[..., U], here[..., V], here[..., R],
+                                                here[..., DELTA], delta_cmd, uc, vc, ux, uy, vx, vy, constants)),
+                     axis=-1)
+        step = 0.5 * dt if stage < 2 else dt
+        point, time = state + step * k, t + step
+    return water
+
+
+def current_at(field: CurrentField, x, y, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The current ``(u, v)`` [m/s] at the points and whether it is finite; a non-finite current (land, by the
+    envs' rule) is returned as still water, ``(0, 0)``, as the land cells of an ocean grid hold."""
+    uc, vc = field.velocity(x, y, t)
+    finite = np.isfinite(uc) & np.isfinite(vc)
+    if not np.all(finite):
+        uc, vc = np.where(finite, uc, 0.0), np.where(finite, vc, 0.0)
+    return uc, vc, finite
 
 
 def _body_frame(u, v, psi):
@@ -190,10 +272,11 @@ def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds:
     """Observation vector(s) (float64; the env casts to float32). Layout in :data:`OBS_NAMES`, then the patch.
 
     The patch holds ``patch_size**2`` current samples on a body-aligned grid centred on the vehicle
-    (``patch_spacing`` metres apart), each as (forward, port) components / U0, forward rows first.
+    (``patch_spacing`` metres apart), each as (forward, port) components / U0, forward rows first. A non-finite
+    current, at the vehicle or in the patch, is observed as still water (:func:`current_at`).
     """
     x, y, psi = state[..., X], state[..., Y], state[..., PSI]
-    uc, vc = field.velocity(x, y, t)
+    uc, vc, _ = current_at(field, x, y, t)
     parts = observation_terms(x, y, psi, state[..., U], state[..., V], state[..., R], state[..., DELTA],
                               np.asarray(t, dtype=float), goal[..., 0], goal[..., 1], bounds[..., 0],
                               bounds[..., 1], bounds[..., 2], bounds[..., 3], uc, vc, time_limit, speed_scale,
@@ -204,7 +287,7 @@ def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds:
         c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
         px = x[..., None] + c * fwd - s * port
         py = y[..., None] + s * fwd + c * port
-        pu, pv = field.velocity(px, py, np.asarray(t, dtype=float)[..., None] if np.ndim(t) else t)
+        pu, pv, _ = current_at(field, px, py, np.asarray(t, dtype=float)[..., None] if np.ndim(t) else t)
         bu, bv = _body_frame(pu, pv, psi[..., None])
         patch = np.stack([bu, bv], axis=-1).reshape(state.shape[:-1] + (2 * fwd.size,)) / speed_scale
         obs = np.concatenate([obs, patch], axis=-1)
@@ -227,26 +310,29 @@ def step_reward(elapsed, distance_before, distance_after, arrived, left, time_li
 
 
 #: Reason codes of :func:`step_outcome` (index into the env's reason names).
-REASON_NONE, REASON_GOAL, REASON_LEFT, REASON_TIME, REASON_LAND = 0, 1, 2, 3, 4
+REASON_NONE, REASON_GOAL, REASON_LEFT, REASON_TIME, REASON_LAND, REASON_NUMERICAL = 0, 1, 2, 3, 4, 5
 
 
 def step_outcome(flags, landed, time, time_limit, elapsed, distance_before, distance_after, time_scale, shaping,
                  design_speed, unit):
     """Reward, terminated, truncated and reason code of a step of the vector env, elementwise.
 
-    ``flags`` from the control step (0, 1 arrived, 2 left the domain), ``landed`` 0.0 / 1.0 (ran aground:
-    it costs what leaving the domain costs). Returns floats (terminated and truncated 0.0 / 1.0, the reason one
-    of the ``REASON_*`` codes): arithmetic only, so numpy arrays and the compiled batch share this source.
+    ``flags`` from the control step (0 or one of the ``FLAG_*``), ``landed`` 0.0 / 1.0 (ran aground on a land
+    mask). Land, a non-finite current (``FLAG_LAND``) and a failed integration (``FLAG_FAILED``) cost what
+    leaving the domain costs. Returns floats (terminated and truncated 0.0 / 1.0, the reason one of the
+    ``REASON_*`` codes): arithmetic only, so numpy arrays and the compiled batch share this source.
     """
-    arrived = 1.0 * (flags == 1)
-    left = np.maximum(1.0 * (flags == 2), landed)
+    arrived = 1.0 * (flags == FLAG_ARRIVED)
+    landed = np.maximum(landed, 1.0 * (flags == FLAG_LAND))
+    failed = 1.0 * (flags == FLAG_FAILED)
+    left = np.maximum(np.maximum(1.0 * (flags == FLAG_LEFT), landed), failed)
     terminated = np.maximum(arrived, left)
     truncated = (1.0 - terminated) * (1.0 * (time >= time_limit - 1e-9))
     reward = step_reward(elapsed, distance_before, distance_after, arrived, left, time_limit, time_scale, shaping,
                          design_speed, unit)
-    not_arrived, not_landed, not_left = 1.0 - arrived, 1.0 - landed, 1.0 - left
-    reason = (REASON_GOAL * arrived + not_arrived * (REASON_LAND * landed + not_landed * (
-        REASON_LEFT * left + not_left * REASON_TIME * truncated)))
+    not_arrived, not_failed, not_landed, not_left = 1.0 - arrived, 1.0 - failed, 1.0 - landed, 1.0 - left
+    reason = (REASON_GOAL * arrived + not_arrived * (REASON_NUMERICAL * failed + not_failed * (
+        REASON_LAND * landed + not_landed * (REASON_LEFT * left + not_left * REASON_TIME * truncated))))
     return reward, terminated, truncated, reason
 
 

@@ -31,6 +31,7 @@ the batched numpy path (:func:`auv_current_env.simulation.advance` over the envs
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -38,15 +39,34 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from auv_current_env.env import AUVCurrentEnv, EnvConfig, initial_condition, kernels_enabled, reject_unknown_options
-from auv_current_env.simulation import advance, initial_autopilot_state, observe, step_outcome
+from auv_current_env.env import (
+    AUVCurrentEnv,
+    EnvConfig,
+    check_reset_options,
+    check_seed,
+    initial_condition,
+    kernels_enabled,
+    real_array,
+    reject_unknown_options,
+)
+from auv_current_env.simulation import (
+    FLAG_FAILED,
+    FLAG_LAND,
+    REASON_NUMERICAL,
+    REWARD_LIMIT,
+    advance,
+    current_at,
+    initial_autopilot_state,
+    observe,
+    step_outcome,
+)
 
 __all__ = ["AUVCurrentVectorEnv"]
 
 # Columns of the per-env simulation array (the layout of the compiled engine's ``sim``).
 _TIME, _ELAPSED, _DIST_BEFORE, _DIST_AFTER, _CURRENT = 9, 10, 11, 12, 13
 # Reason names by code (simulation.REASON_*); "" while running, so the column holds one type (str) throughout.
-_REASONS = np.array(["", "goal", "left_domain", "time_limit", "land"], dtype=object)
+_REASONS = np.array(["", "goal", "left_domain", "time_limit", "land", "numerical_error"], dtype=object)
 _AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 _INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "current", "position", "heading",
               "is_success", "reason")
@@ -83,18 +103,21 @@ class _NumpyBatch:
             groups.setdefault(id(self.fields[i]), []).append(int(i))
         return [np.array(g) for g in groups.values()]
 
-    def observe(self, mask, obs) -> None:
+    def observe(self, mask, obs) -> np.ndarray:
+        """Observations of the sub-envs in ``mask``; returns where the current at the vehicle was finite."""
         env = self.env
         cfg, p = env.config, env.params
+        water = np.ones(self.sim.shape[0], dtype=bool)
         for idx in self._groups(mask):
             field = self.fields[idx[0]]
             state, t = self.sim[idx, :7], self.sim[idx, _TIME]
             o = observe(state, t, self.goal[idx], field, self.bounds[idx], self.time_limit[idx], p.design_speed,
                         p.max_deflection, cfg.current_patch, cfg.patch_spacing)
             obs[idx] = np.clip(o, env._obs_low, env._obs_high).astype(np.float32)
-            uc, vc = field.velocity(state[:, 0], state[:, 1], t)
+            uc, vc, water[idx] = current_at(field, state[:, 0], state[:, 1], t)
             self.sim[idx, _CURRENT], self.sim[idx, _CURRENT + 1] = uc, vc
             self.sim[idx, _DIST_AFTER] = np.hypot(state[:, 0] - self.goal[idx, 0], state[:, 1] - self.goal[idx, 1])
+        return water
 
     def step(self, actions, substeps, obs):
         from auv_current_env.simulation import action_to_command
@@ -117,8 +140,11 @@ class _NumpyBatch:
                 self.integral[sub], self.reference[sub] = r.integral, r.reference
                 self.sim[sub, _TIME] = t + r.elapsed
                 self.sim[sub, _ELAPSED] = r.elapsed
-                self.flags[sub] = r.arrived.astype(np.int8) | (2 * r.left_domain.astype(np.int8))
-        self.observe(active, obs)
+                self.flags[sub] = (r.arrived.astype(np.int8) | (2 * r.left_domain.astype(np.int8))
+                                   | (FLAG_LAND * r.grounded.astype(np.int8))
+                                   | (FLAG_FAILED * r.failed.astype(np.int8)))
+        water = self.observe(active, obs)
+        self.flags[active & ~water & (self.flags == 0)] = FLAG_LAND  # a non-finite current at the vehicle is land
         return self.flags
 
 
@@ -262,13 +288,16 @@ class AUVCurrentVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            seeds = [check_seed(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
             if len(seeds) != n:
                 raise ValueError(f"a list of seeds must have num_envs={n} entries, got {len(seeds)}")
-        options = dict(options or {})
+        else:
+            raise ValueError(f"seed must be None, a non-negative integer or a list of num_envs={n} of them (or "
+                             f"None), got {seed!r}")
+        options = check_reset_options(options)
         mask = options.pop("reset_mask", None)
         obs = np.empty((n, self._obs_size), dtype=np.float32)
         if mask is None:
@@ -287,10 +316,11 @@ class AUVCurrentVectorEnv(VectorEnv):
 
     # -- steps --------------------------------------------------------------------------------------------------
     def _actions(self, actions) -> np.ndarray:
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"actions must be real numbers shaped ({self.num_envs}, 1), got {actions!r}") from None
+        """The actions as float64 ``(num_envs,)``, clipped; ValueError as the single env's (``env.real_array``)."""
+        if type(actions) is np.ndarray and actions.dtype.kind in "fiu":
+            a = actions.astype(np.float64, copy=False)  # the common case skips the checks of real_array
+        else:
+            a = real_array(actions, "actions")
         if a.size != self.num_envs:
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {np.shape(actions)}")
         a = a.reshape(self.num_envs)
@@ -325,6 +355,15 @@ class AUVCurrentVectorEnv(VectorEnv):
                 terminated[skip] = False
                 truncated[skip] = False
                 reasons[skip] = 0
+        if not np.max(np.abs(reward)) <= REWARD_LIMIT:  # NaN too: a numerical failure, as in the single env
+            bad = ~(np.abs(reward) <= REWARD_LIMIT)
+            reward[bad] = -(self._time_limit[bad] / cfg.reward_time_scale + 1.0) * self._unit
+            terminated[bad], truncated[bad], reasons[bad] = True, False, REASON_NUMERICAL
+        if reasons.max() == REASON_NUMERICAL:  # the largest code
+            warnings.warn(f"{type(self).__name__}: sub-env(s) {np.flatnonzero(reasons == REASON_NUMERICAL).tolist()} "
+                          f"ended with reason 'numerical_error' (the integration gave a non-finite state, or a step "
+                          f"reward beyond {REWARD_LIMIT:g}, in a finite current); each stopped at its last finite "
+                          f"state", RuntimeWarning, stacklevel=3)
         return obs, reward, terminated, truncated, reasons
 
     def _landed(self, flags: np.ndarray, skip: np.ndarray) -> np.ndarray:

@@ -58,10 +58,24 @@ __all__ = [
     "cruise_state",
     "ground_velocity",
     "propulsive_energy",
+    "linearised_eigenvalues",
+    "max_stable_step",
+    "RK4_REAL_LIMIT",
+    "SPEED_RANGE",
+    "WATER_DENSITY_RANGE",
+    "MASS_TO_DISPLACEMENT",
+    "INERTIA_TO_SPHEROID",
 ]
 
 STATE_SIZE = 7
 X, Y, PSI, U, V, R, DELTA = range(STATE_SIZE)
+
+# Plausible ranges (issue 16): parameters outside them make the model meaningless (NaN states, RK4 blowing up,
+# rewards that overflow), so R2D4Params refuses them at construction.
+SPEED_RANGE = (0.05, 25.0)             # m/s: still-water speed sqrt(thrust / -surge_drag), and design_speed
+WATER_DENSITY_RANGE = (500.0, 2000.0)  # kg/m^3: a water-like liquid (fresh 1000, sea 1025)
+MASS_TO_DISPLACEMENT = (0.25, 4.0)     # mass / (rho 4/3 pi a b^2): an underwater vehicle weighs what it displaces
+INERTIA_TO_SPHEROID = (0.25, 4.0)      # inertia_zz / (m (a^2 + b^2) / 5), the solid spheroid's
 
 
 @dataclass(frozen=True)
@@ -122,6 +136,37 @@ class R2D4Params:
             raise ValueError(f"surge_drag (X_|u|u) must be < 0 (a drag), got {self.surge_drag!r}")
         if self.max_deflection > math.radians(90.0):
             raise ValueError(f"max_deflection must be in (0, pi/2] rad, got {self.max_deflection!r}")
+        self._check_plausible()
+
+    def _check_plausible(self) -> None:
+        """Ranges outside which the model stops meaning anything (see the constants at the top of the module)."""
+        low, high = WATER_DENSITY_RANGE
+        if not low <= self.water_density <= high:
+            raise ValueError(f"water_density must be in [{low:g}, {high:g}] kg/m^3 (a water-like liquid), "
+                             f"got {self.water_density!r}")
+        a, b = self.hull_half_length, self.hull_radius
+        displaced = self.water_density * 4.0 / 3.0 * math.pi * a * b * b
+        low, high = (k * displaced for k in MASS_TO_DISPLACEMENT)
+        if not low <= self.mass <= high:
+            raise ValueError(f"mass must be in [{low:.6g}, {high:.6g}] kg, {MASS_TO_DISPLACEMENT[0]:g} to "
+                             f"{MASS_TO_DISPLACEMENT[1]:g} times the {displaced:.6g} kg of water the hull displaces "
+                             f"(rho 4/3 pi a b^2 with hull_half_length={a:g} m, hull_radius={b:g} m: an underwater "
+                             f"vehicle weighs about what it displaces), got {self.mass!r}")
+        spheroid = self.mass * (a * a + b * b) / 5.0
+        low, high = (k * spheroid for k in INERTIA_TO_SPHEROID)
+        if not low <= self.inertia_zz <= high:
+            raise ValueError(f"inertia_zz must be in [{low:.6g}, {high:.6g}] kg m^2, {INERTIA_TO_SPHEROID[0]:g} to "
+                             f"{INERTIA_TO_SPHEROID[1]:g} times the {spheroid:.6g} kg m^2 of a solid spheroid of "
+                             f"this mass and hull (m (a^2 + b^2) / 5), got {self.inertia_zz!r}")
+        low, high = SPEED_RANGE
+        speed = math.sqrt(self.thrust / -self.surge_drag)
+        if not low <= speed <= high:
+            raise ValueError(f"thrust={self.thrust!r} N and surge_drag={self.surge_drag!r} kg/m give a still-water "
+                             f"speed sqrt(thrust / -surge_drag) = {speed:.6g} m/s; it must be in [{low:g}, {high:g}] "
+                             f"m/s")
+        if not low <= self.design_speed <= high:
+            raise ValueError(f"design_speed must be in [{low:g}, {high:g}] m/s (it scales observations, rewards "
+                             f"and energy), got {self.design_speed!r}")
 
     @classmethod
     def from_dict(cls, values: dict) -> R2D4Params:
@@ -147,6 +192,10 @@ class R2D4Params:
     def constants(self) -> ModelConstants:
         """The flat, precomputed constants :func:`rhs` needs (cached per parameter set)."""
         return _constants(self)
+
+    def max_stable_step(self) -> float:
+        """Largest fixed RK4 step [s] that is stable for this vehicle (:func:`max_stable_step`)."""
+        return max_stable_step(self)
 
 
 class ModelConstants(NamedTuple):
@@ -330,3 +379,81 @@ def propulsive_energy(elapsed_time, params: R2D4Params = R2D4Params()):
     128.5 N x 1.544 m/s = 198.4 W, so 518.2 s counts 102.8 kJ (Table V, case 1, optimal).
     """
     return params.propulsive_power * np.asarray(elapsed_time, dtype=float)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Stiffness: the linearised model about cruise against RK4's stability region
+# ---------------------------------------------------------------------------------------------------------------
+
+#: RK4's stability limit on the negative real axis: |R(z)| <= 1 for -2.785 <= z <= 0 (R below).
+RK4_REAL_LIMIT = 2.785
+
+_EIGEN_CACHE: dict[R2D4Params, np.ndarray] = {}
+_STEP_CACHE: dict[R2D4Params, float] = {}
+
+
+def linearised_eigenvalues(params: R2D4Params = R2D4Params()) -> np.ndarray:
+    """Eigenvalues [1/s] of the surge-sway-yaw-actuator model linearised about straight cruise in still water.
+
+    The Jacobian of ``(u_r', v_r', r', delta')`` with respect to ``(u_r, v_r, r, delta)`` at ``u_r =
+    cruise_speed``, ``v_r = r = delta = 0`` (command 0), by central differences of :func:`rhs` itself, so it is
+    the model the simulator integrates. The position and the heading are pure integrators (eigenvalue 0) and
+    are left out. R2D4's defaults give about -1.17 and -0.29 (sway-yaw), -0.125 (surge) and -2 (actuator, 1 /
+    lag) 1/s (``docs/r2d4-model.md``).
+    """
+    cached = _EIGEN_CACHE.get(params)
+    if cached is not None:
+        return cached
+    c = params.constants()
+    point = np.array([params.cruise_speed, 0.0, 0.0, 0.0])
+    jacobian = np.zeros((4, 4))
+    for k in range(4):
+        h = 1e-6 * params.cruise_speed
+        plus, minus = point.copy(), point.copy()
+        plus[k] += h
+        minus[k] -= h
+        f_plus = np.array(rhs(0.0, *plus[:3], plus[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, c)[3:], dtype=float)
+        f_minus = np.array(rhs(0.0, *minus[:3], minus[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, c)[3:], dtype=float)
+        jacobian[:, k] = (f_plus - f_minus) / (2.0 * h)
+    values = np.linalg.eigvals(jacobian)
+    _EIGEN_CACHE[params] = values
+    return values
+
+
+def _rk4_amplification(z):
+    """RK4's amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 for the test equation y' = lambda y."""
+    return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+
+
+def _stable_step(eigenvalue: complex) -> float:
+    """Largest h with |R(eigenvalue s)| <= 1 for every 0 < s <= h (a damped mode), or RK4_REAL_LIMIT / |eigenvalue|
+    for a mode that grows by itself (it has no numerical stability limit; this keeps |lambda| h as small)."""
+    size = abs(eigenvalue)
+    if size == 0.0:
+        return math.inf
+    if eigenvalue.real >= 0.0:
+        return RK4_REAL_LIMIT / size
+    direction = eigenvalue / size
+    grid = np.linspace(0.0, 3.0, 3001)[1:]            # |z| = |lambda| h; the region ends before |z| = 2.83
+    unstable = np.abs(_rk4_amplification(direction * grid)) > 1.0
+    if not unstable.any():
+        return 3.0 / size
+    lo, hi = (grid[np.argmax(unstable) - 1] if np.argmax(unstable) else 0.0), grid[np.argmax(unstable)]
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if abs(_rk4_amplification(direction * mid)) <= 1.0 else (lo, mid)
+    return lo / size
+
+
+def max_stable_step(params: R2D4Params = R2D4Params()) -> float:
+    """The largest fixed RK4 step [s] inside RK4's stability region for every mode of
+    :func:`linearised_eigenvalues`: ``|R(lambda dt)| <= 1`` with ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``; on
+    the real axis that is ``|lambda| dt <= 2.785``. R2D4's defaults allow 1.39 s (the actuator's 0.5 s lag is the
+    stiffest mode); the envs' physics_dt of 0.1 s is well inside. Beyond it the integration multiplies the mode by
+    ``|R| > 1`` at every step and grows without bound whatever the true motion, so
+    :class:`~auv_current_env.env.EnvConfig` refuses a ``physics_dt`` above it."""
+    cached = _STEP_CACHE.get(params)
+    if cached is None:
+        cached = min((_stable_step(complex(value)) for value in linearised_eigenvalues(params)), default=math.inf)
+        _STEP_CACHE[params] = cached
+    return cached
