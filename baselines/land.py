@@ -543,6 +543,8 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
     for n, c in enumerate(chains):
         c["id"] = n
 
+    reached = [0]  # pieces a failed walk got through before its first infeasible free piece
+
     def walk(state, order, exact):
         """The route through the (entry, exit) vertices ``state[id]`` of the chains ``order``: its time and,
         when ``exact`` (a time-varying field: each free piece shot at its exact start time), its pieces."""
@@ -558,6 +560,7 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
             key = (prev_key, (n, i)) if not exact else ("exact", prev_key, (n, i), tsum)
             rec = free(key, prev, q, prev_coast, True, t0 + tsum)
             if rec is None:
+                reached[0] = len(pieces)
                 return math.inf, None
             pieces.append(("free", rec))
             tsum += rec["T"]
@@ -571,6 +574,7 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
         key = (prev_key, ("G",)) if not exact else ("exact", prev_key, ("G",), tsum)
         rec = free(key, prev, goal, prev_coast, False, t0 + tsum)
         if rec is None:
+            reached[0] = len(pieces)
             return math.inf, None
         pieces.append(("free", rec))
         return tsum + rec["T"], pieces
@@ -593,15 +597,19 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
         for n in order:
             hi = len(chains[n]["pts"]) - 1
             for e in (0, 1):
-                # an infeasible start (a free piece cuts the coast): move away from the contact until feasible
+                # an infeasible start (a free piece cuts the coast): move away from the contact until feasible,
+                # or at least until the walk gets past this end's piece (a later piece may cut a coast too: the
+                # other end is then moved in its turn)
                 if not math.isfinite(best):
                     direction = -1 if e == 0 else 1
                     step = 1
+                    total(state, order)
+                    got = reached[0]
                     while 0 <= state[n][e] + direction * step <= hi:
                         trial = trial_of(n, e, state[n][e] + direction * step)
                         v = total(trial, order)
                         evaluations += 1
-                        if math.isfinite(v):
+                        if math.isfinite(v) or reached[0] > got:
                             state, best = trial, v
                             break
                         step *= 2

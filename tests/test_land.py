@@ -269,3 +269,43 @@ def test_island_in_a_current_pursuit_and_tracking_run_aground_the_optimal_polici
         assert out[name].reason == "goal", name
         assert out[name].t_ratio < 1.02, name
     assert ref.status == "optimal"
+
+
+ISLAND_YML = HARBOUR.parent / "island.yml"
+
+
+def test_island_yaml_gridded_land_mask():
+    # a gridded field's land given in YAML (1 at land nodes): the 3 x 3 land nodes round the origin, 200 m
+    # apart, make the square island -300 < x <= 300, -300 < y <= 300 (nearest node; a tie takes the lower node)
+    from auv_current_env.scenarios import make_scenario
+    from baselines.evaluate import evaluate
+
+    sc = make_scenario(str(ISLAND_YML))
+    assert sc.land is not None
+    assert list(sc.land(np.array([0.0, 299.0, 300.0, 301.0, -300.0, 0.0]),
+                        np.array([0.0, 0.0, 0.0, 0.0, 0.0, -300.0]))) == [True, True, True, False, False, False]
+    ev = evaluate(sc, ["pn"], with_reference=False, progress=False)
+    assert ev.episodes[0].reason == "land"
+    s = solve_min_time(sc.field, sc.start, sc.goal, U0)
+    # the route round the square in the uniform 0.2 m/s current: straight to the corner (-300, -300), along the
+    # south coast to (300, -300), straight to the goal, each leg at g = c.d + sqrt(U0^2 - (c x d)^2). Before the
+    # coast stage moved the exit past the corner it returned the grid route ("feasible", 1028.67 s).
+    corners = np.array([sc.start, (-300.0, -300.0), (300.0, -300.0), sc.goal])
+    exact = 0.0
+    for a, b in zip(corners[:-1], corners[1:], strict=True):
+        d = (b - a) / np.hypot(*(b - a))
+        exact += np.hypot(*(b - a)) / (0.2 * d[0] + math.sqrt(U0**2 - (0.2 * d[1]) ** 2))
+    assert s.status == "optimal" and s.diagnostics["land"]["route"] == "coast"
+    assert s.time == pytest.approx(exact, rel=1e-6)
+
+
+@pytest.mark.parametrize("land", [[[0, 2], [0, 0]], [[0.5, 0], [0, 0]], "yes", [[0, 1]]])
+def test_gridded_land_must_be_a_0_1_mask_of_the_grid(land):
+    from auv_current_env.scenarios import field_from_config
+
+    cfg = {"type": "gridded", "x": [0, 100], "y": [0, 100], "u": [[0, 0], [0, 0]], "v": [[0, 0], [0, 0]],
+           "land": land}
+    with pytest.raises(ValueError, match="land"):
+        field_from_config(cfg)
+    cfg["land"] = [[0, 1], [0, 0]]
+    assert field_from_config(cfg).is_land(np.array([100.0]), np.array([0.0]))[0]
