@@ -269,7 +269,11 @@ def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
             raise ValueError(f"the current at the {label} {tuple(point.tolist())} is not finite (u={float(u[0])!r}, "
                              f"v={float(v[0])!r} m/s); a non-finite current counts as land: put the {label} in water")
         gradient = np.array([float(g[0]) for g in field_.gradient(x, y, 0.0)])
-        norm = float(np.linalg.norm(gradient.reshape(2, 2), 2)) if np.isfinite(gradient).all() else math.inf
+        if not np.isfinite(gradient).all():
+            raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is not finite "
+                             f"({gradient.tolist()} 1/s); a non-finite current counts as land: put the {label} "
+                             f"further from it")
+        norm = float(np.linalg.norm(gradient.reshape(2, 2), 2))
         if not norm * config.physics_dt <= RK4_REAL_LIMIT:
             raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is {norm:.4g} 1/s; an "
                              f"RK4 step of physics_dt={config.physics_dt:g} s resolves at most "
