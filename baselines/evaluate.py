@@ -285,23 +285,62 @@ def json_ready(obj):
     return obj
 
 
+#: The files :func:`write_evaluation` writes: an earlier result's copies are replaced as one set.
+RESULT_FILES = ("episodes.csv", "evaluation.json", "paths.png", "headings.png", "deflections.png")
+
+
 def write_evaluation(evaluation: Evaluation, out_dir: str | os.PathLike, *, plots: bool = True) -> list[Path]:
     """Write ``episodes.csv``, ``evaluation.json`` and (with ``plots``) the figures; returns the paths.
 
     Figures (first episode of each policy): ``paths.png`` (the field with every path and the reference, as the
-    paper's Figs. 8-10), ``headings.png`` (Fig. 11) and ``deflections.png`` (Fig. 12). Every file is written
-    atomically.
+    paper's Figs. 8-10), ``headings.png`` (Fig. 11) and ``deflections.png`` (Fig. 12).
+
+    The files are written into a fresh folder first and swapped in only when all are written: a new ``out_dir``
+    is that folder renamed; in an existing one the earlier result's files (:data:`RESULT_FILES`, also figures
+    this call does not draw) are moved out and the new ones moved in, renames that need no space, and other
+    files are left alone. A failure (a full disk) leaves ``out_dir`` as it was, with no temporary behind.
     """
+    import shutil
+    import uuid
+
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir must be a folder, but {str(out)!r} is a file")
+    tag = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    if out.is_dir():
+        fresh = out / f".auv-eval-new-{tag}"
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fresh = out.parent / f".{out.name}.auv-eval-new-{tag}"
+    fresh.mkdir()
+    try:
+        names = _write_results(evaluation, fresh, plots)
+    except BaseException:
+        shutil.rmtree(fresh, ignore_errors=True)
+        raise
+    if not out.exists():
+        os.rename(fresh, out)
+        return [out / n for n in names]
+    old = out / f".auv-eval-old-{tag}"
+    old.mkdir()
+    for name in RESULT_FILES:
+        if (out / name).exists():
+            os.replace(out / name, old / name)
+    for name in names:
+        os.replace(fresh / name, out / name)
+    shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(fresh, ignore_errors=True)
+    return [out / n for n in names]
+
+
+def _write_results(evaluation: Evaluation, out: Path, plots: bool) -> list[str]:
+    """The result files written into the folder ``out``; their names."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(METRIC_FIELDS))
     writer.writeheader()
     for row in evaluation.rows():
         writer.writerow(row)
     atomic_write_text(out / "episodes.csv", buf.getvalue())
-    written.append(out / "episodes.csv")
     payload = {
         "scenario": evaluation.scenario,
         "summary": evaluation.summary(),
@@ -310,9 +349,9 @@ def write_evaluation(evaluation: Evaluation, out_dir: str | os.PathLike, *, plot
     }
     atomic_write_text(out / "evaluation.json",
                       json.dumps(json_ready(payload), indent=2, default=json_default) + "\n")
-    written.append(out / "evaluation.json")
+    written = ["episodes.csv", "evaluation.json"]
     if plots:
-        written += plot_evaluation(evaluation, out)
+        written += [p.name for p in plot_evaluation(evaluation, out)]
     return written
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import types
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -396,6 +397,8 @@ class ModelPolicy:
             stats = zoo_dir / "vecnormalize.pkl"
         self.config = config or {}
         algo_name = str(self.config.get("algo", "")).upper()
+        # Before anything is unpickled: a pickle that imports or calls what no model needs is refused unrun.
+        check_model_pickles(path, stats if stats.exists() else None)
         self.model, self.algo = _load_model(sb3, path, algo_name)
         if config is None and env_kwargs is None:
             raise ValueError(
@@ -421,9 +424,34 @@ class ModelPolicy:
                              f"({self.config.get('config_file', 'config.json')} says normalize), but "
                              f"{str(stats)!r} with its statistics does not exist")
         self.deterministic = deterministic
+        self._warned_fingerprints: set[str] = set()
 
     def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
+        self.check_scenario(scenario)
         return {}
+
+    def check_scenario(self, scenario: Scenario) -> bool:
+        """Whether ``scenario`` is the one the model was trained on, by the fingerprint its run recorded
+        (``scenario_fingerprint``: field, geometry and limits by value); a different one gets a ``UserWarning``
+        (once per scenario), as the model is then scored on a task it never saw. True when nothing was recorded
+        (a random training scenario, an older run)."""
+        recorded = self.config.get("scenario_fingerprint")
+        if not recorded or self.config.get("randomized_scenario"):
+            return True
+        from baselines.reference import field_fingerprint
+
+        current = field_fingerprint(scenario)
+        if current == recorded:
+            return True
+        if current not in self._warned_fingerprints:
+            self._warned_fingerprints.add(current)
+            import warnings
+
+            warnings.warn(f"{self.name} was trained on scenario {self.config.get('scenario')!r} (fingerprint "
+                          f"{str(recorded)[:12]}) and is scored on {scenario.name!r} (fingerprint {current[:12]}), "
+                          "a different field or geometry: its score says how it generalises, not how it does on "
+                          "its own task", UserWarning, stacklevel=3)
+        return False
 
     def reset(self, env) -> None:
         self.env = env
@@ -484,7 +512,11 @@ def _zoo_yaml(path: Path) -> Any:
                            lambda loader, node: loader.construct_sequence(node, deep=True))
     try:
         with open(path, encoding="utf-8") as fh:
-            return yaml.load(fh, Loader=Loader)  # noqa: S506 - a SafeLoader with two data-only constructors
+            loader = Loader(fh)  # a SafeLoader with two data-only constructors
+            try:
+                return loader.get_single_data()
+            finally:
+                loader.dispose()
     except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"cannot read the rl-zoo3 run file {str(path)!r}: {exc}") from exc
 
@@ -529,6 +561,108 @@ def _normalizes_obs(config: dict[str, Any]) -> bool:
     return bool(norm)
 
 
+# What the pickled parts of a stable-baselines3 model and of VecNormalize statistics import: modules by prefix,
+# and a few builtins. cloudpickle's dynamic classes (_make_skeleton_class) are not among them: their methods
+# would run on loading.
+_PICKLE_MODULES = ("numpy", "gymnasium", "gym", "torch", "stable_baselines3", "sb3_contrib", "collections",
+                   "copyreg", "_codecs", "functools", "rl_zoo3", "agents.config", "auv_current_env")
+_PICKLE_CLOUDPICKLE = {"_make_function", "_builtin_type", "_make_empty_cell", "_make_cell", "_function_setstate",
+                       "subimport", "_create_parametrized_type_hint"}
+_PICKLE_BUILTINS = {"set", "frozenset", "list", "dict", "tuple", "slice", "range", "complex", "bytearray", "bytes",
+                    "int", "float", "str", "bool", "object", "getattr"}
+
+
+_BUILD_ONLY_TYPES = (types.CodeType, types.FunctionType, types.CellType)
+
+
+class UnsafePickleError(ValueError):
+    """A pickle inside a model file imports or calls something no stable-baselines3 model needs (refused before
+    anything in it ran)."""
+
+
+def _restricted_unpickler():
+    import io
+    import pickle
+
+    class Restricted(pickle._Unpickler):  # the pure-Python unpickler: its REDUCE can be checked
+        def __init__(self, data: bytes, where: str) -> None:
+            super().__init__(io.BytesIO(data))
+            self.where = where
+            self.callables: list[Any] = []
+
+        def find_class(self, module: str, name: str):
+            allowed = (module.startswith(tuple(p + "." for p in _PICKLE_MODULES)) or module in _PICKLE_MODULES
+                       or (module == "builtins" and name in _PICKLE_BUILTINS and name != "getattr")
+                       or (module.startswith("cloudpickle") and name in _PICKLE_CLOUDPICKLE))
+            if not allowed:
+                raise UnsafePickleError(f"{self.where} holds a pickle that imports {module}.{name}, which no "
+                                        "stable-baselines3 model needs: not loaded (nothing in the file has run); "
+                                        "it may be an attack, do not load it elsewhere either")
+            found = super().find_class(module, name)
+            self.callables.append(found)
+            return found
+
+        def load_reduce(self):
+            func = self.stack[-2]
+            # cloudpickle rebuilds a function from the types _builtin_type names: building one runs nothing.
+            if not any(func is c for c in self.callables) and func not in _BUILD_ONLY_TYPES:
+                raise UnsafePickleError(f"{self.where} holds a pickle that calls {type(func).__name__} "
+                                        f"{getattr(func, '__qualname__', '?')!r} built inside the pickle, which no "
+                                        "stable-baselines3 model does: not loaded (nothing in the file has run)")
+            return super().load_reduce()
+
+        pickle._Unpickler.dispatch  # noqa: B018 - the table the override below joins
+        dispatch = dict(pickle._Unpickler.dispatch)
+        dispatch[pickle.REDUCE[0]] = load_reduce
+
+    return Restricted
+
+
+def check_model_pickles(path: Path, stats: Path | None = None) -> None:
+    """Unpickle the pickled parts of a model ``.zip`` (the ``:serialized:`` entries of its ``data``) and of its
+    ``vecnormalize.pkl`` with a restricted unpickler, which imports only numpy, gymnasium, torch, rl-zoo3,
+    stable-baselines3, collections and cloudpickle's function builders and calls only what it imported: a
+    payload (``os.system``, ``subprocess``, ``eval``, a class or function built inside the pickle and then
+    called) is an :class:`UnsafePickleError` before any of it has run. The ``.pth`` tensors are loaded by torch
+    with ``weights_only=True``. This narrows what a hostile file can do; it does not make loading untrusted
+    files safe."""
+    import base64
+    import zipfile
+
+    restricted = _restricted_unpickler()
+
+    def scan(value, where: str, depth: int = 0) -> None:
+        if isinstance(value, dict) and depth < 8:
+            if isinstance(value.get(":serialized:"), str):
+                try:
+                    blob = base64.b64decode(value[":serialized:"])
+                except ValueError:
+                    return  # SB3 skips what it cannot decode
+                try:
+                    restricted(blob, where).load()
+                except UnsafePickleError:
+                    raise
+                except Exception:  # noqa: BLE001 - a damaged entry: SB3 reports it when loading
+                    pass
+            for item in value.values():
+                scan(item, where, depth + 1)
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data")) if "data" in archive.namelist() else None
+    except (OSError, zipfile.BadZipFile, ValueError, KeyError):
+        data = None  # not a model archive: the load reports it
+    if isinstance(data, dict):
+        scan(data, f"model file {str(path)!r}")
+    if stats is not None:
+        try:
+            restricted(stats.read_bytes(), f"statistics file {str(stats)!r}").load()
+        except UnsafePickleError:
+            raise
+        except Exception:  # noqa: BLE001 - a damaged file: the real load below reports it
+            pass
+
+
 def _load_model(sb3, path: Path, algo_name: str):
     """``(model, ALGO)``: the model loaded with its recorded algorithm (sb3, then sb3-contrib), else each known one."""
     algos = {name: getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG")}
@@ -547,7 +681,9 @@ def _load_model(sb3, path: Path, algo_name: str):
             return algos[name].load(str(path), device="cpu"), name
         except Exception as exc:  # noqa: BLE001 - try the next algorithm class
             last_error = exc
-    raise ValueError(f"cannot load {str(path)!r} as a stable-baselines3 model: {last_error}")
+    raise ValueError(f"cannot load {str(path)!r} as a stable-baselines3 model: {last_error} (its pickled parts "
+                     "passed the import check, so what ran while trying was numpy, gymnasium, torch and "
+                     "stable-baselines3 code only)")
 
 
 def make_policy(spec: str) -> Policy:
