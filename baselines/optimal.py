@@ -94,6 +94,7 @@ __all__ = [
     "shear_extremals",
     "uniform_analytic",
     "GRIDDED_RTOL",
+    "WorkLimitError",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -102,21 +103,27 @@ TWO_PI = 2.0 * np.pi
 # validation helpers
 
 
+def _number(value) -> bool:
+    """A real number: not a bool, a string or bytes (``float("1.5")`` and ``float(True)`` would pass)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def _vec2(value, name: str) -> np.ndarray:
     try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be two finite numbers (x, y) in m, got {value!r}") from None
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raw = np.asarray(value)
+        a = np.asarray(value, dtype=float) if raw.dtype.kind in "iuf" else None
+    except (TypeError, ValueError, OverflowError):
+        a = None
+    if a is None or a.shape != (2,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be two finite numbers (x, y) in m, got {value!r}")
     return a
 
 
 def _positive(value, name: str, unit: str) -> float:
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number [{unit}], got {value!r}") from None
+        v = float(value) if _number(value) else math.nan
+    except (TypeError, ValueError, OverflowError):
+        v = math.nan
     if not (np.isfinite(v) and v > 0.0):
         raise ValueError(f"{name} must be a positive finite number [{unit}], got {value!r}")
     return v
@@ -124,12 +131,25 @@ def _positive(value, name: str, unit: str) -> float:
 
 def _finite(value, name: str) -> float:
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+        v = float(value) if _number(value) else math.nan
+    except (TypeError, ValueError, OverflowError):
+        v = math.nan
     if not np.isfinite(v):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     return v
+
+
+class WorkLimitError(ValueError):
+    """The solver or a reference navigation would exceed its bound on work (a step that stalls next to a
+    singularity of the field, or more sweep steps than :data:`MAX_SWEEP_STEPS`)."""
+
+
+#: The most fixed RK4 steps of one sweep (horizon / sweep_dt).
+MAX_SWEEP_STEPS = 200_000
+#: A reference navigation's step below this fraction of its nominal ``dt`` counts as stalled (WorkLimitError).
+STALL_FRACTION = 1e-9
+#: Time resolution: ``spacing(|t0| + horizon) * speed`` must stay within this fraction of ``hit_tol``.
+TIME_RESOLUTION = 0.01
 
 
 def _check_field(field_) -> None:
@@ -414,7 +434,9 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
             arrived |= pursuit
         if arrived.any():
             out[idx[arrived]] = (ta + extra)[arrived] - t0
-        timeout = ((ta - t0 >= max_time) | (r > max_distance)) & ~arrived
+        # a non-finite current (land, by the package's rule) or state: this start does not arrive
+        lost = ~(np.isfinite(r) & np.isfinite(u1) & np.isfinite(v1) & np.isfinite(gradient))
+        timeout = ((ta - t0 >= max_time) | (r > max_distance) | lost) & ~arrived
         done = arrived | timeout
         active[idx[done]] = False
         keep = ~done
@@ -428,6 +450,14 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         # relative) and never passes max_time
         h = np.minimum(np.minimum(dt, 0.25 * r / speed), t0 + max_time - ta)
         h = np.minimum(h, GRADIENT_STEP / np.maximum(gradient, 1e-300))
+        stalled = (h < STALL_FRACTION * dt) & (ta - t0 + h < max_time)
+        if stalled.any():
+            k = int(np.flatnonzero(stalled)[0])
+            raise WorkLimitError(
+                f"the {law} reference navigation stalled at ({xa[k]:.6g}, {ya[k]:.6g}) m, {r[k]:.3g} m from the "
+                f"goal: its step fell to {h[k]:.3g} s (below {STALL_FRACTION:g} of dt = {dt:.3g} s) where the "
+                f"current's gradient is {gradient[k]:.3g} 1/s; a singular field there (e.g. a VorticalSource "
+                f"without a core at the goal)? Give the source a core_radius or speed_limit")
         h = np.maximum(h, 1e-12)
         u2, v2, _, _ = velocity(xa + 0.5 * h * u1, ya + 0.5 * h * v1, ta + 0.5 * h, idx)
         u3, v3, _, _ = velocity(xa + 0.5 * h * u2, ya + 0.5 * h * v2, ta + 0.5 * h, idx)
@@ -900,10 +930,24 @@ def _polish_rtol(dyn: _Dynamics, rtol, smooth_default: float) -> float:
     return _positive(rtol, "rtol", "-")
 
 
+#: A user horizon above this many |goal - start| / speed is replaced by a reference navigation's bound when shorter.
+LONG_HORIZON = 100.0
+
+
 def _horizon(field_, start, goal, speed, t0, horizon, margin, factor, dist, pn_dt, compiled):
     refs: dict[str, float] = {}
     if horizon is not None:
-        return _positive(horizon, "horizon", "s"), "user", refs
+        user = _positive(horizon, "horizon", "s")
+        if user <= LONG_HORIZON * dist / speed:
+            return user, "user", refs
+        # far beyond the crossing's scale the sweep's steps (horizon / sweep_steps) step over the goal: a
+        # reference navigation that arrives sooner bounds t* and replaces it
+        for law, fn in (("pn", pn_arrival_time), ("tracking", tracking_arrival_time)):
+            t_ref = fn(field_, start, goal, speed, t0=t0, dt=pn_dt, compiled=compiled)
+            refs[law] = t_ref
+            if np.isfinite(t_ref):
+                return min(user, t_ref * (1.0 + margin)), law if t_ref * (1.0 + margin) < user else "user", refs
+        return user, "user", refs
     t_pn = pn_arrival_time(field_, start, goal, speed, t0=t0, dt=pn_dt, compiled=compiled)
     refs["pn"] = t_pn
     if np.isfinite(t_pn):
@@ -1024,6 +1068,9 @@ def solve_min_time(
     if heading_step > np.pi / 4:
         raise ValueError(f"heading_step must be at most pi/4 rad, got {heading_step!r}")
     hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else _positive(hit_tol, "hit_tol", "m")
+    reach = 10.0 * dist / speed  # the reference navigations' longest flight
+    _check_time_resolution(t0, reach if horizon is None else min(_positive(horizon, "horizon", "s"), reach), speed,
+                           hit_tol)
     separation_tol = 0.02 * dist if separation_tol is None else _positive(separation_tol, "separation_tol", "m")
     horizon_margin = _finite(horizon_margin, "horizon_margin")
     if horizon_margin < 0:
@@ -1037,12 +1084,21 @@ def solve_min_time(
             raise ValueError(f"{name} must be an integer >= {lo}, got {val!r}")
     if valid is None:
         valid = _field_water(field)
+    if valid is not None and not callable(valid):
+        raise TypeError(f"valid must be a callable valid(x, y) -> bool array, got {valid!r}")
+    probe = _probe_non_finite(field, start, goal, t0, dist)
+    if probe is not None:
+        # a non-finite current is land (the package's rule, as a gridded field's NaN cells are): the water is
+        # where it is finite, and the paths are integrated in the field with its land filled with zero current
+        # (as a gridded field's land nodes are), so a free piece that ends on such a coast stays finite
+        valid = functools.partial(_finite_water, field, t0, valid)
+        field = _LandFilled(field, *probe)
     if valid is not None:
-        if not callable(valid):
-            raise TypeError(f"valid must be a callable valid(x, y) -> bool array, got {valid!r}")
         for name, pt in (("start", start), ("goal", goal)):
             if not bool(np.all(valid(np.array([pt[0]]), np.array([pt[1]])))):
                 raise ValueError(f"{name} {tuple(pt)} is not in valid water (valid(x, y) is False there)")
+    if dist <= max(MIN_LEG, 1e-9 * float(np.max(np.abs(np.concatenate([start, goal]))))):
+        return _short_leg(field, start, goal, speed, t0, method, valid, wall0)
 
     dyn = _dynamics(field, speed, compiled)
     rtol = _polish_rtol(dyn, rtol, 1e-10)
@@ -1054,15 +1110,22 @@ def solve_min_time(
         from baselines.land import grid_route
 
         grid = grid_route(field, start, goal, speed, valid, t0=t0, domain=land_domain, nodes=land_grid)
-    if land_mode and horizon is None and grid is not None:
+    long_user = horizon is not None and _positive(horizon, "horizon", "s") > LONG_HORIZON * dist / speed
+    if land_mode and (horizon is None or long_user) and grid is not None:
         # with land the horizon is the grid route's time: a route in water, so a bound (pursuit ignores land)
         H, source, refs = grid.time * (1.0 + horizon_margin), "grid", {"grid": grid.time}
     else:
         H, source, refs = _horizon(field, start, goal, speed, t0, horizon, horizon_margin, horizon_factor, dist,
                                    reference_dt, dyn.compiled)
+    _check_time_resolution(t0, H, speed, hit_tol)
     dt = H / sweep_steps if sweep_dt is None else _positive(sweep_dt, "sweep_dt", "s")
     start_rel = start - goal
     diag: dict[str, Any] = {"reference_s": _time.perf_counter() - wall0, "compiled": dyn.compiled, "rtol": rtol}
+
+    if H / dt > MAX_SWEEP_STEPS:
+        raise WorkLimitError(f"the sweep would take {H / dt:.3g} RK4 steps (horizon {H:.6g} s / sweep_dt {dt:.6g} s), "
+                             f"more than MAX_SWEEP_STEPS = {MAX_SWEEP_STEPS}: give a larger sweep_dt or a shorter "
+                             f"horizon")
 
     def run_sweep(psi, dt_):
         n_steps = max(1, int(math.ceil(H / dt_)))
@@ -1216,6 +1279,126 @@ def solve_min_time(
     # the returned path is the fastest hit's own trajectory in that accurate integration
     return finish("optimal", best.initial_heading, best.time, sol_b, row_b, best.miss, [c for c, _, _ in cands],
                   [c for c, _, _ in rejected])
+
+
+#: Legs this short [m] (or below 1e-9 of the coordinates' magnitude) are flown straight (:func:`_short_leg`).
+MIN_LEG = 1e-6
+
+
+def _check_time_resolution(t0: float, horizon: float, speed: float, hit_tol: float) -> None:
+    """Refuse a departure time so large that the float resolution of time there, times the speed, is not well
+    below the hit tolerance (at t0 = 1e15 s a time step of 0.125 s is 0.19 m of travel)."""
+    eps = float(np.finfo(float).eps)
+    limit = TIME_RESOLUTION * hit_tol / (eps * speed) - horizon
+    if abs(t0) > limit:
+        raise ValueError(f"t0 = {t0!r} s is beyond the time resolution limit |t0| <= {max(limit, 0.0):.3g} s: there "
+                         f"the float spacing of time ({np.spacing(abs(t0) + horizon):.3g} s) times the speed "
+                         f"({speed:g} m/s) exceeds {TIME_RESOLUTION:g} of hit_tol ({hit_tol:.3g} m); measure time "
+                         f"from a nearer origin (a field's time axis can be shifted)")
+
+
+def _probe_non_finite(field_, start, goal, t0, dist) -> bool:
+    """None when the current is finite everywhere on a probe of the solve's region at ``t0`` (a 65 x 65 raster
+    over start and goal's bounding box padded by half their distance, and rings round start and goal, radii
+    from 1e-4 to 0.3 of the distance, 48 directions), else the probe points in water and their currents.
+    ValueError when the start or the goal, or every probe point, lies in a non-finite current."""
+    pad = 0.5 * dist
+    xs = np.linspace(min(start[0], goal[0]) - pad, max(start[0], goal[0]) + pad, 65)
+    ys = np.linspace(min(start[1], goal[1]) - pad, max(start[1], goal[1]) + pad, 65)
+    X, Y = np.meshgrid(xs, ys)
+    rr = dist * np.geomspace(1e-4, 0.3, 16)[:, None]
+    th = np.linspace(0.0, TWO_PI, 48, endpoint=False)[None, :]
+    px = np.concatenate([X.ravel(), (start[0] + rr * np.cos(th)).ravel(), (goal[0] + rr * np.cos(th)).ravel(),
+                         start[:1], goal[:1]])
+    py = np.concatenate([Y.ravel(), (start[1] + rr * np.sin(th)).ravel(), (goal[1] + rr * np.sin(th)).ravel(),
+                         start[1:], goal[1:]])
+    with np.errstate(all="ignore"):
+        cu, cv = field_.velocity(px, py, t0)
+    ok = np.isfinite(np.asarray(cu, dtype=float)) & np.isfinite(np.asarray(cv, dtype=float))
+    ok = np.broadcast_to(ok, px.shape)
+    if not ok.any():
+        raise ValueError(f"the current is non-finite everywhere the solver probed ({px.size} points round start "
+                         f"and goal at t0 = {t0:g} s): a non-finite current is land, so there is no water")
+    for name, k in (("start", -2), ("goal", -1)):
+        if not ok[k]:
+            raise ValueError(f"{name} {tuple(float(v) for v in (start if k == -2 else goal))} lies in a non-finite "
+                             f"current ({float(np.ravel(cu)[k])!r}, {float(np.ravel(cv)[k])!r}) m/s: a non-finite "
+                             f"current is land")
+    if ok.all():
+        return None
+    return np.stack([px[ok], py[ok]], axis=-1), np.stack([np.ravel(cu)[ok], np.ravel(cv)[ok]], axis=-1)
+
+
+def _finite_water(field_, t0, valid, x, y):
+    """Water: ``valid`` (if any) and a finite current at ``t0`` (a non-finite current is land)."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    with np.errstate(all="ignore"):
+        cu, cv = field_.velocity(x, y, t0)
+    ok = np.isfinite(np.asarray(cu, dtype=float)) & np.isfinite(np.asarray(cv, dtype=float))
+    ok = np.broadcast_to(ok, x.shape)
+    return ok & np.asarray(valid(x, y), dtype=bool) if valid is not None else ok.copy()
+
+
+class _LandFilled:
+    """A field whose non-finite current (land, by the package's rule) reads as the current of the nearest probe
+    point in water (``points`` (n, 2), ``currents`` (n, 2)) and zero gradient: never flown (it is land), but
+    continuous with the water for the integrator's stages that overshoot a coast (a uniform current stays
+    uniform; a zero fill made DOP853 crawl across a 0.3 m/s jump at every coast vertex)."""
+
+    def __init__(self, field_, points, currents):
+        from scipy.spatial import cKDTree
+
+        self.field = field_
+        self.steady = bool(getattr(field_, "steady", False))
+        self._tree = cKDTree(points)
+        self._fill = np.asarray(currents, dtype=float)
+
+    def velocity(self, x, y, t):
+        with np.errstate(all="ignore"):
+            u, v = self.field.velocity(x, y, t)
+        x, y, u, v = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float),
+                                         np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        bad = ~(np.isfinite(u) & np.isfinite(v))
+        if not bad.any():
+            return u, v
+        u, v = u.copy(), v.copy()
+        _, k = self._tree.query(np.stack([x[bad], y[bad]], axis=-1))
+        u[bad], v[bad] = self._fill[k, 0], self._fill[k, 1]
+        return u, v
+
+    def gradient(self, x, y, t):
+        with np.errstate(all="ignore"):
+            g = [np.asarray(a, dtype=float) for a in self.field.gradient(x, y, t)]
+            u, v = self.field.velocity(x, y, t)
+        bad = ~(np.isfinite(np.asarray(u, dtype=float)) & np.isfinite(np.asarray(v, dtype=float)))
+        for a in g:
+            bad = bad | ~np.isfinite(a)
+        return tuple(np.where(bad, 0.0, a) for a in g)
+
+
+def _short_leg(field_, start, goal, speed, t0, method, valid, wall0):
+    """A leg shorter than :data:`MIN_LEG`: the straight line at the current of its middle, taken as uniform
+    there (where (2.21) gives a constant heading, (5.4)): time |goal - start| / g with the ground speed
+    ``g = c.d + sqrt(U0^2 - (c x d)^2)`` along the unit direction d; "unreachable" when the vehicle cannot hold
+    that direction."""
+    d = goal - start
+    L = float(np.hypot(*d))
+    ux, uy = d / L
+    mid = 0.5 * (start + goal)
+    cu, cv = (float(np.ravel(a)[0]) for a in field_.velocity(np.array([mid[0]]), np.array([mid[1]]), t0))
+    cross = cu * uy - cv * ux
+    disc = speed * speed - cross * cross
+    g = cu * ux + cv * uy + math.sqrt(disc) if disc > 0 else -1.0
+    diag = {"short_leg": True, "wall_s": _time.perf_counter() - wall0}
+    if not g > 0:
+        return OptimalSolution(np.inf, np.nan, np.nan, "unreachable", np.nan, None, None, None, None, (), (), 0.0,
+                               "leg", {}, method, tuple(start), tuple(goal), speed, t0, diag)
+    T = L / g
+    psi = float(wrap_2pi(math.atan2(g * uy - cv, g * ux - cu)))
+    cand = Candidate(T, psi, psi, 0.0)
+    return OptimalSolution(T, psi, psi, "optimal", 0.0, np.array([0.0, T]), np.array([start[0], goal[0]]),
+                           np.array([start[1], goal[1]]), np.array([psi, psi]), (cand,), (), T, "leg", {}, method,
+                           tuple(start), tuple(goal), speed, t0, diag)
 
 
 def _field_water(field_):
