@@ -566,7 +566,7 @@ class OptimalSolution:
         Hits discarded because their path leaves valid water.
     horizon, horizon_source
         The integration horizon [s] and where it came from: "user", "pn", "tracking", "distance" or "grid"
-        (with land: the grid route's time).
+        (with land: the grid route's time), or "leg" (a leg below ``MIN_LEG``, flown straight).
     reference_times
         Arrival times [s] of the reference navigations simulated for the horizon (inf = did not arrive).
     diagnostics
@@ -1001,9 +1001,21 @@ def solve_min_time(
         ``1 + horizon_margin``, since t* <= t_PN by optimality (paper Sec. III-B); if pursuit never arrives,
         the arrival time of kinematic straight-line tracking (also an upper bound on t*); if neither arrives,
         ``horizon_factor * |goal - start| / speed`` -- a heuristic, not a bound: "unreachable" then means
-        "not reachable within that horizon".
+        "not reachable within that horizon". A given horizon above ``LONG_HORIZON`` (100) |goal - start| / speed
+        is replaced by a reference navigation's bound when that is shorter (the sweep's steps, horizon /
+        ``sweep_steps``, would step over the goal). A sweep of more than ``MAX_SWEEP_STEPS`` steps, or a
+        reference navigation whose step stalls next to a singularity of the field, raises
+        :class:`WorkLimitError` (a ValueError). Legs shorter than ``MIN_LEG`` (1e-6 m, or 1e-9 of the
+        coordinates' magnitude) are the straight line at the local current, in closed form (horizon source
+        "leg").
+    Non-finite currents: a current that is NaN or infinite is land (the package's rule, as in the env): when a
+        probe of the region finds one, the land stages run with the water where the current at ``t0`` is
+        finite; a start or goal in a non-finite current, or a field non-finite at every probe point, is a
+        ValueError.
     heading_step : initial sweep resolution [rad] over [0, 2 pi) (the paper's 0.5 deg).
-    t0 : departure time [s] (matters in time-varying fields; the path's ``t`` is elapsed time).
+    t0 : departure time [s] (matters in time-varying fields; the path's ``t`` is elapsed time). Refused (ValueError
+        naming the limit) beyond ``|t0| <= 0.01 hit_tol / (eps speed) - horizon`` (2.9e10 s at the defaults),
+        where the float spacing of time, times the speed, is no longer well below the hit tolerance.
     valid : optional ``valid(x, y) -> bool array`` (False = land); default: the water of the field's own land
         mask (a :class:`~auv_current_env.currents.GriddedField` with ``land``, e.g. an ocean product's NaN
         cells), or no land. Extremals whose path enters land before the goal are discarded; start and goal
