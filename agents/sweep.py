@@ -512,6 +512,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _scheduler(args: argparse.Namespace):
+    """ASHA with ``--asha`` (rungs from the first evaluation to the trial's budget, in environment steps), else None."""
+    if not args.asha:
+        return None
+    from ray.tune.schedulers import ASHAScheduler
+
+    return ASHAScheduler(time_attr="timesteps", max_t=args.timesteps or 10**12,
+                         grace_period=args.eval_freq or 10_000, reduction_factor=2)
+
+
 def _tuner(args: argparse.Namespace):
     from ray import tune
 
@@ -529,12 +539,7 @@ def _tuner(args: argparse.Namespace):
         if not getattr(args, flag):
             raise SweepError(f"--{flag} is required (unless --restore EXPERIMENT)")
     space = _param_space(args)
-    scheduler = None
-    if args.asha:
-        from ray.tune.schedulers import ASHAScheduler
-
-        scheduler = ASHAScheduler(time_attr="timesteps", max_t=args.timesteps or 10**12,
-                                  grace_period=args.eval_freq or 10_000, reduction_factor=2)
+    scheduler = _scheduler(args)
     name = args.name or f"sweep-{args.algo}-{time.strftime('%Y%m%d-%H%M%S')}"
     storage = _storage(args.storage)
     tuner = tune.Tuner(

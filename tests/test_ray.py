@@ -133,6 +133,25 @@ def test_sweep_rejects_a_hyperparameter_typo_before_any_trial(tmp_path, monkeypa
     assert not any(tmp_path.iterdir())
 
 
+def test_tuner_setup_and_restore_flags(tmp_path):
+    from agents import sweep
+
+    args = sweep.build_parser().parse_args(["--algo", "ppo", "--env", ENV_ID, "--seeds", "0", "1", "--grid",
+                                            "learning_rate=1e-3,3e-4", "--asha", "-n", "1024", "--eval-freq", "256",
+                                            "--storage", str(tmp_path), "--name", "x"])
+    tuner, experiment = sweep._tuner(args)
+    assert experiment == f"{tmp_path.resolve()}/x"
+    from ray.tune.schedulers import ASHAScheduler
+
+    assert isinstance(sweep._scheduler(args), ASHAScheduler)
+    assert sweep._scheduler(sweep.build_parser().parse_args(["--algo", "ppo", "--env", ENV_ID])) is None
+    bad = sweep.build_parser().parse_args(["--restore", str(tmp_path / "x"), "--algo", "ppo"])
+    with pytest.raises(SweepError, match="--algo cannot be combined with --restore"):
+        sweep._tuner(bad)
+    with pytest.raises(SweepError, match="holds no Tune experiment"):
+        sweep._tuner(sweep.build_parser().parse_args(["--restore", str(tmp_path / "nothing")]))
+
+
 # -- clusters -----------------------------------------------------------------------------------------------------
 def _free_port() -> int:
     with socket.socket() as s:
