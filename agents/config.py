@@ -126,8 +126,8 @@ def load_hyperparams(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     from auv_current_env.io import read_yaml
 
     path = os.fspath(path)
-    # Duplicate keys warn (rl-zoo3 reads the same file and keeps the last); aliases and deep nesting are refused.
-    data = read_yaml(path, "hyperparameter file", HyperparameterError, duplicates="warn")
+    # Duplicate keys, aliases and deep nesting are refused (rl-zoo3 would keep the last of duplicate keys).
+    data = read_yaml(path, "hyperparameter file", HyperparameterError)
     if data is None:
         data = {}
     if not isinstance(data, Mapping):

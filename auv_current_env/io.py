@@ -166,9 +166,8 @@ def _decode(data: bytes, what: str, shown: str, error: type[Exception]) -> str:
         raise error(f"{what} {shown} is not UTF-8 text: {exc.reason} at byte {exc.start}") from None
 
 
-def _strict_loader(duplicates: str = "error"):
-    """``yaml.SafeLoader`` that refuses aliases, nesting deeper than :data:`MAX_NESTING` and duplicate keys
-    (``duplicates="warn"``: a ``UserWarning`` for each, the last value kept)."""
+def _strict_loader():
+    """``yaml.SafeLoader`` that refuses aliases, nesting deeper than :data:`MAX_NESTING` and duplicate keys."""
     import yaml
     from yaml.composer import ComposerError
     from yaml.constructor import ConstructorError
@@ -200,13 +199,7 @@ def _strict_loader(duplicates: str = "error"):
                         seen.add(key)
                     except TypeError:  # unhashable: the base class says so
                         continue
-                    if duplicate and duplicates == "warn":
-                        import warnings
-
-                        warnings.warn(f"{self.name}: duplicate key {short_repr(key)} on line "
-                                      f"{key_node.start_mark.line + 1}: the last value is kept (as rl-zoo3 does); "
-                                      "give each key once", UserWarning, stacklevel=2)
-                    elif duplicate:
+                    if duplicate:
                         raise ConstructorError(None, None, f"duplicate key {short_repr(key)} (each key may appear "
                                                            "once)", key_node.start_mark)
             return super().construct_mapping(node, deep=deep)
@@ -214,20 +207,18 @@ def _strict_loader(duplicates: str = "error"):
     return StrictLoader
 
 
-def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = ValueError, duplicates: str = "error"):
+def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = ValueError):
     """Read a YAML file: a regular file of at most :data:`MAX_YAML_BYTES`, UTF-8, parsed by ``yaml.SafeLoader``
     (no Python tags) without aliases, duplicate keys or nesting deeper than :data:`MAX_NESTING`. Any failure is
     ``error`` naming ``what`` (e.g. "scenario file"), the path and the line (PyYAML's text, which may span
-    lines: command lines print it with :func:`one_line`). ``duplicates="warn"`` keeps the last of duplicate keys
-    with a ``UserWarning`` instead (hyperparameter files, which rl-zoo3 reads that way)."""
+    lines: command lines print it with :func:`one_line`). A duplicate key is refused in every file, hyperparameter
+    files included (rl-zoo3 would keep the last value silently)."""
     import yaml
 
     data = read_regular_file(path, what, error, MAX_YAML_BYTES)
     shown = short_repr(os.fspath(path))
     text = _decode(data, what, shown, error)
-    if duplicates not in ("error", "warn"):
-        raise ValueError(f"duplicates must be 'error' or 'warn', got {duplicates!r}")
-    loader = _strict_loader(duplicates)(text)
+    loader = _strict_loader()(text)
     loader.name = os.fspath(path)  # what the error marks name
     try:
         return loader.get_single_data()

@@ -46,12 +46,11 @@ default:
   policy: MlpPolicy
   env_kwargs: {action_mode: heading-los, physics_dt: 0.5, control_period: 5.0}
   normalize: true
-  policy_kwargs: {net_arch: [16]}
 """
 ALGO_EXTRA = {
     "ppo": "  n_steps: 64\n  batch_size: 32\n  n_epochs: 2\n  policy_kwargs: {net_arch: [16], log_std_init: -2.0}\n",
-    "sac": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n",
-    "td3": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n"
+    "sac": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n  policy_kwargs: {net_arch: [16]}\n",
+    "td3": "  learning_starts: 50\n  batch_size: 32\n  buffer_size: 2000\n  policy_kwargs: {net_arch: [16]}\n"
            "  noise_type: normal\n  noise_std: 0.05\n",
 }
 # Evaluation and checkpoints are command-line settings (as in rl-zoo3).

@@ -208,3 +208,11 @@ def test_clis_print_one_line_for_a_hostile_file(tmp_path, command):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr[-2000:]
     assert "aliases (*a0) are not allowed" in lines[0] and len(lines[0]) < 1000
+
+
+def test_a_duplicate_key_in_a_hyperparameter_file_is_refused(tmp_path):
+    # Before: the last value was kept (as rl-zoo3 keeps it), so one of two learning rates was silently dropped.
+    path = tmp_path / "hp.yml"
+    path.write_text("default:\n  policy: MlpPolicy\n  learning_rate: 0.001\n  learning_rate: 0.1\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match=r"duplicate key 'learning_rate'"):
+        load_hyperparams(path)
