@@ -193,3 +193,20 @@ def test_optimal_policies_plan_at_the_vehicle_s_design_speed(name):
         # a re-plan mid-course is at the same speed: from the start again it finds the same time
         again = policy._replan(*sc.start, sc.goal, 0.0)
         assert again.time == pytest.approx(t_slow, rel=1e-6)
+
+
+@pytest.mark.parametrize("cls", [OptimalPolicy, OptimalReplanPolicy])
+@pytest.mark.parametrize("clearance", [-1.0, float("nan"), True, "25"])
+def test_clearance_is_checked(cls, clearance):
+    with pytest.raises(ValueError, match="clearance"):
+        cls(clearance=clearance)
+
+
+def test_open_water_plans_are_the_reference():
+    # without land the policies' plan is the reference itself (the same cached object): open water unchanged
+    from auv_current_env.scenarios import make_scenario
+    from baselines.reference import plan_for, reference_for
+
+    sc = make_scenario("vortex-pair-3")
+    assert plan_for(sc, 1.544) is reference_for(sc, 1.544)
+    assert plan_for(sc, 1.544, 0.0) is reference_for(sc, 1.544)
