@@ -499,10 +499,10 @@ def make_scenario(spec: str | Scenario, rng: np.random.Generator | None = None, 
 # Fields and scenarios from plain data (YAML)
 # ---------------------------------------------------------------------------------------------------------------
 
-# Keys whose values are text or dates; every other key of a field or scenario takes numbers (or a field), where
-# a YAML boolean is refused rather than read as 0 or 1.
+# Keys whose values are text, dates or flags (a gridded field's land mask: true/false or 1/0); every other key of a
+# field or scenario takes numbers (or a field), where a YAML boolean is refused rather than read as 0 or 1.
 _TEXT_KEYS = frozenset({"type", "name", "description", "field", "parts", "outside", "path", "u_var", "v_var",
-                        "depth_method", "velocity_units", "time_window", "time_origin"})
+                        "depth_method", "velocity_units", "time_window", "time_origin", "land"})
 
 
 def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:

@@ -309,3 +309,14 @@ def test_gridded_land_must_be_a_0_1_mask_of_the_grid(land):
         field_from_config(cfg)
     cfg["land"] = [[0, 1], [0, 0]]
     assert field_from_config(cfg).is_land(np.array([100.0]), np.array([0.0]))[0]
+
+
+def test_gridded_land_in_yaml_takes_true_false_as_well_as_1_0():
+    from auv_current_env.scenarios import field_from_config
+
+    base = {"type": "gridded", "x": [0, 100], "y": [0, 100], "u": [[0, 0], [0, 0]], "v": [[0, 0], [0, 0]]}
+    as_bools = field_from_config({**base, "land": [[False, True], [False, False]]})
+    as_ints = field_from_config({**base, "land": [[0, 1], [0, 0]]})
+    x, y = np.array([0.0, 0.0, 100.0]), np.array([0.0, 100.0, 0.0])
+    assert list(as_bools.is_land(x, y)) == list(as_ints.is_land(x, y))
+    assert as_bools.is_land(x, y).any()
