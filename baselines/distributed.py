@@ -60,6 +60,8 @@ class ray_session:
     process had already initialised is used as it is and left running, one started here is shut down."""
 
     def __init__(self, address: str | None = None) -> None:
+        if address is not None and not isinstance(address, str):
+            raise ValueError(f"address must be a Ray address string (or '' / None for the default), got {address!r}")
         self.address = address
         self.started = False
 

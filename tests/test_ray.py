@@ -133,6 +133,13 @@ def test_sweep_rejects_a_hyperparameter_typo_before_any_trial(tmp_path, monkeypa
     assert not any(tmp_path.iterdir())
 
 
+def test_evaluate_refuses_a_ray_address_that_is_not_a_string():
+    from baselines.evaluate import evaluate
+
+    with pytest.raises(ValueError, match="address must be a Ray address string"):
+        evaluate("vortex-pair-3", ["pn"], ray_address=6379)
+
+
 def test_tuner_setup_and_restore_flags(tmp_path):
     from agents import sweep
 
