@@ -140,6 +140,27 @@ def test_evaluate_refuses_a_ray_address_that_is_not_a_string():
         evaluate("vortex-pair-3", ["pn"], ray_address=6379)
 
 
+def test_train_run_reports_each_evaluation_with_a_checkpoint_of_its_step(tmp_path, monkeypatch):
+    """train.run's on_evaluation hook: every evaluation's row, with a checkpoint written at that step first."""
+    from agents.train import build_parser, prepare
+    from agents.train import run as train_run
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    hp = tmp_path / "tiny-ppo.yml"
+    hp.write_text(TINY_PPO, encoding="utf-8")
+    argv = ["--algo", "ppo", "--env", ENV_ID, "--hyperparams", str(hp), "--out", str(tmp_path / "run"), "-n", "192",
+            "--eval-freq", "64", "--eval-episodes", "1", "--no-progress"]
+    setup = prepare(build_parser().parse_args(argv), argv)
+    seen = []
+    setup["on_evaluation"] = lambda row, checkpoint: seen.append(
+        (row["timesteps"], checkpoint.name, json.loads((checkpoint / "state.json").read_text())["num_timesteps"]))
+    assert train_run(setup) == 0
+    logged = json.loads((tmp_path / "run" / "evaluations.json").read_text())["evaluations"]
+    assert [t for t, _, _ in seen] == [row["timesteps"] for row in logged]
+    assert sorted({t for t, _, _ in seen}) == [64, 128, 192]
+    assert all(int(name) == t == steps for t, name, steps in seen)
+
+
 def test_tuner_setup_and_restore_flags(tmp_path):
     from agents import sweep
 
@@ -449,6 +470,11 @@ def test_distributed_evaluation_equals_serial(cluster, tmp_path, monkeypatch):
         distributed = evaluate("random-eddies", policies, episodes=3, seed=11, progress=False,
                                ray_address=cluster.address)
         assert ray.is_initialized()      # a Ray the caller initialised is left running
+        from baselines.distributed import solve_references
+
+        solved = solve_references("random-eddies", [12, 13], {"action_mode": "heading"})
+        assert [ref.time for _, ref in solved] == [serial.references[k].time for k in (1, 2)]
+        assert [sc.start.tolist() for sc, _ in solved] == [serial.scenarios[k].start.tolist() for k in (1, 2)]
     finally:
         ray.shutdown()
     write_evaluation(serial, tmp_path / "serial", plots=False)
