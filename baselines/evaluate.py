@@ -153,7 +153,8 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
         from baselines.distributed import evaluate_on_ray
 
         return evaluate_on_ray(scenario, resolved, episodes=int(episodes), seed=int(seed), env_kwargs=env_kwargs,
-                               with_reference=with_reference, address=ray_address, progress=bool(progress))
+                               with_reference=with_reference, address=ray_address,
+                               progress=progress if progress is not None else len(resolved) * episodes > 4)
     total = len(resolved) * episodes
     show = progress if progress is not None else total > 4
     bar = None
