@@ -264,11 +264,13 @@ def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
     field_ = scenario.field
     for label, point in (("start", scenario.start), ("goal", scenario.goal)):
         x, y = np.array([point[0]]), np.array([point[1]])
-        u, v = field_.velocity(x, y, 0.0)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as what it means
+            u, v = field_.velocity(x, y, 0.0)
+            grads = field_.gradient(x, y, 0.0)
         if not (np.isfinite(u[0]) and np.isfinite(v[0])):
             raise ValueError(f"the current at the {label} {tuple(point.tolist())} is not finite (u={float(u[0])!r}, "
                              f"v={float(v[0])!r} m/s); a non-finite current counts as land: put the {label} in water")
-        gradient = np.array([float(g[0]) for g in field_.gradient(x, y, 0.0)])
+        gradient = np.array([float(g[0]) for g in grads])
         if not np.isfinite(gradient).all():
             raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is not finite "
                              f"({gradient.tolist()} 1/s); a non-finite current counts as land: put the {label} "
