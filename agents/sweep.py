@@ -170,22 +170,32 @@ def _stats(values: Sequence[float]) -> dict[str, Any]:
             "ci_low": low, "ci_high": high}
 
 
+def _stopped_early(final: Mapping[str, Any]) -> bool:
+    budget = final.get("budget_timesteps")
+    return budget is not None and int(final["timesteps"]) < int(budget)
+
+
 def aggregate(trials: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per configuration (trials grouped by ``config_id``, in order): its hyperparameters, its seeds, and the
     mean, IQM and 95 % bootstrap interval across seeds of the final ``success_rate`` and ``mean_t_ratio``.
 
     A trial is a mapping with ``config_id``, ``hyperparameters``, ``seed`` and ``final`` (its last evaluation
-    row, or None when it failed). t/t* counts the seeds that had one (``t_ratio.n``).
+    row, or None when it failed). A trial that ASHA stopped early (its last row's ``timesteps`` below its
+    ``budget_timesteps``) is listed in ``stopped_seeds`` and left out of the statistics: its last evaluation is
+    at a smaller budget. t/t* counts the seeds that had one (``t_ratio.n``).
     """
     rows: dict[int, dict[str, Any]] = {}
     for trial in trials:
         row = rows.setdefault(int(trial["config_id"]), {"config_id": int(trial["config_id"]),
                                                         "hyperparameters": dict(trial["hyperparameters"]),
-                                                        "seeds": [], "failed_seeds": [], "success": [],
-                                                        "ratio": []})
+                                                        "seeds": [], "failed_seeds": [], "stopped_seeds": [],
+                                                        "success": [], "ratio": []})
         final = trial.get("final")
         if final is None:
             row["failed_seeds"].append(trial["seed"])
+            continue
+        if _stopped_early(final):
+            row["stopped_seeds"].append(trial["seed"])
             continue
         row["seeds"].append(trial["seed"])
         row["success"].append(final["success_rate"])
@@ -194,7 +204,8 @@ def aggregate(trials: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     for config_id in sorted(rows):
         row = rows[config_id]
         out.append({"config_id": config_id, "hyperparameters": row["hyperparameters"], "seeds": row["seeds"],
-                    "failed_seeds": row["failed_seeds"], "success_rate": _stats(row.pop("success")),
+                    "failed_seeds": row["failed_seeds"], "stopped_seeds": row["stopped_seeds"],
+                    "success_rate": _stats(row.pop("success")),
                     "t_ratio": _stats(row.pop("ratio"))})
     return out
 
@@ -214,14 +225,16 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], best: Mapping[str, Any] 
     for r in rows:
         s, t = r["success_rate"], r["t_ratio"]
         hp = ", ".join(f"{k}={v!r}" for k, v in r["hyperparameters"].items()) or "(the file's)"
-        seeds = ",".join(str(x) for x in r["seeds"]) + (f" (failed: {r['failed_seeds']})" if r["failed_seeds"]
-                                                         else "")
+        seeds = ((",".join(str(x) for x in r["seeds"]) or "none")
+                 + (f" (failed: {r['failed_seeds']})" if r["failed_seeds"] else "")
+                 + (f" (stopped early: {r['stopped_seeds']})" if r["stopped_seeds"] else ""))
         lines.append(f"| {r['config_id']} | {hp} | {seeds} | {_fmt(100 * s['mean'], 0)} % | "
                      f"{_fmt(100 * s['iqm'], 0)} % | [{_fmt(100 * s['ci_low'], 0)}, {_fmt(100 * s['ci_high'], 0)}] % "
                      f"| {_fmt(t['mean'], 3)} | {_fmt(t['iqm'], 3)} | [{_fmt(t['ci_low'], 3)}, {_fmt(t['ci_high'], 3)}]"
                      f"{_counted(t['n'], len(r['seeds']))} |")
-    notes = ["Final evaluation of each trial; IQM = mean of the middle half; the interval is a percentile "
-             f"bootstrap of the mean across seeds ({BOOTSTRAP_RESAMPLES} resamples)."]
+    notes = ["Final evaluation of each trial that trained to its budget (trials stopped early by ASHA are listed, "
+             "not counted); IQM = mean of the middle half; the interval is a percentile bootstrap of the mean across "
+             f"seeds ({BOOTSTRAP_RESAMPLES} resamples)."]
     if best is not None:
         notes.append(f"Best run: trial {best['trial_id']} (config {best['config_id']}, seed {best['seed']}), "
                      f"best evaluation score {best['score']:.4f}; its run folder: `{best['folder']}` "
@@ -259,7 +272,7 @@ def _train_process(argv: list[str], conn) -> None:
 
     def on_evaluation(row: dict[str, Any], checkpoint: Path) -> None:
         conn.send(("evaluation", {**row, "start_timesteps": start_steps, "checkpoint_steps": int(checkpoint.name),
-                                  "resumes": resumes}))
+                                  "resumes": resumes, "budget_timesteps": int(setup["config"]["timesteps"])}))
         conn.recv()
 
     setup["on_evaluation"] = on_evaluation
@@ -431,7 +444,9 @@ def _write_summary(results, out: Path) -> dict[str, Any]:
 
     trials = sorted(_trials_of(results), key=lambda t: (t["config_id"], t["seed"]))
     rows = aggregate(trials)
-    done = [t for t in trials if t["final"] is not None]
+    # The best run among those that trained to their budget (an early stop's first evaluation may score well).
+    done = [t for t in trials if t["final"] is not None and not _stopped_early(t["final"])] or \
+        [t for t in trials if t["final"] is not None]
     best = None
     if done:
         top = max(done, key=lambda t: max(float(e.get("score", -math.inf)) for e in t["evaluations"]))

@@ -35,6 +35,7 @@ from agents.sweep import (  # noqa: E402
     configurations,
     iqm,
     parse_values,
+    summary_markdown,
     tune_score,
 )
 
@@ -80,19 +81,24 @@ def test_bootstrap_interval_closed_forms():
 def test_aggregate_groups_by_configuration_across_seeds():
     trials = [
         {"config_id": 1, "seed": 0, "hyperparameters": {"learning_rate": 1e-3},
-         "final": {"success_rate": 1.0, "mean_t_ratio": 1.2}},
+         "final": {"success_rate": 1.0, "mean_t_ratio": 1.2, "timesteps": 512, "budget_timesteps": 512}},
         {"config_id": 0, "seed": 0, "hyperparameters": {"learning_rate": 3e-4},
          "final": {"success_rate": 0.0, "mean_t_ratio": math.nan}},
         {"config_id": 0, "seed": 1, "hyperparameters": {"learning_rate": 3e-4},
          "final": {"success_rate": 1.0, "mean_t_ratio": 1.1}},
         {"config_id": 1, "seed": 1, "hyperparameters": {"learning_rate": 1e-3}, "final": None},
+        {"config_id": 1, "seed": 2, "hyperparameters": {"learning_rate": 1e-3},
+         "final": {"success_rate": 1.0, "mean_t_ratio": 1.0, "timesteps": 128, "budget_timesteps": 512}},  # ASHA
     ]
     rows = aggregate(trials)
     assert [r["config_id"] for r in rows] == [0, 1]
     assert rows[0]["seeds"] == [0, 1] and rows[0]["success_rate"]["mean"] == 0.5
     assert rows[0]["success_rate"]["ci_low"] == 0.0 and rows[0]["success_rate"]["ci_high"] == 1.0
     assert rows[0]["t_ratio"]["n"] == 1 and rows[0]["t_ratio"]["mean"] == pytest.approx(1.1)
-    assert rows[1]["seeds"] == [0] and rows[1]["failed_seeds"] == [1]
+    assert rows[1]["seeds"] == [0] and rows[1]["failed_seeds"] == [1] and rows[1]["stopped_seeds"] == [2]
+    assert rows[1]["success_rate"]["n"] == 1
+    table = summary_markdown(rows)
+    assert "| 0 (failed: [1]) (stopped early: [2]) |" in table and "| 50 % | 50 % | [0, 100] % | 1.100 |" in table
     assert rows[1]["t_ratio"]["iqm"] == pytest.approx(1.2)
 
 
