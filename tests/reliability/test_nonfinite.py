@@ -133,7 +133,7 @@ def test_the_vector_env_and_the_sb3_adapter_end_the_same_way():
 
 
 def test_nan_next_to_the_goal_does_not_stop_an_arrival():
-    # a NaN disc of 1 m radius 3 m from the goal, inside the 5 m goal radius: the vehicle arrives first
+    # a NaN disc of 1 m radius 3 m from the goal (2 m at its nearest), inside the 5 m goal radius: arrival first
     env = AUVCurrentEnv(scenario=disc_scenario(radius=1.0, centre=(400.0, 3.0)))
     steps, reward, info, terminated = run_straight(env)
     assert info["reason"] == "goal" and steps == math.ceil(795.0 / U0)
