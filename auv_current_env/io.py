@@ -218,16 +218,18 @@ def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = Value
     data = read_regular_file(path, what, error, MAX_YAML_BYTES)
     shown = short_repr(os.fspath(path))
     text = _decode(data, what, shown, error)
-    loader = _strict_loader()(text)
-    loader.name = os.fspath(path)  # what the error marks name
+    loader = None
     try:
+        loader = _strict_loader()(text)  # its reader checks the characters: a ReaderError is a YAMLError too
+        loader.name = os.fspath(path)  # what the error marks name
         return loader.get_single_data()
     except yaml.YAMLError as exc:  # its text quotes at most a line's snippet (PyYAML cuts it)
         raise error(f"{what} {shown} is not valid YAML: {exc}") from None
     except RecursionError:
         raise error(f"{what} {shown} is nested too deeply") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_json(path: str | os.PathLike, what: str, error: type[Exception] = ValueError, kind: type | None = dict):

@@ -110,7 +110,7 @@ def _check_step(env, obs, reward, info):
         assert math.isfinite(info[key]), key
     assert np.all(np.isfinite(info["current"])) and np.all(np.isfinite(info["position"]))
     assert np.all(np.isfinite(env.state))
-    assert info["reason"] in ("", "goal", "left_domain", "time_limit", "land")
+    assert info["reason"] in ("", "goal", "left_domain", "time_limit", "land", "numerical_error")
 
 
 @fuzz(150)
@@ -161,10 +161,11 @@ def test_env_raises_only_documented_errors_for_any_action(field, leg, seed, acti
     env = AUVCurrentEnv(scenario=Scenario("fuzz", field, leg[:2], leg[2:], BOUNDS, 50.0))
     env.reset(seed=seed)
     before = (env.state, env.time)
-    try:
-        value = np.asarray(action, dtype=np.float64).reshape(-1)
-        valid = value.size == 1 and math.isfinite(value[0])
-    except ValueError:
+    try:  # one real, finite number (not text, bytes, complex or a bool: those are refused)
+        array = np.asarray(action)
+        value = array.astype(np.float64).reshape(-1)
+        valid = array.dtype.kind in "fiu" and value.size == 1 and math.isfinite(value[0])
+    except (ValueError, TypeError, OverflowError):
         valid = False
     if valid:
         obs, reward, *_ = env.step(action)

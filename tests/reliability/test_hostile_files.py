@@ -216,3 +216,11 @@ def test_a_duplicate_key_in_a_hyperparameter_file_is_refused(tmp_path):
     path.write_text("default:\n  policy: MlpPolicy\n  learning_rate: 0.001\n  learning_rate: 0.1\n", encoding="utf-8")
     with pytest.raises(HyperparameterError, match=r"duplicate key 'learning_rate'"):
         load_hyperparams(path)
+
+
+def test_a_control_character_in_a_yaml_file_is_a_value_error(tmp_path):
+    # Before: PyYAML's ReaderError escaped (raised while the loader was built, outside the handler).
+    path = tmp_path / "ctl.yml"
+    path.write_text("\x08", encoding="utf-8")
+    with pytest.raises(ValueError, match="not valid YAML: unacceptable character"):
+        load_scenario_file(path)
