@@ -321,6 +321,7 @@ def trial(config: dict[str, Any]) -> None:
 
     ctx = tune.get_context()
     run = Path(ctx.get_trial_dir()) / "run"
+    run.parent.mkdir(parents=True, exist_ok=True)     # on another machine than the driver's it may not exist yet
     checkpoint = tune.get_checkpoint()
     if checkpoint is not None:
         if run.exists():
