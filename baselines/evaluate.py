@@ -287,11 +287,13 @@ def json_ready(obj):
 
 
 #: The files :func:`write_evaluation` writes: an earlier result's copies are replaced as one set.
-RESULT_FILES = ("episodes.csv", "evaluation.json", "paths.png", "headings.png", "deflections.png")
+RESULT_FILES = ("episodes.csv", "evaluation.json", "timings.json", "paths.png", "headings.png", "deflections.png")
 
 
 def write_evaluation(evaluation: Evaluation, out_dir: str | os.PathLike, *, plots: bool = True) -> list[Path]:
-    """Write ``episodes.csv``, ``evaluation.json`` and (with ``plots``) the figures; returns the paths.
+    """Write ``episodes.csv``, ``evaluation.json``, ``timings.json`` and (with ``plots``) the figures; returns the
+    paths. ``evaluation.json`` holds everything but wall-clock seconds, so two runs with the same seeds (serial or
+    on Ray) write it to the byte; the solves' seconds are in ``timings.json``.
 
     Figures (first episode of each policy): ``paths.png`` (the field with every path and the reference, as the
     paper's Figs. 8-10), ``headings.png`` (Fig. 11) and ``deflections.png`` (Fig. 12).
@@ -334,6 +336,26 @@ def write_evaluation(evaluation: Evaluation, out_dir: str | os.PathLike, *, plot
     return [out / n for n in names]
 
 
+#: Keys of a solution's diagnostics that hold wall-clock seconds (anywhere in the nesting).
+WALL_CLOCK_KEYS = frozenset({"wall_s", "reference_s"})
+
+
+def split_wall_clock(data: Any) -> tuple[Any, Any]:
+    """``(data without the WALL_CLOCK_KEYS, those keys alone)``, recursively through dicts, so that a result is
+    the same bits on every run with the same seeds and its timings are kept apart (None when there are none)."""
+    if not isinstance(data, Mapping):
+        return data, None
+    kept, timed = {}, {}
+    for key, value in data.items():
+        if key in WALL_CLOCK_KEYS:
+            timed[key] = value
+            continue
+        kept[key], sub = split_wall_clock(value)
+        if sub:
+            timed[key] = sub
+    return kept, (timed or None)
+
+
 def _write_results(evaluation: Evaluation, out: Path, plots: bool) -> list[str]:
     """The result files written into the folder ``out``; their names."""
     buf = io.StringIO()
@@ -342,15 +364,21 @@ def _write_results(evaluation: Evaluation, out: Path, plots: bool) -> list[str]:
     for row in evaluation.rows():
         writer.writerow(row)
     atomic_write_text(out / "episodes.csv", buf.getvalue())
+    references, timings = {}, {}
+    for k, r in evaluation.references.items():
+        references[str(k)], timings[str(k)] = split_wall_clock(r.to_dict())
     payload = {
         "scenario": evaluation.scenario,
         "summary": evaluation.summary(),
         "episodes": evaluation.rows(),
-        "references": {str(k): r.to_dict() for k, r in evaluation.references.items()},
+        "references": references,
     }
     atomic_write_text(out / "evaluation.json",
                       json.dumps(json_ready(payload), indent=2, default=json_default) + "\n")
-    written = ["episodes.csv", "evaluation.json"]
+    # How long each reference solve took, apart: it differs from run to run, the results above do not.
+    atomic_write_text(out / "timings.json",
+                      json.dumps(json_ready({"references": timings}), indent=2, default=json_default) + "\n")
+    written = ["episodes.csv", "evaluation.json", "timings.json"]
     if plots:
         written += [p.name for p in plot_evaluation(evaluation, out)]
     return written

@@ -99,3 +99,14 @@ def test_the_table_notes_the_default_goal_radius(capsys):
     assert main(["evaluate", "--scenario", "uniform", "--policies", "pn", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "ends at the goal radius (5 m)" in out and "Env options for every policy" not in out
+
+
+def test_two_runs_with_the_same_seeds_write_the_same_bytes(tmp_path, capsys):
+    """Seeded results are reproducible to the byte; only timings.json (wall-clock seconds) may differ."""
+    for name in ("one", "two"):
+        assert main(["evaluate", "--scenario", "vortex-pair-1", "--policies", "pn,optimal", "--quiet", "--no-plots",
+                     "--out", str(tmp_path / name)]) == 0
+    for name in ("episodes.csv", "evaluation.json"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+    assert "wall_s" not in (tmp_path / "one" / "evaluation.json").read_text()
+    assert "wall_s" in (tmp_path / "one" / "timings.json").read_text()

@@ -453,14 +453,6 @@ def test_sweep_restored_after_its_driver_is_killed(cluster, tmp_path):
         assert steps == sorted(steps) and steps.count(EVAL_FREQ) == 1   # one run, not two
 
 
-def _without_solver_clocks(payload: dict) -> dict:
-    """evaluation.json without the solver's wall-clock diagnostics (they differ between any two runs)."""
-    for ref in payload["references"].values():
-        for key in ("reference_s", "wall_s"):
-            ref["diagnostics"].pop(key)
-    return payload
-
-
 def test_distributed_evaluation_equals_serial(cluster, tmp_path, monkeypatch):
     from baselines.evaluate import evaluate, write_evaluation
 
@@ -486,8 +478,10 @@ def test_distributed_evaluation_equals_serial(cluster, tmp_path, monkeypatch):
     write_evaluation(serial, tmp_path / "serial", plots=False)
     write_evaluation(distributed, tmp_path / "ray", plots=False)
     assert (tmp_path / "serial" / "episodes.csv").read_bytes() == (tmp_path / "ray" / "episodes.csv").read_bytes()
-    one, two = (json.loads((tmp_path / d / "evaluation.json").read_text()) for d in ("serial", "ray"))
-    assert _without_solver_clocks(one) == _without_solver_clocks(two)
+    # evaluation.json to the byte too: the solver's wall-clock seconds are in timings.json
+    assert (tmp_path / "serial" / "evaluation.json").read_bytes() == (tmp_path / "ray" / "evaluation.json").read_bytes()
+    timings = json.loads((tmp_path / "serial" / "timings.json").read_text())
+    assert timings["references"]["0"]["diagnostics"]["wall_s"] > 0.0
     # the time series too, bit for bit
     for a, b in zip(serial.episodes, distributed.episodes, strict=True):
         for key in a.series:

@@ -150,12 +150,12 @@ def test_a_new_result_replaces_the_earlier_one_as_a_whole(tmp_path, evaluation):
 
     out = tmp_path / "results"
     write_evaluation(evaluation, out, plots=True)
-    assert {p.name for p in out.iterdir()} == {"episodes.csv", "evaluation.json", "paths.png", "headings.png",
-                                               "deflections.png"}
+    assert {p.name for p in out.iterdir()} == {"episodes.csv", "evaluation.json", "timings.json", "paths.png",
+                                               "headings.png", "deflections.png"}
     (out / "notes.txt").write_text("mine")
     written = write_evaluation(evaluation, out, plots=False)
-    assert [p.name for p in written] == ["episodes.csv", "evaluation.json"]
-    assert {p.name for p in out.iterdir()} == {"episodes.csv", "evaluation.json", "notes.txt"}
+    assert [p.name for p in written] == ["episodes.csv", "evaluation.json", "timings.json"]
+    assert {p.name for p in out.iterdir()} == {"episodes.csv", "evaluation.json", "timings.json", "notes.txt"}
     assert (out / "notes.txt").read_text() == "mine"
 
 
