@@ -202,7 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "model:PATH unpickles code: load only files you trust")
     p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default: %(default)s)")
-    p.add_argument("--out", help="folder for episodes.csv, evaluation.json (results), timings.json (solve times) and figures")
+    p.add_argument("--out", help="folder for episodes.csv, evaluation.json (results), timings.json (solve times) "
+                                 "and figures")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="env options, e.g. goal_radius=3")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
