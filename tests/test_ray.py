@@ -1,8 +1,8 @@
 """Sweeps on Ray Tune (agents.sweep), distributed evaluation (baselines.distributed): on real Ray clusters.
 
-Every cluster is started here (``ray start --block`` processes, 127.0.0.1, free ports, one CPU a node, no
-dashboard, a 100 MB object store) and stopped by its fixture, also when a test fails. The statistics of the
-sweep summary are checked against hand-computed values first (no cluster).
+Every cluster is started here (``agents.ray_local.LocalCluster``: ``ray start --block`` processes, 127.0.0.1,
+free ports, one CPU a node, no dashboard, a 100 MB object store) and stopped by its fixture, also when a test
+fails. The statistics of the sweep summary are checked against hand-computed values first (no cluster).
 """
 
 from __future__ import annotations
@@ -11,12 +11,9 @@ import contextlib
 import json
 import math
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +25,7 @@ import pytest
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 ray = pytest.importorskip("ray", reason="the ray extra (pip install -e '.[ray]')")
 
+from agents.ray_local import LocalCluster, children  # noqa: E402
 from agents.sweep import (  # noqa: E402
     SweepError,
     aggregate,
@@ -186,116 +184,78 @@ def test_tuner_setup_and_restore_flags(tmp_path):
         sweep._tuner(sweep.build_parser().parse_args(["--restore", str(tmp_path / "nothing")]))
 
 
+
+def test_local_cluster_refuses_bad_arguments():
+    from agents.ray_local import LocalCluster
+
+    with pytest.raises(ValueError, match="num_cpus must be an integer >= 1, got 0"):
+        LocalCluster(num_cpus=0)
+    with pytest.raises(ValueError, match="object_store_memory must be an integer of at least 78643200 bytes"):
+        LocalCluster(object_store_memory=1_000_000)
+    with pytest.raises(ValueError, match="start_timeout must be a positive number of seconds"):
+        LocalCluster(start_timeout=0.0)
+
+
+def _sweep_scaling():
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "sweep_scaling.py"
+    spec = importlib.util.spec_from_file_location("sweep_scaling", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_sweep_scaling_benchmark_derives_the_overheads_by_hand():
+    """benchmarks/sweep_scaling.py's arithmetic (its runs take minutes and are not run here)."""
+    bench = _sweep_scaling()
+
+    def trials(times, train, nodes):
+        return [{"time_total_s": t, "train_wall_s": train, "timesteps": 512, "node_id": n}
+                for t, n in zip(times, nodes, strict=True)]
+
+    measured = {"one_node": {"wall_s": 100.0, "trials": trials([20.0, 20.0, 20.0, 20.0], 15.0, "aaaa")},
+                "two_nodes": {"wall_s": 70.0, "trials": trials([24.0, 26.0, 24.0, 26.0], 19.0, "abab")}}
+    d = bench.derive(measured)
+    assert d["per_sweep_s"] == pytest.approx(20.0)                    # 100 s wall - 4 x 20 s of trials
+    assert d["speedup"] == pytest.approx(100.0 / 70.0)
+    assert d["speedup_bound"] == pytest.approx(100.0 / 60.0)          # (20 + 80) / (20 + 80 / 2)
+    assert d["one_node"]["at_once"] == pytest.approx(1.0)             # 80 s of trials in 100 - 20 s
+    assert d["two_nodes"]["at_once"] == pytest.approx(2.0)            # 100 s of trials in 70 - 20 s
+    assert d["one_node"]["per_trial_s"] == pytest.approx(5.0) and d["two_nodes"]["per_trial_s"] == pytest.approx(6.0)
+    assert d["two_nodes"]["trials_per_node"] == [2, 2] and d["one_node"]["trials_per_node"] == [4]
+    assert (d["two_nodes"]["trial_min_s"], d["two_nodes"]["trial_max_s"]) == (24.0, 26.0)
+    measured.update(standalone={"process_wall_s": 25.0, "train_wall_s": 18.0}, total_s=300.0,
+                    standalone_again={"process_wall_s": 26.0, "train_wall_s": 19.0}, versions={"ray": "x"},
+                    load={k: (0.5, 0.6, 0.7) for k in ("before", "one_node", "two_nodes", "after")})
+    text = bench.markdown(measured, d, 512, 64)
+    assert "| speed-up | 1 | **1.43×** |" in text and "| trials running at once, on average | 1.00 | **2.00** |" in text
+    assert "| trials per node | 4 | 2 + 2 |" in text and "Load average (1, 5, 15 min) before: 0.50, 0.60, 0.70" in text
+
+
+def test_sweep_scaling_benchmark_replaces_only_its_marked_block(tmp_path):
+    bench = _sweep_scaling()
+    doc = f"# T\n\nkept above\n{bench.BEGIN}\nold table\n{bench.END}\nkept below\n"
+    assert bench.replace_block(doc, "new\n") == f"# T\n\nkept above\n{bench.BEGIN}\nnew\n{bench.END}\nkept below\n"
+    with pytest.raises(ValueError, match="must hold the line .* once"):
+        bench.replace_block("# T\nno markers\n", "new\n")
+    with pytest.raises(ValueError, match="found 1 begin and 0 end markers"):
+        bench.replace_block(f"{bench.BEGIN}\n", "new\n")
+    # --write of a file without the markers is refused before any cluster starts
+    unmarked = tmp_path / "doc.md"
+    unmarked.write_text("# no block\n")
+    with pytest.raises(ValueError, match="found 0 begin and 0 end markers"):
+        bench.main(["--write", str(unmarked)])
+    with pytest.raises(SystemExit):
+        bench.main(["--steps", "64", "--eval-freq", "128"])
+
 # -- clusters -----------------------------------------------------------------------------------------------------
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _children(pid: int) -> list[int]:
-    """The child processes of ``pid``, whichever of its threads started them."""
-    out = []
-    for task in Path(f"/proc/{pid}/task").glob("*"):
-        with contextlib.suppress(OSError):
-            out += [int(p) for p in (task / "children").read_text().split()]
-    return out
-
-
-def _comm(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/comm").read_text().strip()
-    except OSError:
-        return ""
-
-
-def _ray_env() -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    # 127.0.0.1 only and started by this test: no token (Ray 2.61 would otherwise write one to ~/.ray).
-    env.update(RAY_AUTH_MODE="disabled", RAY_USAGE_STATS_ENABLED="0", MPLBACKEND="Agg",
-               # a dead node noticed within a few seconds, not the default ~30 s
-               RAY_health_check_period_ms="500", RAY_health_check_timeout_ms="1000",
-               RAY_health_check_failure_threshold="3", RAY_health_check_initial_delay_ms="1000",
-               TUNE_GLOBAL_CHECKPOINT_S="1")
-    return env
-
-
-class Cluster:
-    """Head (and workers) as ``ray start --block`` processes of this test; :meth:`stop` ends them all."""
-
-    def __init__(self) -> None:
-        self.temp = tempfile.mkdtemp(prefix="rt", dir="/tmp")   # short: Ray's socket paths are length-limited
-        self.port = _free_port()
-        self.address = f"127.0.0.1:{self.port}"
-        self.env = _ray_env()
-        self.nodes: list[subprocess.Popen] = []
-        self.logs: list[Path] = []
-
-    def _start(self, extra: list[str]) -> subprocess.Popen:
-        log = Path(self.temp) / f"node{len(self.nodes)}.log"
-        self.logs.append(log)
-        cmd = [str(Path(sys.executable).with_name("ray")), "start", *extra, "--node-ip-address=127.0.0.1",
-               "--num-cpus=1", "--num-gpus=0", "--object-store-memory=100000000", "--disable-usage-stats", "--block"]
-        with open(log, "w") as fh:
-            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
-        self.nodes.append(proc)
-        return proc
-
-    def start_head(self) -> None:
-        self._start(["--head", f"--port={self.port}", "--include-dashboard=false", f"--temp-dir={self.temp}"])
-        self.wait_for_nodes(1)
-
-    def add_worker(self) -> subprocess.Popen:
-        proc = self._start([f"--address={self.address}"])
-        self.wait_for_nodes(len(self.nodes))
-        return proc
-
-    def raylet_of(self, node: subprocess.Popen) -> int:
-        for pid in _children(node.pid):
-            if _comm(pid) == "raylet":
-                return pid
-        raise AssertionError(f"no raylet under ray start {node.pid}: {self.log_text()}")
-
-    def wait_for_nodes(self, n: int, timeout: float = 120.0) -> None:
-        code = (f"import ray, time\nray.init(address={self.address!r}, logging_level='ERROR')\n"
-                f"t = time.time()\nwhile sum(x['Alive'] for x in ray.nodes()) < {n}:\n"
-                f"    assert time.time() - t < {timeout}, 'nodes did not come up'\n    time.sleep(0.3)\n")
-        deadline = time.monotonic() + timeout
-        while True:
-            done = subprocess.run([sys.executable, "-c", code], env=self.env, capture_output=True, text=True,
-                                  timeout=timeout)
-            if done.returncode == 0:
-                return
-            if time.monotonic() > deadline or any(p.poll() is not None for p in self.nodes[:1]):
-                raise AssertionError(f"cluster did not start: {done.stderr[-2000:]}\n{self.log_text()}")
-            time.sleep(1.0)
-
-    def log_text(self) -> str:
-        return "\n".join(f"--- {p.name}\n{p.read_text()[-1500:]}" for p in self.logs if p.exists())
-
-    def stop(self) -> None:
-        for proc in reversed(self.nodes):       # workers first, the head last
-            if proc.poll() is None:
-                with contextlib.suppress(ProcessLookupError):
-                    proc.send_signal(signal.SIGTERM)
-        for proc in reversed(self.nodes):
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
-        shutil.rmtree(self.temp, ignore_errors=True)
-
 
 @pytest.fixture
 def cluster():
-    c = Cluster()
-    try:
-        c.start_head()
+    """A one-CPU head (workers added by the test), stopped after the test whatever happens."""
+    with LocalCluster() as c:
         yield c
-    finally:
-        c.stop()
 
 
 def _sweep_cmd(tmp_path: Path, address: str, name: str) -> list[str]:
@@ -323,8 +283,8 @@ def _trainers(raylet: int) -> list[tuple[int, Path]]:
     """``(pid, trial name)`` of every auv-train process (the spawned child of a Tune trial actor) under this
     raylet; the actor runs in a working folder named after its trial."""
     out = []
-    for actor in _children(raylet):
-        for child in _children(actor):
+    for actor in children(raylet):
+        for child in children(actor):
             with contextlib.suppress(OSError):
                 if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
                     out.append((child, Path(os.readlink(f"/proc/{actor}/cwd")).name))
