@@ -146,7 +146,7 @@ def test_write_evaluation(tmp_path):
 
     ev = evaluate("uniform", ["pn"], episodes=1, progress=False)
     written = write_evaluation(ev, tmp_path, plots=False)
-    assert {p.name for p in written} == {"episodes.csv", "evaluation.json"}
+    assert {p.name for p in written} == {"episodes.csv", "evaluation.json", "timings.json"}
     data = json.loads((tmp_path / "evaluation.json").read_text())
     assert data["summary"][0]["policy"] == "pn"
     assert (tmp_path / "episodes.csv").read_text().splitlines()[0].startswith("policy,scenario,episode")

@@ -716,7 +716,7 @@ def test_a_failing_evaluation_write_keeps_the_previous_results(tmp_path, monkeyp
     ev = evaluate("uniform", ["pn"], episodes=1, with_reference=False, progress=False)
     write_evaluation(ev, tmp_path, plots=False)
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
-    assert set(before) == {"episodes.csv", "evaluation.json"}
+    assert set(before) == {"episodes.csv", "evaluation.json", "timings.json"}
 
     def broken(obj):
         raise RuntimeError("killed while serialising")
