@@ -50,6 +50,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -189,8 +190,8 @@ def markdown(measured: dict, derived: dict, steps: int, eval_freq: int) -> str:
         ("trials per node", " + ".join(map(str, one["trials_per_node"])),
          " + ".join(map(str, two["trials_per_node"]))),
         ("per-sweep overhead (one node: wall time − sum of trial times)", f"{derived['per_sweep_s']:.1f} s",
-         "(the same assumed)"),
-        ("speed-up bound from the per-sweep overhead alone", "", f"{derived['speedup_bound']:.2f}×"),
+         "(the one-node value, used for both)"),
+        ("speed-up bound from the per-sweep overhead alone", "–", f"{derived['speedup_bound']:.2f}×"),
     ]
     table = "| | one node | two nodes |\n|---|---|---|\n" + "".join(f"| {a} | {b} | {c} |\n" for a, b, c in rows)
     before, after = measured["standalone"], measured["standalone_again"]
@@ -209,7 +210,9 @@ def markdown(measured: dict, derived: dict, steps: int, eval_freq: int) -> str:
         f"Reproduce: `python benchmarks/sweep_scaling.py --steps {steps} --eval-freq {eval_freq} --write "
         "docs/distributed.md`.",
     ]
-    return table + "\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+    return table + "\n" + "".join(textwrap.fill(n, 120, initial_indent="- ", subsequent_indent="  ",
+                                                break_on_hyphens=False, break_long_words=False) + "\n"
+                                  for n in notes)
 
 
 def replace_block(text: str, block: str) -> str:
