@@ -262,15 +262,18 @@ def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
                          f"got time_limit={time_limit:g} s / control_period={config.control_period:g} s = "
                          f"{time_limit / config.control_period:.4g}: raise control_period or lower time_limit")
     field_ = scenario.field
-    for label, point in (("start", scenario.start), ("goal", scenario.goal)):
-        x, y = np.array([point[0]]), np.array([point[1]])
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as what it means
-            u, v = field_.velocity(x, y, 0.0)
-            grads = field_.gradient(x, y, 0.0)
-        if not (np.isfinite(u[0]) and np.isfinite(v[0])):
-            raise ValueError(f"the current at the {label} {tuple(point.tolist())} is not finite (u={float(u[0])!r}, "
-                             f"v={float(v[0])!r} m/s); a non-finite current counts as land: put the {label} in water")
-        gradient = np.array([float(g[0]) for g in grads])
+    # start and goal in one evaluation of the field (this runs at every reset of a random scenario)
+    x = np.array([scenario.start[0], scenario.goal[0]], dtype=float)
+    y = np.array([scenario.start[1], scenario.goal[1]], dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as what it means
+        us, vs = field_.velocity(x, y, 0.0)
+        all_grads = field_.gradient(x, y, 0.0)
+    for k, (label, point) in enumerate((("start", scenario.start), ("goal", scenario.goal))):
+        u, v = float(us[k]), float(vs[k])
+        if not (np.isfinite(u) and np.isfinite(v)):
+            raise ValueError(f"the current at the {label} {tuple(point.tolist())} is not finite (u={u!r}, "
+                             f"v={v!r} m/s); a non-finite current counts as land: put the {label} in water")
+        gradient = np.array([float(g[k]) for g in all_grads])
         if not np.isfinite(gradient).all():
             raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is not finite "
                              f"({gradient.tolist()} 1/s); a non-finite current counts as land: put the {label} "
