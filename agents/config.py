@@ -39,6 +39,7 @@ and range, so a typo fails with the closest valid name instead of being ignored.
 
 from __future__ import annotations
 
+import argparse
 import ast
 import difflib
 import inspect
@@ -516,3 +517,19 @@ def normalize_kwargs(value) -> dict[str, Any] | None:
     if value is True:
         return {}
     return dict(value)
+
+
+def int_at_least(name: str, low: int):
+    """An argparse type of auv-train and auv-sweep: an integer >= ``low`` (1: "a positive integer", 0: "a
+    non-negative integer")."""
+    allowed = "a positive integer" if low == 1 else "a non-negative integer" if low == 0 else f"an integer >= {low}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}")
+        return value
+    return parse

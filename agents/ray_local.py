@@ -27,6 +27,23 @@ import tempfile
 import time
 from pathlib import Path
 
+#: A few hundred env steps a trial, for the sweep tests and ``benchmarks/sweep_scaling.py``: a PPO
+#: hyperparameter file (rl-zoo3 layout) with 64-step rollouts, one epoch and a 16-unit network, so that a
+#: trial's cost is mostly the env and the pipeline, not gradient steps (``-n`` sets the budget).
+TINY_PPO = """\
+default:
+  policy: MlpPolicy
+  n_timesteps: 512
+  n_envs: 1
+  normalize: {norm_obs: true, norm_reward: false}
+  env_kwargs: {action_mode: heading-los, control_period: 30.0}
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  learning_rate: 3.0e-4
+  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]), activation_fn=nn.Tanh, log_std_init=-1.5)"
+"""
+
 
 class ClusterError(RuntimeError):
     """A local node did not start, or a process expected in it is missing (the message carries the node logs)."""

@@ -51,6 +51,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.config import int_at_least
+
 __all__ = ["main", "build_parser", "parse_values", "configurations", "tune_score", "iqm", "bootstrap_interval",
            "aggregate", "summary_markdown", "SweepError"]
 
@@ -469,19 +471,6 @@ def _write_summary(results, out: Path) -> dict[str, Any]:
     return {"text": text, "rows": rows, "best": best, "trials": trials}
 
 
-def _int_at_least(name: str, low: int):
-    """An argparse type: an integer >= ``low``."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < low:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer >= {low}, got {text!r}")
-        return value
-    return parse
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auv-sweep", description="Sweep hyperparameters and seeds of auv-train runs on Ray Tune.",
@@ -490,34 +479,34 @@ def build_parser() -> argparse.ArgumentParser:
                "Restoring unpickles code: restore only experiments you trust.")
     p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
     p.add_argument("--env", help="env id, scenario name or YAML scenario file, as auv-train --env takes")
-    p.add_argument("--seeds", nargs="+", type=_int_at_least("--seeds", 0), default=[0],
+    p.add_argument("--seeds", nargs="+", type=int_at_least("--seeds", 0), default=[0],
                    help="training seeds; every configuration is run with each (default: 0)")
     for flag, what in (("--grid", "KEY=V1,V2,... every value (crossed with the other grid keys)"),
                        ("--choice", "KEY=V1,V2,... one value drawn per sample"),
                        ("--uniform", "KEY=LO,HI drawn uniformly per sample"),
                        ("--loguniform", "KEY=LO,HI drawn log-uniformly per sample")):
         p.add_argument(flag, nargs="+", action="extend", metavar="KEY=VALUES", help=what)
-    p.add_argument("--num-samples", type=_int_at_least("--num-samples", 1), default=1,
+    p.add_argument("--num-samples", type=int_at_least("--num-samples", 1), default=1,
                    help="draws of the random keys per grid point (default: %(default)s)")
-    p.add_argument("--search-seed", type=_int_at_least("--search-seed", 0), default=0,
+    p.add_argument("--search-seed", type=int_at_least("--search-seed", 0), default=0,
                    help="seed of the random draws (default: %(default)s)")
     p.add_argument("--hyperparams", help="base hyperparameter file (default: agents/hyperparams/<algo>.yml)")
-    p.add_argument("-n", "--n-timesteps", "--timesteps", dest="timesteps", type=_int_at_least("--timesteps", 1),
+    p.add_argument("-n", "--n-timesteps", "--timesteps", dest="timesteps", type=int_at_least("--timesteps", 1),
                    help="environment steps per trial")
-    p.add_argument("--n-envs", type=_int_at_least("--n-envs", 1), help="parallel envs per trial")
+    p.add_argument("--n-envs", type=int_at_least("--n-envs", 1), help="parallel envs per trial")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="env options, as auv-train takes them")
-    p.add_argument("--eval-freq", type=_int_at_least("--eval-freq", 1), help="environment steps between evaluations")
-    p.add_argument("--eval-episodes", type=_int_at_least("--eval-episodes", 1), help="episodes per evaluation")
-    p.add_argument("--eval-seed", type=_int_at_least("--eval-seed", 0), help="seed of the first evaluation episode")
+    p.add_argument("--eval-freq", type=int_at_least("--eval-freq", 1), help="environment steps between evaluations")
+    p.add_argument("--eval-episodes", type=int_at_least("--eval-episodes", 1), help="episodes per evaluation")
+    p.add_argument("--eval-seed", type=int_at_least("--eval-seed", 0), help="seed of the first evaluation episode")
     p.add_argument("--save-freq", type=int,
                    help="environment steps between auv-train's own checkpoints (Tune's are at every evaluation)")
     p.add_argument("--asha", action="store_true", help="stop poor trials early (ASHA on the score, by timesteps)")
-    p.add_argument("--max-failures", type=_int_at_least("--max-failures", 0), default=3,
+    p.add_argument("--max-failures", type=int_at_least("--max-failures", 0), default=3,
                    help="restarts of a failed trial from its last checkpoint (default: %(default)s)")
     p.add_argument("--cpus-per-trial", type=float, default=1.0, help="CPUs a trial reserves (default: 1)")
-    p.add_argument("--max-concurrent", type=_int_at_least("--max-concurrent", 1),
+    p.add_argument("--max-concurrent", type=int_at_least("--max-concurrent", 1),
                    help="trials at once (default: as many as the CPUs allow)")
-    p.add_argument("--num-cpus", type=_int_at_least("--num-cpus", 1),
+    p.add_argument("--num-cpus", type=int_at_least("--num-cpus", 1),
                    help="CPUs of a local Ray started here (default: all)")
     p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a local Ray)")
     p.add_argument("--storage", default="sweeps", help="Tune storage: a shared path or a URI (default: ./sweeps)")

@@ -65,7 +65,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.config import EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS
+from agents.config import EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS, int_at_least
 
 __all__ = ["main", "build_parser", "TrainingSetupError", "latest_checkpoint", "checkpoint_problem", "RunLock",
            "HYPERPARAMS_DIR", "LOCK_NAME"]
@@ -92,19 +92,6 @@ class _Terminated(KeyboardInterrupt):
 
 
 # -- small helpers --------------------------------------------------------------------------------------------
-def _int_at_least(name: str, low: int):
-    """An argparse type: an integer >= ``low`` (1: "a positive integer", 0: "a non-negative integer")."""
-    allowed = "a positive integer" if low == 1 else "a non-negative integer" if low == 0 else f"an integer >= {low}"
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}")
-        return value
-    return parse
 
 
 def _versions() -> dict[str, str]:
@@ -316,10 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
                                  "name (vortex-pair-3) or YAML scenario file, as auv-eval --scenario takes")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
                    help="env options (Python literals), laid over the hyperparameter file's env_kwargs")
-    p.add_argument("-n", "--n-timesteps", "--timesteps", dest="timesteps", type=_int_at_least("--timesteps", 1),
+    p.add_argument("-n", "--n-timesteps", "--timesteps", dest="timesteps", type=int_at_least("--timesteps", 1),
                    help="total environment steps of the run (default: the file's n_timesteps)")
-    p.add_argument("--seed", type=_int_at_least("--seed", 0), default=0, help="seed (default: %(default)s)")
-    p.add_argument("--n-envs", type=_int_at_least("--n-envs", 1), help="parallel envs (default: the file's n_envs)")
+    p.add_argument("--seed", type=int_at_least("--seed", 0), default=0, help="seed (default: %(default)s)")
+    p.add_argument("--n-envs", type=int_at_least("--n-envs", 1), help="parallel envs (default: the file's n_envs)")
     p.add_argument("--vec-env", choices=("auto", "dummy", "subproc", "native"), default="auto",
                    help="how to run the parallel envs: auto = the package's native batched env "
                         "(auv_current_env.vector) when available, else subprocesses when --n-envs > 1 "
@@ -328,16 +315,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-freq", type=_int_flag("--eval-freq"),
                    help="environment steps between evaluations against the minimum-time reference; <= 0: none "
                         f"(default: the file's {EVAL_CALLBACK} eval_freq, else {PIPELINE_DEFAULTS['eval_freq']})")
-    p.add_argument("--eval-episodes", type=_int_at_least("--eval-episodes", 1),
+    p.add_argument("--eval-episodes", type=int_at_least("--eval-episodes", 1),
                    help="episodes per evaluation (default: the callback entry's eval_episodes, else "
                         f"{PIPELINE_DEFAULTS['eval_episodes']})")
-    p.add_argument("--eval-seed", type=_int_at_least("--eval-seed", 0),
+    p.add_argument("--eval-seed", type=int_at_least("--eval-seed", 0),
                    help="seed of the first evaluation episode (default: the callback entry's eval_seed, else "
                         f"{PIPELINE_DEFAULTS['eval_seed']})")
     p.add_argument("--save-freq", type=_int_flag("--save-freq"),
                    help="environment steps between checkpoints; <= 0: only at the end and on Ctrl-C (default: "
                         + ", ".join(f"{v} for {k}" for k, v in SAVE_FREQ_DEFAULTS.items()) + ")")
-    p.add_argument("--keep-checkpoints", type=_int_at_least("--keep-checkpoints", 1),
+    p.add_argument("--keep-checkpoints", type=int_at_least("--keep-checkpoints", 1),
                    help=f"checkpoints kept (default: {PIPELINE_DEFAULTS['keep_checkpoints']})")
     p.add_argument("--no-replay-buffer", action="store_true",
                    help="off-policy algorithms: do not keep the replay buffer in the checkpoints (a resumed run "

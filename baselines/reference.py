@@ -47,10 +47,16 @@ def reference_for(scenario: Scenario, speed: float, **solver_options) -> Optimal
     """The minimum-time reference of a scenario at the vehicle's ``speed`` [m/s] (its ``design_speed``), cached
     by :func:`field_fingerprint`, speed and options."""
     key = f"{field_fingerprint(scenario)}:{speed!r}:{sorted(solver_options.items())!r}"
+    return _cached_solve(key, scenario, speed, lambda: water_mask(scenario), solver_options)
+
+
+def _cached_solve(key: str, scenario: Scenario, speed: float, water, solver_options) -> OptimalSolution:
+    """``solve_min_time`` from the scenario's start to its goal in the water ``water()`` returns (called only
+    when ``key`` is not cached yet), cached under ``key``."""
     sol = _REFERENCE_CACHE.get(key)
     if sol is None:
         sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed,
-                             **{"valid": water_mask(scenario), **solver_options})
+                             **{"valid": water(), **solver_options})
         if len(_REFERENCE_CACHE) >= 1024:
             _REFERENCE_CACHE.clear()
         _REFERENCE_CACHE[key] = sol
@@ -89,11 +95,4 @@ def plan_for(scenario: Scenario, speed: float, clearance: float | None = PLAN_CL
     if clearance is None or clearance == 0 or scenario.land is None:
         return reference_for(scenario, speed, **solver_options)
     key = f"plan:{field_fingerprint(scenario)}:{speed!r}:{clearance!r}:{sorted(solver_options.items())!r}"
-    sol = _REFERENCE_CACHE.get(key)
-    if sol is None:
-        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed,
-                             **{"valid": clearance_water(scenario, clearance), **solver_options})
-        if len(_REFERENCE_CACHE) >= 1024:
-            _REFERENCE_CACHE.clear()
-        _REFERENCE_CACHE[key] = sol
-    return sol
+    return _cached_solve(key, scenario, speed, lambda: clearance_water(scenario, clearance), solver_options)

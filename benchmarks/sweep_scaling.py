@@ -59,19 +59,6 @@ SEEDS = ("0", "1")
 LEARNING_RATES = "learning_rate=3e-4,1e-3"
 # The small PPO of the sweep (the tests' tiny PPO, whose budget -n overrides): 64-step rollouts, one epoch, a
 # 16-unit network, so that a trial's cost is mostly the env and the pipeline, not gradient steps.
-HYPERPARAMS = """\
-default:
-  policy: MlpPolicy
-  n_timesteps: 512
-  n_envs: 1
-  normalize: {norm_obs: true, norm_reward: false}
-  env_kwargs: {action_mode: heading-los, control_period: 30.0}
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 1
-  learning_rate: 3.0e-4
-  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]), activation_fn=nn.Tanh, log_std_init=-1.5)"
-"""
 BEGIN = "<!-- benchmarks/sweep_scaling.py: begin (generated; re-run the script to replace) -->"
 END = "<!-- benchmarks/sweep_scaling.py: end -->"
 
@@ -262,7 +249,9 @@ def main(argv: list[str] | None = None) -> int:
     workdir = Path(tempfile.mkdtemp(prefix="sweep-scaling-")) if args.workdir is None else args.workdir
     workdir.mkdir(parents=True, exist_ok=True)
     workdir = workdir.resolve()
-    (workdir / "ppo.yml").write_text(HYPERPARAMS, encoding="utf-8")
+    from agents.ray_local import TINY_PPO
+
+    (workdir / "ppo.yml").write_text(TINY_PPO, encoding="utf-8")
     measured: dict = {"steps": args.steps, "eval_freq": args.eval_freq,
                       "versions": {"ray": importlib.metadata.version("ray")}, "load": {"before": os.getloadavg()}}
     print(f"load average before: {_load(measured['load']['before'])}", file=sys.stderr, flush=True)

@@ -25,7 +25,7 @@ import pytest
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 ray = pytest.importorskip("ray", reason="the ray extra (pip install -e '.[ray]')")
 
-from agents.ray_local import LocalCluster, children  # noqa: E402
+from agents.ray_local import TINY_PPO, LocalCluster, children  # noqa: E402
 from agents.sweep import (  # noqa: E402
     SweepError,
     aggregate,
@@ -39,19 +39,6 @@ from agents.sweep import (  # noqa: E402
 
 ENV_ID = "auv_current_env/R2D4-VortexPair3-v0"
 # A few hundred env steps a trial: 64-step rollouts, one epoch, a 16-unit network, evaluated every rollout.
-TINY_PPO = """\
-default:
-  policy: MlpPolicy
-  n_timesteps: 512
-  n_envs: 1
-  normalize: {norm_obs: true, norm_reward: false}
-  env_kwargs: {action_mode: heading-los, control_period: 30.0}
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 1
-  learning_rate: 3.0e-4
-  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]), activation_fn=nn.Tanh, log_std_init=-1.5)"
-"""
 STEPS, EVAL_FREQ = 512, 64
 
 
