@@ -158,6 +158,10 @@ class R2D4Params:
             raise ValueError(f"inertia_zz must be in [{low:.6g}, {high:.6g}] kg m^2, {INERTIA_TO_SPHEROID[0]:g} to "
                              f"{INERTIA_TO_SPHEROID[1]:g} times the {spheroid:.6g} kg m^2 of a solid spheroid of "
                              f"this mass and hull (m (a^2 + b^2) / 5), got {self.inertia_zz!r}")
+        for name in ("thruster_x", "fin_x"):  # lever arms of the thruster and the fins: on the hull
+            if not -a <= getattr(self, name) <= a:
+                raise ValueError(f"{name} must be on the hull, in [-{a:g}, {a:g}] m (+-hull_half_length), got "
+                                 f"{getattr(self, name)!r}")
         low, high = SPEED_RANGE
         speed = math.sqrt(self.thrust / -self.surge_drag)
         if not low <= speed <= high:

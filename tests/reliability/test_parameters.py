@@ -153,3 +153,13 @@ def test_every_shipped_scenario_file_is_accepted(path):
     env.reset(seed=0)
     obs, reward, *_ = env.step(np.array([0.0]))
     assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+
+
+@pytest.mark.parametrize("name", ["thruster_x", "fin_x"])
+def test_lever_arms_off_the_hull_are_refused(name):
+    # found by test_fuzz: thruster_x=-1e30 with no added masses was accepted and ended in numerical_error
+    from auv_current_env.vehicle import R2D4Params
+
+    with pytest.raises(ValueError, match=rf"{name} must be on the hull, in \[-2, 2\] m"):
+        R2D4Params(**{name: -1e30})
+    assert R2D4Params(**{name: -2.0}).hull_half_length == 2.0
