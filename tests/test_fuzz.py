@@ -648,6 +648,8 @@ def test_absurd_parameters_are_refused_or_the_env_runs(field, leg, vehicle, opti
             return out
 
         steps, exc, _ = within(run, 30.0)  # three steps in bounded time
+        if isinstance(exc, ValueError) and re.search(r"start_position_noise=.* no start in water", str(exc)):
+            continue  # documented: a jitter that finds no start in water in START_DRAWS draws (reset says so)
         assert exc is None, repr(exc)
         for obs, reward, info in steps:
             assert obs.dtype == np.float32 and np.all(np.isfinite(obs)), obs
