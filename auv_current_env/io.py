@@ -225,6 +225,9 @@ def read_yaml(path: str | os.PathLike, what: str, error: type[Exception] = Value
         return loader.get_single_data()
     except yaml.YAMLError as exc:  # its text quotes at most a line's snippet (PyYAML cuts it)
         raise error(f"{what} {shown} is not valid YAML: {exc}") from None
+    except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as exc:
+        # a tagged scalar PyYAML cannot build (!!int 1e3, !!bool maybe, !!timestamp x, a 5,001-digit !!int)
+        raise error(f"{what} {shown} holds a value YAML cannot read: {short_repr(str(exc))}") from None
     except RecursionError:
         raise error(f"{what} {shown} is nested too deeply") from None
     finally:

@@ -76,6 +76,7 @@ SPEED_RANGE = (0.05, 25.0)             # m/s: still-water speed sqrt(thrust / -s
 WATER_DENSITY_RANGE = (500.0, 2000.0)  # kg/m^3: a water-like liquid (fresh 1000, sea 1025)
 MASS_TO_DISPLACEMENT = (0.25, 4.0)     # mass / (rho 4/3 pi a b^2): an underwater vehicle weighs what it displaces
 INERTIA_TO_SPHEROID = (0.25, 4.0)      # inertia_zz / (m (a^2 + b^2) / 5), the solid spheroid's
+ADDED_TO_DISPLACED = 4.0               # added mass (inertia) / the displaced water's mass (spheroid inertia)
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,15 @@ class R2D4Params:
             raise ValueError(f"inertia_zz must be in [{low:.6g}, {high:.6g}] kg m^2, {INERTIA_TO_SPHEROID[0]:g} to "
                              f"{INERTIA_TO_SPHEROID[1]:g} times the {spheroid:.6g} kg m^2 of a solid spheroid of "
                              f"this mass and hull (m (a^2 + b^2) / 5), got {self.inertia_zz!r}")
+        # added masses and inertia: at most ADDED_TO_DISPLACED times the displaced water's (a prolate spheroid's
+        # are below 1x: Lamb's k1, k2, k' < 1); more makes the vehicle a wall of water, and the step meaningless
+        limits = {"added_mass_surge": displaced, "added_mass_sway": displaced,
+                  "added_inertia_yaw": displaced * (a * a + b * b) / 5.0}
+        for name, scale in limits.items():
+            if not getattr(self, name) <= ADDED_TO_DISPLACED * scale:
+                raise ValueError(f"{name} must be in [0, {ADDED_TO_DISPLACED * scale:.6g}], at most "
+                                 f"{ADDED_TO_DISPLACED:g} times the displaced water's ({scale:.6g}), got "
+                                 f"{getattr(self, name)!r}")
         for name in ("thruster_x", "fin_x"):  # lever arms of the thruster and the fins: on the hull
             if not -a <= getattr(self, name) <= a:
                 raise ValueError(f"{name} must be on the hull, in [-{a:g}, {a:g}] m (+-hull_half_length), got "

@@ -8,10 +8,8 @@ vector env, its checkpoint flown by ``auv-eval evaluate`` beside a baseline.
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,20 +21,13 @@ pytest.importorskip("ray.rllib")
 from agents.rllib import ENV_FILE, MODULE_PREFIX, RLlibPolicy, build_config, env_spec, save_checkpoint  # noqa: E402
 
 ENV_ID = "auv_current_env/R2D4-VortexPair3-v0"
-_HELPERS = Path(__file__).resolve().parent.parent / "tests" / "test_ray.py"
-
-
-def _cluster_class():
-    """The Cluster helper of tests/test_ray.py (one way to start and stop a test cluster)."""
-    spec = importlib.util.spec_from_file_location("_ray_cluster_helpers", _HELPERS)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.Cluster
 
 
 @pytest.fixture
 def cluster():
-    c = _cluster_class()()
+    from agents.ray_local import LocalCluster
+
+    c = LocalCluster()
     try:
         c.start_head()
         yield c

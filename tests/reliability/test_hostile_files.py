@@ -224,3 +224,14 @@ def test_a_control_character_in_a_yaml_file_is_a_value_error(tmp_path):
     path.write_text("\x08", encoding="utf-8")
     with pytest.raises(ValueError, match="not valid YAML: unacceptable character"):
         load_scenario_file(path)
+
+
+@pytest.mark.parametrize("value", ["!!int 1e3", "!!float abc", "!!bool maybe", "!!timestamp x", "!!int " + "9" * 5001])
+def test_tagged_scalars_yaml_cannot_build_are_value_errors_naming_the_file(tmp_path, value):
+    # found by test_fuzz's exploration: a bare ValueError, a KeyError or an AttributeError escaped the reader
+    path = tmp_path / "tagged.yml"
+    path.write_text(f"default:\n  learning_rate: {value}\n", encoding="utf-8")
+    with pytest.raises(HyperparameterError, match="tagged.yml"):
+        load_hyperparams(path)
+    with pytest.raises(ValueError, match="tagged.yml"):
+        load_scenario_file(path)

@@ -163,3 +163,14 @@ def test_lever_arms_off_the_hull_are_refused(name):
     with pytest.raises(ValueError, match=rf"{name} must be on the hull, in \[-2, 2\] m"):
         R2D4Params(**{name: -1e30})
     assert R2D4Params(**{name: -2.0}).hull_half_length == 2.0
+
+
+@pytest.mark.parametrize("name", ["added_mass_surge", "added_mass_sway", "added_inertia_yaw"])
+def test_added_masses_beyond_the_displaced_water_s_are_refused(name):
+    # found by test_fuzz's exploration: added_mass_sway=1e300 was accepted; from ~1e10 kg the first step ended
+    # left_domain ~1e7 m away (a silent wrong result)
+    from auv_current_env.vehicle import R2D4Params
+
+    with pytest.raises(ValueError, match=rf"{name} must be in \[0, "):
+        R2D4Params(**{name: 1e300})
+    R2D4Params(**{name: 0.0})  # none at all is a (poor) model, but a meaningful one
