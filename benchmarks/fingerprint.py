@@ -95,8 +95,8 @@ def vector_envs(steps: int) -> dict[str, str]:
     for env_id in ("auv_current_env/R2D4-VortexPair3-v0", "auv_current_env/R2D4-RandomEddies-v0",
                    "auv_current_env/R2D4-Shear-v0"):
         for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            env = gym.make_vec(env_id, num_envs=5, vectorization_mode="vector_based",
-                               vector_kwargs={"autoreset_mode": mode}, start_position_noise=30.0)
+            env = gym.make_vec(env_id, num_envs=5, vectorization_mode="vector_entry_point",
+                               autoreset_mode=mode, start_position_noise=30.0)
             obs, info = env.reset(seed=3)
             env.action_space.seed(5)
             parts = [obs]
