@@ -129,14 +129,15 @@ def solver() -> dict[str, str]:
         for speed in (1.544, 1.2):
             sol = solve_min_time(sc.field, sc.start, sc.goal, speed)
             out[f"solve {name} {kw} {speed}"] = _solution_digest(sol)
-    for name in ("harbour", "island"):
+    root = Path(__file__).resolve().parent.parent / "auv_current_env" / "scenarios"
+    for name in (str(root / "harbour.yml"), str(root / "island.yml"), "ocean-sample"):
         try:
             sc = make_scenario(name)
         except Exception as exc:  # noqa: BLE001 - a scenario missing is part of the fingerprint
-            out[f"reference {name}"] = f"error {type(exc).__name__}"
+            out[f"reference {Path(name).stem}"] = f"error {type(exc).__name__}"
             continue
         sol = reference_for(sc, 1.544)
-        out[f"reference {name}"] = _solution_digest(sol)
+        out[f"reference {Path(name).stem}"] = _solution_digest(sol)
     return out
 
 
