@@ -850,9 +850,9 @@ def test_sum_field_sums_flattens_and_propagates_steady():
 
 @pytest.mark.parametrize("build, message", [
     (lambda: VorticalSource(np.nan, 0, 1, 1), "x0 must be a finite number, got nan"),
-    (lambda: VorticalSource(0, "north", 1, 1), "y0 must be a finite real number, got 'north'"),
+    (lambda: VorticalSource(0, "north", 1, 1), "y0 must be a finite number, got 'north'"),
     (lambda: VorticalSource(0, 0, np.inf, 1), "m must be a finite number, got inf"),
-    (lambda: VorticalSource(0, 0, 1, None), "K must be a finite real number, got None"),
+    (lambda: VorticalSource(0, 0, 1, None), "K must be a finite number, got None"),
     (lambda: VorticalSource(0, 0, 1, 1, speed_limit=-0.5), "speed_limit must be a finite number > 0 m/s, got -0.5"),
     (lambda: VorticalSource(0, 0, 1, 1, core_radius=0.0), "core_radius must be a finite number > 0 m, got 0.0"),
     (lambda: VorticalSource(0, 0, 1, 1, speed_limit=1, core_radius=2),
@@ -870,7 +870,7 @@ def test_sum_field_sums_flattens_and_propagates_steady():
     (lambda: TidalCurrent(amplitude="strong"), "amplitude must be two finite numbers .*got 'strong'"),
     (lambda: TidalCurrent(period=0), "period must be a finite number > 0 s, got 0"),
     (lambda: TidalCurrent(phase=np.nan), "phase must be a finite number, got nan"),
-    (lambda: UniformCurrent("fast"), "u must be a finite real number, got 'fast'"),
+    (lambda: UniformCurrent("fast"), "u must be a finite number, got 'fast'"),
     (lambda: shear_current(h=0), "h must be non-zero"),
 ])
 def test_validation_errors_name_the_parameter_and_value(build, message):

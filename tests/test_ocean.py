@@ -9,7 +9,7 @@ import pytest
 xr = pytest.importorskip("xarray")
 
 from auv_current_env.currents import GriddedField  # noqa: E402
-from auv_current_env.ocean import (  # noqa: E402
+from auv_current_env.currents.ocean import (  # noqa: E402
     field_from_netcdf,
     field_from_xarray,
     haversine,

@@ -12,7 +12,7 @@ import pytest
 
 xr = pytest.importorskip("xarray")
 
-from auv_current_env.ocean import EARTH_RADIUS, field_from_netcdf, field_from_xarray  # noqa: E402
+from auv_current_env.currents.ocean import EARTH_RADIUS, field_from_netcdf, field_from_xarray  # noqa: E402
 
 LON = np.linspace(5.0, 5.06, 7)
 LAT = np.linspace(43.0, 43.04, 5)
