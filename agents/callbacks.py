@@ -34,7 +34,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from auv_current_env.io import atomic_write_text
+from auv_current_env import checks
+from auv_current_env.io import atomic_write_text, json_ready
 
 __all__ = ["LivePolicy", "ReferenceEvalCallback", "MinTimeEvalCallback", "PeriodicCallback", "TrainingStartCallback",
            "EVAL_FIELDS", "score_of"]
@@ -81,14 +82,6 @@ def score_of(row: Mapping[str, Any]) -> tuple[float, float]:
     return (float(row["success_rate"]), -float(ratio))
 
 
-def _clean(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    return value
-
-
 class ReferenceEvalCallback(BaseCallback):
     """Evaluate every ``eval_freq`` environment steps on ``seeds``; save the best model with ``save_best``.
 
@@ -114,8 +107,7 @@ class ReferenceEvalCallback(BaseCallback):
                  publish: Callable[[Any, Callable[[dict[str, str]], dict[str, str]]], Any] | None = None,
                  row_extra: Mapping[str, Any] | None = None) -> None:
         super().__init__(verbose)
-        if isinstance(eval_freq, bool) or not isinstance(eval_freq, (int, np.integer)) or eval_freq < 1:
-            raise ValueError(f"eval_freq must be a positive number of environment steps, got {eval_freq!r}")
+        checks.integer("eval_freq", eval_freq, at_least=1)  # environment steps
         if not seeds:
             raise ValueError("the evaluation needs at least one seed")
         self.make_env = make_env
@@ -228,8 +220,9 @@ class ReferenceEvalCallback(BaseCallback):
         writer = csv.DictWriter(buf, fieldnames=list(EVAL_FIELDS))
         writer.writeheader()
         for row in self.history:
-            writer.writerow({k: _clean(row.get(k)) for k in EVAL_FIELDS})
-        payload = {"seeds": self.seeds, "evaluations": [{k: _clean(v) for k, v in r.items()} for r in self.history]}
+            writer.writerow({k: json_ready(row.get(k), infinity=None) for k in EVAL_FIELDS})
+        payload = {"seeds": self.seeds, "evaluations": [{k: json_ready(v, infinity=None) for k, v in r.items()}
+                                                         for r in self.history]}
         return {"evaluations.csv": buf.getvalue(), "evaluations.json": json.dumps(payload, indent=1) + "\n"}
 
     def _write_log(self) -> None:
@@ -286,10 +279,8 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
 
     def __init__(self, eval_freq: int = 10_000, eval_episodes: int = 5, eval_seed: int = 1_000_000,
                  log_path: str | None = None, deterministic: bool = True, verbose: int = 1) -> None:
-        for name, value, low in (("eval_episodes", eval_episodes, 1), ("eval_seed", eval_seed, 0)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                allowed = "a positive integer" if low else "a non-negative integer"
-                raise ValueError(f"{name} must be {allowed}, got {value!r}")
+        checks.integer("eval_episodes", eval_episodes, at_least=1)
+        checks.integer("eval_seed", eval_seed, at_least=0)
         super().__init__(self._make_eval_env, range(int(eval_seed), int(eval_seed) + int(eval_episodes)),
                          eval_freq, log_path, verbose=verbose, deterministic=deterministic,
                          log_prefix="min_time_eval")

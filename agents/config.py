@@ -41,12 +41,14 @@ from __future__ import annotations
 
 import argparse
 import ast
-import difflib
 import inspect
 import math
 import os
 from collections.abc import Callable, Mapping
 from typing import Any
+
+from auv_current_env.checks import is_finite_real, is_integer
+from auv_current_env.io import did_you_mean
 
 __all__ = ["ALGOS", "HyperparameterError", "PIPELINE_DEFAULTS", "SAVE_FREQ_DEFAULTS", "EVAL_CALLBACK",
            "load_hyperparams", "select_entry", "resolve_hyperparams", "validate_hyperparams", "build_algo_kwargs",
@@ -100,16 +102,11 @@ class _Activation(str):
     """An activation named in a policy_kwargs string (``nn.Tanh``), as opposed to a bare YAML string."""
 
 
-def _closest(key: str, valid) -> str:
-    close = difflib.get_close_matches(str(key), sorted(valid), n=1, cutoff=0.5)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def _algo_class(algo: str):
     import stable_baselines3 as sb3
 
     if algo not in ALGOS:
-        raise HyperparameterError(f"unknown algorithm {algo!r}{_closest(algo, ALGOS)} (known: {', '.join(ALGOS)})")
+        raise HyperparameterError(f"unknown algorithm {algo!r}{_hint(algo, ALGOS)} (known: {', '.join(ALGOS)})")
     return getattr(sb3, algo.upper())
 
 
@@ -212,7 +209,7 @@ def _literal(node, text: str, where: str):
     if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, str, bool, type(None))):
         return node.value
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)) \
-            and isinstance(node.operand, ast.Constant) and _is_number(node.operand.value):
+            and isinstance(node.operand, ast.Constant) and is_finite_real(node.operand.value):
         return -node.operand.value if isinstance(node.op, ast.USub) else node.operand.value
     if isinstance(node, (ast.List, ast.Tuple)):
         return [_literal(e, text, where) for e in node.elts]
@@ -230,7 +227,7 @@ def _literal(node, text: str, where: str):
         if node.attr in _ACTIVATION_CLASSES:
             return _Activation(_ACTIVATION_CLASSES[node.attr])
         raise HyperparameterError(f"{where}: unknown activation {ast.unparse(node)!r}"
-                                  f"{_closest('nn.' + node.attr, ['nn.' + c for c in _ACTIVATION_CLASSES])} "
+                                  f"{_hint('nn.' + node.attr, ['nn.' + c for c in _ACTIVATION_CLASSES])} "
                                   f"(known: {', '.join('nn.' + c for c in _ACTIVATION_CLASSES)})")
     raise fail(node)
 
@@ -278,7 +275,7 @@ def _callback_settings(value, where: str) -> dict[str, Any]:
                                       f"{{name: {{keyword: value}}}}, got {item!r}")
         if name != EVAL_CALLBACK:
             raise HyperparameterError(f"{where}: callback {name!r}: auv-train runs only {EVAL_CALLBACK!r}"
-                                      f"{_closest(name, [EVAL_CALLBACK])} (other callbacks: train with "
+                                      f"{_hint(name, [EVAL_CALLBACK])} (other callbacks: train with "
                                       f"python -m rl_zoo3.train)")
         if not isinstance(kwargs, Mapping):
             raise HyperparameterError(f"{where}: callback {name}: keyword arguments must be a mapping, "
@@ -286,13 +283,13 @@ def _callback_settings(value, where: str) -> dict[str, Any]:
         for key, val in kwargs.items():
             if key not in _EVAL_CALLBACK_KEYS:
                 raise HyperparameterError(f"{where}: callback {name}: unknown keyword {key!r}"
-                                          f"{_closest(key, _EVAL_CALLBACK_KEYS)} "
+                                          f"{_hint(key, _EVAL_CALLBACK_KEYS)} "
                                           f"(valid: {', '.join(_EVAL_CALLBACK_KEYS)})")
             label = f"callback {name}: {key}"
             if key in ("eval_freq", "eval_episodes"):
-                _check(where, label, val, _is_int(val) and val > 0, "a positive integer")
+                _check(where, label, val, is_integer(val) and val > 0, "a positive integer")
             elif key == "eval_seed":
-                _check(where, label, val, _is_int(val) and val >= 0, "a non-negative integer")
+                _check(where, label, val, is_integer(val) and val >= 0, "a non-negative integer")
             elif key == "log_path":
                 _check(where, label, val, val is None or isinstance(val, str), "a folder path or null")
             elif key == "deterministic":
@@ -304,21 +301,13 @@ def _callback_settings(value, where: str) -> dict[str, Any]:
 
 
 # -- value checks ---------------------------------------------------------------------------------------------
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def _schedule_ok(v, low: float, high: float | None = None) -> bool:
     if isinstance(v, str) and v.startswith("lin_"):
         try:
             v = float(v[4:])
         except ValueError:
             return False
-    return _is_number(v) and v > low and (high is None or v <= high)
+    return is_finite_real(v) and v > low and (high is None or v <= high)
 
 
 def _positive_float_text(text: str) -> bool:
@@ -343,6 +332,11 @@ _POSITIVE_FLOATS = {"max_grad_norm", "target_kl"}
 _BOOLS = {"normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage"}
 
 
+def _hint(name, valid) -> str:
+    """The "did you mean" of a hyperparameter message (a looser match than the default: keys are short)."""
+    return did_you_mean(name, valid, cutoff=0.5)
+
+
 def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hyperparameters") -> None:
     """Raise :class:`HyperparameterError` for an unknown key or a value of the wrong type or range."""
     keys = valid_keys(algo)
@@ -361,18 +355,18 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
                                       f"ornstein-uhlenbeck) and noise_std instead, e.g. noise_type: normal, "
                                       f"noise_std: 0.1")
         if key not in keys:
-            raise HyperparameterError(f"{where}: unknown hyperparameter {key!r} for {algo}{_closest(key, keys)} "
+            raise HyperparameterError(f"{where}: unknown hyperparameter {key!r} for {algo}{_hint(key, keys)} "
                                       f"(valid: {', '.join(sorted(keys))})")
         if key in _POSITIVE_INTS:
-            _check(where, key, value, _is_int(value) and value > 0, "a positive integer")
+            _check(where, key, value, is_integer(value) and value > 0, "a positive integer")
         elif key in _NONNEG_INTS:
-            _check(where, key, value, _is_int(value) and value >= 0, "a non-negative integer")
+            _check(where, key, value, is_integer(value) and value >= 0, "a non-negative integer")
         elif key in _UNIT_FLOATS:
-            _check(where, key, value, _is_number(value) and 0.0 < value <= 1.0, "a number in (0, 1]")
+            _check(where, key, value, is_finite_real(value) and 0.0 < value <= 1.0, "a number in (0, 1]")
         elif key in _NONNEG_FLOATS:
-            _check(where, key, value, _is_number(value) and value >= 0, "a number >= 0")
+            _check(where, key, value, is_finite_real(value) and value >= 0, "a number >= 0")
         elif key in _POSITIVE_FLOATS:
-            _check(where, key, value, value is None or (_is_number(value) and value > 0), "a number > 0 or null")
+            _check(where, key, value, value is None or (is_finite_real(value) and value > 0), "a number > 0 or null")
         elif key in _BOOLS:
             _check(where, key, value, isinstance(value, bool), "true or false")
         elif key == "policy":
@@ -383,21 +377,21 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
             # rl-zoo3 turns these into schedules and rejects null: leave clip_range_vf out for "no clipping".
             _check(where, key, value, _schedule_ok(value, 0.0), "a number > 0 or 'lin_<number>'")
         elif key == "ent_coef":
-            ok = _is_number(value) and value >= 0
+            ok = is_finite_real(value) and value >= 0
             if algo == "sac" and isinstance(value, str):
                 ok = value == "auto" or (value.startswith("auto_") and _positive_float_text(value[5:]))
             _check(where, key, value, ok, "a number >= 0" + (" or 'auto' / 'auto_<initial>'" if algo == "sac"
                                                             else ""))
         elif key == "target_entropy":
-            _check(where, key, value, value == "auto" or _is_number(value), "'auto' or a number")
+            _check(where, key, value, value == "auto" or is_finite_real(value), "'auto' or a number")
         elif key == "sde_sample_freq":
-            _check(where, key, value, _is_int(value) and value >= -1,
+            _check(where, key, value, is_integer(value) and value >= -1,
                    "an integer >= -1 (-1: one noise draw per rollout)")
         elif key == "gradient_steps":
-            _check(where, key, value, _is_int(value) and (value > 0 or value == -1), "a positive integer or -1")
+            _check(where, key, value, is_integer(value) and (value > 0 or value == -1), "a positive integer or -1")
         elif key == "train_freq":
-            ok = (_is_int(value) and value > 0) or (
-                isinstance(value, (list, tuple)) and len(value) == 2 and _is_int(value[0]) and value[0] > 0
+            ok = (is_integer(value) and value > 0) or (
+                isinstance(value, (list, tuple)) and len(value) == 2 and is_integer(value[0]) and value[0] > 0
                 and value[1] in ("step", "episode"))
             _check(where, key, value, ok, "a positive integer or [n, 'step' | 'episode']")
         elif key == "normalize":
@@ -416,7 +410,7 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
                 raise HyperparameterError(f"{where}: noise_type needs noise_std (the noise's standard deviation, "
                                           f"in normalised action units)")
         elif key == "noise_std":
-            _check(where, key, value, _is_number(value) and value > 0, "a number > 0")
+            _check(where, key, value, is_finite_real(value) and value > 0, "a number > 0")
             if "noise_type" not in entry:
                 raise HyperparameterError(f"{where}: noise_std needs noise_type ({', '.join(_NOISE_TYPES)})")
         elif key in ("rollout_buffer_kwargs", "replay_buffer_kwargs"):
@@ -427,10 +421,10 @@ def _validate_normalize(value, where: str) -> None:
     if isinstance(value, Mapping):
         for sub, val in value.items():
             if sub not in _NORMALIZE_KEYS:
-                raise HyperparameterError(f"{where}: unknown normalize option {sub!r}{_closest(sub, _NORMALIZE_KEYS)} "
+                raise HyperparameterError(f"{where}: unknown normalize option {sub!r}{_hint(sub, _NORMALIZE_KEYS)} "
                                           f"(valid: {', '.join(sorted(_NORMALIZE_KEYS))})")
             kind = _NORMALIZE_KEYS[sub]
-            ok = isinstance(val, bool) if kind is bool else (_is_number(val) and val > 0)
+            ok = isinstance(val, bool) if kind is bool else (is_finite_real(val) and val > 0)
             _check(where, f"normalize.{sub}", val, ok, "true or false" if kind is bool else "a number > 0")
     else:
         _check(where, "normalize", value, isinstance(value, bool), "true, false or a mapping of VecNormalize options")
@@ -439,11 +433,11 @@ def _validate_normalize(value, where: str) -> None:
 def _validate_policy_kwargs(value: Mapping[str, Any], where: str) -> None:
     for key, val in value.items():
         if key not in _POLICY_KWARGS:
-            raise HyperparameterError(f"{where}: unknown policy_kwargs key {key!r}{_closest(key, _POLICY_KWARGS)} "
+            raise HyperparameterError(f"{where}: unknown policy_kwargs key {key!r}{_hint(key, _POLICY_KWARGS)} "
                                       f"(valid: {', '.join(sorted(_POLICY_KWARGS))})")
         if key == "net_arch":
             def layers(v):
-                return isinstance(v, list) and all(_is_int(n) and n > 0 for n in v)
+                return isinstance(v, list) and all(is_integer(n) and n > 0 for n in v)
             ok = layers(val) or (isinstance(val, Mapping) and val and all(
                 k in ("pi", "vf", "qf") and layers(v) for k, v in val.items()))
             _check(where, "policy_kwargs.net_arch", val, ok,
@@ -453,9 +447,9 @@ def _validate_policy_kwargs(value: Mapping[str, Any], where: str) -> None:
                 raise HyperparameterError(f"{where}: policy_kwargs.activation_fn must be one of "
                                           f"{', '.join('nn.' + c for c in _ACTIVATION_CLASSES)}, got {val!r}")
         elif key == "log_std_init":
-            _check(where, "policy_kwargs.log_std_init", val, _is_number(val), "a number")
+            _check(where, "policy_kwargs.log_std_init", val, is_finite_real(val), "a number")
         elif key == "n_critics":
-            _check(where, "policy_kwargs.n_critics", val, _is_int(val) and val > 0, "a positive integer")
+            _check(where, "policy_kwargs.n_critics", val, is_integer(val) and val > 0, "a positive integer")
         elif key == "optimizer_kwargs":
             _check(where, "policy_kwargs.optimizer_kwargs", val, isinstance(val, Mapping), "a mapping")
         else:

@@ -1,6 +1,7 @@
 """File and input helpers: atomic writes (a result, figure or model is whole on disk or not there at all),
-bounded reading of YAML and JSON files, bounded reprs for error messages, and the one "unknown name, did you
-mean" error every reader uses (with its keyword-argument form, :class:`UnexpectedKeywordError`).
+bounded reading of YAML and JSON files, the one cleaner of values for standard JSON (:func:`json_ready`), bounded
+reprs for error messages, and the one "unknown name, did you mean" error every reader uses (with its
+keyword-argument form, :class:`UnexpectedKeywordError`).
 
 The readers treat a file as possibly hostile: they open only regular files (a FIFO or a device would block or
 never end), refuse files above a size limit, and parse YAML with ``yaml.SafeLoader`` extended to refuse aliases
@@ -12,6 +13,7 @@ the caller names) on one line, naming the file.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import reprlib
 import stat
@@ -19,9 +21,12 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["atomic_path", "atomic_paths", "atomic_write_text", "atomic_write_bytes", "write_synced", "read_yaml",
-           "read_json", "read_regular_file", "short_repr", "one_line", "unknown_name_error", "UnexpectedKeywordError",
-           "unexpected_keyword_error", "MAX_YAML_BYTES", "MAX_JSON_BYTES", "MAX_NESTING", "MAX_REPR"]
+           "read_json", "read_regular_file", "json_ready", "short_repr", "one_line", "did_you_mean",
+           "unknown_name_error", "UnexpectedKeywordError", "unexpected_keyword_error", "MAX_YAML_BYTES",
+           "MAX_JSON_BYTES", "MAX_NESTING", "MAX_REPR"]
 
 #: Largest YAML file read [bytes]: the pure-Python parser reads about a megabyte a second, and a field this
 #: large belongs in a NetCDF file.
@@ -265,17 +270,64 @@ def read_json(path: str | os.PathLike, what: str, error: type[Exception] = Value
     return value
 
 
-def unknown_name_error(name, valid, what: str, cutoff: float = 0.6) -> ValueError:
-    """``ValueError`` for an unknown ``name`` of kind ``what`` (e.g. "vehicle parameter"), suggesting the closest
-    of ``valid`` and listing them all."""
+def json_ready(value, *, infinity: str | None = "string"):
+    """``value`` made standard JSON: what ``json.dumps`` writes without NaN or Infinity (which are not JSON).
+
+    NaN becomes None (``null``); an infinity becomes ``"inf"`` / ``"-inf"`` (``infinity="string"``, where the
+    sign is part of the result) or None (``infinity=None``, where any non-finite number means "none"). numpy
+    scalars become Python numbers and bools, numpy arrays and tuples lists; mappings and lists are cleaned item
+    by item (keys kept). Anything else is returned as it is, for ``json.dumps``'s ``default`` to handle.
+    """
+    if infinity not in ("string", None):
+        raise ValueError(f"infinity must be 'string' or None, got {short_repr(infinity)}")
+    return _json_ready(value, infinity)
+
+
+def _json_ready(value, infinity):
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return value
+        if math.isnan(value) or infinity is None:
+            return None
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, dict):
+        return {k: _json_ready(v, infinity) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v, infinity) for v in value]
+    return value
+
+
+def did_you_mean(name, valid, cutoff: float = 0.6) -> str:
+    """``"; did you mean 'x'?"`` naming the one of ``valid`` closest to ``name`` (``difflib``'s ratio at least
+    ``cutoff``), or ``""`` when none is that close: the hint of every "unknown name" message, for messages
+    :func:`unknown_name_error` does not phrase. Only a string or a number of at most 200 characters is matched
+    (``str()`` of a hostile value must not be computed, nor compared at quadratic cost)."""
     import difflib
 
+    text = name if isinstance(name, str) else str(name) if isinstance(name, (int, float)) else None
+    if text is None or len(text) > 200:
+        return ""
+    close = difflib.get_close_matches(text, [str(v) for v in valid], n=1, cutoff=cutoff)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def unknown_name_error(name, valid, what: str, cutoff: float = 0.6, *, error: type[Exception] = ValueError,
+                       label: str = "valid", listed=None) -> Exception:
+    """``error`` (a ``ValueError`` unless told) for an unknown ``name`` of kind ``what`` (e.g. "vehicle
+    parameter"), suggesting the closest of ``valid`` (:func:`did_you_mean`) and listing them all::
+
+        unknown vehicle parameter 'design_sped'; did you mean 'design_speed'? (valid: mass, design_speed, ...)
+
+    ``label`` is the word before the list ("valid", "known", "allowed"); ``listed``, when given, is the text of
+    the list itself (where it says more than the names, e.g. "shear, uniform; or a path to a .yml file").
+    """
     valid = [str(v) for v in valid]
-    # Only a short string can be close to a valid name (and str() of a hostile value must not expand it).
-    close = difflib.get_close_matches(name, valid, n=1, cutoff=cutoff) if isinstance(name, str) and len(
-        name) <= 200 else []
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return ValueError(f"unknown {what} {short_repr(name)}{hint} (valid: {', '.join(valid)})")
+    shown = ", ".join(valid) if listed is None else listed
+    return error(f"unknown {what} {short_repr(name)}{did_you_mean(name, valid, cutoff)} ({label}: {shown})")
 
 
 class UnexpectedKeywordError(TypeError, ValueError):

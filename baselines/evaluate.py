@@ -27,8 +27,9 @@ import gymnasium as gym
 import numpy as np
 
 import auv_current_env  # noqa: F401  (registers the env ids)
+from auv_current_env import checks
 from auv_current_env.ids import scenario_and_kwargs
-from auv_current_env.io import atomic_write_text
+from auv_current_env.io import atomic_write_text, json_ready  # json_ready: re-exported for its users
 from auv_current_env.scenarios import Scenario
 from baselines.optimal import OptimalSolution
 from baselines.policies import Policy, make_policy
@@ -137,10 +138,8 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
     episodes and reference solves as Ray tasks (:func:`baselines.distributed.evaluate_on_ray`; ``""``: a local
     Ray or ``RAY_ADDRESS``) with the same result.
     """
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    checks.integer("episodes", episodes, at_least=1)
+    checks.integer("seed", seed, at_least=0)
     resolved = [make_policy(p) if isinstance(p, str) else p for p in policies]
     if not resolved:
         raise ValueError("policies must name at least one policy")
@@ -273,17 +272,6 @@ def json_default(obj):
     if isinstance(obj, (np.floating, np.integer, np.bool_)):
         return obj.item()
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def json_ready(obj):
-    """Replace NaN by None and infinities by "inf" / "-inf" so the JSON is standard."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, dict):
-        return {k: json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_ready(v) for v in obj]
-    return obj
 
 
 #: The files :func:`write_evaluation` writes: an earlier result's copies are replaced as one set.
