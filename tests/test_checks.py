@@ -142,3 +142,4 @@ def test_pair_names_its_meaning():
     assert checks.pair("mean", [0.5, np.int8(-1)], "(u, v) in m/s") == (0.5, -1.0)
     with pytest.raises(ValueError, match=re.escape("mean must be two finite numbers (u, v) in m/s, got (0.1,)")):
         checks.pair("mean", (0.1,), "(u, v) in m/s")
+
