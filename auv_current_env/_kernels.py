@@ -59,6 +59,34 @@ from auv_current_env.currents import (
     KERNEL_VORTICAL,
     kernel_components,
 )
+from auv_current_env.layout import (  # noqa: F401 - re-exported, the old names of the layout
+    CFG_DT,
+    CFG_GAINS,
+    CFG_MAX_DEFLECTION,
+    CFG_MODE,
+    CFG_MODEL,
+    CFG_MODEL_SCALARS,
+    CFG_QUAD_COUNT,
+    CFG_RADIUS,
+    CFG_SPEED,
+    FLAG_ARRIVED,
+    FLAG_FAILED,
+    FLAG_LAND,
+    FLAG_LEFT,
+    GEO_BOUNDS,
+    GEO_GOAL,
+    GEO_SIZE,
+    GEO_TIME_LIMIT,
+    SIM_CURRENT,
+    SIM_DIST_AFTER,
+    SIM_DIST_BEFORE,
+    SIM_ELAPSED,
+    SIM_INTEGRAL,
+    SIM_REFERENCE,
+    SIM_SIZE,
+    SIM_STATE,
+    SIM_TIME,
+)
 from auv_current_env.vehicle import ModelConstants
 
 __all__ = ["BatchEngine", "FieldTable", "SIM_SIZE", "PARALLEL_THRESHOLD", "QUAD_TUPLE", "field_eval", "pack_config",
@@ -72,7 +100,7 @@ __all__ = ["BatchEngine", "FieldTable", "SIM_SIZE", "PARALLEL_THRESHOLD", "QUAD_
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 _SOURCES = [os.path.join(_PACKAGE_DIR, name)
-            for name in ("_kernels.py", "vehicle.py", "autopilot.py", "simulation.py", "currents.py")]
+            for name in ("_kernels.py", "layout.py", "vehicle.py", "autopilot.py", "simulation.py", "currents.py")]
 
 
 def _sources_stamp() -> str:
@@ -200,8 +228,8 @@ rhs = njit(**_INLINE)(vehicle.rhs)
 wrap_angle = _compile_with(autopilot.wrap_angle, np=_scalar_numpy)
 pid_command = _compile_with(autopilot.pid_command, np=_scalar_numpy, wrap_angle=wrap_angle)
 command_from_action = _compile_with(simulation.command_from_action, np=_scalar_numpy, wrap_angle=wrap_angle)
-_body_frame = njit(**_INLINE)(simulation._body_frame)
-observation_terms = _compile_with(simulation.observation_terms, _body_frame=_body_frame)
+_body_frame = njit(**_INLINE)(simulation.body_frame)
+observation_terms = _compile_with(simulation.observation_terms, body_frame=_body_frame)
 step_outcome = _compile_with(simulation.step_outcome, step_reward=njit(**_INLINE)(simulation.step_reward))
 
 #: What ``pid_command`` reads of its gains (attribute names of :class:`~auv_current_env.autopilot.PIDGains`).
@@ -445,27 +473,7 @@ def field_eval(kinds, params, count, blob, x, y, t, out):
 # The control step
 # ---------------------------------------------------------------------------------------------------------------
 
-# Per-vehicle row of the simulation array.
-SIM_STATE = 0          # 0..6: x, y, psi, u_r, v_r, r, delta
-SIM_INTEGRAL = 7       # autopilot integrator
-SIM_REFERENCE = 8      # autopilot setpoint-filter state (NaN: unset)
-SIM_TIME = 9           # simulated time since reset [s]
-SIM_ELAPSED = 10       # time spent in the last control step [s]
-SIM_DIST_BEFORE = 11   # distance to the goal before the last step [m]
-SIM_DIST_AFTER = 12    # ... and after it
-SIM_CURRENT = 13       # 13, 14: current (u, v) at the vehicle now [m/s]
-SIM_SIZE = 16
-
-# Per-vehicle row of the geometry array.
-GEO_GOAL, GEO_BOUNDS, GEO_TIME_LIMIT, GEO_SIZE = 0, 2, 6, 7
-
-# The shared configuration vector.
-CFG_MODE, CFG_DT, CFG_RADIUS, CFG_SPEED, CFG_MAX_DEFLECTION, CFG_GAINS, CFG_MODEL = 0, 1, 2, 3, 4, 5, 10
-_MODEL_SCALARS = len(ModelConstants._fields) - 2   # all but quad_x, quad_w
-CFG_QUAD_COUNT = CFG_MODEL + _MODEL_SCALARS
-
-FLAG_ARRIVED, FLAG_LEFT, FLAG_LAND, FLAG_FAILED = (simulation.FLAG_ARRIVED, simulation.FLAG_LEFT,
-                                                   simulation.FLAG_LAND, simulation.FLAG_FAILED)
+_MODEL_SCALARS = CFG_MODEL_SCALARS
 
 #: Smallest batch for which ``parallel=True`` uses the prange kernel (below it threads cost more than they give).
 PARALLEL_THRESHOLD = 128

@@ -16,6 +16,7 @@ from gymnasium import spaces
 
 from auv_current_env.autopilot import PIDGains
 from auv_current_env.io import unexpected_keyword_error, unknown_name_error
+from auv_current_env.layout import SIM_CURRENT, SIM_DIST_AFTER, SIM_DIST_BEFORE, SIM_ELAPSED, SIM_TIME
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import (
     ACTION_MODES,
@@ -584,8 +585,8 @@ class AUVCurrentEnv(gym.Env):
             self._engine.observe(np.ones(1, dtype=bool), obs)
             obs = obs[0]
             sim = self._engine.sim[0]
-            self._current = (float(sim[13]), float(sim[14]))
-            distance = float(sim[12])
+            self._current = (float(sim[SIM_CURRENT]), float(sim[SIM_CURRENT + 1]))
+            distance = float(sim[SIM_DIST_AFTER])
         else:
             self._state = state
             obs = self._observation()
@@ -636,9 +637,10 @@ class AUVCurrentEnv(gym.Env):
             flags = int(self._engine.step(self._action_buffer, self._substeps, obs)[0])
             obs = obs[0]
             sim = self._engine.sim[0]
-            self._time = float(sim[9])
-            dt, distance_before, distance_after = float(sim[10]), float(sim[11]), float(sim[12])
-            self._current = (float(sim[13]), float(sim[14]))
+            self._time = float(sim[SIM_TIME])
+            dt, distance_before = float(sim[SIM_ELAPSED]), float(sim[SIM_DIST_BEFORE])
+            distance_after = float(sim[SIM_DIST_AFTER])
+            self._current = (float(sim[SIM_CURRENT]), float(sim[SIM_CURRENT + 1]))
             arrived, left = flags == FLAG_ARRIVED, flags == FLAG_LEFT
             grounded, failed = flags == FLAG_LAND, flags == FLAG_FAILED
         else:

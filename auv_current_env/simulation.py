@@ -26,12 +26,25 @@ import numpy as np
 
 from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
 from auv_current_env.currents import CurrentField
+from auv_current_env.layout import (
+    FLAG_ARRIVED,
+    FLAG_FAILED,
+    FLAG_LAND,
+    FLAG_LEFT,
+    REASON_GOAL,
+    REASON_LAND,
+    REASON_LEFT,
+    REASON_NONE,
+    REASON_NUMERICAL,
+    REASON_TIME,
+)
 from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rhs, rk4_step
 
 __all__ = ["ACTION_MODES", "StepResult", "action_to_command", "command_from_action", "advance", "observe",
            "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE", "step_reward", "step_outcome",
-           "current_at", "current_finite_over_step", "FLAG_ARRIVED", "FLAG_LEFT", "FLAG_LAND", "FLAG_FAILED",
-           "REWARD_LIMIT"]
+           "current_at", "current_finite_over_step", "body_frame", "patch_offsets", "initial_autopilot_state",
+           "FLAG_ARRIVED", "FLAG_LEFT", "FLAG_LAND", "FLAG_FAILED", "REASON_NONE", "REASON_GOAL", "REASON_LEFT",
+           "REASON_TIME", "REASON_LAND", "REASON_NUMERICAL", "REWARD_LIMIT"]
 
 ACTION_MODES = ("deflection", "heading", "heading-los")
 
@@ -55,10 +68,6 @@ OBS_NAMES = (
     "position_y",
 )
 
-
-#: Outcome flags of a control step (one per vehicle; at most one is set): reached the goal, left the domain,
-#: met a non-finite current (land), or the integration gave a non-finite state with a finite current.
-FLAG_ARRIVED, FLAG_LEFT, FLAG_LAND, FLAG_FAILED = 1, 2, 4, 8
 
 #: A step reward beyond this magnitude (or NaN) is a numerical failure; the envs' configuration checks keep
 #: every step reward of a sane episode many orders below it (and it is finite in float32, SB3's reward type).
@@ -230,7 +239,8 @@ def current_at(field: CurrentField, x, y, t) -> tuple[np.ndarray, np.ndarray, np
     return uc, vc, finite
 
 
-def _body_frame(u, v, psi):
+def body_frame(u, v, psi):
+    """Inertial ``(u, v)`` in the body frame of heading ``psi``: (forward, port). Elementwise (compiled too)."""
     c, s = np.cos(psi), np.sin(psi)
     return c * u + s * v, -s * u + c * v
 
@@ -252,7 +262,7 @@ def observation_terms(x, y, psi, u, v, r, delta, t, goal_x, goal_y, xmin, xmax, 
     diagonal = np.hypot(xmax - xmin, ymax - ymin)
     dx, dy = goal_x - x, goal_y - y
     bearing = np.arctan2(dy, dx) - psi
-    cu, cv = _body_frame(current_u, current_v, psi)
+    cu, cv = body_frame(current_u, current_v, psi)
     return (
         np.hypot(dx, dy) / diagonal,
         np.sin(bearing), np.cos(bearing),
@@ -288,7 +298,7 @@ def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds:
         px = x[..., None] + c * fwd - s * port
         py = y[..., None] + s * fwd + c * port
         pu, pv, _ = current_at(field, px, py, np.asarray(t, dtype=float)[..., None] if np.ndim(t) else t)
-        bu, bv = _body_frame(pu, pv, psi[..., None])
+        bu, bv = body_frame(pu, pv, psi[..., None])
         patch = np.stack([bu, bv], axis=-1).reshape(state.shape[:-1] + (2 * fwd.size,)) / speed_scale
         obs = np.concatenate([obs, patch], axis=-1)
     return obs
@@ -308,9 +318,6 @@ def step_reward(elapsed, distance_before, distance_after, arrived, left, time_li
     reward = reward - left * (time_limit / time_scale + 1.0)
     return reward * unit
 
-
-#: Reason codes of :func:`step_outcome` (index into the env's reason names).
-REASON_NONE, REASON_GOAL, REASON_LEFT, REASON_TIME, REASON_LAND, REASON_NUMERICAL = 0, 1, 2, 3, 4, 5
 
 
 def step_outcome(flags, landed, time, time_limit, elapsed, distance_before, distance_after, time_scale, shaping,

@@ -49,6 +49,15 @@ from auv_current_env.env import (
     real_array,
     reject_unknown_options,
 )
+from auv_current_env.layout import (
+    REASON_NAMES,
+    SIM_CURRENT,
+    SIM_DIST_AFTER,
+    SIM_DIST_BEFORE,
+    SIM_ELAPSED,
+    SIM_SIZE,
+    SIM_TIME,
+)
 from auv_current_env.simulation import (
     FLAG_FAILED,
     FLAG_LAND,
@@ -63,10 +72,8 @@ from auv_current_env.simulation import (
 
 __all__ = ["AUVCurrentVectorEnv"]
 
-# Columns of the per-env simulation array (the layout of the compiled engine's ``sim``).
-_TIME, _ELAPSED, _DIST_BEFORE, _DIST_AFTER, _CURRENT = 9, 10, 11, 12, 13
-# Reason names by code (simulation.REASON_*); "" while running, so the column holds one type (str) throughout.
-_REASONS = np.array(["", "goal", "left_domain", "time_limit", "land", "numerical_error"], dtype=object)
+# Reason names by code (layout.REASON_*); "" while running, so the column holds one type (str) throughout.
+_REASONS = np.array(REASON_NAMES, dtype=object)
 _AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 _INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "current", "position", "heading",
               "is_success", "reason")
@@ -78,7 +85,7 @@ class _NumpyBatch:
     def __init__(self, n: int, env: AUVCurrentEnv):
         cfg = env.config
         self.env = env
-        self.sim = np.zeros((n, 16))
+        self.sim = np.zeros((n, SIM_SIZE))
         self.fields: list = [None] * n
         self.goal = np.zeros((n, 2))
         self.bounds = np.zeros((n, 4))
@@ -94,7 +101,7 @@ class _NumpyBatch:
 
     def start(self, i, state) -> None:
         self.sim[i, :7] = state
-        self.sim[i, _TIME] = 0.0
+        self.sim[i, SIM_TIME] = 0.0
         self.integral[i], self.reference[i] = initial_autopilot_state()
 
     def _groups(self, mask):
@@ -110,13 +117,13 @@ class _NumpyBatch:
         water = np.ones(self.sim.shape[0], dtype=bool)
         for idx in self._groups(mask):
             field = self.fields[idx[0]]
-            state, t = self.sim[idx, :7], self.sim[idx, _TIME]
+            state, t = self.sim[idx, :7], self.sim[idx, SIM_TIME]
             o = observe(state, t, self.goal[idx], field, self.bounds[idx], self.time_limit[idx], p.design_speed,
                         p.max_deflection, cfg.current_patch, cfg.patch_spacing)
             obs[idx] = np.clip(o, env._obs_low, env._obs_high).astype(np.float32)
             uc, vc, water[idx] = current_at(field, state[:, 0], state[:, 1], t)
-            self.sim[idx, _CURRENT], self.sim[idx, _CURRENT + 1] = uc, vc
-            self.sim[idx, _DIST_AFTER] = np.hypot(state[:, 0] - self.goal[idx, 0], state[:, 1] - self.goal[idx, 1])
+            self.sim[idx, SIM_CURRENT], self.sim[idx, SIM_CURRENT + 1] = uc, vc
+            self.sim[idx, SIM_DIST_AFTER] = np.hypot(state[:, 0] - self.goal[idx, 0], state[:, 1] - self.goal[idx, 1])
         return water
 
     def step(self, actions, substeps, obs):
@@ -129,17 +136,17 @@ class _NumpyBatch:
         for idx in self._groups(active):
             for n_sub in np.unique(substeps[idx]):
                 sub = idx[substeps[idx] == n_sub]
-                state, t = self.sim[sub, :7], self.sim[sub, _TIME]
+                state, t = self.sim[sub, :7], self.sim[sub, SIM_TIME]
                 goal = self.goal[sub]
                 command = action_to_command(actions[sub], self.mode, state, goal, env.params.max_deflection)
-                self.sim[sub, _DIST_BEFORE] = np.hypot(state[:, 0] - goal[:, 0], state[:, 1] - goal[:, 1])
+                self.sim[sub, SIM_DIST_BEFORE] = np.hypot(state[:, 0] - goal[:, 0], state[:, 1] - goal[:, 1])
                 r = advance(state, self.integral[sub], self.reference[sub], command, self.mode, self.fields[sub[0]], t,
                             int(n_sub) * cfg.physics_dt, cfg.physics_dt, env._constants, env.gains, goal,
                             cfg.goal_radius, self.bounds[sub])
                 self.sim[sub, :7] = r.state
                 self.integral[sub], self.reference[sub] = r.integral, r.reference
-                self.sim[sub, _TIME] = t + r.elapsed
-                self.sim[sub, _ELAPSED] = r.elapsed
+                self.sim[sub, SIM_TIME] = t + r.elapsed
+                self.sim[sub, SIM_ELAPSED] = r.elapsed
                 self.flags[sub] = (r.arrived.astype(np.int8) | (2 * r.left_domain.astype(np.int8))
                                    | (FLAG_LAND * r.grounded.astype(np.int8))
                                    | (FLAG_FAILED * r.failed.astype(np.int8)))
@@ -260,7 +267,7 @@ class AUVCurrentVectorEnv(VectorEnv):
     @property
     def times(self) -> np.ndarray:
         """Simulated time since each sub-env's reset [s]."""
-        return self._backend.sim[:, _TIME].copy()
+        return self._backend.sim[:, SIM_TIME].copy()
 
     # -- resets -------------------------------------------------------------------------------------------------
     def _reset_envs(self, mask, seeds, options, obs, draw: bool = True) -> None:
@@ -332,7 +339,7 @@ class AUVCurrentVectorEnv(VectorEnv):
         """Step every sub-env not in ``skip``; returns observations, rewards, terminated, truncated, reasons."""
         cfg = self.config
         sim = self._backend.sim
-        t = sim[:, _TIME]
+        t = sim[:, SIM_TIME]
         period = np.minimum(cfg.control_period, self._time_limit - t)
         substeps = np.maximum(1, np.round(period / cfg.physics_dt)).astype(np.int64)
         skip_mask = self._none if skip is None else skip
@@ -347,8 +354,8 @@ class AUVCurrentVectorEnv(VectorEnv):
                                                                           *outcome)
         else:
             reward, terminated, truncated, reasons = step_outcome(
-                flags, landed, sim[:, _TIME], self._time_limit, sim[:, _ELAPSED], sim[:, _DIST_BEFORE],
-                sim[:, _DIST_AFTER], *outcome)
+                flags, landed, sim[:, SIM_TIME], self._time_limit, sim[:, SIM_ELAPSED], sim[:, SIM_DIST_BEFORE],
+                sim[:, SIM_DIST_AFTER], *outcome)
             terminated, truncated, reasons = terminated != 0.0, truncated != 0.0, reasons.astype(np.int64)
             if skip is not None:
                 reward[skip] = 0.0
@@ -415,14 +422,14 @@ class AUVCurrentVectorEnv(VectorEnv):
 
     def _infos(self, reasons: np.ndarray) -> dict[str, Any]:
         sim = self._backend.sim.copy()  # one snapshot; the entries are views of it, not of the live state
-        time = sim[:, _TIME]
+        time = sim[:, SIM_TIME]
         mask = np.ones(self.num_envs, dtype=bool)
         info = {
             "elapsed_time": time,
             "energy_kj": self._power_kw * time,
-            "distance_to_goal": sim[:, _DIST_AFTER],
+            "distance_to_goal": sim[:, SIM_DIST_AFTER],
             "deflection": sim[:, 6],
-            "current": sim[:, _CURRENT:_CURRENT + 2],
+            "current": sim[:, SIM_CURRENT:SIM_CURRENT + 2],
             "position": sim[:, 0:2],
             "heading": sim[:, 2],
             "is_success": reasons == 1,
