@@ -2,7 +2,8 @@
 
 Two kinds of numbers stand beside the paper's:
 
-* the **kinematic** answers of the guidance problem itself -- the vehicle moving by (2.1) at 1.544 m/s --
+* the **kinematic** answers of the guidance problem itself -- the vehicle moving by (2.1) at R2D4's design
+  speed (:data:`U0`) --
   from :mod:`baselines.optimal`: the minimum time ``t*`` (verified extremal), the paper's own AREN procedure
   (fixed 0.5 deg sweep), the analytic shear solution (5.2), and kinematic PN and tracking;
 * **flights of R2D4** in :class:`auv_current_env.env.AUVCurrentEnv`: the 3-DOF dynamics, the thruster's lag
@@ -110,8 +111,9 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
     sections: list[str] = ["# The seed paper reproduced", "",
                            "Kim & Ura, *Fuel-optimally guided navigation and tracking control of AUV under current "
                            "interaction*. Times in seconds, headings in degrees (counter-clockwise from +x), energy "
-                           "in kJ (198.4 W x time, as the paper counts it). Kinematic = the vehicle moving by (2.1) "
-                           "at 1.544 m/s; R2D4 = flown in the environment (3-DOF dynamics, actuator, PID autopilot), "
+                           f"in kJ ({POWER_KW * 1e3:.1f} W x time, as the paper counts it). Kinematic = the vehicle "
+                           f"moving by (2.1) at {U0:g} m/s; R2D4 = flown in the environment (3-DOF dynamics, "
+                           "actuator, PID autopilot), "
                            "with the current entering only through the kinematics as in (2.1) (\"paper's current "
                            "model\") or with the full model's non-uniform-current terms.", ""]
     figures: list[str] = []

@@ -28,6 +28,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from auv_current_env import checks
 from auv_current_env.autopilot import pid_command, wrap_angle
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
@@ -39,11 +40,6 @@ __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPoli
            "ModelPolicy", "make_policy", "POLICY_NAMES"]
 
 POLICY_NAMES = ("pn", "tracking", "optimal", "optimal-replan")
-
-
-def _real(value) -> bool:
-    """A real number (not a bool)."""
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
 @runtime_checkable
@@ -127,7 +123,7 @@ class TrackingPolicy(HeadingPolicy):
 
     def __init__(self, max_correction: float = math.pi / 2) -> None:
         super().__init__()
-        if not (_real(max_correction) and 0.0 <= max_correction <= math.pi / 2):
+        if not (checks.is_real(max_correction) and 0.0 <= max_correction <= math.pi / 2):
             raise ValueError(f"max_correction must lie in [0, pi/2] rad, got {max_correction!r}")
         self.max_correction = float(max_correction)
 
@@ -140,7 +136,7 @@ class TrackingPolicy(HeadingPolicy):
 
 
 def _check_clearance(clearance) -> None:
-    if not (_real(clearance) and math.isfinite(clearance) and clearance >= 0):
+    if not (checks.is_finite_real(clearance) and clearance >= 0):
         raise ValueError(f"clearance must be a non-negative number of metres (0: plan on the exact coast), "
                          f"got {clearance!r}")
 
@@ -209,9 +205,9 @@ class OptimalReplanPolicy(HeadingPolicy):
     def __init__(self, replan_interval: float = 30.0, terminal_distance: float = 30.0,
                  clearance: float = PLAN_CLEARANCE, **solver_options) -> None:
         super().__init__()
-        if not (_real(replan_interval) and math.isfinite(replan_interval) and replan_interval > 0):
+        if not (checks.is_finite_real(replan_interval) and replan_interval > 0):
             raise ValueError(f"replan_interval must be a positive number of seconds, got {replan_interval!r}")
-        if not (_real(terminal_distance) and math.isfinite(terminal_distance) and terminal_distance >= 0):
+        if not (checks.is_finite_real(terminal_distance) and terminal_distance >= 0):
             raise ValueError(f"terminal_distance must be >= 0 m, got {terminal_distance!r}")
         _check_clearance(clearance)
         self.replan_interval = replan_interval

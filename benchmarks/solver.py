@@ -43,9 +43,11 @@ from scipy.optimize import minimize_scalar
 
 from auv_current_env.currents import VorticalSource, shear_current
 from auv_current_env.scenarios import make_scenario
-from baselines.optimal import _dynamics, pn_arrival_time, shear_analytic, solve_min_time, zermelo_rhs
+from auv_current_env.vehicle import R2D4Params
+from baselines.optimal import make_dynamics, pn_arrival_time, shear_analytic, solve_min_time, zermelo_rhs
 
-U0 = 1.544
+#: R2D4's design speed [m/s], the speed of every solve here.
+U0 = R2D4Params().design_speed
 HALF_DEGREE = float(np.deg2rad(0.5))
 
 
@@ -165,7 +167,7 @@ def noise_rows(rtols=(1e-6, 1e-8, 1e-10, 1e-11, 1e-12, 1e-13)):
     grid = make_scenario("arbitrary")
     rows = []
     for label, sc in (("vortex-pair-3 (analytic)", pair), ("arbitrary (gridded)", grid)):
-        dyn = _dynamics(sc.field, U0, True)
+        dyn = make_dynamics(sc.field, U0, True)
         dist = float(np.hypot(*(sc.goal - sc.start)))
         t_ref = dist / U0 * 0.7
         psi0 = np.deg2rad([20.0, 20.0 + 1e-4, -30.0, 50.0])
@@ -192,7 +194,7 @@ def first_solve_in_a_new_process():
     """CPU and wall time of importing the solver and its first solve in a fresh interpreter (cached kernels)."""
     code = ("import time; c, w = time.process_time(), time.perf_counter(); "
             "from auv_current_env.scenarios import make_scenario; from baselines.optimal import solve_min_time; "
-            "s = make_scenario('arbitrary'); solve_min_time(s.field, s.start, s.goal, 1.544); "
+            f"s = make_scenario('arbitrary'); solve_min_time(s.field, s.start, s.goal, {U0!r}); "
             "print(time.process_time() - c, time.perf_counter() - w)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     cpu, wall = (float(v) for v in out.stdout.split())
@@ -275,7 +277,7 @@ def main(argv=None) -> int:
         "The AREN rows (naive and vectorised) carry the 0.5 deg resolution error; the extremals rows are "
         "Newton-polished hits, so their speed-up is at better-than-equal accuracy.",
         "compiled: the sweep, the polish's DOP853 and the reference navigation on the field kernels "
-        "(auv_current_env._kernels, the default for fields that have one); numpy path: compiled=False, "
+        "(baselines.optimal.kernels, the default for fields that have one); numpy path: compiled=False, "
         "run max(1, repeats // 3) times.",
         f"Machine: {platform.platform()}, Python {platform.python_version()}, numpy {np.__version__}, "
         f"scipy {scipy.__version__}, {os.cpu_count()} CPUs; medians of {args.repeats} runs (vortex: "

@@ -493,3 +493,124 @@ def test_compiled_and_numpy_solvers_agree_on_the_gridded_scenarios():
         assert len(fast.candidates) == len(ref.candidates)
         for a, b in zip(fast.candidates, ref.candidates, strict=True):
             assert abs(a.time - b.time) < 1e-4 and ang_err(a.initial_heading, b.initial_heading) < 1e-6
+
+
+# --- numpy and compiled twins: the Zermelo right-hand side and the sweep (baselines.optimal.dynamics and
+# baselines.optimal.kernels mirror each other; these keep them equal) ------------------------------------------
+
+TWIN_FIELDS = {
+    "uniform": UniformCurrent(0.3, -0.2),
+    "shear": shear_current(U0, 100.0),
+    "vortical": VorticalSource(20.0, -30.0, m=-20.0, K=25.0, speed_limit=0.8),
+    "double-gyre": DoubleGyre(0.6, 400.0, epsilon=0.25, omega=2 * np.pi / 500.0, x0=-400.0, y0=-200.0),
+    "gridded-time": GriddedField(np.linspace(-300.0, 300.0, 13), np.linspace(-250.0, 250.0, 8),
+                                 0.4 * np.sin(np.linspace(0, 3, 4 * 8 * 13)).reshape(4, 8, 13),
+                                 0.3 * np.cos(np.linspace(0, 2, 4 * 8 * 13)).reshape(4, 8, 13),
+                                 np.linspace(0.0, 600.0, 4)),
+}
+
+
+@pytest.mark.parametrize("name", TWIN_FIELDS)
+def test_compiled_zermelo_rhs_is_the_numpy_one(name):
+    from baselines.optimal import kernels
+    from baselines.optimal.dynamics import make_dynamics, zermelo_rhs
+
+    field = TWIN_FIELDS[name]
+    rng = np.random.default_rng(len(name) + 1)
+    x, y = rng.uniform(-420.0, 420.0, 300), rng.uniform(-320.0, 320.0, 300)
+    psi, t = rng.uniform(-7.0, 7.0, 300), rng.uniform(-100.0, 800.0, 300)
+    expected = np.vstack([np.broadcast_to(a, x.shape) for a in zermelo_rhs(field, x, y, psi, t, U0)])
+    table = kernels.FieldTable(1)
+    assert table.set(0, field)
+    got = np.zeros((3, x.size))
+    kernels.zermelo_eval(table.kinds[0], table.params[0], table.counts[0], table.blob, U0, x, y, psi, t, got)
+    dyn = make_dynamics(field, U0, True)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-13 * max(1.0, np.nanmax(np.abs(expected))))
+    np.testing.assert_array_equal(np.vstack(dyn.rhs(x, y, psi, t)), got)
+
+
+@pytest.mark.parametrize("name", ["vortical", "double-gyre", "gridded-time"])
+def test_compiled_sweep_is_the_numpy_sweep(name):
+    from baselines.optimal.dynamics import Dynamics, make_dynamics
+
+    field = TWIN_FIELDS[name]
+    psi = np.linspace(0.0, 2 * np.pi, 48, endpoint=False)
+    args = (np.array([-250.0, 30.0]), psi, 5.0, 7.0, 40, (20.0, -10.0))
+    numpy_path = Dynamics(field, U0).sweep(*args)
+    compiled = make_dynamics(field, U0, True).sweep(*args)
+    for a, b in zip(numpy_path, compiled, strict=True):
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["vortical", "double-gyre"])
+def test_compiled_dop853_is_scipys_dop853(name):
+    """On a smooth field the compiled port takes scipy's steps (to the rounding of the error estimate) and ends
+    at the same point, with the same dense output."""
+    from baselines.optimal.dynamics import Dynamics, make_dynamics
+
+    field = TWIN_FIELDS[name]
+    psi0, T = np.array([0.3, 0.3 + 1e-6, 2.0, 4.5]), np.array([300.0, 300.0, 250.0, 420.0])
+    args = ((-200.0, 50.0), psi0, T, 12.0, 1e-10, 1e-10 * 400.0)
+    a = Dynamics(field, U0).integrate(*args, dense=True)
+    b = make_dynamics(field, U0, True).integrate(*args, dense=True)
+    assert b.t.shape == a.t.shape
+    np.testing.assert_allclose(b.y[:, -1], a.y[:, -1], rtol=0, atol=1e-9)
+    s = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(b.sol(s), a.sol(s), rtol=0, atol=1e-9)
+
+
+def test_the_solver_kernels_are_warmed_up_and_stamped_on_their_sources():
+    from baselines.optimal import kernels
+
+    assert {kernels.zermelo_eval, kernels.zermelo_sweep, kernels.zermelo_dop853} <= set(kernels.ENTRY_KERNELS)
+    solve_min_time(shear_current(U0, 100.0), SHEAR_START, SHEAR_GOAL, U0)   # compiles or loads them
+    assert not kernels.needs_compiling()
+
+
+# --- SolverOptions ----------------------------------------------------------------------------------------------
+
+
+def test_solver_options_are_the_keywords():
+    from baselines.optimal import SolverOptions
+
+    field = shear_current(U0, 100.0)
+    by_keywords = solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, heading_step=np.deg2rad(1.0), samples=101)
+    options = SolverOptions(heading_step=np.deg2rad(1.0), samples=101)
+    by_options = solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options=options)
+    assert by_options.time == by_keywords.time and by_options.initial_heading == by_keywords.initial_heading
+    np.testing.assert_array_equal(by_options.x, by_keywords.x)
+    with pytest.raises(TypeError, match="samples"):
+        solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options=options, samples=201)
+    with pytest.raises(TypeError, match="SolverOptions"):
+        solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options={"samples": 101})
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"heading_step": 1.0}, "heading_step must be at most pi/4"),
+    ({"horizon_margin": -0.1}, "horizon_margin must be >= 0"),
+    ({"sweep_steps": 4}, "sweep_steps must be an integer >= 8"),
+    ({"max_turn_per_step": 0.0}, "max_turn_per_step"),
+    ({"compiled": "yes"}, "compiled must be None, True or False"),
+    ({"land_grid": 8}, "land_grid must be an integer >= 16"),
+    ({"reference_dt": -1.0}, r"reference_dt must be a positive finite number \[s\], got -1.0"),
+    ({"t0": np.nan}, "t0 must be a finite number"),
+])
+def test_solver_options_are_validated(kwargs, match):
+    from baselines.optimal import SolverOptions
+
+    with pytest.raises(ValueError, match=match):
+        SolverOptions(**kwargs)
+    with pytest.raises(ValueError, match=match):
+        solve_min_time(UniformCurrent(0.1, 0.0), (0.0, 0.0), (100.0, 0.0), 1.0, **kwargs)
+
+
+def test_solver_options_are_frozen():
+    import dataclasses
+
+    from baselines.optimal import SolverOptions
+
+    options = SolverOptions(samples=101)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.samples = 3
+    assert dataclasses.replace(options, rtol=1e-9).rtol == 1e-9
+    assert SolverOptions(heading_step=np.float64(0.01)).heading_step == 0.01
