@@ -30,6 +30,7 @@ import numpy as np
 
 from auv_current_env import checks
 from auv_current_env.autopilot import pid_command, wrap_angle
+from auv_current_env.io import unknown_name_error
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
 from baselines.guidance import pn_heading, tracking_heading
@@ -694,9 +695,6 @@ def make_policy(spec: str) -> Policy:
     builders = {"pn": PNPolicy, "tracking": TrackingPolicy, "optimal": OptimalPolicy,
                 "optimal-replan": OptimalReplanPolicy}
     if spec not in builders:
-        import difflib
-
-        close = difflib.get_close_matches(spec, list(builders), n=1, cutoff=0.5)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown policy {spec!r}{hint} (known: {', '.join(POLICY_NAMES)}, model:PATH)")
+        raise unknown_name_error(spec, list(builders), "policy", cutoff=0.5, label="known",
+                                 listed=f"{', '.join(POLICY_NAMES)}, model:PATH")
     return builders[spec]()

@@ -4,29 +4,13 @@ answer of :func:`~baselines.optimal.solve_min_time` and :func:`~baselines.optima
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
+from auv_current_env.io import json_ready
+
 __all__ = ["Candidate", "OptimalSolution", "AnalyticSolution", "no_path"]
-
-
-def _clean(v: Any) -> Any:
-    """JSON-friendly: numpy scalars to float, non-finite floats to None."""
-    if isinstance(v, (np.floating, float)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.ndarray):
-        return [_clean(x) for x in v.tolist()]
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    return v
 
 
 def _deg(a: float) -> float:
@@ -50,10 +34,10 @@ class Candidate:
     miss: float
 
     def to_dict(self) -> dict:
-        return _clean({
+        return json_ready({
             **_timing_fields(self),
             "miss": self.miss,
-        })
+        }, infinity=None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +128,7 @@ class OptimalSolution:
         }
         if include_path and self.t is not None:
             d["path"] = {"t": self.t, "x": self.x, "y": self.y, "psi": self.psi}
-        return _clean(d)
+        return json_ready(d, infinity=None)
 
     def summary(self) -> str:
         lines = [f"minimum-time solve ({self.method}): {self.status}"]
@@ -180,9 +164,9 @@ class AnalyticSolution:
     psi: np.ndarray
 
     def to_dict(self) -> dict:
-        return _clean({
+        return json_ready({
             **_timing_fields(self),
-        })
+        }, infinity=None)
 
 
 def no_path(status: str, *, candidates=(), rejected=(), **context) -> OptimalSolution:
