@@ -16,7 +16,6 @@ from auv_current_env.render import (
     UNSTEADY_BACKGROUND_INTERVAL,
     VEHICLE_GLYPH,
     EnvRenderer,
-    _vehicle_outline,
     coinciding_paths,
     paths_view,
     plot_field,
@@ -24,6 +23,7 @@ from auv_current_env.render import (
     plot_time_series,
     save_figure,
 )
+from auv_current_env.render.frames import vehicle_outline
 from auv_current_env.scenarios import make_scenario
 
 VORTEX_ID = "auv_current_env/R2D4-VortexPair3-v0"
@@ -115,7 +115,7 @@ def test_vehicle_glyph_points_along_heading_counter_clockwise_from_x(vortex_env)
 
 @pytest.mark.parametrize("heading", [0.0, 0.7, math.pi / 2, 3.0, -2.2])
 def test_vehicle_outline_nose_is_along_heading(heading):
-    corners = _vehicle_outline(10.0, -5.0, heading, 40.0)
+    corners = vehicle_outline(10.0, -5.0, heading, 40.0)
     assert corners.shape == VEHICLE_GLYPH.shape
     nose = corners[0] - (10.0, -5.0)
     assert math.hypot(*nose) == pytest.approx(0.6 * 40.0)
@@ -427,10 +427,11 @@ def test_readout_glyphs_are_matplotlibs_own_rasterisation():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.font_manager import FontProperties
 
-    from auv_current_env.render import READOUT_FONT_SIZE, _Readout
+    from auv_current_env.render.frames import Readout
+    from auv_current_env.render.style import READOUT_FONT_SIZE
 
     font = FontProperties(family="DejaVu Sans Mono", size=READOUT_FONT_SIZE)
-    readout = _Readout(font, 100.0)
+    readout = Readout(font, 100.0)
     values = ("123.4", "98.7", "211.6", "-5.0")
     ours = np.full((readout.height + 20, readout.width + 20, 4), 255, dtype=np.uint8)
     readout.paint(ours, 10, 10, values)
