@@ -150,9 +150,9 @@ class OptimalPolicy(HeadingPolicy):
     vehicle fly it:
 
     * ``lead`` [s]: the command is the series ``lead`` seconds ahead, ``psi*(t + lead)``. The autopilot lags a
-      ramped heading command by about 7 s (measured at 0.1-0.5 deg/s), and without the lead the vehicle ends
-      the series 5-23 m from the goal in the vortex-pair and arbitrary scenarios, misses the 5 m circle and
-      loops back;
+      ramped heading command by several seconds (``docs/benchmarks.md``), and without the lead the vehicle
+      ends the series metres from the goal in the vortex-pair and arbitrary scenarios, misses the goal circle
+      and loops back;
     * ``homing_distance`` [m]: within it of the goal, or once the series is used up, it homes by straight-line
       tracking, the optimal law where the current is locally uniform (5.4), which keeps the optimum's crab.
     """

@@ -1,7 +1,8 @@
 """The one-time compilation of the numba kernels, done up front, announced and timed apart from the work.
 
-The envs and the solver compile their kernels on first use (:mod:`auv_current_env._kernels`): some 30 s on a
-new installation or after an upgrade, about a second to load them from numba's cache afterwards. Done inside
+The envs and the solver compile their kernels on first use (:mod:`auv_current_env.compiled`,
+:mod:`baselines.optimal.kernels`): tens of seconds on a new installation or after an upgrade, far less to load
+them from numba's cache afterwards (``docs/benchmarks.md``). Done inside
 the first episode or solve, that wait would freeze a progress bar at 0 % and be counted as solve time;
 :func:`compile_kernels` does it first, says so in one line when it is a real compilation, and returns the
 seconds so that reports can show them separately.
@@ -13,13 +14,23 @@ import sys
 import time
 from collections.abc import Callable
 
-__all__ = ["compile_kernels", "COMPILE_NOTICE"]
+__all__ = ["compile_kernels", "needs_compiling", "COMPILE_NOTICE"]
 
 COMPILE_NOTICE = "compiling kernels (one time, ~30 s to a minute; cached for later runs) ..."
 
 
 def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
+
+
+def needs_compiling() -> bool:
+    """Whether :func:`compile_kernels` would compile (not only load from numba's cache) one of the kernels it
+    warms up: the envs' entry kernels or the solver's (:data:`baselines.optimal.kernels.ENTRY_KERNELS`)."""
+    from auv_current_env import _kernels
+    from baselines.optimal import kernels as solver_kernels
+
+    env_entry = (_kernels.step_batch, _kernels.observe_batch, _kernels.outcome_batch, _kernels.field_eval)
+    return _kernels.needs_compiling(env_entry) or solver_kernels.needs_compiling()
 
 
 def compile_kernels(notice: Callable[[str], None] | None = _stderr) -> float:
@@ -37,14 +48,13 @@ def compile_kernels(notice: Callable[[str], None] | None = _stderr) -> float:
     import numpy as np
 
     import auv_current_env
-    from auv_current_env import _kernels
     from auv_current_env.scenarios import make_scenario
     from baselines.optimal import solve_min_time
 
-    if notice is not None and _kernels.needs_compiling():
+    if notice is not None and needs_compiling():
         notice(COMPILE_NOTICE)
-    # One step of the single env and of the native vector env, and one solve: every entry kernel
-    # (_kernels.ENTRY_KERNELS) with the argument types the real work uses.
+    # One step of the single env and of the native vector env, and one solve: every entry kernel (the envs' and
+    # baselines.optimal.kernels.ENTRY_KERNELS) with the argument types the real work uses.
     env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario="shear", action_mode="heading")
     env.reset(seed=0)
     env.step(np.zeros(1, dtype=np.float32))

@@ -4,7 +4,6 @@ import subprocess
 import sys
 import textwrap
 
-from auv_current_env import _kernels
 from baselines import warmup
 
 _MODULE = textwrap.dedent("""
@@ -36,11 +35,14 @@ def test_needs_compiling_reads_numba_s_cache_index(tmp_path):
 def test_compile_kernels_announces_a_real_compilation_only(monkeypatch):
     said: list[str] = []
     warmup.compile_kernels(said.append)
-    assert not _kernels.needs_compiling()  # every entry kernel is compiled now
+    assert not warmup.needs_compiling()  # every entry kernel, the envs' and the solver's, is compiled now
+    from baselines.optimal import kernels as solver_kernels
+
+    assert not solver_kernels.needs_compiling()
     said.clear()
     warmup.compile_kernels(said.append)
     assert said == []
-    monkeypatch.setattr(_kernels, "needs_compiling", lambda *a, **k: True)
+    monkeypatch.setattr(warmup, "needs_compiling", lambda *a, **k: True)
     assert warmup.compile_kernels(said.append) >= 0.0
     assert said == [warmup.COMPILE_NOTICE]
 

@@ -72,8 +72,8 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         if law == "pn":
             c2 = cu * cu + cv * cv
             # ... where "locally uniform" holds: the current changes by less than 1e-3 of the closing-speed
-            # margin U0 - |c| over the rest (beside a small strong eddy core it did not at finish_radius, and
-            # the closed form was 10 ms off)
+            # margin U0 - |c| over the rest (beside a small strong eddy core it does not hold at finish_radius,
+            # and the closed form would be off)
             margin = speed - np.sqrt(c2)
             pursuit = (r <= finish_radius) & (c2 < (0.9 * speed) ** 2) & (gradient * r <= 1e-3 * margin)
             extra = np.where(pursuit, (speed * r + cu * rx + cv * ry) / (speed * speed - np.where(pursuit, c2, 0.0)),
@@ -93,8 +93,8 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
             idx, xa, ya, ta, r, u1, v1 = idx[keep], xa[keep], ya[keep], ta[keep], r[keep], u1[keep], v1[keep]
             gradient = gradient[keep]
         # the step shrinks near the goal (pursuit turns fast there), where the current changes on a short time
-        # scale (|grad V| h <= GRADIENT_STEP: in a small strong eddy core the fixed step alone erred by 1e-4
-        # relative) and never passes max_time
+        # scale (|grad V| h <= GRADIENT_STEP: in a small strong eddy core the fixed step alone is not accurate
+        # enough) and never passes max_time
         h = np.minimum(np.minimum(dt, 0.25 * r / speed), t0 + max_time - ta)
         h = np.minimum(h, GRADIENT_STEP / np.maximum(gradient, 1e-300))
         stalled = (h < STALL_FRACTION * dt) & (ta - t0 + h < max_time)
@@ -130,9 +130,9 @@ def pn_arrival_time(field_, start, goal, speed, *, t0=0.0, dt=None, max_time=Non
     (0.05 of the current's own time scale); within 0.02 speed dt of the goal, if the local current is below
     0.9 speed and changes by less than 1e-3 of the margin speed - |c| over the remaining distance, the rest of
     the pursuit is done in closed form for a locally uniform current, else arrival is declared within ``tol``
-    metres (default 1e-6 |goal - start|), the last stretch covered at the closing speed. Accurate to ~1e-7
-    relative against a tight adaptive integration, also with the goal in a strong eddy core a few metres wide
-    (``docs/reliability.md``). Returns ``inf`` when the vehicle has not arrived
+    metres (default 1e-6 |goal - start|), the last stretch covered at the closing speed. Checked against a
+    tight adaptive integration, also with the goal in a strong eddy core a few metres wide
+    (``docs/reliability.md`` has the accuracy). Returns ``inf`` when the vehicle has not arrived
     after ``max_time`` (default 10 |goal - start| / speed), or has been carried farther than ``max_distance``
     from the goal (default 10 |goal - start|), or after ``max_steps`` steps -- e.g. in a current stronger than
     the vehicle. ``compiled``: the current from the field's compiled kernel (None: when it has one, as in
