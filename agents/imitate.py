@@ -1,0 +1,231 @@
+"""Behaviour cloning and DAgger from the minimum-time solver onto a stable-baselines3 policy.
+
+The expert is optimal guidance re-solved at every control step: from the vehicle's present position (and time)
+:func:`baselines.optimal.solve_min_time` gives the heading that starts the fastest path to the goal, which the
+env's ``heading-los`` action commands as ``(psi* - los) / pi``; within ``terminal_distance`` of the goal it flies
+pure pursuit (action 0), as ``optimal-replan`` does. Labelling a state costs one solve.
+
+Training (Ross et al., 2011, "A reduction of imitation learning ... to no-regret online learning"):
+
+* round 0 flies the expert on ``fields`` training fields and records (observation, expert action);
+* round k >= 1 flies the current learner on ``fields`` new training fields, labels every visited state with
+  the expert's action there, adds them to the data set, and fits the policy again on all of it;
+* after every round the learner is scored on the validation fields (never the test split); the best round by
+  validation mean t/t* (ties: success) is kept as ``best_model.zip``.
+
+The policy is an SB3 ``PPO`` ``MlpPolicy`` whose action mean is fitted by mean-squared error (the deterministic
+action is that mean, clipped), so the result loads with ``model:RUN`` like any ``auv-train`` run and can be
+fine-tuned with PPO (``auv-train --init RUN``); observations are normalised with the data set's statistics,
+saved as ``vecnormalize.pkl``. The ``imitation`` package is not used: it pins gymnasium 0.29 and SB3 2.2.
+
+Usage::
+
+    python -m agents.imitate --task random-eddies --seed 0 --out runs/re-dagger-s0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import auv_current_env  # noqa: F401  (registers the ids)
+from auv_current_env import io
+from baselines.guidance import tracking_heading, wrap_angle
+from baselines.optimal import solve_min_time
+
+TERMINAL_DISTANCE = 30.0   # m, pure pursuit inside it (as optimal-replan)
+
+
+def expert_action(env, info: dict[str, Any], terminal_distance: float = TERMINAL_DISTANCE) -> float:
+    """The expert's ``heading-los`` action in the unwrapped ``env``'s present state: the initial heading of the
+    minimum-time path from here, relative to the line of sight, / pi. Pure pursuit (0) within
+    ``terminal_distance`` of the goal; straight-line tracking where the solver finds no path."""
+    x, y = (float(v) for v in info["position"])
+    goal = env.scenario.goal
+    los = math.atan2(goal[1] - y, goal[0] - x)
+    if info["distance_to_goal"] <= terminal_distance:
+        return 0.0
+    speed = env.params.design_speed
+    try:
+        sol = solve_min_time(env.scenario.field, (x, y), goal, speed, t0=float(info["elapsed_time"]))
+        psi = float(sol.initial_heading) if sol.has_path else math.nan
+    except ValueError:
+        psi = math.nan
+    if not math.isfinite(psi):
+        u, v = info["current"]
+        psi = float(tracking_heading(x, y, env.scenario.start, goal, u, v, speed))
+    return float(wrap_angle(psi - los) / math.pi)
+
+
+def rollout(env, seed: int, act=None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Fly one episode of ``env`` (``gymnasium.make``, action mode ``heading-los``) from ``reset(seed=seed)``:
+    the expert when ``act`` is None, else ``act(obs) -> action``; every visited state labelled by the expert.
+    Returns observations, expert actions and the final info."""
+    obs, info = env.reset(seed=seed)
+    base = env.unwrapped
+    observations, labels = [], []
+    while True:
+        label = expert_action(base, info)
+        observations.append(np.asarray(obs, dtype=np.float32))
+        labels.append(label)
+        action = np.array([label], dtype=np.float32) if act is None else act(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return np.array(observations), np.array(labels, dtype=np.float32), info
+
+
+def fit(policy, observations: np.ndarray, labels: np.ndarray, *, epochs: int, batch_size: int, lr: float,
+        seed: int) -> float:
+    """Fit the Gaussian policy's mean to ``labels`` (mean-squared error) on normalised ``observations``; the
+    final epoch's mean loss."""
+    import torch
+
+    generator = torch.Generator().manual_seed(seed)
+    obs_t = torch.as_tensor(observations, dtype=torch.float32)
+    target = torch.as_tensor(labels, dtype=torch.float32).reshape(-1, 1)
+    params = [p for name, p in policy.named_parameters() if not name.startswith(("value_net", "mlp_extractor.value"))
+              and name != "log_std"]
+    optimiser = torch.optim.Adam(params, lr=lr)
+    n = obs_t.shape[0]
+    loss_value = math.nan
+    policy.train()
+    for _ in range(epochs):
+        order = torch.randperm(n, generator=generator)
+        total = 0.0
+        for lo in range(0, n, batch_size):
+            idx = order[lo:lo + batch_size]
+            mean = policy.get_distribution(obs_t[idx]).distribution.mean
+            loss = torch.mean((mean - target[idx]) ** 2)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * idx.numel()
+        loss_value = total / n
+    policy.eval()
+    return loss_value
+
+
+class _Normaliser:
+    """Observation statistics of the data set, applied as VecNormalize applies them."""
+
+    clip_obs = 10.0
+    epsilon = 1e-8
+
+    def __init__(self, observations: np.ndarray) -> None:
+        self.mean = observations.mean(axis=0).astype(np.float64)
+        self.var = observations.var(axis=0).astype(np.float64)
+        self.count = float(observations.shape[0])
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip_obs,
+                       self.clip_obs).astype(np.float32)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from baselines.benchmark import TASKS, task_by_name
+
+    parser = argparse.ArgumentParser(prog="python -m agents.imitate", description=__doc__.splitlines()[0])
+    parser.add_argument("--task", required=True, help=f"benchmark task: {', '.join(TASKS)}")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (fields, network, batches)")
+    parser.add_argument("--out", required=True, help="run folder to write")
+    parser.add_argument("--fields", type=int, default=60, help="training episodes per round (default 60)")
+    parser.add_argument("--rounds", type=int, default=5, help="DAgger rounds after the expert round (default 5)")
+    parser.add_argument("--validation", type=int, default=50, help="validation episodes per round (default 50)")
+    parser.add_argument("--epochs", type=int, default=40, help="fitting epochs per round (default 40)")
+    parser.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one of the task's env options (JSON value)")
+    args = parser.parse_args(argv)
+    task = task_by_name(args.task)
+    env_kwargs = dict(task.env_kwargs)
+    for item in args.env_kwarg:
+        key, _, value = item.partition("=")
+        env_kwargs[key] = json.loads(value)
+    train(task, seed=args.seed, out=Path(args.out), fields=args.fields, rounds=args.rounds,
+          validation=args.validation, epochs=args.epochs, env_kwargs=env_kwargs)
+    return 0
+
+
+def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: int, epochs: int,
+          env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """DAgger on ``task``'s training seeds; writes the run folder ``out`` and returns its log."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from baselines.evaluate import evaluate
+    from baselines.policies import ModelPolicy
+
+    torch.manual_seed(seed)
+    out.mkdir(parents=True, exist_ok=True)
+    env = gym.make(task.env_id, **env_kwargs)
+    if env.unwrapped.config.action_mode != "heading-los":
+        raise ValueError(f"the expert commands action_mode 'heading-los', the task's env has "
+                         f"{env.unwrapped.config.action_mode!r}")
+    vec = DummyVecEnv([lambda: gym.make(task.env_id, **env_kwargs)])
+    model = PPO("MlpPolicy", vec, seed=seed, device="cpu",
+                policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": torch.nn.Tanh,
+                               "log_std_init": -2.0})
+    train_seeds = iter(task.train_seeds(seed))
+    data_obs, data_act = [], []
+    log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": env_kwargs, "rounds": []}
+    best = (math.inf, -1.0)
+    norm = None
+    for round_ in range(rounds + 1):
+        started = time.perf_counter()
+        returns = []
+        for _ in range(fields):
+            act = None
+            if round_ > 0:
+                def act(obs, _norm=norm):
+                    a, _ = model.policy.predict(_norm(obs), deterministic=True)
+                    return np.asarray(a, dtype=np.float32).reshape(1)
+            o, a, info = rollout(env, next(train_seeds), act)
+            data_obs.append(o)
+            data_act.append(a)
+            returns.append(bool(info["is_success"]))
+        observations, labels = np.concatenate(data_obs), np.concatenate(data_act)
+        with io.atomic_path(out / "dataset.npz") as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, observations=observations, labels=labels)
+        norm = _Normaliser(observations)
+        loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3, seed=seed + round_)
+        _save(model, norm, vec, task, env_kwargs, seed, out / "last")
+        ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
+                      seed=task.validation_seeds[0], env_kwargs=task.eval_env_kwargs, progress=False)
+        row = ev.summary()[0]
+        entry = {"round": round_, "samples": int(labels.size), "loss": loss,
+                 "rollout_success": float(np.mean(returns)), "validation_success": row["success_rate"],
+                 "validation_mean_t_ratio": row["mean_t_ratio"], "seconds": time.perf_counter() - started}
+        log["rounds"].append(entry)
+        print(json.dumps(entry), flush=True)
+        key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
+        if key < (-best[1], best[0]):
+            best = (key[1], row["success_rate"])
+            _save(model, norm, vec, task, env_kwargs, seed, out)
+            log["best_round"] = round_
+        io.atomic_write_text(out / "imitation-log.json", json.dumps(io.json_ready(log), indent=1))
+    return log
+
+
+def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, folder: Path) -> None:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(folder / "best_model.zip")
+    vn = VecNormalize(vec, norm_obs=True, norm_reward=False, clip_obs=norm.clip_obs, epsilon=norm.epsilon)
+    vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = norm.mean, norm.var, norm.count
+    vn.save(str(folder / "vecnormalize.pkl"))
+    config = {"algo": "ppo", "method": "dagger", "env_id": task.env_id, "scenario": task.scenario,
+              "env_kwargs": env_kwargs, "hyperparameters": {"normalize": {"norm_obs": True, "norm_reward": False}},
+              "seed": seed, "randomized_scenario": task.randomized, "task": task.name}
+    io.atomic_write_text(folder / "config.json", json.dumps(io.json_ready(config), indent=1))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

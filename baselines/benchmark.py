@@ -1,0 +1,250 @@
+"""The benchmark protocol: tasks with fixed training, validation and test seed ranges.
+
+A task is a scenario, the env options every policy flies it with, the options a learned agent observes and acts
+with, and three disjoint seed ranges: a random scenario draws its field (and start and goal) from the env's
+``reset(seed=...)``, a fixed one its start jitter. Training draws only from ``train``, model selection only from
+``validation``, and the published scores come only from ``test``; the guidance laws, the optimum and every learned
+agent are scored on exactly the same test seeds. ``docs/benchmark.md`` is the protocol in prose.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from auv_current_env import io
+
+GENERIC_ENV_ID = "auv_current_env/R2D4-v0"
+TRAIN_SEEDS_PER_RUN = 100_000   # training run s draws its fields from seeds [s * 100 000, (s + 1) * 100 000)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One benchmark task (see the module docstring). Seed ranges are half-open ``(first, stop)``."""
+
+    name: str
+    scenario: str
+    description: str
+    train: tuple[int, int]
+    validation: tuple[int, int]
+    test: tuple[int, int]
+    randomized: bool
+    eval_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    agent_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def env_id(self) -> str:
+        return GENERIC_ENV_ID
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env options of a learned agent's training env: the task's, then the agent's observation/action."""
+        return {"scenario": self.scenario, **self.eval_env_kwargs, **self.agent_env_kwargs}
+
+    @property
+    def validation_seeds(self) -> range:
+        return range(*self.validation)
+
+    @property
+    def test_seeds(self) -> range:
+        return range(*self.test)
+
+    def train_seeds(self, run_seed: int) -> range:
+        """The training seeds of run ``run_seed``: a block of the train range no other run uses."""
+        lo = self.train[0] + run_seed * TRAIN_SEEDS_PER_RUN
+        hi = lo + TRAIN_SEEDS_PER_RUN
+        if run_seed < 0 or hi > self.train[1]:
+            raise ValueError(f"run seed must be in [0, {(self.train[1] - self.train[0]) // TRAIN_SEEDS_PER_RUN}) "
+                             f"for task {self.name!r}, got {run_seed!r}")
+        return range(lo, hi)
+
+
+_AGENT = MappingProxyType({"action_mode": "heading-los", "control_period": 10.0, "current_patch": 5,
+                           "patch_spacing": 100.0})
+
+TASKS: dict[str, Task] = {
+    "vortex-pair-3": Task(
+        "vortex-pair-3", "vortex-pair-3",
+        "Table V case 3 (two vortical sources close in), start jittered by 25 m (std) at every reset",
+        train=(0, 1_000_000), validation=(1_000_000, 1_000_050), test=(2_000_000, 2_000_200), randomized=False,
+        eval_env_kwargs=MappingProxyType({"start_position_noise": 25.0}),
+        agent_env_kwargs=MappingProxyType({"action_mode": "heading-los", "control_period": 30.0})),
+    "random-eddies": Task(
+        "random-eddies", "random-eddies",
+        "a new field of 3-8 random eddies (peak current 70 % of the vehicle's speed), start and goal per reset",
+        train=(0, 1_000_000), validation=(1_000_000, 1_000_050), test=(2_000_000, 2_000_200), randomized=True,
+        agent_env_kwargs=_AGENT),
+}
+
+
+def task_by_name(name: str) -> Task:
+    if name not in TASKS:
+        raise io.unknown_name_error(name, list(TASKS), "benchmark task")
+    return TASKS[name]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Statistics (Agarwal et al., 2021, "Deep reinforcement learning at the edge of the statistical precipice")
+# ---------------------------------------------------------------------------------------------------------------
+
+CONFIDENCE = 0.95
+BOOTSTRAP_REPS = 2000
+
+
+def iqm(scores) -> float:
+    """Interquartile mean: the mean of the middle half of all ``scores`` pooled (the best and the worst quarter
+    dropped; with ``n`` scores, ``n // 4`` from each end, as ``scipy.stats.trim_mean(scores, 0.25)``). A failed
+    episode scores ``inf``: the IQM stays finite while at most a quarter of the episodes fail."""
+    from scipy.stats import trim_mean
+
+    flat = np.sort(np.ravel(np.asarray(scores, dtype=float)))
+    if flat.size == 0:
+        return math.nan
+    return float(trim_mean(flat, 0.25))
+
+
+def stratified_bootstrap(scores, statistic=iqm, *, reps: int = BOOTSTRAP_REPS, confidence: float = CONFIDENCE,
+                         seed: int = 0) -> tuple[float, float, float]:
+    """Point estimate and percentile interval of ``statistic`` over a ``(runs, fields)`` score matrix.
+
+    Each bootstrap replicate draws the test fields with replacement and then, for every drawn field (the
+    stratum), the runs with replacement among that field's scores, so the interval covers both the spread
+    over training seeds and the finite test set; with one run (a deterministic guidance law) it is the
+    bootstrap over fields alone. Seeded: the same matrix gives the same interval.
+    """
+    s = np.asarray(scores, dtype=float)
+    if s.ndim == 1:
+        s = s[None, :]
+    if s.ndim != 2 or s.size == 0:
+        raise ValueError(f"scores must be a non-empty (runs, fields) matrix, got shape {np.shape(scores)}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    runs, fields = s.shape
+    rng = np.random.default_rng(seed)
+    estimates = np.empty(reps)
+    for k in range(reps):
+        f = rng.integers(0, fields, size=fields)
+        r = rng.integers(0, runs, size=(runs, fields))
+        estimates[k] = statistic(s[r, f[None, :]])
+    # "inverted_cdf": an order statistic, never an interpolation (which would make inf - inf = nan when more
+    # than a quarter of a replicate's episodes failed and its IQM is inf)
+    alpha = 0.5 * (1.0 - confidence)
+    lo, hi = np.quantile(estimates, [alpha, 1.0 - alpha], method="inverted_cdf")
+    return statistic(s), float(lo), float(hi)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Scores: flying a task's test split, the per-run files, the table
+# ---------------------------------------------------------------------------------------------------------------
+
+SCORE_KEYS = ("seed", "success", "reason", "time", "t_star", "t_ratio", "energy_kj", "final_miss")
+
+
+def fly(task: Task, policies, *, fields: int | None = None, progress: bool | None = None,
+        ray_address: str | None = None):
+    """Fly ``policies`` (names or :class:`~baselines.policies.Policy` objects) on the first ``fields`` test seeds of
+    ``task`` (all of them by default) with the task's env options; the :class:`~baselines.evaluate.Evaluation`."""
+    from baselines.evaluate import evaluate
+
+    n = len(task.test_seeds)
+    if fields is None:
+        fields = n
+    if isinstance(fields, bool) or not isinstance(fields, int) or not 1 <= fields <= n:
+        raise ValueError(f"fields must be an integer in [1, {n}] (the size of {task.name!r}'s test split), "
+                         f"got {fields!r}")
+    return evaluate(task.scenario, policies, episodes=fields, seed=task.test[0], env_kwargs=dict(task.eval_env_kwargs),
+                    progress=progress, ray_address=ray_address)
+
+
+def score_rows(evaluation, policy: str) -> list[dict[str, Any]]:
+    """The per-episode scores of ``policy`` in ``evaluation``, one row per test seed."""
+    rows = [{k: getattr(e, k) for k in SCORE_KEYS} for e in evaluation.episodes if e.policy == policy]
+    if not rows:
+        raise ValueError(f"policy {policy!r} is not in the evaluation (it has "
+                         f"{sorted({e.policy for e in evaluation.episodes})})")
+    return rows
+
+
+def write_scores(folder, task: Task, label: str, policy: str, rows, meta: Mapping[str, Any] | None = None):
+    """Write one run's test scores to ``folder/<label>.json`` atomically; ``label`` is ``<method>`` for a fixed
+    policy, ``<method>-s<seed>`` for one training seed of a learned method."""
+    import json
+    from pathlib import Path
+
+    path = Path(folder) / f"{label}.json"
+    data = {"task": task.name, "label": label, "policy": policy, "test": list(task.test),
+            **dict(meta or {}), "rows": list(rows)}
+    io.atomic_write_text(path, json.dumps(io.json_ready(data), indent=1) + "\n")
+    return path
+
+
+def _method(label: str) -> tuple[str, int | None]:
+    head, sep, tail = label.rpartition("-s")
+    return (head, int(tail)) if sep and tail.isdigit() else (label, None)
+
+
+def read_scores(folder, task: Task) -> dict[str, list[dict[str, Any]]]:
+    """The score files of ``task`` in ``folder``, grouped by method: ``{method: [file data, ...]}`` (one entry per
+    training seed for a learned method), every file checked to cover the same test seeds."""
+    from pathlib import Path
+
+    files = sorted(Path(folder).glob("*.json"))
+    methods: dict[str, list[dict[str, Any]]] = {}
+    seeds = None
+    for path in files:
+        data = io.read_json(path, "benchmark score file")
+        if data.get("task") != task.name or "rows" not in data:
+            continue
+        these = [int(r["seed"]) for r in data["rows"]]
+        if seeds is None:
+            seeds = these
+        elif these != seeds:
+            raise ValueError(f"{path}: scores test seeds {these[:3]}..., the other files of {folder} "
+                             f"{seeds[:3]}... (every run of a table must fly the same test fields)")
+        methods.setdefault(_method(data["label"])[0], []).append(data)
+    if not methods:
+        raise ValueError(f"no score files of task {task.name!r} in {str(folder)!r}")
+    return methods
+
+
+def method_summary(files: list[dict[str, Any]], *, reps: int = BOOTSTRAP_REPS) -> dict[str, Any]:
+    """Success rate, IQM of t/t* with its stratified-bootstrap interval (a failure scores inf), mean and worst
+    t/t* of the successes and mean energy, over every run and test field of one method."""
+    ratio = np.array([[r["t_ratio"] if r["success"] else math.inf for r in f["rows"]] for f in files], dtype=float)
+    success = np.array([[bool(r["success"]) for r in f["rows"]] for f in files], dtype=float)
+    ok = ratio[np.isfinite(ratio)]
+    energy = np.array([r["energy_kj"] for f in files for r in f["rows"] if r["success"]], dtype=float)
+    point, lo, hi = stratified_bootstrap(ratio, reps=reps)
+    s_point, s_lo, s_hi = stratified_bootstrap(success, statistic=lambda m: float(np.mean(m)), reps=reps)
+    return {"runs": len(files), "fields": ratio.shape[1], "success": s_point, "success_ci": (s_lo, s_hi),
+            "iqm_t_ratio": point, "iqm_ci": (lo, hi),
+            "mean_t_ratio": float(np.mean(ok)) if ok.size else math.nan,
+            "worst_t_ratio": float(np.max(ok)) if ok.size else math.nan,
+            "mean_energy_kj": float(np.mean(energy)) if energy.size else math.nan}
+
+
+def table(folder, task: Task, *, reps: int = BOOTSTRAP_REPS) -> str:
+    """The task's Markdown results table from its score files in ``folder`` (see :func:`method_summary`)."""
+    rows = []
+    for method, files in read_scores(folder, task).items():
+        s = method_summary(files, reps=reps)
+        rows.append((method, s))
+    rows.sort(key=lambda r: r[1]["iqm_t_ratio"])
+    lines = ["| policy | runs | success [95 % CI] | IQM t/t* [95 % CI] | mean t/t* | worst t/t* | mean energy (kJ) |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for method, s in rows:
+        lines.append(f"| {method} | {s['runs']} | {100 * s['success']:.1f} % [{100 * s['success_ci'][0]:.1f}, "
+                     f"{100 * s['success_ci'][1]:.1f}] | {s['iqm_t_ratio']:.3f} [{s['iqm_ci'][0]:.3f}, "
+                     f"{s['iqm_ci'][1]:.3f}] | {s['mean_t_ratio']:.3f} | {s['worst_t_ratio']:.3f} | "
+                     f"{s['mean_energy_kj']:.1f} |")
+    fields = rows[0][1]["fields"]
+    lines.append("")
+    lines.append(f"{task.name}: {fields} test fields (seeds {task.test[0]:,} - {task.test[0] + fields - 1:,}); IQM = "
+                 "interquartile mean over runs x fields, a failure counting as t/t* = inf; intervals: stratified "
+                 f"bootstrap over fields and runs ({reps} replicates). Mean and worst t/t* over the successes.")
+    return "\n".join(lines)
