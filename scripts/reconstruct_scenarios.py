@@ -377,8 +377,8 @@ def search(case, samples: int, seed: int) -> None:
 
         r = minimize(objective, [1.03, 0.45, 0.8], method="Nelder-Mead",
                      options={"maxfev": samples, "xatol": 0.005, "fatol": 0.01})
-        print(f"   best: jet {r.x[0]:.4f}, cross {r.x[1]:.4f}, flank {r.x[2]:.4f} (J {r.fun:.4f}); scenarios.py "
-              "uses 1.05, 0.44, 0.72, rounded from a 60-evaluation run (--samples 60)")
+        print(f"   best: jet {r.x[0]:.4f}, cross {r.x[1]:.4f}, flank {r.x[2]:.4f} (J {r.fun:.4f}); "
+              "scenarios/builtin.py uses 1.05, 0.44, 0.72, rounded from a 60-evaluation run (--samples 60)")
         return
     raise SystemExit(f"--search takes 1, 2, 3 or arbitrary, got {case!r}")
 

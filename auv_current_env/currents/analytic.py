@@ -1,8 +1,8 @@
 """The analytic fields: uniform, linear (and the paper's shear (5.1)), the double gyre, the tidal current.
 
-Their gradients are exact. Each has a compiled twin in the field kernels (it describes itself through
-``_kernel_components``, :mod:`auv_current_env.currents.base`); the numpy methods here are the reference and
-``tests/test_kernels.py`` checks the kernels against them.
+Their gradients are exact. Each has a compiled twin in the field kernels (:mod:`auv_current_env.compiled.fields`,
+reached through :func:`~auv_current_env.currents.base.kernel_components`); the numpy methods here are the
+reference and ``tests/test_kernels.py`` checks the kernels against them.
 """
 
 from __future__ import annotations

@@ -48,14 +48,15 @@ def broadcast(x: ArrayLike, y: ArrayLike, t: ArrayLike) -> tuple[np.ndarray, np.
 
 
 class KernelComponent(NamedTuple):
-    """A compact numeric description of one field term, for the compiled kernels (:mod:`auv_current_env._kernels`).
+    """A compact numeric description of one field term, for the compiled field kernels.
 
     ``kind`` is one of the ``KERNEL_*`` codes below, ``params`` the term's numbers in the order its kernel reads
     them, ``arrays`` any data arrays (the gridded field's axes and nodal spline coefficients).
 
-    Every field with a description exists twice: its numpy methods here (the reference, and the path of every
-    field without a kernel) and its compiled twin in the field kernels, which mirror the numpy arithmetic;
-    ``tests/test_kernels.py`` checks each kernel against the numpy methods.
+    Every field with a description exists twice: its numpy methods (the reference, and the path of every field
+    without a kernel) and its compiled twin in the field kernels (:mod:`auv_current_env.compiled.fields`), which
+    mirror the numpy arithmetic rather than share it; ``tests/test_kernels.py`` checks each kernel against the
+    numpy methods.
     """
 
     kind: int

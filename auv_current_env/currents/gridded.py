@@ -1,9 +1,10 @@
 """Gridded currents: a bicubic-spline interpolant of values on a rectilinear grid (e.g. an ocean-model product).
 
 The spline is stored as nodal values and derivatives and evaluated cell by cell in cubic Hermite form
-(:func:`_hermite_basis`, located by :class:`_CellLocator`). The compiled gridded-field kernel mirrors this
-evaluation (same nodal table, same cell location, same Hermite basis); the numpy methods here are the reference
-and ``tests/test_kernels.py`` checks the kernel against them.
+(:func:`_hermite_basis`, located by :class:`_CellLocator`). The compiled gridded-field kernel
+(:mod:`auv_current_env.compiled.fields`) mirrors this evaluation (same nodal table, same cell location, same
+Hermite basis); the numpy methods here are the reference and ``tests/test_kernels.py`` checks the kernel
+against them.
 
 Loading ocean-model files is :mod:`auv_current_env.currents.ocean`'s concern: that module imports this one (never
 the reverse) and attaches :meth:`GriddedField.from_netcdf` and :meth:`GriddedField.from_xarray` to the class, so

@@ -2,9 +2,9 @@
 
 The core profile ``phi(a) = (1 - exp(-a)) / a`` and its derivative are evaluated in closed form, or by the
 Taylor series :data:`PHI_SERIES` / :data:`DPHI_SERIES` below :data:`SERIES_BELOW`, where the closed forms lose
-digits. Both fields have a compiled twin in the field kernels, which use the same series constants; the numpy
-methods here are the reference and ``tests/test_kernels.py`` checks the kernels against them (the singular
-source, without a core, has no kernel and stays on the numpy path).
+digits. Both fields have a compiled twin in the field kernels (:mod:`auv_current_env.compiled.fields`), which
+use the same series constants; the numpy methods here are the reference and ``tests/test_kernels.py`` checks
+the kernels against them (the singular source, without a core, has no kernel and stays on the numpy path).
 """
 
 from __future__ import annotations
