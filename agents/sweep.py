@@ -259,7 +259,8 @@ def _train_process(argv: list[str], conn) -> None:
     """The child process of a trial: ``auv-train`` with ``argv``, each evaluation sent to the parent, which
     answers once it has reported it (the run folder holds still meanwhile)."""
     _die_with_parent()
-    from agents.train import TrainingSetupError, build_parser, latest_checkpoint, prepare
+    from agents.run_folder import latest_checkpoint
+    from agents.setup import TrainingSetupError, build_parser, prepare
     from agents.train import run as train_run
 
     try:
@@ -399,7 +400,7 @@ def _param_space(args: argparse.Namespace) -> dict[str, Any]:
     from ray import tune
 
     from agents.config import HyperparameterError, resolve_hyperparams
-    from agents.train import HYPERPARAMS_DIR
+    from agents.setup import HYPERPARAMS_DIR
 
     grid = dict(parse_values(item, "--grid") for item in args.grid or [])
     choice = dict(parse_values(item, "--choice") for item in args.choice or [])

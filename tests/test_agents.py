@@ -22,7 +22,9 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams  # noqa: E402
-from agents.train import HYPERPARAMS_DIR, latest_checkpoint, main  # noqa: E402
+from agents.run_folder import latest_checkpoint  # noqa: E402
+from agents.setup import HYPERPARAMS_DIR  # noqa: E402
+from agents.train import main  # noqa: E402
 from baselines.evaluate import evaluate, field_fingerprint  # noqa: E402
 from baselines.policies import ModelPolicy  # noqa: E402
 
@@ -453,7 +455,7 @@ def test_a_folder_left_by_a_failed_start_is_started_afresh(tmp_path, scenario_fi
     ("{file}", GENERIC, "{file}"),
 ])
 def test_env_takes_an_id_a_scenario_name_or_a_scenario_file(tmp_path, scenario_file, env, env_id, scenario):
-    from agents.train import build_parser, prepare
+    from agents.setup import build_parser, prepare
 
     argv = ["--algo", "ppo", "--env", env.replace("{file}", str(scenario_file)), "--out", str(tmp_path / "run")]
     setup = prepare(build_parser().parse_args(argv), argv)
@@ -466,7 +468,7 @@ def test_env_takes_an_id_a_scenario_name_or_a_scenario_file(tmp_path, scenario_f
 
 
 def test_run_flags_override_the_callback_entry_and_the_defaults(tmp_path):
-    from agents.train import build_parser, prepare
+    from agents.setup import build_parser, prepare
 
     base = ["--algo", "sac", "--env", "auv_current_env/R2D4-VortexPair3-v0", "--out", str(tmp_path / "run")]
     hp = prepare(build_parser().parse_args(base), base)["config"]["hyperparameters"]
@@ -497,8 +499,8 @@ def test_eval_and_checkpoint_flags_as_in_the_zoo(tmp_path, scenario_file):
 
 def _warm_kernel_cache(scenario_file) -> None:
     """Compile (or load) the env's kernels in this process first, so the training subprocess finds them in the
-    on-disk numba cache: on a fresh clone the first compilation takes ~30 s, more on a loaded machine, and a
-    signal arriving during it would test the compiler rather than the training loop."""
+    on-disk numba cache: on a fresh clone the first compilation is slow, and a signal arriving during it would
+    test the compiler rather than the training loop."""
     import gymnasium as gym
 
     import auv_current_env  # noqa: F401

@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from baselines.cli import main, parse_env_kwargs
+from baselines.cli import main
+from baselines.cli_support import parse_env_kwargs
 
 
 def test_scenarios_lists_every_builtin(capsys):

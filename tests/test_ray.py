@@ -133,7 +133,7 @@ def test_evaluate_refuses_a_ray_address_that_is_not_a_string():
 
 def test_train_run_reports_each_evaluation_with_a_checkpoint_of_its_step(tmp_path, monkeypatch):
     """train.run's on_evaluation hook: every evaluation's row, with a checkpoint written at that step first."""
-    from agents.train import build_parser, prepare
+    from agents.setup import build_parser, prepare
     from agents.train import run as train_run
 
     monkeypatch.setenv("OMP_NUM_THREADS", "1")

@@ -21,7 +21,7 @@ pytest.importorskip("rl_zoo3")
 
 from agents.callbacks import MinTimeEvalCallback  # noqa: E402
 from agents.config import build_algo_kwargs, load_hyperparams, normalize_kwargs, resolve_hyperparams  # noqa: E402
-from agents.train import HYPERPARAMS_DIR  # noqa: E402
+from agents.setup import HYPERPARAMS_DIR  # noqa: E402
 from baselines.evaluate import evaluate  # noqa: E402
 from baselines.policies import ModelPolicy, make_policy  # noqa: E402
 

@@ -18,7 +18,8 @@ import pytest
 
 from auv_current_env.scenarios import make_scenario
 from auv_current_env.vehicle import R2D4Params
-from baselines.cli import main, parse_env_kwargs
+from baselines.cli import main
+from baselines.cli_support import parse_env_kwargs
 
 REPO = Path(__file__).resolve().parents[2]
 PRETRAINED = REPO / "agents" / "pretrained" / "vortex-pair-3"

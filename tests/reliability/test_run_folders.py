@@ -21,7 +21,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents.train import LOCK_NAME, checkpoint_problem, latest_checkpoint, main  # noqa: E402
+from agents.run_folder import LOCK_NAME, checkpoint_problem, latest_checkpoint  # noqa: E402
+from agents.train import main  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = """\
@@ -108,7 +109,7 @@ def test_a_second_run_on_the_same_out_is_refused_while_the_first_runs(tmp_path, 
 
 
 def test_lock_file_records_the_holder_and_a_refused_new_folder_is_removed(tmp_path, files, capsys):
-    from agents.train import RunLock, TrainingSetupError
+    from agents.setup import RunLock, TrainingSetupError
 
     run = tmp_path / "new"
     lock = RunLock(run, "--out", create=True)

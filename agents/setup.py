@@ -1,0 +1,365 @@
+"""The setup of an ``auv-train`` run, before any training: the command line (:func:`build_parser`), its
+resolution into a checked configuration (:func:`prepare`: env, hyperparameters, evaluation seeds, or the run
+folder and checkpoints to resume from) and the lock on the run folder (:class:`RunLock`). Nothing here trains;
+:func:`prepare` writes nothing. The training loop is :mod:`agents.train`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.config import EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS, int_at_least
+from agents.run_folder import LOCK_NAME, checkpoint_folders, checkpoint_problem
+
+__all__ = ["build_parser", "prepare", "RunLock", "TrainingSetupError", "make_env_kwargs", "HYPERPARAMS_DIR"]
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+
+# The flags that set a run's evaluation and checkpoint settings, and their keys in config.json.
+_RUN_FLAGS = {"eval_freq": "eval_freq", "eval_episodes": "eval_episodes", "eval_seed": "eval_seed",
+              "save_freq": "checkpoint_freq", "keep_checkpoints": "keep_checkpoints"}
+
+# The keys of config.json a resume reads, and their types.
+_CONFIG_KEYS = {"algo": str, "env_id": str, "env_kwargs": dict, "hyperparameters": dict, "seed": int,
+                "timesteps": int, "n_envs": int, "eval_seeds": list}
+
+
+class TrainingSetupError(ValueError):
+    """A bad command line, hyperparameter file, env option or run folder (reported before training starts)."""
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import numpy
+    import stable_baselines3
+    import torch
+
+    import auv_current_env
+
+    out = {"python": platform.python_version(), "auv_current_env": auv_current_env.__version__,
+           "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+           "gymnasium": gymnasium.__version__, "numpy": numpy.__version__}
+    with contextlib.suppress(Exception):
+        repo = Path(__file__).resolve().parent.parent
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True,
+                                timeout=5, check=False).stdout.strip()
+        if commit:
+            out["git_commit"] = commit
+    return out
+
+class RunLock:
+    """An exclusive lock on a run folder: ``fcntl.flock`` on ``RUN/auv-train.lock``, held until :meth:`release`.
+
+    The lock belongs to the open file, so the operating system drops it when the process ends, also on a crash
+    or SIGKILL: a stale lock file never blocks. The file holds the holder's pid, host and start time, quoted to a
+    second run that is refused. ``create``: make the folder (a new run); a folder this lock created and that still
+    holds only the lock file when it is released is removed again, so a refused start leaves nothing behind.
+    Without ``fcntl`` (Windows) the folder is not locked, with a warning.
+    """
+
+    def __init__(self, run: Path, flag: str, create: bool) -> None:
+        self.run, self.flag, self.create = Path(run), flag, create
+        self.path = self.run / LOCK_NAME
+        self.fd: int | None = None
+        self.created = False
+
+    def acquire(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            fcntl = None
+        if self.create and not self.run.exists():
+            try:
+                self.run.mkdir(parents=True)
+                self.created = True
+            except OSError as exc:
+                raise TrainingSetupError(f"{self.flag}: cannot create the run folder {str(self.run)!r}: "
+                                         f"{exc.strerror or exc}") from None
+        for _ in range(10):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                self._remove_created()
+                raise TrainingSetupError(f"{self.flag}: cannot write in the run folder {str(self.run)!r}: "
+                                         f"{exc.strerror or exc} (a read-only folder or file system?)") from None
+            if fcntl is None:  # pragma: no cover - not POSIX
+                print(f"auv-train: warning: {str(self.run)!r} is not locked (no fcntl on this platform): do not "
+                      "start a second run on it", file=sys.stderr)
+                self.fd = fd
+                return
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                holder = os.read(fd, 200).decode("utf-8", "replace").strip() or "another process"
+                os.close(fd)
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise TrainingSetupError(f"{self.flag}: cannot lock {str(self.path)!r}: {exc.strerror}") from None
+                raise TrainingSetupError(f"{self.flag}: {str(self.run)!r} is in use by another auv-train run "
+                                         f"({holder}); wait for it to end or pick another folder") from None
+            # A holder that released and removed the file between our open and our lock: lock the new one.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        else:  # pragma: no cover - ten races in a row
+            raise TrainingSetupError(f"{self.flag}: could not lock {str(self.path)!r}")
+        self.fd = fd
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()} on {platform.node()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+                     .encode())
+        except OSError as exc:
+            self.release()
+            raise TrainingSetupError(f"{self.flag}: cannot write in the run folder {str(self.run)!r}: "
+                                     f"{exc.strerror or exc}") from None
+
+    def _remove_created(self) -> None:
+        if self.created:
+            with contextlib.suppress(OSError):
+                self.path.unlink(missing_ok=True)
+                self.run.rmdir()
+            self.created = False
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        if self.created and {p.name for p in self.run.iterdir()} <= {LOCK_NAME}:
+            self._remove_created()   # unlinked while still held, so no other run locks a file about to vanish
+        os.close(self.fd)
+        self.fd = None
+
+
+# -- the command line -----------------------------------------------------------------------------------------
+def _int_flag(name: str):
+    """An argparse type: any integer (the zoo's convention for ``--eval-freq`` / ``--save-freq``: <= 0 is off)."""
+    def parse(text: str) -> int:
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+    return parse
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="auv-train", description="Train a stable-baselines3 agent on an auv-current-env scenario.",
+        epilog="Example: auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --seed 0 --out runs/vp3. "
+               "The same hyperparameter files train with python -m rl_zoo3.train (see agents/config.py). "
+               "--resume loads a checkpoint, which unpickles code: resume only run folders you trust.")
+    p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
+    p.add_argument("--env", help="registered env id (e.g. auv_current_env/R2D4-VortexPair3-v0), built-in scenario "
+                                 "name (vortex-pair-3) or YAML scenario file, as auv-eval --scenario takes")
+    p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
+                   help="env options (Python literals), laid over the hyperparameter file's env_kwargs")
+    p.add_argument("-n", "--n-timesteps", "--timesteps", dest="timesteps", type=int_at_least("--timesteps", 1),
+                   help="total environment steps of the run (default: the file's n_timesteps)")
+    p.add_argument("--seed", type=int_at_least("--seed", 0), default=0, help="seed (default: %(default)s)")
+    p.add_argument("--n-envs", type=int_at_least("--n-envs", 1), help="parallel envs (default: the file's n_envs)")
+    p.add_argument("--vec-env", choices=("auto", "dummy", "subproc", "native"), default="auto",
+                   help="how to run the parallel envs: auto = the package's native batched env "
+                        "(auv_current_env.vector) when available, else subprocesses when --n-envs > 1 "
+                        "(default: %(default)s)")
+    p.add_argument("--hyperparams", help="hyperparameter YAML (default: agents/hyperparams/<algo>.yml)")
+    p.add_argument("--eval-freq", type=_int_flag("--eval-freq"),
+                   help="environment steps between evaluations against the minimum-time reference; <= 0: none "
+                        f"(default: the file's {EVAL_CALLBACK} eval_freq, else {PIPELINE_DEFAULTS['eval_freq']})")
+    p.add_argument("--eval-episodes", type=int_at_least("--eval-episodes", 1),
+                   help="episodes per evaluation (default: the callback entry's eval_episodes, else "
+                        f"{PIPELINE_DEFAULTS['eval_episodes']})")
+    p.add_argument("--eval-seed", type=int_at_least("--eval-seed", 0),
+                   help="seed of the first evaluation episode (default: the callback entry's eval_seed, else "
+                        f"{PIPELINE_DEFAULTS['eval_seed']})")
+    p.add_argument("--save-freq", type=_int_flag("--save-freq"),
+                   help="environment steps between checkpoints; <= 0: only at the end and on Ctrl-C (default: "
+                        + ", ".join(f"{v} for {k}" for k, v in SAVE_FREQ_DEFAULTS.items()) + ")")
+    p.add_argument("--keep-checkpoints", type=int_at_least("--keep-checkpoints", 1),
+                   help=f"checkpoints kept (default: {PIPELINE_DEFAULTS['keep_checkpoints']})")
+    p.add_argument("--no-replay-buffer", action="store_true",
+                   help="off-policy algorithms: do not keep the replay buffer in the checkpoints (a resumed run "
+                        "then starts with an empty one)")
+    p.add_argument("--out", help="the run folder to create")
+    p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its newest checkpoint")
+    p.add_argument("--tensorboard", action="store_true", help="log to RUN/tb for TensorBoard")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (without tqdm and rich installed there is none, with a warning)")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity (default: 0)")
+    return p
+
+
+# -- resolving the command line into a run's configuration ---------------------------------------------------
+def _resolve_env(spec: str) -> tuple[str, dict[str, Any]]:
+    """``(env_id, kwargs)`` for ``--env``: a registered id as is, a scenario name or YAML file on the generic id
+    (``kwargs`` then holds ``scenario``; a registered id's own kwargs are left to ``gymnasium.make``)."""
+    from auv_current_env.ids import resolve_env
+
+    try:
+        env_id, kwargs = resolve_env(spec)
+    except ValueError as exc:
+        raise TrainingSetupError(f"--env: {exc}") from exc
+    return env_id, (dict(kwargs) if env_id == _generic_id() else {})
+
+def _failed_start(run: Path) -> bool:
+    """A run folder that an interrupted start left: a config.json but no checkpoint folder (a kill before the
+    first checkpoint; an evaluation may have written a best model already)."""
+    return (run / "config.json").exists() and not checkpoint_folders(run)
+
+def _read_run_config(path: Path) -> dict[str, Any]:
+    from auv_current_env.io import read_json
+
+    return read_json(path, "run configuration", TrainingSetupError)
+
+def _check_run_config(config: dict[str, Any], path: Path) -> None:
+    """The keys a resume reads, of the types auv-train writes them (a hand-edited or damaged file fails here)."""
+    from auv_current_env.io import short_repr
+
+    for key, kind in _CONFIG_KEYS.items():
+        value = config.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: {key} must be a JSON "
+                                     f"{ {str: 'string', dict: 'object', int: 'integer', list: 'list'}[kind]}, got "
+                                     f"{short_repr(value)}; restore the file (every checkpoint holds a copy)")
+    if config["algo"] not in ("ppo", "sac", "td3"):
+        raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: algo {short_repr(config['algo'])}")
+
+def _resumable_checkpoints(run: Path) -> list[Path]:
+    """The run's checkpoints to try, newest first: each damaged one newer than the first intact one is set aside
+    (``checkpoints/.damaged-<steps>``) with a warning."""
+    found = []
+    for checkpoint in checkpoint_folders(run):
+        problem = checkpoint_problem(checkpoint)
+        if problem is None:
+            found.append(checkpoint)
+            continue
+        aside = checkpoint.with_name(f".damaged-{checkpoint.name}")
+        if not aside.exists():
+            with contextlib.suppress(OSError):
+                checkpoint.rename(aside)
+        print(f"auv-train: warning: checkpoint {checkpoint.name} is damaged ({problem}); set aside as "
+              f"{aside.name}, resuming from the previous one", file=sys.stderr, flush=True)
+    return found
+
+def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
+    """Validate the command line into a resolved setup (raises :class:`TrainingSetupError`). Writes nothing."""
+    from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams
+    from baselines.cli_support import parse_env_kwargs
+
+    if args.resume:
+        run = Path(args.resume)
+        cfg_path = run / "config.json"
+        if not cfg_path.exists():
+            raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
+        config = _read_run_config(cfg_path)
+        if args.algo is not None and args.algo != config.get("algo"):
+            raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {config['algo']!r}; "
+                                     f"a resumed run keeps its configuration")
+        if args.env is not None and _resolve_env(args.env)[0] != config.get("env_id"):
+            raise TrainingSetupError(f"--env {args.env!r} differs from the run's {config['env_id']!r}; "
+                                     f"a resumed run keeps its configuration")
+        for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer"):
+            if getattr(args, flag) not in (None, False, []):
+                raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
+                                         f"(the run keeps its configuration; start a new run instead)")
+        if _failed_start(run):
+            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from; it stopped "
+                                     "before its first checkpoint: start it again with the same command and --out "
+                                     "(a folder without a checkpoint is started afresh)")
+        checkpoints = _resumable_checkpoints(run)
+        if not checkpoints:
+            raise TrainingSetupError(f"--resume: {str(run)!r} has no intact checkpoint to resume from (every one "
+                                     "is damaged, see the warnings)")
+        _check_run_config(config, cfg_path)
+        if args.timesteps:
+            config["timesteps"] = args.timesteps
+        return {"run": run, "config": config, "checkpoint": checkpoints[0], "checkpoints": checkpoints,
+                "args": args, "argv": argv}
+
+    for flag in ("algo", "env", "out"):
+        if not getattr(args, flag):
+            raise TrainingSetupError(f"--{flag} is required (unless --resume RUN)")
+    env_id, env_from_spec = _resolve_env(args.env)
+    try:
+        env_kwargs_cli = parse_env_kwargs(args.env_kwargs)
+    except ValueError as exc:
+        raise TrainingSetupError(str(exc)) from exc
+    if env_from_spec and "scenario" in env_kwargs_cli:
+        raise TrainingSetupError(f"--env {args.env} names the scenario; do not pass scenario=... in --env-kwargs "
+                                 f"as well")
+    hp_file = Path(args.hyperparams) if args.hyperparams else HYPERPARAMS_DIR / f"{args.algo}.yml"
+    try:
+        table = load_hyperparams(hp_file)
+        hp = resolve_hyperparams(table, env_id, args.algo, source=str(hp_file))
+    except HyperparameterError as exc:
+        raise TrainingSetupError(str(exc)) from exc
+    env_kwargs = {**hp.pop("env_kwargs"), **env_kwargs_cli}
+    if "scenario" in env_kwargs and env_id != _generic_id():
+        raise TrainingSetupError(f"--env {args.env} fixes its scenario; pass scenario=... only with "
+                                 f"--env {_generic_id()} (or give the scenario as --env)")
+    env_kwargs.update(env_from_spec)
+    for flag, key in _RUN_FLAGS.items():
+        if getattr(args, flag) is not None:
+            hp[key] = getattr(args, flag)
+    if args.no_replay_buffer:
+        hp["save_replay_buffer"] = False
+    n_envs = args.n_envs or hp["n_envs"]
+    hp["n_envs"] = n_envs
+    timesteps = args.timesteps or hp["n_timesteps"]
+    if timesteps is None:
+        raise TrainingSetupError(f"--timesteps: {hp_file} gives no n_timesteps for {env_id}; pass -n/--timesteps")
+    # Build one env now so a bad env option fails here, with the env's own message.
+    import gymnasium as gym
+
+    from auv_current_env.scenarios import get_factory
+    from baselines.evaluate import field_fingerprint
+
+    try:
+        probe = gym.make(env_id, **env_kwargs)
+        scenario_spec = probe.unwrapped.config.scenario
+        scenario = probe.unwrapped.scenario.name if not isinstance(scenario_spec, str) else scenario_spec
+        randomized = bool(get_factory(scenario_spec).randomized)
+        # A fixed scenario's field and geometry by value: a model trained on another geometry is detectable.
+        fingerprint = None if randomized else field_fingerprint(probe.unwrapped.scenario)
+        probe.close()
+    except (ValueError, TypeError) as exc:
+        raise TrainingSetupError(f"--env-kwargs / env_kwargs: {exc}") from exc
+    # ModelPolicy lays env_kwargs over the scenario it is evaluated on: the scenario is kept apart.
+    env_kwargs.pop("scenario", None)
+    run = Path(args.out)
+    if (run / "config.json").exists() and not _failed_start(run):
+        raise TrainingSetupError(f"--out: {str(run)!r} already holds a run; pick a new folder or --resume it")
+    evaluating = hp["eval_freq"] > 0
+    eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"])) if evaluating else []
+    if evaluating and randomized and hp["eval_seed"] < args.seed + 1000 * n_envs:
+        raise TrainingSetupError(
+            f"--eval-seed ({hp['eval_seed']}) must be >= seed + 1000 * n_envs ({args.seed + 1000 * n_envs}) so "
+            f"the evaluation fields of a random scenario stay disjoint from the training ones")
+    config = {
+        "algo": args.algo, "env_id": env_id, "scenario": scenario, "env_kwargs": env_kwargs,
+        "hyperparameters": hp, "hyperparams_file": str(hp_file), "seed": args.seed, "timesteps": timesteps,
+        "n_envs": n_envs, "randomized_scenario": randomized, "scenario_fingerprint": fingerprint,
+        "eval_seeds": eval_seeds,
+        "versions": _versions(), "status": "created",
+    }
+    return {"run": run, "config": config, "checkpoint": None, "args": args, "argv": argv}
+
+def _generic_id() -> str:
+    import auv_current_env
+
+    return auv_current_env.GENERIC_ENV_ID
+
+def make_env_kwargs(config: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of ``gymnasium.make`` for a run's env: its env_kwargs, with the scenario on the
+    generic id."""
+    kwargs = dict(config["env_kwargs"])
+    if config["env_id"] == _generic_id():
+        kwargs["scenario"] = config["scenario"]
+    return kwargs
