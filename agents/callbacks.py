@@ -2,7 +2,7 @@
 
 :class:`ReferenceEvalCallback` flies the model being trained on a separate env with fixed seeds (on a random
 scenario these are held-out seeds that training never uses) through the same evaluator as the baselines
-(:func:`baselines.evaluate.run_episode`), so success, arrival time and t / t* mean exactly what they mean in
+(:func:`baselines.episodes.run_episode`), so success, arrival time and t / t* mean exactly what they mean in
 ``auv-eval``. It logs the summary to the console and to the SB3 logger (TensorBoard when asked), appends it to
 the run's evaluation log, and saves the best model so far.
 
@@ -146,7 +146,7 @@ class ReferenceEvalCallback(BaseCallback):
 
     def references(self, env: gym.Env) -> dict[int, Any]:
         """The minimum-time reference of every evaluation seed's scenario (solved once, then cached)."""
-        from baselines.evaluate import reference_for
+        from baselines.reference import reference_for
 
         for seed in self.seeds:
             if seed not in self._references:
@@ -157,7 +157,7 @@ class ReferenceEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, Any]:
         """Run the evaluation now; log it, and save the model if it is the best so far. Returns the row."""
-        from baselines.evaluate import run_episode, summarize
+        from baselines.episodes import run_episode, summarize
 
         if self._env is None:
             self._env = self.make_env()

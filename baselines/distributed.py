@@ -21,9 +21,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import auv_current_env
-from baselines.evaluate import EpisodeResult, Evaluation, reference_for, run_episode
+from baselines.episodes import EpisodeResult, Evaluation, run_episode
 from baselines.optimal import OptimalSolution
 from baselines.policies import Policy
+from baselines.reference import reference_for
 
 __all__ = ["evaluate_on_ray", "solve_references", "ray_session"]
 

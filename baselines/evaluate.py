@@ -19,7 +19,6 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,97 +30,15 @@ from auv_current_env import checks
 from auv_current_env.ids import scenario_and_kwargs
 from auv_current_env.io import atomic_write_text, json_ready  # json_ready: re-exported for its users
 from auv_current_env.scenarios import Scenario
+from baselines.episodes import METRIC_FIELDS, EpisodeResult, Evaluation, run_episode, summarize
 from baselines.optimal import OptimalSolution
 from baselines.policies import Policy, make_policy
 from baselines.reference import field_fingerprint, reference_for
 
+# EpisodeResult, Evaluation, run_episode and summarize live in baselines.episodes (the Ray evaluator uses them
+# too); they are re-exported here, where they were.
 __all__ = ["EpisodeResult", "Evaluation", "run_episode", "evaluate", "summarize", "markdown_table",
            "write_evaluation", "field_fingerprint", "reference_for"]
-
-METRIC_FIELDS = ("policy", "scenario", "episode", "seed", "success", "reason", "time", "energy_kj", "final_miss",
-                 "path_length", "peak_deflection_deg", "t_star", "t_ratio")
-
-
-@dataclass
-class EpisodeResult:
-    """One flown episode: its metrics and its time series (1 sample per control step)."""
-
-    policy: str
-    scenario: str
-    episode: int
-    seed: int
-    success: bool
-    reason: str            # the env's info["reason"] at the end: goal, left_domain, land, time_limit
-    time: float            # s
-    energy_kj: float       # kJ
-    final_miss: float      # m, distance to the goal at the end
-    path_length: float     # m
-    peak_deflection_deg: float
-    t_star: float          # s, minimum-time reference of this episode's field (inf if unreachable)
-    t_ratio: float         # time / t_star (NaN when it failed or there is no reference)
-    series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)   # t, x, y, heading, deflection
-
-    def row(self) -> dict[str, Any]:
-        d = asdict(self)
-        d.pop("series")
-        return d
-
-
-@dataclass
-class Evaluation:
-    """Everything :func:`evaluate` measured."""
-
-    scenario: str
-    episodes: list[EpisodeResult]
-    references: dict[int, OptimalSolution]     # by episode index
-    scenarios: dict[int, Scenario]             # the scenario each episode flew (random ones differ)
-    env_kwargs: dict[str, Any] = field(default_factory=dict)   # the options given for every policy
-    policy_options: dict[str, dict[str, Any]] = field(default_factory=dict)   # each policy's own, which win
-    goal_radii: list[float] = field(default_factory=list)      # m, the distinct goal radii the policies flew
-
-    def rows(self) -> list[dict[str, Any]]:
-        return [e.row() for e in self.episodes]
-
-    def summary(self) -> list[dict[str, Any]]:
-        return summarize(self.episodes)
-
-
-def run_episode(env: gym.Env, policy: Policy, seed: int, episode: int = 0,
-                reference: OptimalSolution | None = None) -> EpisodeResult:
-    """Fly one episode of ``env`` (made with ``gymnasium.make``) with ``policy``."""
-    base = env.unwrapped
-    obs, info = env.reset(seed=seed)
-    options = policy.reset_options(base.scenario, base.params)
-    if options:
-        # Same seed, so a random scenario is drawn again identically; only the options change.
-        obs, info = env.reset(seed=seed, options=options)
-    policy.reset(base)
-    ts, xs, ys, hs, ds = [0.0], [info["position"][0]], [info["position"][1]], [info["heading"]], \
-        [info["deflection"]]
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
-        done = terminated or truncated
-        ts.append(info["elapsed_time"])
-        xs.append(info["position"][0])
-        ys.append(info["position"][1])
-        hs.append(info["heading"])
-        ds.append(info["deflection"])
-    x, y = np.array(xs), np.array(ys)
-    t_star = reference.time if reference is not None else math.nan
-    success = bool(info["is_success"])
-    return EpisodeResult(
-        policy=policy.name, scenario=base.scenario.name, episode=episode, seed=seed, success=success,
-        reason=info["reason"], time=float(info["elapsed_time"]), energy_kj=float(info["energy_kj"]),
-        final_miss=float(info["distance_to_goal"]),
-        path_length=float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
-        peak_deflection_deg=float(np.degrees(np.max(np.abs(ds)))),
-        t_star=float(t_star),
-        t_ratio=float(info["elapsed_time"] / t_star) if success and math.isfinite(t_star) and t_star > 0
-        else math.nan,
-        series={"t": np.array(ts), "x": x, "y": y, "heading": np.unwrap(np.array(hs)),
-                "deflection": np.array(ds)},
-    )
 
 
 def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, episodes: int = 1, seed: int = 0,
@@ -189,26 +106,6 @@ def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, epis
     return Evaluation(scenario=name, episodes=results, references=references, scenarios=scenarios,
                       env_kwargs=env_kwargs, policy_options={p.name: dict(p.env_overrides) for p in resolved},
                       goal_radii=radii)
-
-
-def summarize(episodes: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
-    """Per-policy aggregates: success rate, mean time of the successes, mean and worst t/t*, mean energy."""
-    out = []
-    for name in dict.fromkeys(e.policy for e in episodes):
-        eps = [e for e in episodes if e.policy == name]
-        ok = [e for e in eps if e.success]
-        ratios = [e.t_ratio for e in ok if math.isfinite(e.t_ratio)]
-        out.append({
-            "policy": name,
-            "episodes": len(eps),
-            "success_rate": len(ok) / len(eps),
-            "mean_time": float(np.mean([e.time for e in ok])) if ok else math.nan,
-            "mean_t_ratio": float(np.mean(ratios)) if ratios else math.nan,
-            "worst_t_ratio": float(np.max(ratios)) if ratios else math.nan,
-            "mean_energy_kj": float(np.mean([e.energy_kj for e in ok])) if ok else math.nan,
-            "peak_deflection_deg": float(np.max([e.peak_deflection_deg for e in eps])),
-        })
-    return out
 
 
 def _fmt(value, digits=1) -> str:
