@@ -15,6 +15,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import CRUISE_SPEED
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -24,7 +25,6 @@ from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vector import AUVCurrentVectorEnv
 
-U0 = math.sqrt(128.5 / 53.90)
 BOUNDS = (-1000.0, 1000.0, -1000.0, 1000.0)
 REASONS = ("", "goal", "left_domain", "time_limit", "land", "numerical_error")
 INFO_NUMBERS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "heading")
@@ -96,7 +96,7 @@ def test_a_non_finite_region_is_land_and_ends_the_episode_where_it_begins(value,
     # (the finite-difference gradient, 1 mm wide, meets the disc 1 mm early)
     x, y = info["position"]
     assert -45.0 - 0.16 <= x <= -45.0 and y == 0.0
-    assert 355.0 / U0 - 0.11 <= info["elapsed_time"] <= 355.0 / U0 + 1e-9
+    assert 355.0 / CRUISE_SPEED - 0.11 <= info["elapsed_time"] <= 355.0 / CRUISE_SPEED + 1e-9
     # the penalty of leaving the domain, -(1500 / 100 + 1), plus -dt/tau + (d_before - d_after) / (U0 tau) ~ 0
     assert abs(reward + 16.0) < 1e-3
 
@@ -136,7 +136,7 @@ def test_nan_next_to_the_goal_does_not_stop_an_arrival():
     # a NaN disc of 1 m radius 3 m from the goal (2 m at its nearest), inside the 5 m goal radius: arrival first
     env = AUVCurrentEnv(scenario=disc_scenario(radius=1.0, centre=(400.0, 3.0)))
     steps, reward, info, terminated = run_straight(env)
-    assert info["reason"] == "goal" and steps == math.ceil(795.0 / U0)
+    assert info["reason"] == "goal" and steps == math.ceil(795.0 / CRUISE_SPEED)
 
 
 def test_nan_everywhere_is_refused_at_construction():
@@ -184,7 +184,7 @@ def test_leaving_a_grid_whose_outside_is_nan_is_land_on_both_paths(monkeypatch, 
     assert info["reason"] == "land" and terminated
     x, y = info["position"]
     assert 100.0 - 0.17 <= x <= 100.0 and abs(y) < 1e-9      # 0.05 m/s more than cruise: 0.16 m a substep
-    assert steps == math.ceil(500.0 / (U0 + 0.05))
+    assert steps == math.ceil(500.0 / (CRUISE_SPEED + 0.05))
     venv = AUVCurrentVectorEnv(num_envs=2, scenario=_nan_outside_grid())
     venv.reset(seed=0)
     for _ in range(steps):

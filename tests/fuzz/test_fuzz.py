@@ -36,8 +36,8 @@ Properties:
   ``agents.config.load_hyperparams`` raise only ``ValueError`` (``HyperparameterError`` for the latter), within
   seconds, with a message under 2,000 characters.
 
-CI-fast and deterministic (``derandomize=True``; the whole file takes about 50 s). To hunt for new
-counterexamples locally: ``AUV_FUZZ_EXPLORE=1 python -m pytest tests/test_fuzz.py`` (random draws, 20x the
+CI-fast and deterministic (``derandomize=True``). To hunt for new
+counterexamples locally: ``AUV_FUZZ_EXPLORE=1 python -m pytest tests/fuzz/`` (random draws, 20x the
 examples; 30x for the solver against the baselines, 5x for the solver on non-finite fields, whose solves take
 seconds each).
 """
@@ -56,6 +56,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import U0
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from independent import reintegrate_miss, reintegrate_path
@@ -78,7 +79,6 @@ def fuzz(examples: int, explore: int = 20) -> settings:
                                            HealthCheck.data_too_large])
 
 
-U0 = 1.544
 HALF = 1000.0  # the fuzzed domain is [-1000, 1000]^2 m
 BOUNDS = (-HALF, HALF, -HALF, HALF)
 coord = st.floats(-0.9 * HALF, 0.9 * HALF)

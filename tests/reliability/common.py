@@ -1,0 +1,53 @@
+"""What the robustness tests of several modules share: a test scenario, strong current fields, YAML text, and the
+project's Python files (for the tests that read the source)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np  # noqa: F401
+
+import auv_current_env.currents as cur
+from auv_current_env.scenarios import Scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+
+STILL = cur.UniformCurrent(0.0, 0.0)
+
+def scenario(field, start=(-400.0, 0.0), goal=(400.0, 0.0), time_limit=1500.0, **kw):
+    return Scenario("test", field, start, goal, (-800.0, 800.0, -800.0, 800.0), time_limit, **kw)
+
+GRID = {"x": [0.0, 100.0, 200.0], "y": [0.0, 100.0], "u": [[0.0] * 3] * 2, "v": [[0.0] * 3] * 2}
+
+SCENARIO_YAML = """name: cross
+field: {type: uniform, u: 0.0, v: 0.5}
+start: [-400, 0]
+goal: [400, 0]
+bounds: [-800, 800, -800, 800]
+time_limit: 1500
+"""
+
+STRONG_FIELDS = {
+    "adverse-3": cur.UniformCurrent(-3.0, 0.0),
+    "cross-3": cur.UniformCurrent(0.0, 3.0),
+    "cross-20": cur.UniformCurrent(0.0, 20.0),
+    "eddy-5": cur.VorticalSource(0.0, 30.0, 0.0, 60.0, speed_limit=5.0),
+    "sink-4": cur.VorticalSource(0.0, 0.0, -200.0, 50.0, speed_limit=4.0),
+    "rankine-6": cur.RankineVortex(0.0, -20.0, 400.0, 10.0),
+    "strain-0.02": cur.LinearCurrent(A=((0.02, 0.0), (0.0, -0.02))),
+    "rotation-0.5": cur.LinearCurrent(A=((0.0, 0.5), (-0.5, 0.0))),
+    "eddies+jet": cur.UniformCurrent(0.0, 2.0) + cur.VorticalSource(-150, 0, 0, -80, speed_limit=2.5)
+    + cur.VorticalSource(200, 50, 30, 90, speed_limit=3.0),
+    "numpy-path-cross-3": cur.FunctionField(lambda x, y, t: (0.0 * x, 3.0 + 0.0 * y), steady=True),
+}
+
+def calls(path: Path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            yield node
+
+def python_files():
+    for folder in ("auv_current_env", "baselines", "agents", "benchmarks", "scripts", "tests"):
+        yield from sorted((ROOT / folder).rglob("*.py"))
