@@ -28,10 +28,10 @@ __all__ = ["atomic_path", "atomic_paths", "atomic_write_text", "atomic_write_byt
            "unknown_name_error", "UnexpectedKeywordError", "unexpected_keyword_error", "MAX_YAML_BYTES",
            "MAX_JSON_BYTES", "MAX_NESTING", "MAX_REPR"]
 
-#: Largest YAML file read [bytes]: the pure-Python parser reads about a megabyte a second, and a field this
-#: large belongs in a NetCDF file.
+#: Largest YAML file read [bytes]: the pure-Python parser is slow (its speed is on docs/benchmarks.md), and a
+#: field this large belongs in a NetCDF file.
 MAX_YAML_BYTES = 8 * 2**20
-#: Largest JSON file read [bytes] (a run's evaluation log of 10,000 evaluations is about 3 MB).
+#: Largest JSON file read [bytes] (room for a run's evaluation log of many thousands of evaluations).
 MAX_JSON_BYTES = 64 * 2**20
 #: Deepest nesting of lists and mappings accepted in a YAML or JSON file.
 MAX_NESTING = 64
