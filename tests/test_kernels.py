@@ -1,4 +1,8 @@
-"""The compiled kernels against the numpy reference: every field kernel, the autopilot, the control step."""
+"""The compiled kernels against the numpy reference: every field kernel, the autopilot, the control step.
+
+The numpy and compiled twins these tests keep equal: the field kernels (``compiled.fields.field_at``) and the
+fields' numpy methods, the control-step loop (``compiled.control``) and ``simulation.advance``.
+"""
 
 import math
 
@@ -7,10 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from auv_current_env import _kernels as K
 from auv_current_env import currents as cur
 from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
+from auv_current_env.compiled import control, fields, support
 from auv_current_env.currents import kernel_components
+from auv_current_env.engine.compiled import CompiledEngine
 from auv_current_env.scenarios import make_scenario
 from auv_current_env.simulation import ACTION_MODES, action_to_command, advance, initial_autopilot_state, observe
 from auv_current_env.vehicle import R2D4Params, cruise_state
@@ -51,11 +56,11 @@ FIELDS = {
 
 
 def kernel_field(field, x, y, t):
-    table = K.FieldTable(1)
+    table = fields.FieldTable(1)
     assert table.set(0, field)
     x, y, t = (np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), np.shape(x)).ravel()) for a in (x, y, t))
     out = np.zeros((6, x.size))
-    K.field_eval(table.kinds[0], table.params[0], table.counts[0], table.blob, x, y, t, out)
+    fields.field_eval(table.kinds[0], table.params[0], table.counts[0], table.blob, x, y, t, out)
     return out
 
 
@@ -104,11 +109,11 @@ def test_fields_without_a_kernel_are_reported_as_such():
             return (np.zeros_like(x),) * 4
 
     assert kernel_components(Protocolled()) is None
-    assert not K.FieldTable(1).set(0, Protocolled())
+    assert not fields.FieldTable(1).set(0, Protocolled())
 
 
 def test_field_table_pads_grows_and_keeps_its_blob_bounded():
-    table = K.FieldTable(3, capacity=1)
+    table = fields.FieldTable(3, capacity=1)
     rng = np.random.default_rng(0)
     for _ in range(5):
         table.set(0, make_scenario("random-eddies", rng).field)
@@ -126,7 +131,7 @@ def test_field_table_pads_grows_and_keeps_its_blob_bounded():
     x, y, t = np.array([10.0, -290.0]), np.array([5.0, 200.0]), np.array([0.0, 0.0])
     for i, field in ((0, FIELDS["gridded-nan"]), (1, grid), (2, FIELDS["uniform"])):
         out = np.zeros((6, 2))
-        K.field_eval(table.kinds[i], table.params[i], table.counts[i], table.blob, x, y, t, out)
+        fields.field_eval(table.kinds[i], table.params[i], table.counts[i], table.blob, x, y, t, out)
         np.testing.assert_allclose(out, numpy_field(field, x, y, t), rtol=RTOL, atol=ATOL)
 
 
@@ -137,10 +142,10 @@ def test_compiled_autopilot_is_the_numpy_autopilot(cmd, heading, rate, integral,
     gains = PIDGains()
     ref = np.nan if reference is None else reference
     expected = pid_command(cmd, heading, rate, integral, ref, 0.1, gains)
-    got = K.pid_command(cmd, heading, rate, integral, ref, 0.1, K._Gains(gains.kp, gains.ki, gains.kd,
-                                                                         gains.setpoint_weight, gains.max_deflection))
+    got = control.pid_command(cmd, heading, rate, integral, ref, 0.1,
+                              control.Gains(gains.kp, gains.ki, gains.kd, gains.setpoint_weight, gains.max_deflection))
     assert [float(v) for v in got] == [float(v) for v in expected]
-    assert K.wrap_angle(heading * 3) == float(wrap_angle(heading * 3))
+    assert control.wrap_angle(heading * 3) == float(wrap_angle(heading * 3))
 
 
 @pytest.mark.parametrize("mode", ACTION_MODES)
@@ -149,7 +154,7 @@ def test_compiled_action_scaling_is_the_numpy_one(mode):
     goal = np.array([-300.0, 500.0])
     for a in np.linspace(-1, 1, 11):
         expected = float(action_to_command(a, mode, state, goal, math.radians(20)))
-        got = K.command_from_action(a, ACTION_MODES.index(mode), state[0], state[1], goal[0], goal[1],
+        got = control.command_from_action(a, ACTION_MODES.index(mode), state[0], state[1], goal[0], goal[1],
                                     math.radians(20))
         assert got == expected
 
@@ -166,7 +171,7 @@ def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mo
     n = 6
     rng = np.random.default_rng(1)
     low, high = np.full(14 + 2 * patch**2, -10.0), np.full(14 + 2 * patch**2, 10.0)
-    engine = K.BatchEngine(n, action_mode=mode, physics_dt=0.1, goal_radius=5.0, params=params, gains=gains,
+    engine = CompiledEngine(n, action_mode=mode, physics_dt=0.1, goal_radius=5.0, params=params, gains=gains,
                            obs_low=low, obs_high=high, patch_size=patch, patch_spacing=50.0)
     starts = s.start + rng.normal(0.0, 30.0, (n, 2))
     # one vehicle starts next to the goal, so arrival with its interpolated time is exercised
@@ -207,7 +212,7 @@ def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mo
             state, integral, reference, t = state[keep], integral[keep], reference[keep], t[keep]
             sim_keep = engine.sim[keep].copy()
             n = int(keep.sum())
-            engine = K.BatchEngine(n, action_mode=mode, physics_dt=0.1, goal_radius=5.0, params=params,
+            engine = CompiledEngine(n, action_mode=mode, physics_dt=0.1, goal_radius=5.0, params=params,
                                    gains=gains, obs_low=low, obs_high=high, patch_size=patch, patch_spacing=50.0)
             for i in range(n):
                 engine.load(i, s.field, s.goal, s.bounds, s.time_limit)
@@ -222,9 +227,9 @@ def test_more_crossflow_strips_run_the_array_kernel():
     params = R2D4Params(crossflow_nodes=12)
     s = make_scenario("vortex-pair-3")
     low, high = np.full(14, -10.0), np.full(14, 10.0)
-    engine = K.BatchEngine(1, action_mode="deflection", physics_dt=0.1, goal_radius=5.0, params=params,
+    engine = CompiledEngine(1, action_mode="deflection", physics_dt=0.1, goal_radius=5.0, params=params,
                            gains=PIDGains(), obs_low=low, obs_high=high)
-    assert engine._step is K.step_batch_wide
+    assert engine.kernel is control.step_batch_wide
     state = cruise_state(*s.start, s.initial_heading, params)
     engine.load(0, s.field, s.goal, s.bounds, s.time_limit)
     engine.start(0, state)
@@ -237,16 +242,72 @@ def test_more_crossflow_strips_run_the_array_kernel():
 
 
 def test_kernel_cache_is_keyed_on_every_kernel_source():
-    locator = K._PackageCacheLocator.from_function(K.step_batch.py_func, K.__file__)
-    assert locator is not None and locator.get_source_stamp() == K._sources_stamp()
-    assert K._PackageCacheLocator.from_function(test_kernel_cache_is_keyed_on_every_kernel_source, __file__) is None
+    locator = support.KernelCacheLocator.from_function(control.step_batch.py_func, control.__file__)
+    assert locator is not None and locator.get_source_stamp() == support.sources_stamp(support.KERNEL_SOURCES)
+    names = {p.replace("\\", "/").split("auv_current_env/")[-1] for p in support.KERNEL_SOURCES}
+    assert {"compiled/control.py", "compiled/fields.py", "compiled/support.py", "layout.py", "vehicle.py",
+            "autopilot.py", "simulation.py"} <= names
+    assert any(name.startswith("currents") for name in names)
+    # the compiled clones of the project's sources (vehicle.rhs, ...) are keyed alike
+    rhs_file = control.rhs.py_func.__code__.co_filename
+    rhs_locator = support.KernelCacheLocator.from_function(control.rhs.py_func, rhs_file)
+    assert rhs_locator.get_source_stamp() == locator.get_source_stamp()
+    assert support.KernelCacheLocator.from_function(test_kernel_cache_is_keyed_on_every_kernel_source, __file__) is None
 
 
-# --- the minimum-time solver's kernels (baselines.optimal) ---------------------------------------------------
+def test_another_package_registers_its_kernel_module(tmp_path):
+    module = tmp_path / "solver_kernels.py"
+    module.write_text("# a kernel module of another package\n")
+    extra = tmp_path / "helper.py"
+    extra.write_text("X = 1\n")
+    stamp = support.register_kernel_module(str(module), [str(extra)])
+    assert stamp == support.registered_stamp(str(module))
+    assert stamp == support.sources_stamp([*support.KERNEL_SOURCES, str(module), str(extra)])
+    assert stamp != support.registered_stamp(control.__file__)   # its own file and extras count
+    locator = support.KernelCacheLocator.from_function(test_another_package_registers_its_kernel_module, str(module))
+    assert locator is not None and locator.get_source_stamp() == stamp
+    extra.write_text("X = 2\n")   # editing a source it names changes its key
+    assert support.register_kernel_module(str(module), [str(extra)]) != stamp
+
+
+def test_kernels_switch_and_numba_guard(monkeypatch):
+    import warnings
+
+    import auv_current_env.compiled as compiled
+
+    assert compiled.numba_problem() is None and compiled.kernels_enabled()
+    monkeypatch.setenv("AUV_CURRENT_ENV_NUMPY", "1")
+    assert not compiled.kernels_enabled()
+    monkeypatch.delenv("AUV_CURRENT_ENV_NUMPY")
+    real_version = compiled._numba_version
+    monkeypatch.setattr(compiled, "_numba_version", lambda: "0.58.1")
+    compiled.numba_problem.cache_clear()
+    compiled._warn_unavailable.cache_clear()
+    try:
+        assert "older than the 0.59" in compiled.numba_problem()
+        with pytest.warns(RuntimeWarning, match="numpy path"):
+            assert not compiled.kernels_enabled()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert not compiled.kernels_enabled()   # one warning per process
+        from auv_current_env.env import AUVCurrentEnv
+
+        env = AUVCurrentEnv(scenario="vortex-pair-3")
+        env.reset(seed=0)
+        env.step(np.zeros(1))
+        assert not env._compiled
+    finally:
+        monkeypatch.setattr(compiled, "_numba_version", real_version)
+        compiled.numba_problem.cache_clear()
+        compiled._warn_unavailable.cache_clear()
+    assert compiled.numba_problem() is None
+
+
+# --- the minimum-time solver's kernels (baselines.optimal.kernels), on the field kernels -----------------------
 
 
 def field_arrays(field):
-    table = K.FieldTable(1)
+    table = fields.FieldTable(1)
     assert table.set(0, field)
     return table.kinds[0], table.params[0], table.counts[0], table.blob
 
@@ -261,7 +322,9 @@ def test_zermelo_kernel_is_zermelo_rhs(name):
     psi, t = rng.uniform(-7.0, 7.0, 300), rng.uniform(-100.0, 800.0, 300)
     expected = np.vstack([np.broadcast_to(a, x.shape) for a in zermelo_rhs(field, x, y, psi, t, 1.544)])
     got = np.zeros((3, x.size))
-    K.zermelo_eval(*field_arrays(field), 1.544, x, y, psi, t, got)
+    from baselines.optimal.kernels import zermelo_eval
+
+    zermelo_eval(*field_arrays(field), 1.544, x, y, psi, t, got)
     np.testing.assert_allclose(got, expected, rtol=RTOL, atol=ATOL * max(1.0, np.nanmax(np.abs(expected))))
     assert np.array_equal(np.isnan(got), np.isnan(expected))
 
@@ -323,7 +386,7 @@ def test_dop853_kernel_on_a_gridded_field_agrees_to_its_accuracy():
 
 
 def test_borrowed_views_share_the_data_and_leave_reference_counts_alone():
-    # _borrow makes a view with a null meminfo for the hot loops: it must write through to the caller's array,
+    # borrow makes a view with a null meminfo for the hot loops: it must write through to the caller's array,
     # read its values and strides, and neither take nor drop a reference on it (a dropped one would free it).
     import sys
 
@@ -331,7 +394,7 @@ def test_borrowed_views_share_the_data_and_leave_reference_counts_alone():
 
     @njit
     def scale_rows(a):
-        b = K._borrow(a)
+        b = support.borrow(a)
         total = 0.0
         for i in range(b.shape[0]):
             row = b[i]

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import auv_current_env  # noqa: F401
-from auv_current_env import _kernels
+from auv_current_env.compiled import control
 from auv_current_env.currents import FunctionField, UniformCurrent
+from auv_current_env.engine import NumpyEngine
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vector import AUVCurrentVectorEnv
 
@@ -77,15 +78,15 @@ def test_vector_env_equals_single_envs_bit_for_bit(env_id, kwargs, num_envs, ste
 
 
 def test_parallel_kernel_equals_serial_bit_for_bit():
-    n = _kernels.PARALLEL_THRESHOLD + 5
+    n = control.PARALLEL_THRESHOLD + 5
     actions = np.random.default_rng(0).uniform(-1, 1, (30, n, 1)).astype(np.float32)
     big = AUVCurrentVectorEnv(num_envs=n, scenario="random-eddies", parallel=True)
-    assert big._engine._step is _kernels.step_batch_parallel
+    assert big.engine.kernel is control.step_batch_parallel
     big_obs, _ = big.reset(seed=2)
     outs = [big.step(a) for a in actions]
     for i in (0, n // 2, n - 1):
         small = AUVCurrentVectorEnv(num_envs=1, scenario="random-eddies")
-        assert small._engine._step is _kernels.step_batch
+        assert small.engine.kernel is control.step_batch
         obs, _ = small.reset(seed=2 + i)
         np.testing.assert_array_equal(obs[0], big_obs[i])
         for a, out in zip(actions, outs, strict=True):
@@ -102,7 +103,7 @@ def test_random_eddies_each_sub_env_draws_its_own_field():
     speeds = [f.speed(pts, pts[::-1]) for f in fields]
     assert not np.allclose(speeds[0], speeds[1]) and not np.allclose(speeds[1], speeds[2])
     # the padded table holds each sub-env's own terms
-    counts = venv._engine.fields.counts
+    counts = venv.engine.fields.counts
     assert list(counts) == [len(f.parts) for f in fields]
 
 
@@ -116,7 +117,7 @@ def test_function_field_falls_back_to_numpy_and_matches_the_single_env():
     first, single = single_env_rollouts("auv_current_env/R2D4-v0", 2, actions, seed=4, scenario=scenario)
     venv = AUVCurrentVectorEnv(num_envs=2, scenario=scenario)
     obs, _ = venv.reset(seed=4)
-    assert venv._backend is venv._numpy
+    assert isinstance(venv.engine, NumpyEngine)
     np.testing.assert_allclose(obs, np.array([f[0] for f in first]), rtol=1e-6, atol=1e-6)
     for a, row in zip(actions, single, strict=True):
         o, r, te, tr, info = venv.step(a)
@@ -124,12 +125,29 @@ def test_function_field_falls_back_to_numpy_and_matches_the_single_env():
         np.testing.assert_allclose(r, [s[1] for s in row], rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.parametrize(("env_id", "kwargs", "num_envs", "steps"), [
+    ("auv_current_env/R2D4-VortexPair3-v0", {"action_mode": "heading"}, 3, 40),
+    ("auv_current_env/R2D4-RandomEddies-v0", {"time_limit": 15.5}, 2, 40),
+])
+def test_numpy_path_of_the_vector_env_equals_single_envs_bit_for_bit(monkeypatch, env_id, kwargs, num_envs, steps):
+    """The single env is an n = 1 batch on the same engines: on the numpy path too, a batch gives its bits."""
+    monkeypatch.setenv("AUV_CURRENT_ENV_NUMPY", "1")
+    actions = np.random.default_rng(6).uniform(-1, 1, (steps, num_envs, 1)).astype(np.float32)
+    first, single = single_env_rollouts(env_id, num_envs, actions, seed=5, **kwargs)
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    obs, _ = venv.reset(seed=5)
+    assert isinstance(venv.engine, NumpyEngine)
+    np.testing.assert_array_equal(obs, np.array([f[0] for f in first]))
+    for a, row in zip(actions, single, strict=True):
+        assert_same(venv.step(a), row)
+
+
 def test_numpy_path_of_the_vector_env_matches_the_compiled_one(monkeypatch):
     actions = np.random.default_rng(5).uniform(-1, 1, (40, 3, 1)).astype(np.float32)
     compiled = AUVCurrentVectorEnv(num_envs=3, scenario="vortex-pair-3", action_mode="heading")
     monkeypatch.setenv("AUV_CURRENT_ENV_NUMPY", "1")
     plain = AUVCurrentVectorEnv(num_envs=3, scenario="vortex-pair-3", action_mode="heading")
-    assert plain._engine is None and plain._backend is plain._numpy
+    assert isinstance(plain.engine, NumpyEngine)
     a_obs, _ = compiled.reset(seed=9)
     b_obs, _ = plain.reset(seed=9)
     np.testing.assert_allclose(a_obs, b_obs, rtol=1e-6)
@@ -169,7 +187,7 @@ def test_sb3_adapter_steps_resets_and_trains():
     from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: F401
     from stable_baselines3.common.vec_env import VecEnv
 
-    from auv_current_env.sb3 import SB3VecEnv
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
 
     venv = SB3VecEnv.make("auv_current_env/R2D4-VortexPair1-v0", num_envs=3, time_limit=12.0)
     assert isinstance(venv, VecEnv)

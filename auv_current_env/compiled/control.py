@@ -1,0 +1,402 @@
+"""The compiled control step of n vehicles: the fast path of the single env (n = 1) and the vector env.
+
+Nothing here is new physics. The kernels run the project's own sources, compiled:
+
+* :func:`auv_current_env.vehicle.rhs`, the R2D4 model, unchanged (it is written with elementwise arithmetic
+  for exactly this);
+* :func:`auv_current_env.autopilot.pid_command` and :func:`auv_current_env.autopilot.wrap_angle`, compiled
+  from their own code objects with ``np`` bound to scalar stand-ins for the handful of numpy functions they
+  call (:func:`auv_current_env.compiled.support.compile_with`), so the autopilot has one source too;
+* :func:`auv_current_env.simulation.command_from_action`, :func:`auv_current_env.simulation.observation_terms`
+  and :func:`auv_current_env.simulation.step_outcome`: the action scaling, the observation, and the reward,
+  termination and reason of a step.
+
+The control-step loop (:func:`_step_vehicle`, with :func:`_rk4` and :func:`_current_finite_over_step`) is the
+compiled twin of :func:`auv_current_env.simulation.advance` and :func:`auv_current_env.vehicle.rk4_step`, mirrored
+line by line rather than shared (the numpy loop masks a batch where this one branches per vehicle): RK4 substeps
+with the command held, the autopilot at every substep in heading modes, goal and domain checks with the arrival
+time interpolated in the substep, the non-finite rule. ``tests/test_kernels.py`` keeps the two equal (to
+rounding, and the whole step bit for bit between the single and the vector env in ``tests/test_vector.py``).
+The current fields come from :func:`auv_current_env.compiled.fields.field_at`.
+
+No ``fastmath``: IEEE arithmetic in both paths, so they agree to rounding, and one compiled function serves
+the single and the vector env, which therefore agree bit for bit. The arrays' columns are those of
+:mod:`auv_current_env.layout`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+from auv_current_env import autopilot, simulation, vehicle
+from auv_current_env.compiled.fields import field_at, field_eval
+from auv_current_env.compiled.support import INLINE, JIT, borrow, compile_with, scalar_numpy
+from auv_current_env.layout import (
+    CFG_DT,
+    CFG_GAINS,
+    CFG_MAX_DEFLECTION,
+    CFG_MODE,
+    CFG_MODEL,
+    CFG_MODEL_SCALARS,
+    CFG_QUAD_COUNT,
+    CFG_RADIUS,
+    CFG_SPEED,
+    FLAG_ARRIVED,
+    FLAG_FAILED,
+    FLAG_LAND,
+    FLAG_LEFT,
+    GEO_TIME_LIMIT,
+    SIM_CURRENT,
+    SIM_DIST_AFTER,
+    SIM_DIST_BEFORE,
+    SIM_ELAPSED,
+    SIM_INTEGRAL,
+    SIM_REFERENCE,
+    SIM_TIME,
+)
+from auv_current_env.vehicle import ModelConstants
+
+__all__ = ["PARALLEL_THRESHOLD", "QUAD_TUPLE", "Gains", "pack_config", "step_batch", "step_batch_parallel",
+           "step_batch_wide", "step_batch_wide_parallel", "outcome_batch", "observe_batch", "ENTRY_KERNELS",
+           "rhs", "wrap_angle", "pid_command", "command_from_action", "observation_terms", "step_outcome"]
+
+# ---------------------------------------------------------------------------------------------------------------
+# The project's sources, compiled
+# ---------------------------------------------------------------------------------------------------------------
+
+rhs = njit(**INLINE)(vehicle.rhs)
+wrap_angle = compile_with(autopilot.wrap_angle, np=scalar_numpy)
+pid_command = compile_with(autopilot.pid_command, np=scalar_numpy, wrap_angle=wrap_angle)
+command_from_action = compile_with(simulation.command_from_action, np=scalar_numpy, wrap_angle=wrap_angle)
+body_frame = njit(**INLINE)(simulation.body_frame)
+observation_terms = compile_with(simulation.observation_terms, body_frame=body_frame)
+step_outcome = compile_with(simulation.step_outcome, step_reward=njit(**INLINE)(simulation.step_reward))
+
+#: What ``pid_command`` reads of its gains (attribute names of :class:`~auv_current_env.autopilot.PIDGains`).
+Gains = namedtuple("Gains", "kp ki kd setpoint_weight max_deflection")
+
+# ---------------------------------------------------------------------------------------------------------------
+# The control step
+# ---------------------------------------------------------------------------------------------------------------
+
+#: Smallest batch for which ``parallel=True`` uses the prange kernel (below it threads cost more than they give).
+PARALLEL_THRESHOLD = 128
+
+
+#: Cross-flow strips the fast kernels hold in registers (tuples); more (``crossflow_nodes > 8``) run from arrays.
+QUAD_TUPLE = 8
+
+
+def pack_config(action_mode: str, physics_dt: float, goal_radius: float, params: vehicle.R2D4Params,
+                gains: autopilot.PIDGains) -> np.ndarray:
+    """The flat configuration vector of the kernels.
+
+    The cross-flow stations and weights are padded with zeros to :data:`QUAD_TUPLE`: a strip of zero weight
+    adds exactly zero force and moment, so the padded sum has the same bits.
+    """
+    c = params.constants()
+    head = [float(simulation.ACTION_MODES.index(action_mode)), float(physics_dt), float(goal_radius),
+            float(params.design_speed), float(params.max_deflection),
+            gains.kp, gains.ki, gains.kd, gains.setpoint_weight, gains.max_deflection]
+    assert len(head) == CFG_MODEL
+    scalars = [float(value) for value in c[:CFG_MODEL_SCALARS]]
+    pad = [0.0] * max(0, QUAD_TUPLE - len(c.quad_x))
+    stations, weights = list(c.quad_x) + pad, list(c.quad_w) + pad
+    return np.array(head + scalars + [float(len(stations))] + stations + weights, dtype=float)
+
+
+@njit(**INLINE)
+def _model_arrays(cfg):
+    """The model constants with the strips as arrays (any number of them)."""
+    m = CFG_MODEL
+    nq = int(cfg[CFG_QUAD_COUNT])
+    q = CFG_QUAD_COUNT + 1
+    return ModelConstants(cfg[m], cfg[m + 1], cfg[m + 2], cfg[m + 3], cfg[m + 4], cfg[m + 5], cfg[m + 6],
+                          cfg[m + 7], cfg[m + 8], cfg[m + 9], cfg[m + 10], cfg[m + 11], cfg[m + 12], cfg[m + 13],
+                          cfg[m + 14], cfg[m + 15], cfg[m + 16], cfg[q:q + nq], cfg[q + nq:q + 2 * nq])
+
+
+@njit(**INLINE)
+def _model_tuples(cfg):
+    """The model constants with :data:`QUAD_TUPLE` strips as tuples, which numba keeps in registers in the loop
+    (``docs/benchmarks.md``: the cost of arrays instead)."""
+    m = CFG_MODEL
+    q = CFG_QUAD_COUNT + 1
+    w = q + QUAD_TUPLE
+    return ModelConstants(cfg[m], cfg[m + 1], cfg[m + 2], cfg[m + 3], cfg[m + 4], cfg[m + 5], cfg[m + 6],
+                          cfg[m + 7], cfg[m + 8], cfg[m + 9], cfg[m + 10], cfg[m + 11], cfg[m + 12], cfg[m + 13],
+                          cfg[m + 14], cfg[m + 15], cfg[m + 16],
+                          (cfg[q], cfg[q + 1], cfg[q + 2], cfg[q + 3], cfg[q + 4], cfg[q + 5], cfg[q + 6], cfg[q + 7]),
+                          (cfg[w], cfg[w + 1], cfg[w + 2], cfg[w + 3], cfg[w + 4], cfg[w + 5], cfg[w + 6], cfg[w + 7]))
+
+
+@njit(**INLINE)
+def _gains(cfg):
+    g = CFG_GAINS
+    return Gains(cfg[g], cfg[g + 1], cfg[g + 2], cfg[g + 3], cfg[g + 4])
+
+
+@njit(**INLINE)
+def _derivative(x, y, psi, u, v, r, delta, command, t, c, kinds, params, count, blob):
+    """``vehicle.derivative`` for one vehicle."""
+    uc, vc, ux, uy, vx, vy = field_at(kinds, params, count, blob, x, y, t)
+    return rhs(psi, u, v, r, delta, command, uc, vc, ux, uy, vx, vy, c)
+
+
+@njit(**INLINE)
+def _rk4(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, blob):
+    """``vehicle.rk4_step`` for one vehicle, in the same order of operations (stages in a loop, so the
+    derivative is inlined once)."""
+    h = 0.5 * dt
+    y0, y1, y2, y3, y4, y5, y6, time = s0, s1, s2, s3, s4, s5, s6, t
+    a0 = a1 = a2 = a3 = a4 = a5 = a6 = 0.0
+    for stage in range(4):
+        k0, k1, k2, k3, k4, k5, k6 = _derivative(y0, y1, y2, y3, y4, y5, y6, command, time, c, kinds, params,
+                                                 count, blob)
+        if stage == 0:
+            a0, a1, a2, a3, a4, a5, a6 = k0, k1, k2, k3, k4, k5, k6
+        elif stage == 3:
+            a0, a1, a2, a3, a4, a5, a6 = a0 + k0, a1 + k1, a2 + k2, a3 + k3, a4 + k4, a5 + k5, a6 + k6
+        else:
+            a0, a1, a2, a3 = a0 + 2.0 * k0, a1 + 2.0 * k1, a2 + 2.0 * k2, a3 + 2.0 * k3
+            a4, a5, a6 = a4 + 2.0 * k4, a5 + 2.0 * k5, a6 + 2.0 * k6
+        step = h if stage < 2 else dt  # k2 and k3 are taken half-way, k4 at the end
+        time = t + step
+        y0, y1, y2, y3, y4, y5, y6 = (s0 + step * k0, s1 + step * k1, s2 + step * k2, s3 + step * k3,
+                                      s4 + step * k4, s5 + step * k5, s6 + step * k6)
+    w = dt / 6.0
+    return (s0 + w * a0, s1 + w * a1, s2 + w * a2, s3 + w * a3, s4 + w * a4, s5 + w * a5, s6 + w * a6)
+
+
+@njit(**INLINE)
+def _finite7(a, b, c, d, e, f, g):
+    """All seven finite: ``x - x`` is 0 for a finite x and NaN for inf or NaN (one branch for the state)."""
+    return (a - a) + (b - b) + (c - c) + (d - d) + (e - e) + (f - f) + (g - g) == 0.0
+
+
+@njit(**JIT)
+def _current_finite_over_step(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, blob):
+    """``simulation.current_finite_over_step`` for one vehicle: whether the current (velocity and gradient) was
+    finite at every point one :func:`_rk4` substep samples, up to the first stage point that is itself
+    non-finite. Compiled apart (not inlined): it runs only after a substep gave a non-finite state."""
+    y0, y1, y2, y3, y4, y5, y6, time = s0, s1, s2, s3, s4, s5, s6, t
+    for stage in range(4):
+        if not _finite7(y0, y1, y2, y3, y4, y5, y6):
+            return True  # the state failed first: nothing more to say about the current
+        uc, vc, ux, uy, vx, vy = field_at(kinds, params, count, blob, y0, y1, time)
+        if not _finite7(uc, vc, ux, uy, vx, vy, 0.0):
+            return False
+        if stage == 3:
+            break
+        k0, k1, k2, k3, k4, k5, k6 = rhs(y2, y3, y4, y5, y6, command, uc, vc, ux, uy, vx, vy, c)
+        step = 0.5 * dt if stage < 2 else dt
+        time = t + step
+        y0, y1, y2, y3, y4, y5, y6 = (s0 + step * k0, s1 + step * k1, s2 + step * k2, s3 + step * k3,
+                                      s4 + step * k4, s5 + step * k5, s6 + step * k6)
+    return True
+
+
+@njit(**INLINE)
+def _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
+    """Current at vehicle ``i`` and its distance to the goal into ``sim``, its observation into ``obs[i]``
+    (clipped, float32). A non-finite current is observed (and stored) as still water, as
+    ``simulation.current_at`` does; returns whether the current at the vehicle was finite."""
+    s = sim[i]
+    g = geo[i]
+    x, y, psi, t = s[0], s[1], s[2], s[SIM_TIME]
+    speed = cfg[CFG_SPEED]
+    uc, vc, _, _, _, _ = field_at(kinds[i], params[i], counts[i], blob, x, y, t)
+    water = (uc - uc) + (vc - vc) == 0.0
+    if not water:
+        uc = 0.0
+        vc = 0.0
+    s[SIM_CURRENT] = uc
+    s[SIM_CURRENT + 1] = vc
+    s[SIM_DIST_AFTER] = math.hypot(x - g[0], y - g[1])
+    terms = observation_terms(x, y, psi, s[3], s[4], s[5], s[6], t, g[0], g[1], g[2], g[3], g[4], g[5], uc, vc,
+                              g[GEO_TIME_LIMIT], speed, cfg[CFG_MAX_DEFLECTION])
+    row = obs[i]
+    low, high = obs_bounds[0], obs_bounds[1]
+    k = 0
+    for value in terms:
+        row[k] = min(max(value, low[k]), high[k]) if value == value else value
+        k += 1
+    if patch.shape[1]:
+        cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+        for j in range(patch.shape[1]):
+            fwd, port = patch[0, j], patch[1, j]
+            pu, pv, _, _, _, _ = field_at(kinds[i], params[i], counts[i], blob, x + cos_psi * fwd - sin_psi * port,
+                                           y + sin_psi * fwd + cos_psi * port, t)
+            if (pu - pu) + (pv - pv) != 0.0:  # NaN too: a non-finite sample is still water
+                pu = 0.0
+                pv = 0.0
+            bu, bv = body_frame(pu, pv, psi)
+            for value in (bu / speed, bv / speed):
+                row[k] = min(max(value, low[k]), high[k]) if value == value else value
+                k += 1
+    return water
+
+
+@njit(**INLINE)
+def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                  flags):
+    """One control step of vehicle ``i``: ``simulation.advance`` for one vehicle, then its observation."""
+    n_sub = substeps[i]
+    if n_sub <= 0:
+        return
+    s = sim[i]
+    g = geo[i]
+    gains = _gains(cfg)
+    kinds_i, params_i, count = kinds[i], params[i], counts[i]
+    dt, radius = cfg[CFG_DT], cfg[CFG_RADIUS]
+    mode = int(cfg[CFG_MODE])
+    s0, s1, s2, s3, s4, s5, s6 = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
+    integral, reference, t = s[SIM_INTEGRAL], s[SIM_REFERENCE], s[SIM_TIME]
+    gx, gy, xmin, xmax, ymin, ymax = g[0], g[1], g[2], g[3], g[4], g[5]
+    command = command_from_action(actions[i], mode, s0, s1, gx, gy, cfg[CFG_MAX_DEFLECTION])
+    s[SIM_DIST_BEFORE] = math.hypot(s0 - gx, s1 - gy)
+    radius_sq = radius * radius
+    elapsed = 0.0
+    arrived = False
+    left = False
+    stopped = 0  # FLAG_LAND or FLAG_FAILED: a substep would have made the state non-finite (not taken)
+    for _ in range(n_sub):
+        if arrived or left:
+            break
+        if mode != 0:
+            deflection_cmd, new_integral, new_reference = pid_command(command, s2, s5, integral, reference, dt,
+                                                                      gains)
+        else:
+            deflection_cmd, new_integral, new_reference = command, integral, reference
+        n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c, kinds_i,
+                                          params_i, count, blob)
+        if not _finite7(n0, n1, n2, n3, n4, n5, n6):
+            water = _current_finite_over_step(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c,
+                                              kinds_i, params_i, count, blob)
+            stopped = FLAG_FAILED if water else FLAG_LAND
+            break
+        integral, reference = new_integral, new_reference
+        ex, ey = n0 - gx, n1 - gy
+        hit = ex * ex + ey * ey <= radius_sq  # as simulation.advance: distances only at a hit
+        outside = (not hit) and (n0 < xmin or n0 > xmax or n1 < ymin or n1 > ymax)
+        fraction = 1.0
+        if hit:
+            dist, new_dist = math.hypot(s0 - gx, s1 - gy), math.hypot(ex, ey)
+            fraction = min(max((dist - radius) / max(dist - new_dist, 1e-12), 0.0), 1.0)
+        elapsed = elapsed + fraction * dt
+        s0, s1, s2, s3, s4, s5, s6 = n0, n1, n2, n3, n4, n5, n6
+        arrived = arrived or hit
+        left = left or outside
+    s[0], s[1], s[2], s[3], s[4], s[5], s[6] = s0, s1, s2, s3, s4, s5, s6
+    s[SIM_INTEGRAL], s[SIM_REFERENCE] = integral, reference
+    s[SIM_TIME] = t + elapsed
+    s[SIM_ELAPSED] = elapsed
+    flags[i] = (FLAG_ARRIVED if arrived else 0) | (FLAG_LEFT if left else 0) | stopped
+    water = _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
+    if not water and flags[i] == 0:
+        flags[i] = FLAG_LAND  # a non-finite current at the vehicle is land
+
+
+@njit(**JIT)
+def _step_range(lo, hi, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                flags):
+    actions, substeps, sim, geo, cfg = borrow(actions), borrow(substeps), borrow(sim), borrow(geo), borrow(cfg)
+    kinds, params, counts, blob, patch = borrow(kinds), borrow(params), borrow(counts), borrow(blob), borrow(patch)
+    obs_bounds, obs, flags = borrow(obs_bounds), borrow(obs), borrow(flags)
+    for i in range(lo, hi):
+        _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                      flags)
+
+
+@njit(**JIT)
+def _step_range_tuples(lo, hi, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                       flags):
+    _step_range(lo, hi, _model_tuples(cfg), actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                obs_bounds, obs, flags)
+
+
+@njit(**JIT)
+def _step_range_arrays(lo, hi, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                       flags):
+    _step_range(lo, hi, _model_arrays(cfg), actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                obs_bounds, obs, flags)
+
+
+_CHUNK = 16
+
+
+@njit(**JIT)
+def step_batch(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs, flags):
+    """One control step of every vehicle with ``substeps[i] > 0``, one after another.
+
+    ``cfg`` from :func:`pack_config` with at most :data:`QUAD_TUPLE` strips; see :func:`step_batch_wide`.
+    """
+    _step_range_tuples(0, actions.shape[0], actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                       obs_bounds, obs, flags)
+
+
+@njit(parallel=True, **JIT)
+def step_batch_parallel(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                        flags):
+    """:func:`step_batch` over all cores, in chunks; every vehicle runs the same compiled code, so the results
+    do not depend on the thread."""
+    n = actions.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        _step_range_tuples(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK), actions, substeps, sim, geo, cfg, kinds,
+                           params, counts, blob, patch, obs_bounds, obs, flags)
+
+
+@njit(**JIT)
+def step_batch_wide(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs, flags):
+    """:func:`step_batch` for more than :data:`QUAD_TUPLE` cross-flow strips (compiled only if used)."""
+    _step_range_arrays(0, actions.shape[0], actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch,
+                       obs_bounds, obs, flags)
+
+
+@njit(parallel=True, **JIT)
+def step_batch_wide_parallel(actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
+                             flags):
+    """:func:`step_batch_parallel` for more than :data:`QUAD_TUPLE` cross-flow strips."""
+    n = actions.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        _step_range_arrays(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK), actions, substeps, sim, geo, cfg, kinds,
+                           params, counts, blob, patch, obs_bounds, obs, flags)
+
+
+@njit(**JIT)
+def outcome_batch(flags, landed, skip, sim, time_limit, time_scale, shaping, design_speed, unit, reward, terminated,
+                  truncated, reasons):
+    """:func:`auv_current_env.simulation.step_outcome` of every vehicle after :func:`step_batch`; the vehicles in
+    ``skip`` (reset this step) get reward 0, not terminated or truncated, reason 0."""
+    flags, landed, skip, sim, time_limit = borrow(flags), borrow(landed), borrow(skip), borrow(sim), \
+        borrow(time_limit)
+    reward, terminated, truncated, reasons = borrow(reward), borrow(terminated), borrow(truncated), \
+        borrow(reasons)
+    for i in range(flags.shape[0]):
+        if skip[i]:
+            reward[i], terminated[i], truncated[i], reasons[i] = 0.0, False, False, 0
+            continue
+        s = sim[i]
+        r, te, tr, why = step_outcome(flags[i], landed[i], s[SIM_TIME], time_limit[i], s[SIM_ELAPSED],
+                                      s[SIM_DIST_BEFORE], s[SIM_DIST_AFTER], time_scale, shaping, design_speed,
+                                      unit)
+        reward[i], terminated[i], truncated[i], reasons[i] = r, te != 0.0, tr != 0.0, int(why)
+
+
+@njit(**JIT)
+def observe_batch(mask, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs):
+    """Observation (and current at the vehicle) of every vehicle with ``mask[i]``."""
+    mask, sim, geo, cfg, kinds = borrow(mask), borrow(sim), borrow(geo), borrow(cfg), borrow(kinds)
+    params, counts, blob, patch = borrow(params), borrow(counts), borrow(blob), borrow(patch)
+    obs_bounds, obs = borrow(obs_bounds), borrow(obs)
+    for i in range(mask.shape[0]):
+        if mask[i]:
+            _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs)
+
+
+#: The kernels the envs call first; the ones they call are compiled with them (``support.needs_compiling``).
+ENTRY_KERNELS = (step_batch, observe_batch, outcome_batch, field_eval)

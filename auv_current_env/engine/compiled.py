@@ -1,0 +1,110 @@
+"""The compiled engine: fields with a kernel, every slot stepped by :mod:`auv_current_env.compiled.control`.
+
+Importing this module imports numba and compiles (or loads from the cache) the kernels on first use; the envs
+import it only when :func:`auv_current_env.compiled.kernels_enabled` says so.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auv_current_env import autopilot, simulation, vehicle
+from auv_current_env.compiled.control import (
+    PARALLEL_THRESHOLD,
+    QUAD_TUPLE,
+    observe_batch,
+    outcome_batch,
+    pack_config,
+    step_batch,
+    step_batch_parallel,
+    step_batch_wide,
+    step_batch_wide_parallel,
+)
+from auv_current_env.compiled.fields import FieldTable
+from auv_current_env.layout import (
+    GEO_BOUNDS,
+    GEO_GOAL,
+    GEO_SIZE,
+    GEO_TIME_LIMIT,
+    SIM_ELAPSED,
+    SIM_INTEGRAL,
+    SIM_REFERENCE,
+    SIM_SIZE,
+    SIM_TIME,
+)
+from auv_current_env.vehicle import STATE_SIZE
+
+__all__ = ["CompiledEngine"]
+
+
+class CompiledEngine:
+    """The :class:`~auv_current_env.engine.base.Engine` of ``n`` vehicles on the compiled kernels, with the arrays
+    they read and write.
+
+    The single env runs one with ``n = 1`` and the vector env one with ``n = num_envs``; both call the same
+    kernels, so their trajectories agree bit for bit. ``kernel`` is the control-step kernel it calls: serial,
+    or over all cores (``parallel=True`` and at least :data:`~auv_current_env.compiled.control.PARALLEL_THRESHOLD`
+    vehicles), for up to :data:`~auv_current_env.compiled.control.QUAD_TUPLE` cross-flow strips or more.
+    """
+
+    def __init__(self, n: int, *, action_mode: str, physics_dt: float, goal_radius: float,
+                 params: vehicle.R2D4Params, gains: autopilot.PIDGains, obs_low: np.ndarray, obs_high: np.ndarray,
+                 patch_size: int = 0, patch_spacing: float = 50.0, parallel: bool | None = None):
+        self.n = n
+        self.sim = np.zeros((n, SIM_SIZE))
+        self.geo = np.zeros((n, GEO_SIZE))
+        self.cfg = pack_config(action_mode, physics_dt, goal_radius, params, gains)
+        self.fields = FieldTable(n)
+        if patch_size:
+            self.patch = np.ascontiguousarray(np.stack(simulation.patch_offsets(patch_size, patch_spacing)))
+        else:
+            self.patch = np.zeros((2, 0))
+        self.obs_bounds = np.ascontiguousarray(np.stack([obs_low, obs_high]).astype(float))
+        self.flags = np.zeros(n, dtype=np.int8)
+        # One core unless asked: on a busy machine the parallel region waits for descheduled threads.
+        parallel = bool(parallel) and n >= PARALLEL_THRESHOLD
+        if params.crossflow_nodes <= QUAD_TUPLE:
+            self.kernel = step_batch_parallel if parallel else step_batch
+        else:
+            self.kernel = step_batch_wide_parallel if parallel else step_batch_wide
+
+    def load(self, i: int, field, goal, bounds, time_limit: float) -> bool:
+        """Vehicle ``i`` now crosses ``field`` to ``goal`` within ``bounds``; False if the field has no kernel."""
+        if not self.fields.set(i, field):
+            return False
+        g = self.geo[i]
+        g[GEO_GOAL], g[GEO_GOAL + 1] = goal[0], goal[1]
+        g[GEO_BOUNDS:GEO_BOUNDS + 4] = bounds
+        g[GEO_TIME_LIMIT] = time_limit
+        return True
+
+    def start(self, i: int, state: np.ndarray) -> None:
+        """Put vehicle ``i`` at ``state`` with a fresh autopilot at time 0."""
+        s = self.sim[i]
+        s[:STATE_SIZE] = state
+        s[SIM_INTEGRAL] = 0.0
+        s[SIM_REFERENCE] = np.nan
+        s[SIM_TIME] = 0.0
+        s[SIM_ELAPSED] = 0.0
+
+    def step(self, actions: np.ndarray, substeps: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Advance every vehicle with ``substeps[i] > 0`` by one control step; observations into ``obs``."""
+        f = self.fields
+        self.kernel(actions, substeps, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob,
+                    self.patch, self.obs_bounds, obs, self.flags)
+        return self.flags
+
+    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit):
+        """Reward, terminated, truncated and reason code of the last step (``simulation.step_outcome``)."""
+        n = self.n
+        reward, reasons = np.empty(n), np.empty(n, dtype=np.int64)
+        terminated, truncated = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        outcome_batch(self.flags, landed, skip, self.sim, time_limit, time_scale, shaping, design_speed, unit,
+                      reward, terminated, truncated, reasons)
+        return reward, terminated, truncated, reasons
+
+    def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:
+        """Observations (and the current at the vehicle) of the vehicles in ``mask`` into ``obs``."""
+        f = self.fields
+        observe_batch(mask, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob, self.patch,
+                      self.obs_bounds, obs)

@@ -1,0 +1,163 @@
+"""EpisodeBatch: n episodes on one engine, the step the single env (n = 1) and the vector env both run.
+
+It holds what an episode adds to the physics -- each slot's scenario, time limit and land mask -- picks the
+engine (compiled where the fields have a kernel and :func:`auv_current_env.compiled.kernels_enabled`, else
+numpy), and computes each step's reward, termination, truncation and reason in one place:
+:meth:`EpisodeBatch.step` is ``Engine.step`` (physics and observation), the land mask, ``Engine.outcome``
+(:func:`auv_current_env.simulation.step_outcome`, compiled or on arrays) and the numerical-failure rule on
+rewards beyond :data:`~auv_current_env.simulation.REWARD_LIMIT`.
+
+Engine choice. A batch starts on the compiled engine and moves to the numpy engine, for good, when a slot gets
+a field without a kernel (moving the other slots back would change their rounding mid-episode). With n = 1 every
+load starts a new episode of the only slot, so the single env picks its engine afresh at every reset.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auv_current_env.compiled import kernels_enabled
+from auv_current_env.config import EnvConfig
+from auv_current_env.currents import kernel_components
+from auv_current_env.engine.base import Engine
+from auv_current_env.engine.numpy_engine import NumpyEngine
+from auv_current_env.layout import REASON_NUMERICAL, SIM_TIME
+from auv_current_env.scenarios import Scenario
+from auv_current_env.simulation import REWARD_LIMIT
+
+__all__ = ["EpisodeBatch"]
+
+
+class EpisodeBatch:
+    """``n`` episodes of one :class:`~auv_current_env.config.EnvConfig`, stepped together on one engine.
+
+    ``obs_low`` / ``obs_high`` are the observation bounds (float64), ``unit`` the reward's unit (1, or kJ per
+    unit of the time reward), ``parallel`` the compiled engine's all-cores switch.
+    """
+
+    def __init__(self, n: int, config: EnvConfig, obs_low: np.ndarray, obs_high: np.ndarray, unit: float,
+                 parallel: bool | None = None):
+        self.n = n
+        self.config = config
+        self.params, self.gains = config.vehicle, config.autopilot
+        self.unit = unit
+        self.parallel = parallel
+        self.obs_size = obs_low.shape[0]
+        self._spec = {"action_mode": config.action_mode, "physics_dt": config.physics_dt,
+                      "goal_radius": config.goal_radius, "params": self.params, "gains": self.gains,
+                      "obs_low": obs_low, "obs_high": obs_high, "patch_size": config.current_patch,
+                      "patch_spacing": config.patch_spacing}
+        self.scenarios: list[Scenario | None] = [None] * n
+        self.time_limit = np.ones(n)
+        self.land: list = [None] * n
+        self.has_land = np.zeros(n, dtype=bool)
+        self.compiled_engine: Engine | None = None
+        self.numpy_engine: NumpyEngine | None = None
+        self.engine: Engine = self._numpy()
+        self._numpy_for_good = False   # a batch (n > 1) that met a field without a kernel
+        self._none = np.zeros(n, dtype=bool)
+        self._no_land = np.zeros(n)
+
+    # -- the engines ----------------------------------------------------------------------------------------------
+    def _numpy(self) -> NumpyEngine:
+        if self.numpy_engine is None:
+            self.numpy_engine = NumpyEngine(self.n, **self._spec)
+        return self.numpy_engine
+
+    def _compiled(self, field) -> Engine | None:
+        """The compiled engine, made at the first field with a kernel; None on the numpy path."""
+        if self.compiled_engine is None:
+            if not kernels_enabled() or kernel_components(field) is None:
+                return None
+            from auv_current_env.engine.compiled import CompiledEngine  # imports numba: only when it runs
+
+            self.compiled_engine = CompiledEngine(self.n, parallel=self.parallel, **self._spec)
+        return self.compiled_engine
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the batch runs on the compiled engine."""
+        return self.engine is self.compiled_engine
+
+    @property
+    def sim(self) -> np.ndarray:
+        """The engine's simulation array ``(n, layout.SIM_SIZE)``, a view (columns: :mod:`auv_current_env.layout`)."""
+        return self.engine.sim
+
+    # -- episodes -------------------------------------------------------------------------------------------------
+    def load(self, i: int, scenario: Scenario) -> None:
+        """Slot ``i`` now runs ``scenario`` (call :meth:`start` next)."""
+        config = self.config
+        self.scenarios[i] = scenario
+        self.land[i] = scenario.land
+        self.has_land[i] = scenario.land is not None
+        tl = config.time_limit if config.time_limit is not None else scenario.time_limit
+        self.time_limit[i] = tl
+        args = (scenario.field, scenario.goal, scenario.bounds, tl)
+        if self.n == 1 or not self._numpy_for_good:
+            compiled = self._compiled(scenario.field)
+            if compiled is not None and compiled.load(i, *args):
+                self.engine = compiled
+                return
+            if self.n > 1:
+                self._move_to_numpy()
+        self.engine = self._numpy()
+        self.engine.load(i, *args)
+
+    def _move_to_numpy(self) -> None:
+        """Every slot to the numpy engine, with its state (a field without a kernel appeared)."""
+        numpy_engine = self._numpy()
+        for j, s in enumerate(self.scenarios):
+            if s is not None:
+                numpy_engine.load(j, s.field, s.goal, s.bounds, self.time_limit[j])
+        if self.compiled_engine is not None:
+            numpy_engine.sim[:] = self.compiled_engine.sim
+        self._numpy_for_good = True
+
+    def start(self, i: int, state: np.ndarray) -> None:
+        """Slot ``i``'s vehicle at ``state`` at time 0 (``Engine.start``)."""
+        self.engine.start(i, state)
+
+    def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:
+        """Observations of the slots in ``mask`` into ``obs`` (``Engine.observe``)."""
+        self.engine.observe(mask, obs)
+
+    # -- the step -------------------------------------------------------------------------------------------------
+    def step(self, actions: np.ndarray, skip: np.ndarray | None = None):
+        """One control step of every slot not in ``skip``: ``(obs, reward, terminated, truncated, reasons)``.
+
+        ``actions`` float64 ``(n,)``, clipped to [-1, 1]. The last step of an episode may be shorter than a control
+        period so truncation falls on the time limit; it stays a whole number of physics substeps. Slots in
+        ``skip`` are not stepped (reward 0, neither flag, reason 0; their observations are left unwritten).
+        ``reasons`` are ``layout.REASON_*`` codes.
+        """
+        cfg = self.config
+        engine = self.engine
+        t = engine.sim[:, SIM_TIME]
+        period = np.minimum(cfg.control_period, self.time_limit - t)
+        substeps = np.maximum(1, np.round(period / cfg.physics_dt)).astype(np.int64)
+        skip_mask = self._none if skip is None else skip
+        if skip is not None:
+            substeps[skip] = 0
+        obs = np.empty((self.n, self.obs_size), dtype=np.float32)
+        flags = engine.step(actions, substeps, obs)
+        landed = self._landed(flags, skip_mask)
+        reward, terminated, truncated, reasons = engine.outcome(landed, skip_mask, self.time_limit,
+                                                                cfg.reward_time_scale, cfg.shaping,
+                                                                self.params.design_speed, self.unit)
+        if not np.max(np.abs(reward)) <= REWARD_LIMIT:  # NaN too: a numerical failure
+            bad = ~(np.abs(reward) <= REWARD_LIMIT)
+            reward[bad] = -(self.time_limit[bad] / cfg.reward_time_scale + 1.0) * self.unit  # the leaving penalty
+            terminated[bad], truncated[bad], reasons[bad] = True, False, REASON_NUMERICAL
+        return obs, reward, terminated, truncated, reasons
+
+    def _landed(self, flags: np.ndarray, skip: np.ndarray) -> np.ndarray:
+        """1.0 for the slots that stand on land after this step (fields with a land mask; not those that arrived,
+        left the domain or were skipped), else 0.0."""
+        if not self.has_land.any():
+            return self._no_land
+        landed = np.zeros(self.n)
+        sim = self.engine.sim
+        for i in np.flatnonzero((flags == 0) & ~skip & self.has_land):
+            landed[i] = float(self.land[i](sim[i:i + 1, 0], sim[i:i + 1, 1])[0])
+        return landed
