@@ -1,45 +1,87 @@
-"""The ``random-eddies`` scenario: a new field of Lamb-Oseen eddies, start and goal at every reset.
+"""The ``random-eddies`` and ``random-eddies-strong`` scenarios: a new field of Lamb-Oseen eddies, start and goal
+at every reset.
 
 Every draw comes from the ``numpy.random.Generator`` passed in (the env's ``np_random``), so a seed fixes the
-scenario. The current is scaled so it is everywhere slower than the vehicle's :data:`DESIGN_SPEED`, which makes
-the goal reachable.
+scenario. Both scenarios draw their eddies, start and goal with one function, :func:`draw_eddy_layout`, and scale
+the eddies to a peak current with :func:`scaled_field`; they differ in that peak and in the time limit:
+
+* ``random-eddies``: the current is everywhere slower than the vehicle's :data:`DESIGN_SPEED` (a fixed fraction
+  of it), which makes the goal reachable;
+* ``random-eddies-strong``: the peak current is drawn per field in [1.2, 1.5] x :data:`DESIGN_SPEED`, so an eddy
+  core can catch or sweep away a vehicle that flies into it; the goal may then be unreachable, which an
+  ``accept`` predicate (e.g. ``baselines.reachability.solver_reachable``) makes the factory redraw.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from auv_current_env import currents as cur
 from auv_current_env.checks import is_real
-from auv_current_env.scenarios.scenario import DESIGN_SPEED, Scenario
+from auv_current_env.scenarios.scenario import DESIGN_SPEED, MAX_DRAWS, Scenario, draw_accepted
 
-__all__ = ["RANDOM_EDDY_DIFFICULTY", "random_eddies"]
+__all__ = ["RANDOM_EDDY_DIFFICULTY", "STRONG_PEAK_RANGE", "STRONG_TIME_FACTOR", "STRONG_TIME_MARGIN", "EddyLayout",
+           "draw_eddy_layout", "scaled_field", "random_eddies", "random_eddies_strong"]
 
 RANDOM_EDDY_DIFFICULTY = {"easy": 0.45, "medium": 0.7, "hard": 0.9}
 
+#: The range (low, high) of ``random-eddies-strong``'s peak current, as multiples of the vehicle's design speed.
+STRONG_PEAK_RANGE = (1.2, 1.5)
+#: ``random-eddies-strong``'s time limit is ``STRONG_TIME_FACTOR distance / U0 + STRONG_TIME_MARGIN`` (see
+#: :func:`random_eddies_strong` for why).
+STRONG_TIME_FACTOR = 6.0
+STRONG_TIME_MARGIN = 300.0   # s
 
-def random_eddies(rng: np.random.Generator, difficulty: str | float = "medium", n_eddies: int | None = None,
-                   size: float = 1200.0) -> Scenario:
-    """A sum of Lamb-Oseen eddies with random centres, strengths and cores; random start and goal.
 
-    ``difficulty`` ("easy", "medium", "hard" or a number in (0, 1)) is the peak current speed over the
-    domain as a fraction of the vehicle's speed. Because the current is everywhere slower than the vehicle,
-    heading straight at the goal always closes the distance at ``U0 (1 - fraction)`` at least: the goal is
-    reachable and PN arrives within ``distance / (U0 (1 - fraction))``, which sets the time limit.
+@dataclass(frozen=True, eq=False)
+class EddyLayout:
+    """What :func:`draw_eddy_layout` draws: unit eddies, their measured peak speed, the start and the goal.
+
+    ``eddies`` are the Lamb-Oseen eddies before scaling (each alone peaks at its weight, in [0.5, 1] m/s);
+    ``peak`` [m/s] is the largest speed of their sum on a 97 x 97 grid over the domain padded by 10 % and on
+    every eddy's peak ring (24 points), the true maximum to about 1 %. Positions in metres.
     """
-    if isinstance(difficulty, str):
-        if difficulty not in RANDOM_EDDY_DIFFICULTY:
-            raise ValueError(f"difficulty must be one of {sorted(RANDOM_EDDY_DIFFICULTY)} or a number in (0, 1), "
-                             f"got {difficulty!r}")
-        fraction = RANDOM_EDDY_DIFFICULTY[difficulty]
-    else:
-        fraction = float(difficulty) if is_real(difficulty) else math.nan
-        if not 0.0 < fraction < 1.0:
-            raise ValueError(f"difficulty must be in (0, 1) (peak current / vehicle speed), got {difficulty!r}")
+
+    eddies: tuple[cur.VorticalSource, ...]
+    peak: float
+    start: np.ndarray
+    goal: np.ndarray
+    size: float
+
+    @property
+    def half(self) -> float:
+        return 0.5 * self.size
+
+    @property
+    def distance(self) -> float:
+        return float(np.hypot(*(self.goal - self.start)))
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The domain: the eddies' square padded by a quarter of its side on every edge."""
+        half, size = self.half, self.size
+        return (-half - 0.25 * size, half + 0.25 * size, -half - 0.25 * size, half + 0.25 * size)
+
+
+def _check_size(size) -> None:
     if not (isinstance(size, (int, float)) and 200.0 <= size <= 1e5):
         raise ValueError(f"size must be a domain side in metres within [200, 1e5], got {size!r}")
+
+
+def draw_eddy_layout(rng: np.random.Generator, n_eddies: int | None = None, size: float = 1200.0) -> EddyLayout:
+    """Random eddies (centres, cores, senses, weights), then start and goal: every draw of one random-eddies field.
+
+    ``n_eddies`` None draws the count in [3, 8]. Centres are uniform over the ``size`` x ``size`` square round
+    the origin, core radii uniform in [0.06, 0.18] x size, senses +-1, weights in [0.5, 1]. Start and goal are
+    uniform over the square shrunk to 85 % and redrawn until they are at least 60 % of ``size`` apart. The draws
+    from ``rng`` come in that order, always the same for the same arguments.
+    """
+    _check_size(size)
     half = 0.5 * size
     if n_eddies is None:
         n_eddies = int(rng.integers(3, 9))
@@ -63,20 +105,108 @@ def random_eddies(rng: np.random.Generator, difficulty: str | float = "medium", 
     px = np.concatenate([gx.ravel(), (centres[:, :1] + radii * np.cos(ring)).ravel()])
     py = np.concatenate([gy.ravel(), (centres[:, 1:] + radii * np.sin(ring)).ravel()])
     peak = float(np.max(raw.speed(px, py)))
-    scale = 0.98 * fraction * DESIGN_SPEED / peak
-    field = cur.SumField([cur.VorticalSource(e.x0, e.y0, 0.0, e.K * scale, core_radius=e.core_radius)
-                          for e in eddies])
     # Start and goal: at least 60 % of the domain side apart.
     while True:
         start = rng.uniform(-0.85 * half, 0.85 * half, size=2)
         goal = rng.uniform(-0.85 * half, 0.85 * half, size=2)
         if np.hypot(*(goal - start)) >= 0.6 * size:
             break
-    distance = float(np.hypot(*(goal - start)))
+    return EddyLayout(eddies=tuple(eddies), peak=peak, start=start, goal=goal, size=float(size))
+
+
+def scaled_field(layout: EddyLayout, peak_speed: float) -> cur.SumField:
+    """The layout's eddies scaled together so their measured peak (``layout.peak``) becomes ``peak_speed`` [m/s]."""
+    scale = peak_speed / layout.peak
+    return cur.SumField([cur.VorticalSource(e.x0, e.y0, 0.0, e.K * scale, core_radius=e.core_radius)
+                         for e in layout.eddies])
+
+
+def _description(layout: EddyLayout, fraction: float) -> str:
+    return (f"{len(layout.eddies)} random eddies, peak current {fraction:.0%} of the vehicle speed, "
+            f"{layout.distance:.0f} m leg.")
+
+
+def random_eddies(rng: np.random.Generator, difficulty: str | float = "medium", n_eddies: int | None = None,
+                  size: float = 1200.0) -> Scenario:
+    """A sum of Lamb-Oseen eddies with random centres, strengths and cores; random start and goal.
+
+    ``difficulty`` ("easy", "medium", "hard" or a number in (0, 1)) is the peak current speed over the
+    domain as a fraction of the vehicle's speed (0.98 of it as measured, so the true maximum stays below).
+    Because the current is everywhere slower than the vehicle, heading straight at the goal always closes the
+    distance at ``U0 (1 - fraction)`` at least: the goal is reachable and PN arrives within
+    ``distance / (U0 (1 - fraction))``, which sets the time limit (1.5 times that, rounded up).
+    """
+    if isinstance(difficulty, str):
+        if difficulty not in RANDOM_EDDY_DIFFICULTY:
+            raise ValueError(f"difficulty must be one of {sorted(RANDOM_EDDY_DIFFICULTY)} or a number in (0, 1), "
+                             f"got {difficulty!r}")
+        fraction = RANDOM_EDDY_DIFFICULTY[difficulty]
+    else:
+        fraction = float(difficulty) if is_real(difficulty) else math.nan
+        if not 0.0 < fraction < 1.0:
+            raise ValueError(f"difficulty must be in (0, 1) (peak current / vehicle speed), got {difficulty!r}")
+    _check_size(size)
+    layout = draw_eddy_layout(rng, n_eddies, size)
+    distance = layout.distance
     return Scenario(
-        name="random-eddies", field=field, start=start, goal=goal,
-        bounds=(-half - 0.25 * size, half + 0.25 * size, -half - 0.25 * size, half + 0.25 * size),
+        name="random-eddies", field=scaled_field(layout, 0.98 * fraction * DESIGN_SPEED), start=layout.start,
+        goal=layout.goal, bounds=layout.bounds,
         time_limit=float(np.ceil(1.5 * distance / (DESIGN_SPEED * (1.0 - fraction)))),
-        description=(f"{n_eddies} random eddies, peak current {fraction:.0%} of the vehicle speed, "
-                     f"{distance:.0f} m leg."),
+        description=_description(layout, fraction),
     )
+
+
+def _peak_range(peak_range) -> tuple[float, float]:
+    try:
+        low, high = (float(v) if is_real(v) else math.nan for v in peak_range)
+    except (TypeError, ValueError):
+        low = high = math.nan
+    if not (0.0 < low <= high <= 10.0):
+        raise ValueError(f"peak_range must be two numbers (low, high) with 0 < low <= high <= 10 (peak current / "
+                         f"vehicle speed), got {peak_range!r}")
+    return low, high
+
+
+def _strong_draw(rng: np.random.Generator, low: float, high: float, n_eddies: int | None,
+                 size: float) -> Scenario:
+    """One raw draw of ``random-eddies-strong``: the random-eddies layout, then its peak in [low, high] U0."""
+    layout = draw_eddy_layout(rng, n_eddies, size)
+    fraction = float(rng.uniform(low, high))
+    distance = layout.distance
+    return Scenario(
+        name="random-eddies-strong", field=scaled_field(layout, fraction * DESIGN_SPEED), start=layout.start,
+        goal=layout.goal, bounds=layout.bounds,
+        time_limit=float(np.ceil(STRONG_TIME_FACTOR * distance / DESIGN_SPEED + STRONG_TIME_MARGIN)),
+        description=_description(layout, fraction),
+    )
+
+
+def random_eddies_strong(rng: np.random.Generator, peak_range: tuple[float, float] = STRONG_PEAK_RANGE,
+                         n_eddies: int | None = None, size: float = 1200.0,
+                         accept: Callable[[Scenario], bool] | None = None, max_draws: int = MAX_DRAWS) -> Scenario:
+    """Random eddies whose cores outrun the vehicle: the ``random-eddies`` draw with a peak current above U0.
+
+    The eddies, start and goal are drawn exactly as for ``random-eddies`` (:func:`draw_eddy_layout`: the same
+    domain, count range, cores and start-goal rule); then the peak current is drawn uniformly in ``peak_range``
+    (default [1.2, 1.5]) times the vehicle's design speed and the eddies are scaled to it. The peak is the
+    maximum measured on the layout's grid and rings (the true maximum to about 1 %). So the first draw of a
+    seed has the eddies, start and goal of ``random-eddies`` with that seed, only stronger.
+
+    With currents faster than the vehicle no time bounds the optimum a priori (the random-eddies limit
+    ``1.5 distance / (U0 (1 - fraction))`` turns negative), and a field may hold the vehicle off the goal for
+    good. The time limit is ``ceil(6 distance / U0 + 300 s)``: 1.5 times the horizon the minimum-time solver
+    searches when pursuit does not arrive (``4 distance / U0``) plus a margin for short legs, so every optimum
+    the solver finds within its own horizon fits, with room for a policy slower than the optimum
+    (``docs/scenarios.md`` gives the measured t* / limit). A draw whose goal cannot be reached within it is the
+    ``accept`` predicate's to refuse.
+
+    ``accept`` (None, the default: take every draw) is a predicate ``Scenario -> bool``; a refused draw is
+    redrawn from the same ``rng``, at most ``max_draws`` draws in all, then a ValueError naming ``accept``
+    (:func:`~auv_current_env.scenarios.scenario.draw_accepted`). The benchmark passes
+    ``baselines.reachability.solver_reachable`` through the env's ``scenario_options``: only fields on which
+    the minimum-time solver reaches the goal within the time limit and the bounds.
+    """
+    low, high = _peak_range(peak_range)
+    _check_size(size)
+    return draw_accepted("random-eddies-strong", functools.partial(_strong_draw, rng, low, high, n_eddies, size),
+                         accept, max_draws)

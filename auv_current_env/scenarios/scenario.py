@@ -4,7 +4,8 @@ Positions in metres, times in seconds, headings in radians. :func:`land_check` f
 mark land (a gridded field's mask), which a scenario's start and goal must avoid.
 
 :data:`DESIGN_SPEED` is the vehicle's design speed, ``R2D4Params().design_speed`` (one source: the vehicle's
-parameters); the built-in scenarios scale their currents by it.
+parameters); the built-in scenarios scale their currents by it. :func:`draw_accepted` is how a random factory
+redraws until an ``accept`` predicate (e.g. "the solver reaches the goal") holds.
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from auv_current_env.checks import holds_bool, is_finite_real, point
+from auv_current_env.checks import holds_bool, integer, is_finite_real, point
 from auv_current_env.currents import CurrentField, SumField
 from auv_current_env.io import did_you_mean, short_repr
 from auv_current_env.vehicle import R2D4Params
 
-__all__ = ["Scenario", "ScenarioFactory", "land_check", "DESIGN_SPEED"]
+__all__ = ["Scenario", "ScenarioFactory", "land_check", "DESIGN_SPEED", "MAX_DRAWS", "draw_accepted"]
 
 #: m/s, R2D4's designed speed (Table I): the default vehicle's own value, not a copy of it.
 DESIGN_SPEED = R2D4Params().design_speed
@@ -133,3 +134,32 @@ class ScenarioFactory:
                 raise ValueError(f"scenario {self.name!r} is random: pass rng (a numpy Generator)")
             return self.build(rng, **options)
         return self.build(**options)
+
+
+#: The most draws a random factory makes for its ``accept`` predicate before it gives up (its ``max_draws``).
+MAX_DRAWS = 50
+
+
+def draw_accepted(name: str, draw: Callable[[], Scenario], accept: Callable[[Scenario], bool] | None,
+                  max_draws: int = MAX_DRAWS) -> Scenario:
+    """The first scenario ``draw()`` returns that ``accept`` takes, trying at most ``max_draws`` times.
+
+    ``draw`` draws from one generator, so the redraws continue the same stream: a seed fixes the accepted
+    scenario, and a predicate that rejects the first k draws gives the (k + 1)-th draw of the stream.
+    ``accept=None`` (the default of every random factory) takes the first draw without calling anything, so the
+    stream is exactly that of a factory without the option. ``accept`` runs in this process at every reset
+    (and once when an env is built); an env holding it pickles when it is a module-level function (e.g.
+    ``baselines.reachability.solver_reachable``), not a lambda or closure. When every draw is refused, a
+    ValueError naming ``accept`` and ``max_draws`` of scenario ``name``.
+    """
+    max_draws = integer("max_draws", max_draws, at_least=1)
+    if accept is None:
+        return draw()
+    if not callable(accept):
+        raise ValueError(f"accept must be a callable Scenario -> bool or None, got {short_repr(accept)}")
+    for _ in range(max_draws):
+        scenario = draw()
+        if accept(scenario):
+            return scenario
+    raise ValueError(f"accept: scenario {name!r} drew {max_draws} scenarios and accept={short_repr(accept)} refused "
+                     f"every one; raise max_draws or use a predicate that accepts more draws")
