@@ -12,6 +12,8 @@
 ``double-gyre``   The classic time-periodic double gyre scaled to a 2 km x 1 km basin.
 ``ocean-sample``  The shipped NetCDF sample in Copernicus layout: tide, jet, eddy, a coast with a headland.
 ``random-eddies`` A new field of random eddies at every reset (:mod:`auv_current_env.scenarios.random_eddies`).
+``random-eddies-  The same draw with eddies peaking at 1.2-1.5x the vehicle's speed; ``accept`` redraws fields
+strong``          (e.g. those the solver cannot reach).
 ================  ============================================================================================
 
 :data:`SCENARIOS` maps each name to its :class:`~auv_current_env.scenarios.scenario.ScenarioFactory`;
@@ -32,7 +34,7 @@ from auv_current_env import currents as cur
 from auv_current_env.checks import is_real
 from auv_current_env.io import unknown_name_error
 from auv_current_env.scenarios.from_yaml import load_scenario_file
-from auv_current_env.scenarios.random_eddies import random_eddies
+from auv_current_env.scenarios.random_eddies import random_eddies, random_eddies_strong
 from auv_current_env.scenarios.scenario import DESIGN_SPEED, Scenario, ScenarioFactory
 
 __all__ = ["VORTEX_PAIR_START", "VORTEX_PAIR_GOAL", "VORTEX_PAIR_SOURCES", "PAPER_TABLE_V", "PAPER_TABLE_VI",
@@ -236,6 +238,10 @@ SCENARIOS: dict[str, ScenarioFactory] = {
     "random-eddies": ScenarioFactory("random-eddies", random_eddies,
                                      "New random eddy field, start and goal at every reset (reachable)",
                                      randomized=True, options=("difficulty", "n_eddies", "size")),
+    "random-eddies-strong": ScenarioFactory("random-eddies-strong", random_eddies_strong,
+                                            "Random eddies peaking at 1.2-1.5x the vehicle speed, per reset",
+                                            randomized=True,
+                                            options=("peak_range", "n_eddies", "size", "accept", "max_draws")),
 }
 
 
