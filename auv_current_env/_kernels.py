@@ -63,7 +63,7 @@ def _sources_stamp() -> str:
 # and tests/test_optimal.py). The adaptive integrator is scipy's DOP853 (scipy.integrate.DOP853: same tableau,
 # read from the class, same initial step, error norm, step control and dense output), run compiled so that the
 # RHS costs a field evaluation instead of a numpy call: on a gridded field its steps are short (the bicubic
-# spline's third derivative jumps at every cell boundary), and each one cost ~12 numpy field calls.
+# spline's third derivative jumps at every cell boundary), and each one costs a dozen numpy field calls.
 
 _DOP_STAGES = DOP853.n_stages                                # 12
 _DOP_A = np.ascontiguousarray(DOP853.A, dtype=float)         # (12, 12)

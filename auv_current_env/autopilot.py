@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_current_env.vehicle import R2D4Params
+
 __all__ = ["PIDGains", "nomoto_gains", "wrap_angle", "pid_command", "HeadingAutopilot"]
 
 
@@ -44,7 +46,7 @@ class PIDGains:
     ki: float = 0.035526       # 1/s
     kd: float = 3.0263         # s
     setpoint_weight: float = 0.83333   # -, share of the command the proportional term sees at once
-    max_deflection: float = math.radians(20.0)  # rad, output saturation (R2D4's +-20 deg)
+    max_deflection: float = R2D4Params.max_deflection  # rad, output saturation: the vehicle's limit (+-20 deg)
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd", "setpoint_weight", "max_deflection"):
@@ -61,7 +63,7 @@ class PIDGains:
 
 
 def nomoto_gains(K: float = 0.19, T: float = 2.5, omega_n: float = 0.3, zeta: float = 1.0,
-                 slow_pole_ratio: float = 0.1, max_deflection: float = math.radians(20.0)) -> PIDGains:
+                 slow_pole_ratio: float = 0.1, max_deflection: float = R2D4Params.max_deflection) -> PIDGains:
     """PID gains by pole placement on the Nomoto model ``T r' + r = K delta`` (Fossen 2011, sec. 12.2).
 
     The closed loop ``T s^3 + (1 + K Kd) s^2 + K Kp s + K Ki`` is given the poles of

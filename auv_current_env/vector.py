@@ -302,13 +302,6 @@ class AUVCurrentVectorEnv(VectorEnv):
             info["_" + key] = mask
         return info
 
-    def to_sb3(self):
-        """This env as a stable-baselines3 ``VecEnv``: ``auv_current_env.wrappers.sb3.SB3VecEnv(self)`` (needs the
-        ``rl`` extra). Kept for compatibility; the adapter imports this module, never the reverse at import time."""
-        from auv_current_env.wrappers.sb3 import SB3VecEnv
-
-        return SB3VecEnv(self)
-
     def close_extras(self, **kwargs) -> None:
         # A constructor that raised (a bad option) leaves no template, and Gymnasium versions whose
         # VectorEnv.__del__ calls close() would then raise from the garbage collector.

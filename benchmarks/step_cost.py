@@ -2,7 +2,8 @@
 
 Three engines on the same physics: the numpy path (:func:`auv_current_env.simulation.advance`, as the env
 ran before the kernels and still runs for fields without one), and the compiled control step
-(:mod:`auv_current_env._kernels`) serially and on all cores. Scenario ``vortex-pair-3`` (two Lamb-Oseen
+(:class:`auv_current_env.engine.compiled.CompiledEngine` on :mod:`auv_current_env.compiled.control`) serially and
+on all cores. Scenario ``vortex-pair-3`` (two Lamb-Oseen
 vortical sources), deflection commands, vehicles spread round the start.
 
 Usage::
@@ -23,8 +24,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from auv_current_env import _kernels  # noqa: E402
 from auv_current_env.autopilot import PIDGains  # noqa: E402
+from auv_current_env.compiled import control  # noqa: E402
+from auv_current_env.engine.compiled import CompiledEngine  # noqa: E402
+from auv_current_env.layout import SIM_TIME  # noqa: E402
 from auv_current_env.scenarios import make_scenario  # noqa: E402
 from auv_current_env.simulation import advance, initial_autopilot_state  # noqa: E402
 from auv_current_env.vehicle import R2D4Params, cruise_state  # noqa: E402
@@ -64,9 +67,9 @@ def step_cost(n: int, engine: str, budget: float = 1.0) -> float:
                     s.goal, 5.0, s.bounds)
         return _median_time(run, 5 if n > 1 else 30, budget)
     low, high = np.full(14, -10.0), np.full(14, 10.0)
-    eng = _kernels.BatchEngine(n, action_mode="deflection", physics_dt=0.1, goal_radius=5.0, params=params,
-                               gains=gains, obs_low=low, obs_high=high)
-    eng._step = _kernels.step_batch_parallel if engine == "parallel" else _kernels.step_batch
+    eng = CompiledEngine(n, action_mode="deflection", physics_dt=0.1, goal_radius=5.0, params=params, gains=gains,
+                         obs_low=low, obs_high=high)
+    eng.kernel = control.step_batch_parallel if engine == "parallel" else control.step_batch
     for i in range(n):
         eng.load(i, s.field, s.goal, s.bounds, s.time_limit)
     actions = command / params.max_deflection
@@ -76,14 +79,14 @@ def step_cost(n: int, engine: str, budget: float = 1.0) -> float:
     def run():
         for i in range(n):  # restart from the same states so every repeat does the same work
             eng.sim[i, :7] = state[i]
-        eng.sim[:, 9] = 0.0
+        eng.sim[:, SIM_TIME] = 0.0
         eng.step(actions, substeps, obs)
 
     # the restart loop is Python; time it alone and subtract
     def restart_only():
         for i in range(n):
             eng.sim[i, :7] = state[i]
-        eng.sim[:, 9] = 0.0
+        eng.sim[:, SIM_TIME] = 0.0
     return max(_median_time(run, 30, budget) - _median_time(restart_only, 30, budget / 4), 0.0)
 
 

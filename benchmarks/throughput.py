@@ -10,7 +10,7 @@ it is (its load average is printed with the results: other work on the machine s
   node count, as a table and a PNG plot;
 * memory: tracemalloc over a million env-steps (vector env) and 200,000 single-env steps;
 * ``import auv_current_env`` time in a fresh interpreter (warm cache);
-* PPO (stable-baselines3) training time on the native env (:class:`auv_current_env.sb3.SB3VecEnv`) against
+* PPO (stable-baselines3) training time on the native env (:class:`auv_current_env.wrappers.sb3.SB3VecEnv`) against
   ``DummyVecEnv`` of single envs, same hyperparameters and steps.
 
 Usage::
@@ -97,8 +97,8 @@ def single_vs_pendulum(seconds: float) -> dict:
 
 def vector_vs_sync(counts, seconds: float, sync_up_to: int = 1024, rounds: int = 5) -> list[dict]:
     """Medians of ``rounds`` interleaved measurements (native, native parallel, sync) per count: the parallel
-    kernel's rate moves by ~15 % from one second to the next with the machine's other work."""
-    from auv_current_env._kernels import PARALLEL_THRESHOLD
+    kernel's rate moves from one second to the next with the machine's other work (``docs/benchmarks.md``)."""
+    from auv_current_env.compiled.control import PARALLEL_THRESHOLD
 
     rows = []
     for n in counts:
@@ -121,7 +121,7 @@ def vector_vs_sync(counts, seconds: float, sync_up_to: int = 1024, rounds: int =
 
 def scaling(counts, seconds: float) -> list[dict]:
     """env-steps/s on one core (the default) and, from the parallel kernel's threshold up, on all cores."""
-    from auv_current_env._kernels import PARALLEL_THRESHOLD
+    from auv_current_env.compiled.control import PARALLEL_THRESHOLD
 
     rows = []
     for n in counts:
@@ -256,7 +256,7 @@ def ppo_ratio(num_envs: int = 32, n_steps: int = 64, iterations: int = 4) -> dic
         from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError:
         return None
-    from auv_current_env.sb3 import SB3VecEnv
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
 
     torch.set_num_threads(1)
     total = num_envs * n_steps * iterations

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import auv_current_env
-from auv_current_env.env import AUVCurrentEnv, EnvConfig
+from auv_current_env.config import EnvConfig
+from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.vector import AUVCurrentVectorEnv
 
 ALL_IDS = [*auv_current_env.ENV_IDS, auv_current_env.GENERIC_ENV_ID]

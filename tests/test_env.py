@@ -9,7 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import auv_current_env
-from auv_current_env.env import AUVCurrentEnv, EnvConfig
+from auv_current_env.config import EnvConfig
+from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import SCENARIOS, Scenario, load_scenario_file, make_scenario
 
 ALL_IDS = [*auv_current_env.ENV_IDS, auv_current_env.GENERIC_ENV_ID]

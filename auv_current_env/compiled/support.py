@@ -231,9 +231,9 @@ for _name, _value in {"asarray": _np_asarray, "where": _np_where, "isnan": _np_i
 
 def needs_compiling(kernels: Iterable) -> bool:
     """True when one of ``kernels`` (numba dispatchers) has neither machine code in this process nor any in
-    numba's cache for today's sources (:class:`KernelCacheLocator`): its first call compiles (tens of seconds in
-    all) instead of loading the cached code. For a one-line notice before that wait; an unreadable cache counts
-    as compiling."""
+    numba's cache for today's sources (:class:`KernelCacheLocator`): its first call compiles instead of loading
+    the cached code (``docs/benchmarks.md`` has the times). For a one-line notice before that wait; an unreadable
+    cache counts as compiling."""
     for kernel in kernels:
         if kernel.signatures:
             continue
