@@ -132,6 +132,9 @@ def advance(state: np.ndarray, integral: np.ndarray, reference: np.ndarray, comm
     domain stops there; its ``elapsed`` time is interpolated to the crossing inside the substep. A substep that
     would make a vehicle's state non-finite is not taken: the vehicle stops at its last finite state, ``grounded``
     if the current was non-finite where the substep sampled it, else ``failed`` (see the module docstring).
+
+    Numpy twin of the compiled control step (``auv_current_env.compiled.control._step_vehicle``), mirrored line
+    by line; ``tests/test_kernels.py`` keeps the two equal.
     """
     n_sub = round(control_period / physics_dt)
     state = np.array(state, dtype=float)
