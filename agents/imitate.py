@@ -139,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=5, help="DAgger rounds after the expert round (default 5)")
     parser.add_argument("--validation", type=int, default=50, help="validation episodes per round (default 50)")
     parser.add_argument("--epochs", type=int, default=40, help="fitting epochs per round (default 40)")
+    parser.add_argument("--workers", type=int, default=1, help="processes flying and labelling (default 1)")
     parser.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                         help="override one of the task's env options (JSON value)")
     args = parser.parse_args(argv)
@@ -148,13 +149,46 @@ def main(argv: list[str] | None = None) -> int:
         key, _, value = item.partition("=")
         env_kwargs[key] = json.loads(value)
     train(task, seed=args.seed, out=Path(args.out), fields=args.fields, rounds=args.rounds,
-          validation=args.validation, epochs=args.epochs, env_kwargs=env_kwargs)
+          validation=args.validation, epochs=args.epochs, env_kwargs=env_kwargs, workers=args.workers)
     return 0
 
 
+_WORKER: dict[str, Any] = {}
+
+
+def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One labelled episode in a worker process: ``(env id, env options, seed, learner run folder or None)``."""
+    env_id, env_kwargs, seed, learner = job
+    key = (env_id, json.dumps(env_kwargs, sort_keys=True, default=str))
+    if _WORKER.get("key") != key:
+        _WORKER.update(key=key, env=gym.make(env_id, **env_kwargs), learner=None, stamp=None)
+    act = None
+    if learner is not None:
+        from baselines.policies import ModelPolicy
+
+        stamp = (learner, (Path(learner) / "best_model.zip").stat().st_mtime_ns)
+        if _WORKER["stamp"] != stamp:
+            _WORKER.update(learner=ModelPolicy(learner), stamp=stamp)
+        policy = _WORKER["learner"]
+
+        def act(obs):
+            return policy.act(obs, {})
+    obs, labels, info = rollout(_WORKER["env"], seed, act)
+    return obs, labels, bool(info["is_success"])
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: int, epochs: int,
-          env_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """DAgger on ``task``'s training seeds; writes the run folder ``out`` and returns its log."""
+          env_kwargs: dict[str, Any], workers: int = 1) -> dict[str, Any]:
+    """DAgger on ``task``'s training seeds; writes the run folder ``out`` and returns its log. ``workers``
+    processes fly and label the episodes (the result does not depend on their number)."""
+    import multiprocessing
+
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -174,42 +208,46 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
                                "log_std_init": -2.0})
     train_seeds = iter(task.train_seeds(seed))
     data_obs, data_act = [], []
-    log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": env_kwargs, "rounds": []}
+    log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": env_kwargs, "fields_per_round": fields,
+                           "epochs": epochs, "rounds": []}
     best = (math.inf, -1.0)
-    norm = None
-    for round_ in range(rounds + 1):
-        started = time.perf_counter()
-        returns = []
-        for _ in range(fields):
-            act = None
-            if round_ > 0:
-                def act(obs, _norm=norm):
-                    a, _ = model.policy.predict(_norm(obs), deterministic=True)
-                    return np.asarray(a, dtype=np.float32).reshape(1)
-            o, a, info = rollout(env, next(train_seeds), act)
-            data_obs.append(o)
-            data_act.append(a)
-            returns.append(bool(info["is_success"]))
-        observations, labels = np.concatenate(data_obs), np.concatenate(data_act)
-        with io.atomic_path(out / "dataset.npz") as tmp, open(tmp, "wb") as fh:
-            np.savez_compressed(fh, observations=observations, labels=labels)
-        norm = _Normaliser(observations)
-        loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3, seed=seed + round_)
-        _save(model, norm, vec, task, env_kwargs, seed, out / "last")
-        ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
-                      seed=task.validation_seeds[0], env_kwargs=task.eval_env_kwargs, progress=False)
-        row = ev.summary()[0]
-        entry = {"round": round_, "samples": int(labels.size), "loss": loss,
-                 "rollout_success": float(np.mean(returns)), "validation_success": row["success_rate"],
-                 "validation_mean_t_ratio": row["mean_t_ratio"], "seconds": time.perf_counter() - started}
-        log["rounds"].append(entry)
-        print(json.dumps(entry), flush=True)
-        key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
-        if key < (-best[1], best[0]):
-            best = (key[1], row["success_rate"])
-            _save(model, norm, vec, task, env_kwargs, seed, out)
-            log["best_round"] = round_
-        io.atomic_write_text(out / "imitation-log.json", json.dumps(io.json_ready(log), indent=1))
+    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker) if workers > 1 else None
+    try:
+        for round_ in range(rounds + 1):
+            started = time.perf_counter()
+            learner = None if round_ == 0 else str(out / "last")
+            jobs = [(task.env_id, env_kwargs, next(train_seeds), learner) for _ in range(fields)]
+            flown = pool.map(_fly, jobs, chunksize=1) if pool is not None else [_fly(j) for j in jobs]
+            returns = []
+            for o, a, ok in flown:
+                data_obs.append(o)
+                data_act.append(a)
+                returns.append(ok)
+            observations, labels = np.concatenate(data_obs), np.concatenate(data_act)
+            with io.atomic_path(out / "dataset.npz") as tmp, open(tmp, "wb") as fh:
+                np.savez_compressed(fh, observations=observations, labels=labels)
+            norm = _Normaliser(observations)
+            loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3,
+                       seed=seed + round_)
+            _save(model, norm, vec, task, env_kwargs, seed, out / "last")
+            ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
+                          seed=task.validation_seeds[0], env_kwargs=task.eval_env_kwargs, progress=False)
+            row = ev.summary()[0]
+            entry = {"round": round_, "samples": int(labels.size), "loss": loss,
+                     "rollout_success": float(np.mean(returns)), "validation_success": row["success_rate"],
+                     "validation_mean_t_ratio": row["mean_t_ratio"], "seconds": time.perf_counter() - started}
+            log["rounds"].append(entry)
+            print(json.dumps(entry), flush=True)
+            key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
+            if key < (-best[1], best[0]):
+                best = (key[1], row["success_rate"])
+                _save(model, norm, vec, task, env_kwargs, seed, out)
+                log["best_round"] = round_
+            io.atomic_write_text(out / "imitation-log.json", json.dumps(io.json_ready(log), indent=1))
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
     return log
 
 
