@@ -248,3 +248,83 @@ def table(folder, task: Task, *, reps: int = BOOTSTRAP_REPS) -> str:
                  "interquartile mean over runs x fields, a failure counting as t/t* = inf; intervals: stratified "
                  f"bootstrap over fields and runs ({reps} replicates). Mean and worst t/t* over the successes.")
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Running a task, and its figures
+# ---------------------------------------------------------------------------------------------------------------
+
+FIXED_POLICIES = ("pn", "tracking", "optimal", "optimal-replan")
+
+
+def run(task: Task, out, *, policies=FIXED_POLICIES, models: Mapping[str, str] | None = None,
+        fields: int | None = None, progress: bool | None = None, ray_address: str | None = None) -> list:
+    """Fly the fixed ``policies`` and the learned ``models`` (``{label: run folder}``, labels
+    ``<method>-s<seed>``) on ``task``'s test split and write one score file per run into ``out``; the paths.
+
+    Every run flies the same test seeds with the task's env options (a model adds the options it was trained
+    with, e.g. its observation), so the rows of one test seed are the same field for every policy.
+    """
+    from baselines.policies import ModelPolicy, make_policy
+
+    written = []
+    runs = [(name, make_policy(name), {}) for name in policies]
+    for label, folder in (models or {}).items():
+        if _method(label)[1] is None:
+            raise ValueError(f"model label {label!r} must end in -s<seed> (e.g. dagger-s0): the table groups a "
+                             "learned method's training seeds")
+        runs.append((label, ModelPolicy(folder), {"model": str(folder)}))
+    for label, policy, meta in runs:
+        ev = fly(task, [policy], fields=fields, progress=progress, ray_address=ray_address)
+        written.append(write_scores(out, task, label, policy.name, score_rows(ev, policy.name), meta))
+    return written
+
+
+def plot_distribution(folder, task: Task, path) -> None:
+    """The empirical distribution of t/t* per method (every run and field pooled; failures at the right edge)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from auv_current_env.render import save_figure
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    for method, files in read_scores(folder, task).items():
+        r = np.sort([row["t_ratio"] if row["success"] else math.inf for f in files for row in f["rows"]])
+        finite = r[np.isfinite(r)]
+        y = np.arange(1, r.size + 1) / r.size
+        ax.step(finite, y[:finite.size], where="post", label=f"{method} ({len(files)} run{'s' * (len(files) > 1)})")
+    ax.set_xlabel("t / t*  (time over the minimum time of the same field)")
+    ax.set_ylabel("share of test episodes at or below")
+    ax.set_title(f"{task.name}: distribution of t/t* on the test split")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    save_figure(fig, path)
+
+
+def plot_learning_curves(curves: Mapping[str, list[tuple[np.ndarray, np.ndarray]]], path, *, ylabel: str,
+                         title: str) -> None:
+    """Learning curves of learned methods: the median over training seeds and the band between the seeds'
+    25th and 75th percentiles (``curves``: ``{method: [(x, y) per seed]}``, x shared by a method's seeds)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from auv_current_env.render import save_figure
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    for method, runs in curves.items():
+        n = min(len(x) for x, _ in runs)
+        x = np.asarray(runs[0][0][:n], dtype=float)
+        ys = np.array([np.asarray(y[:n], dtype=float) for _, y in runs])
+        med = np.median(ys, axis=0)
+        lo, hi = np.percentile(ys, [25, 75], axis=0)
+        line, = ax.plot(x, med, label=f"{method} (median of {len(runs)} seeds)")
+        ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, linewidth=0)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, path)

@@ -1,0 +1,112 @@
+"""The benchmark protocol (baselines.benchmark): seed ranges, the statistics, score files and tables."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from baselines import benchmark as bm
+
+
+@pytest.mark.parametrize("name", sorted(bm.TASKS))
+def test_a_task_s_train_validation_and_test_seeds_do_not_overlap(name):
+    task = bm.TASKS[name]
+    ranges = [range(*task.train), task.validation_seeds, task.test_seeds]
+    for a, b in itertools.combinations(ranges, 2):
+        assert a.stop <= b.start or b.stop <= a.start, (a, b)
+    assert len(task.test_seeds) >= 200
+    assert len(task.validation_seeds) >= 50
+
+
+def test_training_runs_draw_disjoint_blocks_of_the_train_range():
+    task = bm.TASKS["random-eddies"]
+    blocks = [task.train_seeds(s) for s in range(10)]
+    for a, b in itertools.combinations(blocks, 2):
+        assert a.stop <= b.start or b.stop <= a.start
+    for block in blocks:
+        assert task.train[0] <= block.start and block.stop <= task.train[1]
+    with pytest.raises(ValueError, match="run seed"):
+        task.train_seeds(10)
+
+
+def test_unknown_task_names_the_known_ones():
+    with pytest.raises(ValueError, match="did you mean 'random-eddies'"):
+        bm.task_by_name("random-edies")
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    assert bm.iqm([8, 1, 7, 2, 6, 3, 5, 4]) == pytest.approx((3 + 4 + 5 + 6) / 4)
+    assert bm.iqm(np.arange(1.0, 101.0)) == pytest.approx(np.mean(np.arange(26.0, 76.0)))
+    # failures score inf: the IQM stays finite while at most a quarter fail, and is inf beyond
+    assert bm.iqm([1.0, 1.0, 1.0, math.inf]) == pytest.approx(1.0)
+    assert bm.iqm([1.0, 1.0, math.inf, math.inf]) == math.inf
+
+
+def test_bootstrap_of_a_constant_matrix_is_the_constant_and_is_seeded():
+    point, lo, hi = bm.stratified_bootstrap(np.full((5, 40), 1.03), reps=200)
+    assert point == lo == hi == pytest.approx(1.03)
+    x = np.random.default_rng(1).normal(1.05, 0.03, size=(5, 60))
+    assert bm.stratified_bootstrap(x, reps=300, seed=4) == bm.stratified_bootstrap(x, reps=300, seed=4)
+    p, lo, hi = bm.stratified_bootstrap(x, reps=500)
+    assert lo < p < hi
+    # the interval covers the spread of the IQM: for n iid N(mu, s) scores it is about +-2 s / sqrt(n) wide
+    assert 0.5 * 0.03 / math.sqrt(300) < (hi - lo) / 4 < 2.0 * 0.03 / math.sqrt(300) * 1.5
+
+
+def test_bootstrap_with_failures_has_an_infinite_upper_end_only_when_a_quarter_can_fail():
+    x = np.ones((4, 20))
+    x[:, :2] = math.inf          # 10 % failures: finite everywhere
+    assert all(math.isfinite(v) for v in bm.stratified_bootstrap(x, reps=300))
+    x[:, :9] = math.inf          # 45 %: the IQM itself is inf
+    assert bm.stratified_bootstrap(x, reps=300)[0] == math.inf
+
+
+def test_bootstrap_refuses_bad_shapes():
+    with pytest.raises(ValueError, match="runs, fields"):
+        bm.stratified_bootstrap(np.zeros((2, 2, 2)))
+    with pytest.raises(ValueError, match="confidence"):
+        bm.stratified_bootstrap(np.zeros((2, 2)), confidence=1.5)
+
+
+def _rows(seeds, ratios):
+    return [{"seed": s, "success": math.isfinite(r), "reason": "goal" if math.isfinite(r) else "time_limit",
+             "time": 100.0 * r if math.isfinite(r) else 900.0, "t_star": 100.0,
+             "t_ratio": r if math.isfinite(r) else math.nan, "energy_kj": 20.0 * r if math.isfinite(r) else 180.0,
+             "final_miss": 1.0} for s, r in zip(seeds, ratios, strict=True)]
+
+
+def test_score_files_make_the_table(tmp_path):
+    task = bm.TASKS["random-eddies"]
+    seeds = list(task.test_seeds[:8])
+    bm.write_scores(tmp_path, task, "pn", "pn", _rows(seeds, [1.2] * 8))
+    for s in range(3):
+        bm.write_scores(tmp_path, task, f"dagger-s{s}", "model:x", _rows(seeds, [1.0 + 0.01 * s] * 7 + [math.inf]))
+    methods = bm.read_scores(tmp_path, task)
+    assert sorted(methods) == ["dagger", "pn"]
+    assert len(methods["dagger"]) == 3
+    s = bm.method_summary(methods["dagger"], reps=200)
+    assert s["success"] == pytest.approx(7 / 8)
+    assert s["mean_t_ratio"] == pytest.approx(1.01)
+    assert s["worst_t_ratio"] == pytest.approx(1.02)
+    # IQM of 21 finite scores (7 each of 1.00, 1.01, 1.02) and 3 failures: the middle 12 of 24
+    pooled = np.sort([1.0 + 0.01 * k for k in range(3) for _ in range(7)] + [math.inf] * 3)
+    assert s["iqm_t_ratio"] == pytest.approx(float(np.mean(pooled[6:18])))
+    text = bm.table(tmp_path, task, reps=200)
+    assert text.splitlines()[2].startswith("| dagger | 3 | 87.5 %")
+    assert "| pn | 1 | 100.0 %" in text
+    data = json.loads((tmp_path / "pn.json").read_text())
+    assert data["task"] == "random-eddies" and data["test"] == list(task.test)
+
+
+def test_score_files_of_other_test_fields_are_refused(tmp_path):
+    task = bm.TASKS["random-eddies"]
+    bm.write_scores(tmp_path, task, "pn", "pn", _rows(task.test_seeds[:4], [1.1] * 4))
+    bm.write_scores(tmp_path, task, "tracking", "tracking", _rows(task.test_seeds[1:5], [1.1] * 4))
+    with pytest.raises(ValueError, match="same test fields"):
+        bm.read_scores(tmp_path, task)
+    with pytest.raises(ValueError, match="no score files"):
+        bm.read_scores(tmp_path / "empty", task)
