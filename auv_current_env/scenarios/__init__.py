@@ -13,8 +13,9 @@ package data: ``importlib.resources.files("auv_current_env") / "scenarios" / "ha
 One module a concern, each importing only those before it:
 
 * :mod:`~auv_current_env.scenarios.scenario`: :class:`Scenario`, :class:`ScenarioFactory`, :func:`land_check`,
-  :data:`DESIGN_SPEED` (the data types every other module builds);
-* :mod:`~auv_current_env.scenarios.random_eddies`: the ``random-eddies`` scenario;
+  :data:`DESIGN_SPEED` (the data types every other module builds), :func:`draw_accepted` (a random factory's
+  redraw until its ``accept`` predicate holds);
+* :mod:`~auv_current_env.scenarios.random_eddies`: the ``random-eddies`` and ``random-eddies-strong`` scenarios;
 * :mod:`~auv_current_env.scenarios.from_yaml`: fields and scenarios from plain data (YAML);
 * :mod:`~auv_current_env.scenarios.builtin`: the paper's cases, the other built-ins and the registry
   :data:`SCENARIOS` with :func:`get_factory` and :func:`make_scenario` (which read YAML paths too).
@@ -37,12 +38,26 @@ from auv_current_env.scenarios.builtin import (
     vortex_pair_field,
 )
 from auv_current_env.scenarios.from_yaml import field_from_config, load_scenario_file, scenario_from_dict
-from auv_current_env.scenarios.random_eddies import RANDOM_EDDY_DIFFICULTY, random_eddies
-from auv_current_env.scenarios.scenario import DESIGN_SPEED, Scenario, ScenarioFactory, land_check
+from auv_current_env.scenarios.random_eddies import (
+    RANDOM_EDDY_DIFFICULTY,
+    STRONG_PEAK_RANGE,
+    random_eddies,
+    random_eddies_strong,
+)
+from auv_current_env.scenarios.scenario import (
+    DESIGN_SPEED,
+    MAX_DRAWS,
+    Scenario,
+    ScenarioFactory,
+    draw_accepted,
+    land_check,
+)
 
 __all__ = ["Scenario", "ScenarioFactory", "SCENARIOS", "make_scenario", "list_scenarios", "load_scenario_file",
            "scenario_from_dict", "field_from_config", "land_check", "DESIGN_SPEED",
            # beyond the names of the single module this package was: the built-ins' constants and builders
            "get_factory", "ARBITRARY_GOAL", "ARBITRARY_START", "OCEAN_SAMPLE", "PAPER_TABLE_V", "PAPER_TABLE_VI",
            "VORTEX_PAIR_GOAL", "VORTEX_PAIR_SOURCES", "VORTEX_PAIR_START", "RANDOM_EDDY_DIFFICULTY",
-           "arbitrary_field_analytic", "vortex_pair_field", "random_eddies"]
+           "arbitrary_field_analytic", "vortex_pair_field", "random_eddies",
+           # the benchmark's random scenarios (issue 14)
+           "random_eddies_strong", "STRONG_PEAK_RANGE", "MAX_DRAWS", "draw_accepted"]

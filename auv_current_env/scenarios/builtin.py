@@ -1,24 +1,27 @@
 """The built-in scenarios: the seed paper's cases, the analytic ones, the ocean sample, and the registry.
 
-================  ============================================================================================
-``shear``         Table II exactly: start (-186, 366) m, goal (0, 0), shearing current (5.1), U0 1.544 m/s,
-                  h = 100 m (analytic optimum 353.49 s).
-``vortex-pair-1`` The two vortical sources of Table IV far apart (Fig. 9a): near-uniform middle region.
-``vortex-pair-2`` The sources closer (Fig. 9b): the optimum detours round source No. 2.
-``vortex-pair-3`` The sources closest (Fig. 9c): the optimum passes on the other side; large gain.
-``arbitrary``     A gridded field in Table VI's pattern: strong adverse flow in the middle, favourable flow
-                  round it (Fig. 10).
-``uniform``       A uniform cross current: the straight line is optimal (5.4).
-``double-gyre``   The classic time-periodic double gyre scaled to a 2 km x 1 km basin.
-``ocean-sample``  The shipped NetCDF sample in Copernicus layout: tide, jet, eddy, a coast with a headland.
-``random-eddies`` A new field of random eddies at every reset (:mod:`auv_current_env.scenarios.random_eddies`).
-``random-eddies-  The same draw with eddies peaking at 1.2-1.5x the vehicle's speed; ``accept`` redraws fields
-strong``          (e.g. those the solver cannot reach).
-================  ============================================================================================
+========================  =============================================================================================
+``shear``                 Table II exactly: start (-186, 366) m, goal (0, 0), shearing current (5.1), U0 1.544 m/s,
+                          h = 100 m (analytic optimum 353.49 s).
+``vortex-pair-1``         The two vortical sources of Table IV far apart (Fig. 9a): near-uniform middle region.
+``vortex-pair-2``         The sources closer (Fig. 9b): the optimum detours round source No. 2.
+``vortex-pair-3``         The sources closest (Fig. 9c): the optimum passes on the other side; large gain.
+``arbitrary``             A gridded field in Table VI's pattern: strong adverse flow in the middle, favourable flow
+                          round it (Fig. 10).
+``uniform``               A uniform cross current: the straight line is optimal (5.4).
+``double-gyre``           The classic time-periodic double gyre scaled to a 2 km x 1 km basin.
+``ocean-sample``          The shipped NetCDF sample in Copernicus layout: tide, jet, eddy, a coast with a headland.
+``ocean-sample-random``   The same field with a random start and goal on water at every reset.
+``random-eddies``         A new field of random eddies at every reset (:mod:`auv_current_env.scenarios.random_eddies`).
+``random-eddies-strong``  The same draw with eddies peaking at 1.2-1.5x the vehicle's speed.
+========================  =============================================================================================
 
 :data:`SCENARIOS` maps each name to its :class:`~auv_current_env.scenarios.scenario.ScenarioFactory`;
 :func:`get_factory` and :func:`make_scenario` also take a YAML file's path (read by
 :mod:`auv_current_env.scenarios.from_yaml`) or a :class:`~auv_current_env.scenarios.scenario.Scenario`.
+The two random benchmark scenarios (``random-eddies-strong``, ``ocean-sample-random``) take an ``accept``
+predicate through ``scenario_options`` and redraw until it holds (``docs/scenarios.md``, "The benchmark's random
+scenarios").
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from __future__ import annotations
 import functools
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -35,7 +38,14 @@ from auv_current_env.checks import is_real
 from auv_current_env.io import unknown_name_error
 from auv_current_env.scenarios.from_yaml import load_scenario_file
 from auv_current_env.scenarios.random_eddies import random_eddies, random_eddies_strong
-from auv_current_env.scenarios.scenario import DESIGN_SPEED, Scenario, ScenarioFactory
+from auv_current_env.scenarios.scenario import (
+    DESIGN_SPEED,
+    MAX_DRAWS,
+    Scenario,
+    ScenarioFactory,
+    draw_accepted,
+    land_check,
+)
 
 __all__ = ["VORTEX_PAIR_START", "VORTEX_PAIR_GOAL", "VORTEX_PAIR_SOURCES", "PAPER_TABLE_V", "PAPER_TABLE_VI",
            "ARBITRARY_START", "ARBITRARY_GOAL", "OCEAN_SAMPLE", "SCENARIOS", "vortex_pair_field",
@@ -218,6 +228,79 @@ def _ocean_sample(depth: float | None = None) -> Scenario:
     )
 
 
+#: ``ocean-sample-random``'s endpoints keep this fraction of the domain's width and height from its edges.
+OCEAN_ENDPOINT_MARGIN = 0.1
+#: m: every point within this distance of an ``ocean-sample-random`` endpoint is water (about one grid cell).
+OCEAN_ENDPOINT_CLEARANCE = 150.0
+#: ``ocean-sample-random``'s start and goal are at least this fraction of the domain's shorter side apart.
+OCEAN_ENDPOINT_SEPARATION = 0.5
+#: ``ocean-sample-random``'s time limit is ``OCEAN_TIME_FACTOR distance / U0 + OCEAN_TIME_MARGIN``.
+OCEAN_TIME_FACTOR = 2.5
+OCEAN_TIME_MARGIN = 600.0   # s
+_ENDPOINT_TRIES = 1000
+
+
+@functools.lru_cache(maxsize=4)
+def _ocean_sample_field(depth: float | None) -> cur.GriddedField:
+    # Read once per depth and process: the random variant builds a scenario at every reset, and reading the
+    # file takes far longer than the draw. Fields are not changed after construction, so scenarios share it.
+    return cur.GriddedField.from_netcdf(OCEAN_SAMPLE, depth=depth)
+
+
+def _on_clear_water(land, p: np.ndarray) -> bool:
+    angles = np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False)
+    x = np.concatenate([[p[0]], p[0] + OCEAN_ENDPOINT_CLEARANCE * np.cos(angles)])
+    y = np.concatenate([[p[1]], p[1] + OCEAN_ENDPOINT_CLEARANCE * np.sin(angles)])
+    return not bool(np.any(land(x, y)))
+
+
+def _ocean_endpoint(rng: np.random.Generator, land, low: np.ndarray, high: np.ndarray, start=None,
+                    separation: float = 0.0) -> np.ndarray:
+    """A point uniform over the box ``[low, high]`` on clear water, at least ``separation`` [m] from ``start``."""
+    for _ in range(_ENDPOINT_TRIES):
+        p = rng.uniform(low, high)
+        if _on_clear_water(land, p) and (start is None or np.hypot(*(p - start)) >= separation):
+            return p
+    raise ValueError(f"ocean-sample-random: no {'goal' if start is not None else 'start'} on water in "
+                     f"{_ENDPOINT_TRIES} draws (is the sample file's land mask intact?)")
+
+
+def _ocean_sample_random_draw(rng: np.random.Generator, depth: float | None) -> Scenario:
+    field = _ocean_sample_field(depth)
+    b = (float(field.x[0]), float(field.x[-1]), float(field.y[0]), float(field.y[-1]))
+    span = np.array([b[1] - b[0], b[3] - b[2]])
+    low = np.array([b[0], b[2]]) + OCEAN_ENDPOINT_MARGIN * span
+    high = np.array([b[1], b[3]]) - OCEAN_ENDPOINT_MARGIN * span
+    land = land_check(field)
+    start = _ocean_endpoint(rng, land, low, high)
+    goal = _ocean_endpoint(rng, land, low, high, start, OCEAN_ENDPOINT_SEPARATION * float(np.min(span)))
+    distance = float(np.hypot(*(goal - start)))
+    return Scenario(
+        name="ocean-sample-random", field=field, start=start, goal=goal, bounds=b,
+        time_limit=float(np.ceil(OCEAN_TIME_FACTOR * distance / DESIGN_SPEED + OCEAN_TIME_MARGIN)),
+        description=(f"Synthetic ocean-model sample (auv_current_env/data/ocean_sample.nc) with a random start and "
+                     f"goal on water, {distance:.0f} m apart; land from the file's NaN cells."),
+    )
+
+
+def _ocean_sample_random(rng: np.random.Generator, depth: float | None = None,
+                         accept: Callable[[Scenario], bool] | None = None, max_draws: int = MAX_DRAWS) -> Scenario:
+    """The ``ocean-sample`` field with a random start and goal on water at every reset.
+
+    Start, then goal, uniform over the domain shrunk by :data:`OCEAN_ENDPOINT_MARGIN` (10 %) of its width and
+    height on every edge, each redrawn until water lies everywhere within :data:`OCEAN_ENDPOINT_CLEARANCE`
+    (150 m, about one grid cell, so the current and its gradient are those of water), the goal also until it
+    is at least :data:`OCEAN_ENDPOINT_SEPARATION` (half) of the domain's shorter side from the start (2.2 km;
+    the fixed pair is 3.8 km apart). The time limit, ``ceil(2.5 distance / U0 + 600 s)``, leaves room for a
+    detour round the headland: the current peaks at about a quarter of U0, so open water costs at most 1.3
+    distance / U0. ``accept`` and ``max_draws`` as for ``random-eddies-strong``
+    (:func:`~auv_current_env.scenarios.scenario.draw_accepted`; ``baselines.reachability.solver_reachable``
+    solves with the land as invalid water). Arriving on land ends an episode as a failure (reason "land").
+    """
+    return draw_accepted("ocean-sample-random", functools.partial(_ocean_sample_random_draw, rng, depth), accept,
+                         max_draws)
+
+
 SCENARIOS: dict[str, ScenarioFactory] = {
     "shear": ScenarioFactory("shear", _shear, "Table II shearing current (5.1); analytic optimum 353.49 s"),
     "vortex-pair-1": ScenarioFactory("vortex-pair-1", functools.partial(_vortex_pair, 1),
@@ -235,6 +318,9 @@ SCENARIOS: dict[str, ScenarioFactory] = {
     "ocean-sample": ScenarioFactory("ocean-sample", _ocean_sample,
                                     "Sample NetCDF ocean product (Copernicus layout) with a coastline",
                                     options=("depth",)),
+    "ocean-sample-random": ScenarioFactory("ocean-sample-random", _ocean_sample_random,
+                                           "The ocean sample with a random start and goal on water per reset",
+                                           randomized=True, options=("depth", "accept", "max_draws")),
     "random-eddies": ScenarioFactory("random-eddies", random_eddies,
                                      "New random eddy field, start and goal at every reset (reachable)",
                                      randomized=True, options=("difficulty", "n_eddies", "size")),
