@@ -1,0 +1,168 @@
+"""Where a PPO training step goes, and end-to-end training throughput of several settings in one run.
+
+Usage::
+
+    python benchmarks/training_throughput.py                  # every setting, 65,536 env-steps each
+    python benchmarks/training_throughput.py --steps 32768 --settings today,wide
+
+Trains stable-baselines3 PPO on ``random-eddies`` with the observation and action of the shipped hyperparameter
+file (``heading-los``, 10 s control period, 5 x 5 current patch 100 m apart) on the native vector env and
+splits the wall time into: env (the vector env's steps, resets and observation normalisation), inference (the
+policy's forward passes while collecting), update (``PPO.train``: the gradient epochs) and the rest (buffer,
+advantages, callbacks). The evaluation of the shipped pipeline (``MinTimeEvalCallback``, 50 validation fields
+every 50,000 steps, with their minimum-time references) is timed once apart and charged per env-step.
+
+Settings (``--settings``):
+
+* ``today``: the shipped file (8 envs, n_steps 512, batch 512, 10 epochs, one core for the envs);
+* the others change only the pipeline's speed knobs, never the learning rule's meaning: more envs in the native
+  vector env, its parallel kernel, larger minibatches, torch threads.
+
+Prints a Markdown table; the numbers go to ``docs/benchmarks.md``. The machine's load average is printed: other
+work on it slows every number, so compare the ratios of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import throughput as tp  # noqa: E402
+
+ENV_KWARGS = {"scenario": "random-eddies", "action_mode": "heading-los", "control_period": 10.0,
+              "current_patch": 5, "patch_spacing": 100.0}
+PPO_TODAY = {"n_steps": 512, "batch_size": 512, "n_epochs": 10, "gamma": 0.99, "gae_lambda": 0.95,
+             "learning_rate": 3e-4, "clip_range": 0.2, "ent_coef": 0.0}
+SETTINGS = {
+    "today": {"n_envs": 8, "parallel": False, "threads": 1, "ppo": {}},
+    "wide": {"n_envs": 32, "parallel": False, "threads": 1, "ppo": {"n_steps": 128}},
+    "wide-parallel": {"n_envs": 32, "parallel": True, "threads": 1, "ppo": {"n_steps": 128}},
+    "wide-big-batch": {"n_envs": 32, "parallel": True, "threads": 1, "ppo": {"n_steps": 128, "batch_size": 2048}},
+    "wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
+                                 "ppo": {"n_steps": 128, "batch_size": 2048}},
+}
+
+
+def _timed_env(n_envs: int, parallel: bool):
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNormalize
+
+    from auv_current_env.vector import AUVCurrentVectorEnv
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
+
+    class Timed(VecEnvWrapper):
+        seconds = 0.0
+
+        def reset(self):
+            t0 = time.perf_counter()
+            out = self.venv.reset()
+            Timed.seconds += time.perf_counter() - t0
+            return out
+
+        def step_wait(self):
+            t0 = time.perf_counter()
+            out = self.venv.step_wait()
+            Timed.seconds += time.perf_counter() - t0
+            return out
+
+    scenario = ENV_KWARGS["scenario"]
+    options = {k: v for k, v in ENV_KWARGS.items() if k != "scenario"}
+    venv = SB3VecEnv(AUVCurrentVectorEnv(num_envs=n_envs, scenario=scenario, parallel=parallel, **options))
+    timed = Timed(VecNormalize(VecMonitor(venv), norm_obs=True, norm_reward=False))
+    timed.seed(0)
+    return timed, Timed
+
+
+def measure(name: str, steps: int) -> dict:
+    import torch
+    from stable_baselines3 import PPO
+
+    setting = SETTINGS[name]
+    torch.set_num_threads(setting["threads"])
+    env, timer = _timed_env(setting["n_envs"], setting["parallel"])
+    timer.seconds = 0.0
+    hp = {**PPO_TODAY, **setting["ppo"]}
+    update = {"seconds": 0.0}
+
+    class TimedPPO(PPO):
+        def train(self):
+            t0 = time.perf_counter()
+            super().train()
+            update["seconds"] += time.perf_counter() - t0
+
+    model = TimedPPO("MlpPolicy", env, seed=0, device="cpu", verbose=0,
+                     policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]},
+                                    "activation_fn": torch.nn.Tanh, "log_std_init": -1.5}, **hp)
+    inference = {"seconds": 0.0}
+    forward = model.policy.forward
+
+    def timed_forward(*args, **kwargs):
+        t0 = time.perf_counter()
+        out = forward(*args, **kwargs)
+        inference["seconds"] += time.perf_counter() - t0
+        return out
+
+    model.policy.forward = timed_forward
+    rollout = hp["n_steps"] * setting["n_envs"]
+    total = max(rollout, (steps // rollout) * rollout)
+    model.learn(rollout)              # warm-up: compiled kernels loaded, torch initialised
+    timer.seconds = update["seconds"] = inference["seconds"] = 0.0
+    t0 = time.perf_counter()
+    model.learn(total, reset_num_timesteps=False)
+    wall = time.perf_counter() - t0
+    env.close()
+    return {"setting": name, "steps": total, "wall": wall, "rate": total / wall, "env": timer.seconds,
+            "inference": inference["seconds"], "update": update["seconds"],
+            "other": wall - timer.seconds - inference["seconds"] - update["seconds"],
+            "n_envs": setting["n_envs"], "hp": hp, "parallel": setting["parallel"], "threads": setting["threads"]}
+
+
+def evaluation_cost() -> dict:
+    """One evaluation of the shipped pipeline: 50 validation fields, deterministic policy, with the t* solves."""
+    from baselines.evaluate import evaluate
+    from baselines.policies import make_policy
+
+    # no reference is cached yet in this process: the first evaluation solves its 50 fields' t*, as training does
+    t0 = time.perf_counter()
+    evaluate("random-eddies", [make_policy("pn")], episodes=50, seed=1_000_000, env_kwargs={
+        k: v for k, v in ENV_KWARGS.items() if k != "scenario"}, progress=False)
+    first = time.perf_counter() - t0
+    return {"seconds": first, "per_env_step": first / 50_000}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=65_536, help="env-steps per setting (default 65,536)")
+    parser.add_argument("--settings", default=",".join(SETTINGS), help=f"comma-separated, of {', '.join(SETTINGS)}")
+    args = parser.parse_args(argv)
+    names = [s for s in args.settings.split(",") if s]
+    unknown = [s for s in names if s not in SETTINGS]
+    if unknown:
+        parser.error(f"unknown settings {unknown}; known: {', '.join(SETTINGS)}")
+    print(f"Machine: {tp.load()}.\n")
+    rows = [measure(name, args.steps) for name in names]
+    base = next((r for r in rows if r["setting"] == "today"), rows[0])
+    print("| setting | envs | n_steps | batch | kernel | torch threads | env-steps/s | vs today | env | inference "
+          "| update | other |")
+    print("|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        share = {k: r[k] / r["wall"] for k in ("env", "inference", "update", "other")}
+        print(f"| {r['setting']} | {r['n_envs']} | {r['hp']['n_steps']} | {r['hp']['batch_size']} | "
+              f"{'parallel' if r['parallel'] else 'serial'} | {r['threads']} | {r['rate']:,.0f} | "
+              f"{r['rate'] / base['rate']:.2f}x | {share['env']:.0%} | {share['inference']:.0%} | "
+              f"{share['update']:.0%} | {share['other']:.0%} |")
+    ev = evaluation_cost()
+    print(f"\nOne evaluation of the shipped pipeline (50 validation fields, with their t* solves): "
+          f"{ev['seconds']:.1f} s, "
+          f"every 50,000 env-steps: {ev['per_env_step'] * 1e6:.0f} µs per env-step "
+          f"({ev['per_env_step'] * base['rate']:.0%} of today's training time).")
+    print(f"\n{tp.load()} at the end.")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
