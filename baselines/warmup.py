@@ -25,12 +25,12 @@ def _stderr(message: str) -> None:
 
 def needs_compiling() -> bool:
     """Whether :func:`compile_kernels` would compile (not only load from numba's cache) one of the kernels it
-    warms up: the envs' entry kernels or the solver's (:data:`baselines.optimal.kernels.ENTRY_KERNELS`)."""
-    from auv_current_env import _kernels
+    warms up: the envs' entry kernels (:data:`auv_current_env.compiled.control.ENTRY_KERNELS`) or the solver's
+    (:data:`baselines.optimal.kernels.ENTRY_KERNELS`)."""
+    from auv_current_env.compiled import control, support
     from baselines.optimal import kernels as solver_kernels
 
-    env_entry = (_kernels.step_batch, _kernels.observe_batch, _kernels.outcome_batch, _kernels.field_eval)
-    return _kernels.needs_compiling(env_entry) or solver_kernels.needs_compiling()
+    return support.needs_compiling(control.ENTRY_KERNELS + solver_kernels.ENTRY_KERNELS)
 
 
 def compile_kernels(notice: Callable[[str], None] | None = _stderr) -> float:
@@ -39,7 +39,7 @@ def compile_kernels(notice: Callable[[str], None] | None = _stderr) -> float:
     ``notice`` receives :data:`COMPILE_NOTICE` before a real compilation (not when the code is only loaded).
     Nothing is compiled, and 0 is returned, when the kernels are switched off (``AUV_CURRENT_ENV_NUMPY=1``).
     """
-    from auv_current_env.env import kernels_enabled
+    from auv_current_env.compiled import kernels_enabled
 
     if not kernels_enabled():
         return 0.0

@@ -11,6 +11,7 @@ from auv_current_env.currents import (
     DoubleGyre,
     FunctionField,
     GriddedField,
+    LinearCurrent,
     UniformCurrent,
     VorticalSource,
     shear_current,
@@ -500,6 +501,7 @@ def test_compiled_and_numpy_solvers_agree_on_the_gridded_scenarios():
 
 TWIN_FIELDS = {
     "uniform": UniformCurrent(0.3, -0.2),
+    "linear": LinearCurrent(v0=(0.1, -0.2), A=((1e-3, -2e-3), (3e-3, 4e-4)), r0=(10.0, -20.0)),
     "shear": shear_current(U0, 100.0),
     "vortical": VorticalSource(20.0, -30.0, m=-20.0, K=25.0, speed_limit=0.8),
     "double-gyre": DoubleGyre(0.6, 400.0, epsilon=0.25, omega=2 * np.pi / 500.0, x0=-400.0, y0=-200.0),
@@ -507,6 +509,8 @@ TWIN_FIELDS = {
                                  0.4 * np.sin(np.linspace(0, 3, 4 * 8 * 13)).reshape(4, 8, 13),
                                  0.3 * np.cos(np.linspace(0, 2, 4 * 8 * 13)).reshape(4, 8, 13),
                                  np.linspace(0.0, 600.0, 4)),
+    "sum": VorticalSource.paper_table_iv(1, -40, 60) + VorticalSource.paper_table_iv(2, 40, -60)
+    + UniformCurrent(0.1, 0.05),
 }
 
 
@@ -542,10 +546,14 @@ def test_compiled_sweep_is_the_numpy_sweep(name):
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", ["vortical", "double-gyre"])
+@pytest.mark.parametrize("name", ["vortical", "double-gyre", "sum", "linear"])
 def test_compiled_dop853_is_scipys_dop853(name):
-    """On a smooth field the compiled port takes scipy's steps (to the rounding of the error estimate) and ends
-    at the same point, with the same dense output."""
+    """On a smooth field the compiled port takes scipy's steps and ends at the same point, with the same dense
+    output.
+
+    The step sizes agree to ~1e-6 only, not to rounding: the error estimate is a difference of stage
+    derivatives that cancels to ~1e-10 of them, so rounding in the right-hand side moves it by ~1e-6.
+    """
     from baselines.optimal.dynamics import Dynamics, make_dynamics
 
     field = TWIN_FIELDS[name]
@@ -554,9 +562,32 @@ def test_compiled_dop853_is_scipys_dop853(name):
     a = Dynamics(field, U0).integrate(*args, dense=True)
     b = make_dynamics(field, U0, True).integrate(*args, dense=True)
     assert b.t.shape == a.t.shape
+    np.testing.assert_allclose(b.t, a.t, rtol=0, atol=1e-5)
+    # ... which moves the solution by far less than its global error (metres and radians)
     np.testing.assert_allclose(b.y[:, -1], a.y[:, -1], rtol=0, atol=1e-9)
-    s = np.linspace(0.0, 1.0, 101)
+    s = np.concatenate([np.linspace(0.0, 1.0, 333), a.t[1:-1]])   # at the step boundaries too
     np.testing.assert_allclose(b.sol(s), a.sol(s), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.sol(0.37), a.sol(0.37), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.sol(b.t), b.y, rtol=0, atol=1e-9)   # the interpolant passes through the steps
+    assert b.sol(0.37).shape == (12,)
+    # without dense output: the same steps, no interpolant
+    c = make_dynamics(field, U0, True).integrate(*args, dense=False)
+    np.testing.assert_array_equal(c.y, b.y)
+
+
+def test_compiled_dop853_on_a_gridded_field_agrees_to_its_accuracy():
+    """On a gridded field the step sequence is sensitive to rounding (the spline is only C2 across cells), so
+    the two integrations agree to the integration's accuracy, not bit for bit."""
+    from baselines.optimal.dynamics import Dynamics, make_dynamics
+
+    field = TWIN_FIELDS["gridded-time"]
+    psi0, T = np.array([0.3, 0.3 + 1e-6, 2.0]), np.array([300.0, 300.0, 250.0])
+    args = ((-200.0, 50.0), psi0, T, 12.0, 1e-12, 1e-12 * 400.0)
+    a = Dynamics(field, U0).integrate(*args, dense=True)
+    b = make_dynamics(field, U0, True).integrate(*args, dense=True)
+    np.testing.assert_allclose(b.y[:, -1], a.y[:, -1], rtol=0, atol=1e-5)
+    s = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(b.sol(s), a.sol(s), rtol=0, atol=1e-5)
 
 
 def test_the_solver_kernels_are_warmed_up_and_stamped_on_their_sources():

@@ -21,7 +21,7 @@ def test_needs_compiling_reads_numba_s_cache_index(tmp_path):
         import sys
         sys.path.insert(0, {str(tmp_path)!r})
         from fresh_kernel import twice
-        from auv_current_env._kernels import needs_compiling
+        from auv_current_env.compiled.support import needs_compiling
         before = needs_compiling((twice,))
         twice(1.0)
         print(before, needs_compiling((twice,)))

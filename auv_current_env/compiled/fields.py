@@ -5,7 +5,7 @@ kind code, up to 8 numbers and up to 4 data arrays per term); :class:`FieldTable
 ``n`` vehicles into arrays, and :func:`field_at` evaluates one vehicle's field at one point. These kernels are
 the compiled twin of the fields' numpy methods, mirrored rather than shared (the numpy methods broadcast with
 ``np.where`` branches); ``tests/test_kernels.py`` keeps each equal to its numpy field to rounding, and
-``currents.py`` points back here.
+the :mod:`auv_current_env.currents` modules point back here.
 """
 
 from __future__ import annotations

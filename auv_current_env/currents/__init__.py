@@ -104,9 +104,3 @@ __all__ = [
     "SERIES_BELOW",
     "ocean",
 ]
-
-# The old private names of the core-profile series, read by auv_current_env._kernels until it imports the public
-# ones (PHI_SERIES, DPHI_SERIES, SERIES_BELOW from auv_current_env.currents.vortices). Aliases, not copies.
-_PHI_SERIES = PHI_SERIES
-_DPHI_SERIES = DPHI_SERIES
-_SERIES_BELOW = SERIES_BELOW

@@ -130,8 +130,3 @@ __all__ = [
     "LONG_HORIZON",
     "MIN_LEG",
 ]
-
-# The private names tests reached before the split (tests/test_kernels.py, tests/test_reliability.py): use
-# Dynamics and make_dynamics.
-_Dynamics = Dynamics
-_dynamics = make_dynamics

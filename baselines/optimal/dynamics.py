@@ -12,11 +12,12 @@ Numpy and compiled twins: :func:`zermelo_rhs` and :meth:`Dynamics.sweep` are mir
 
 from __future__ import annotations
 
-import os
 import weakref
 
 import numpy as np
 from scipy.integrate import solve_ivp
+
+from auv_current_env.compiled import kernels_enabled
 
 __all__ = ["zermelo_rhs", "Dynamics", "CompiledDynamics", "DenseSolution", "make_dynamics", "has_gridded_term"]
 
@@ -36,12 +37,6 @@ def zermelo_rhs(field_, x, y, psi, t, speed: float):
     dy = speed * s + v  # (2.1b)
     dpsi = s * s * vx + (ux - vy) * s * c - c * c * uy  # (2.21)
     return dx, dy, dpsi
-
-
-def _kernels_enabled() -> bool:
-    """The switch of :func:`auv_current_env.env.kernels_enabled` (``AUV_CURRENT_ENV_NUMPY=1``: numpy only), read
-    here without importing the env."""
-    return os.environ.get("AUV_CURRENT_ENV_NUMPY", "") in ("", "0")
 
 
 class Dynamics:
@@ -179,9 +174,10 @@ _last_arrays: list = [None, None]  # weak reference to the last field given a co
 
 
 def make_dynamics(field_, speed: float, compiled: bool | None) -> Dynamics:
-    """The compiled path when the field has a kernel (and ``compiled`` is not False, nor the kernels switched
-    off by ``AUV_CURRENT_ENV_NUMPY=1`` when it is None), else numpy. ``compiled=True`` insists."""
-    if compiled is False or (compiled is None and not _kernels_enabled()):
+    """The compiled path when the field has a kernel (and ``compiled`` is not False, nor, when it is None, the
+    kernels off by :func:`auv_current_env.compiled.kernels_enabled`: ``AUV_CURRENT_ENV_NUMPY=1`` or no usable
+    numba), else numpy. ``compiled=True`` insists."""
+    if compiled is False or (compiled is None and not kernels_enabled()):
         return Dynamics(field_, speed)
     ref, arrays = _last_arrays
     if ref is None or ref() is not field_:

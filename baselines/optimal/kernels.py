@@ -4,7 +4,7 @@ Three entry kernels serve :mod:`baselines.optimal.dynamics` (its :class:`~baseli
 :func:`zermelo_eval` (the right-hand side at many points), :func:`zermelo_sweep` (the fixed-step RK4 sweep over
 initial headings) and :func:`zermelo_dop853` (scipy's DOP853 algorithm, compiled, for the Newton polish;
 :func:`dop853_evaluate` reads its dense output). The current comes from the env's scalar field kernels
-(``_field_at``, the same code the control step runs), so every field with a kernel
+(:func:`auv_current_env.compiled.fields.field_at`, the same code the control step runs), so every field with a kernel
 (:func:`auv_current_env.currents.kernel_components`) is supported.
 
 Numpy and compiled twins: the Zermelo right-hand side is written twice, shared where elementwise and mirrored
@@ -15,77 +15,37 @@ side and the sweep to rounding, the DOP853 port against scipy's ``solve_ivp``).
 
 No ``fastmath`` (IEEE arithmetic, as on the numpy path). The module is imported on first use (numba takes a few
 hundred milliseconds to import) and compiles then; ``cache=True`` keeps the machine code in ``__pycache__``.
-Numba keys a cached function on its own source file only, so the locators below key these kernels on this file
-and on every source of the field kernels they inline: editing a field kernel recompiles the solver's kernels
-instead of silently running the old field.
+Numba keys a cached function on its own source file only, so this file is registered with
+:func:`auv_current_env.compiled.support.register_kernel_module`: its kernels are keyed on this file and on every
+source of the env's kernels (the field kernels they inline), and editing a field kernel recompiles them instead
+of silently running the old field.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 
-import numba
 import numpy as np
 from numba import njit
-from numba.core import caching as _caching
 from scipy.integrate import DOP853
 
-# The env's numba support and field kernels (the one copy of the field code).
-from auv_current_env._kernels import _INLINE, _JIT, _SOURCES, FieldTable, _borrow, _field_at, field_eval
-from auv_current_env._kernels import needs_compiling as _needs_compiling
+from auv_current_env.compiled import support
+
+# Key numba's cache of the kernels below on this file and on every source of the env's kernels they inline (the
+# field kernels): registered before the first @njit(cache=True).
+support.register_kernel_module(__file__)
+
+from auv_current_env.compiled.fields import FieldTable, field_at, field_eval  # noqa: E402
+from auv_current_env.compiled.support import INLINE, JIT, borrow  # noqa: E402
 
 __all__ = ["zermelo_eval", "zermelo_sweep", "zermelo_dop853", "dop853_evaluate", "DOP_INTERPOLATOR_POWER",
            "ENTRY_KERNELS", "needs_compiling", "FieldTable", "field_eval"]
 
 # ---------------------------------------------------------------------------------------------------------------
-# Cache keyed on this file and on the field kernels' sources
-# ---------------------------------------------------------------------------------------------------------------
-
-_DIR = os.path.dirname(os.path.abspath(__file__))
-_KERNEL_SOURCES = [os.path.abspath(__file__), *_SOURCES]
-
-
-def _sources_stamp() -> str:
-    digest = hashlib.sha256(numba.__version__.encode())
-    for path in _KERNEL_SOURCES:
-        with open(path, "rb") as fh:
-            digest.update(fh.read())
-    return digest.hexdigest()
-
-
-_STAMP = _sources_stamp()
-
-
-class _SolverStampMixin:
-    @classmethod
-    def from_function(cls, py_func, py_file):
-        if os.path.abspath(py_file) != os.path.abspath(__file__):
-            return None
-        return super().from_function(py_func, py_file)
-
-    def get_source_stamp(self):
-        return _STAMP
-
-
-class _SolverCacheLocator(_SolverStampMixin, _caching.InTreeCacheLocator):
-    """In-tree cache (``__pycache__``) invalidated when this file or a field kernel source changes."""
-
-
-class _SolverUserWideCacheLocator(_SolverStampMixin, _caching.UserWideCacheLocator):
-    """The same, in the user-wide cache directory, for a read-only installation."""
-
-
-for _locator in (_SolverUserWideCacheLocator, _SolverCacheLocator):
-    if _locator not in _caching.CacheImpl._locator_classes:
-        _caching.CacheImpl._locator_classes.insert(0, _locator)
-
-# ---------------------------------------------------------------------------------------------------------------
 # The minimum-time solver's integrations
 # ---------------------------------------------------------------------------------------------------------------
 #
-# The field comes from _field_at, as in the control step; the kinematics (2.1) and the optimal heading ODE
+# The field comes from field_at, as in the control step; the kinematics (2.1) and the optimal heading ODE
 # (2.21) mirror baselines.optimal.dynamics.zermelo_rhs (three lines, kept equal by tests/test_optimal.py).
 # The adaptive integrator is scipy's DOP853 (scipy.integrate.DOP853: same tableau, read from the class, same
 # initial step, error norm, step control and dense output), run compiled so that the RHS costs a field
@@ -108,25 +68,25 @@ _DOP_INITIAL_ROOT = 1.0 / (DOP853.error_estimator_order + 1)  # ... and in the i
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0           # scipy.integrate._ivp.rk's step control
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _zermelo_at(kinds, params, count, blob, speed, x, y, psi, t):
     """``(dx/dt, dy/dt, dpsi/dt)`` of (2.1) and (2.21) at one point: the compiled twin of
     :func:`baselines.optimal.dynamics.zermelo_rhs`, mirrored expression by expression (equal to rounding,
     ``tests/test_optimal.py``)."""
-    u, v, ux, uy, vx, vy = _field_at(kinds, params, count, blob, x, y, t)
+    u, v, ux, uy, vx, vy = field_at(kinds, params, count, blob, x, y, t)
     c = math.cos(psi)
     s = math.sin(psi)
     return speed * c + u, speed * s + v, s * s * vx + (ux - vy) * s * c - c * c * uy
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def zermelo_eval(kinds, params, count, blob, speed, x, y, psi, t, out):
     """(2.1) and (2.21) at many points (``t`` one per point): ``out`` is ``(3, N)``."""
     for n in range(x.size):
         out[0, n], out[1, n], out[2, n] = _zermelo_at(kinds, params, count, blob, speed, x[n], y[n], psi[n], t[n])
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def zermelo_sweep(kinds, params, count, blob, speed, x0, y0, psi0, t0, h, ox, oy, X, Y, P, VX, VY):
     """Fixed-step RK4 of (2.1) + (2.21) for every initial heading ``psi0[j]``: the compiled twin of
     :meth:`baselines.optimal.dynamics.Dynamics.sweep` (equal to rounding, ``tests/test_optimal.py``).
@@ -135,8 +95,8 @@ def zermelo_sweep(kinds, params, count, blob, speed, x0, y0, psi0, t0, h, ox, oy
     ``(n_steps + 1, N)``: position, heading and ground velocity at every step (the same operations in the
     same order as the numpy sweep).
     """
-    kinds, params, blob, psi0 = _borrow(kinds), _borrow(params), _borrow(blob), _borrow(psi0)
-    X, Y, P, VX, VY = _borrow(X), _borrow(Y), _borrow(P), _borrow(VX), _borrow(VY)
+    kinds, params, blob, psi0 = borrow(kinds), borrow(params), borrow(blob), borrow(psi0)
+    X, Y, P, VX, VY = borrow(X), borrow(Y), borrow(P), borrow(VX), borrow(VY)
     n_steps = X.shape[0] - 1
     for j in range(psi0.size):
         x, y, p = x0, y0, psi0[j]
@@ -157,12 +117,12 @@ def zermelo_sweep(kinds, params, count, blob, speed, x0, y0, psi0, t0, h, ox, oy
         X[n_steps, j], Y[n_steps, j], P[n_steps, j], VX[n_steps, j], VY[n_steps, j] = x, y, p, k1x, k1y
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _zermelo_scaled(kinds, params, count, blob, speed, T, t0, s, z, out):
     """(2.1) + (2.21) in normalised time ``s = (t - t0) / T_j``: ``out = T_j * f(z, t0 + T_j s)``, the state
     ``z`` laid out ``(x_0..x_m-1, y_0.., psi_0..)`` as in :func:`baselines.optimal.polish.integrate`."""
-    kinds, params, blob = _borrow(kinds), _borrow(params), _borrow(blob)
-    T, z, out = _borrow(T), _borrow(z), _borrow(out)
+    kinds, params, blob = borrow(kinds), borrow(params), borrow(blob)
+    T, z, out = borrow(T), borrow(z), borrow(out)
     m = T.size
     for j in range(m):
         dx, dy, dp = _zermelo_at(kinds, params, count, blob, speed, z[j], z[m + j], z[2 * m + j], t0 + T[j] * s)
@@ -171,7 +131,7 @@ def _zermelo_scaled(kinds, params, count, blob, speed, T, t0, s, z, out):
         out[2 * m + j] = T[j] * dp
 
 
-@njit(**_INLINE)
+@njit(**INLINE)
 def _stage_state(K, coefficients, stages, y, h, out):
     """``out = y + h * sum_r coefficients[r] K[r]`` over the first ``stages`` rows (scipy's ``y + h K^T a``,
     accumulated in the same order)."""
@@ -182,22 +142,22 @@ def _stage_state(K, coefficients, stages, y, h, out):
         out[i] = y[i] + acc * h
 
 
-@njit(**_INLINE)
+@njit(**INLINE)
 def _py_min(a, b):
     return b if b < a else a  # Python's min(a, b): NaN in b loses, as in scipy's step control
 
 
-@njit(**_INLINE)
+@njit(**INLINE)
 def _py_max(a, b):
     return b if b > a else a
 
 
-@njit(**_INLINE)
+@njit(**INLINE)
 def _rms(v):
     return math.sqrt(np.sum(v * v)) / math.sqrt(v.size)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def zermelo_dop853(kinds, params, count, blob, speed, x0, y0, psi0, T, t0, rtol, atol_pos, dense):
     """Integrate (2.1) + (2.21) from ``(x0, y0, psi0[j])`` over ``[t0, t0 + T[j]]`` for every ``j`` at once, in
     normalised time s in [0, 1] (one step sequence for all), by scipy's DOP853 algorithm.
@@ -372,4 +332,4 @@ def needs_compiling(kernels=ENTRY_KERNELS) -> bool:
     """True when one of the solver's ``kernels`` has neither machine code in this process nor any in numba's
     cache for today's sources: its first call compiles instead of loading the cached code (for a one-line
     notice before that wait)."""
-    return _needs_compiling(kernels)
+    return support.needs_compiling(kernels)

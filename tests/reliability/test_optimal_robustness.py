@@ -190,8 +190,8 @@ def test_compiled_integration_of_a_nan_state_fails_instead_of_hanging():
     import sys
 
     code = ("import numpy as np, auv_current_env.currents as cur\n"
-            "from baselines.optimal import _dynamics\n"
-            "dyn = _dynamics(cur.UniformCurrent(0.3, 0.0), 1.544, True)\n"
+            "from baselines.optimal import make_dynamics\n"
+            f"dyn = make_dynamics(cur.UniformCurrent(0.3, 0.0), {U0!r}, True)\n"
             "try:\n"
             "    dyn.integrate(np.zeros(2), np.array([np.nan]), np.array([10.0]), 0.0, 1e-9, 1e-9, False)\n"
             "except RuntimeError as error:\n"
