@@ -23,11 +23,11 @@ ids) before making it -- a plain id fails there with ``NamespaceNotFound``; and 
 hyperparameter files' entry (``agents/hyperparams/ppo.yml``: the action mode and control period) are the default
 ``env_kwargs``.
 
-:class:`RLlibPolicy` (``rllib:PATH`` in ``auv-eval --policies``) loads the RL module of a checkpoint that
-:func:`save_checkpoint` wrote (an algorithm checkpoint with ``auv_current_env.json`` beside it naming the env
-options it was trained with) and flies its deterministic action: the mean of its Gaussian, clipped to the
-action space, as RLlib's env runners do with ``normalize_actions`` on a [-1, 1] space. Loading a checkpoint
-unpickles code: load only checkpoints you trust.
+:class:`~baselines.rllib_policy.RLlibPolicy` (``rllib:PATH`` in ``auv-eval --policies``; re-exported here) loads
+the RL module of a checkpoint that :func:`save_checkpoint` wrote (an algorithm checkpoint with
+``auv_current_env.json`` beside it naming the env options it was trained with) and flies its deterministic
+action; it lives in :mod:`baselines.rllib_policy`, beside the other policies, so that the evaluator does not
+import the training side. Loading a checkpoint unpickles code: load only checkpoints you trust.
 """
 
 from __future__ import annotations
@@ -38,13 +38,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from baselines.rllib_policy import ENV_FILE, MODULE_PREFIX, RLlibPolicy
 
 __all__ = ["build_config", "env_spec", "save_checkpoint", "RLlibPolicy", "ENV_FILE", "MODULE_PREFIX"]
-
-MODULE_PREFIX = "auv_current_env:"
-ENV_FILE = "auv_current_env.json"      # beside the checkpoint: the env id and options it was trained with
-_MODULE_PATH = ("learner_group", "learner", "rl_module", "default_policy")
 
 
 def env_spec(env: str, env_kwargs: Mapping[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
@@ -114,57 +110,3 @@ def save_checkpoint(algo, path: str | os.PathLike) -> Path:
         {"env_id": env[len(MODULE_PREFIX):] if env.startswith(MODULE_PREFIX) else env,
          "env_kwargs": dict(algo.config.env_config)}, indent=2, default=str) + "\n")
     return path
-
-
-class RLlibPolicy:
-    """An RLlib checkpoint behind the :class:`baselines.policies.Policy` protocol (``rllib:PATH``).
-
-    ``path``: the folder :func:`save_checkpoint` wrote. ``env_overrides`` are the env options the checkpoint was
-    trained with, except ``scenario`` (the evaluated scenario is the evaluator's).
-    """
-
-    env_overrides: dict[str, Any]
-
-    def __init__(self, path: str | os.PathLike, deterministic: bool = True) -> None:
-        try:
-            from ray.rllib.core.rl_module.rl_module import RLModule
-        except ImportError as exc:
-            raise ValueError(f"rllib:{path}: RLlib is not installed (pip install -e '.[rllib]', in a venv of its "
-                             f"own: RLlib pins gymnasium==1.2.2)") from exc
-        import torch
-
-        folder = Path(path)
-        module_dir = folder.joinpath(*_MODULE_PATH)
-        if not module_dir.is_dir():
-            raise ValueError(f"rllib:{path}: not an RLlib algorithm checkpoint (no {'/'.join(_MODULE_PATH)} in it)")
-        env_file = folder / ENV_FILE
-        if not env_file.is_file():
-            raise ValueError(f"rllib:{path}: no {ENV_FILE} beside the checkpoint naming the env options it was "
-                             f"trained with (agents.rllib.save_checkpoint writes it); flying it with the env's "
-                             f"defaults would be silently wrong")
-        from auv_current_env.io import read_json
-
-        meta = read_json(env_file, "the checkpoint's env file")
-        if not isinstance(meta.get("env_kwargs"), dict):
-            raise ValueError(f"{env_file}: env_kwargs must be a JSON object of env options")
-        self.env_overrides = {k: v for k, v in meta["env_kwargs"].items() if k != "scenario"}
-        self.module = RLModule.from_checkpoint(str(module_dir))
-        self.module.eval()
-        self._dist = self.module.get_inference_action_dist_cls()
-        self._torch = torch
-        self.deterministic = bool(deterministic)
-        self.name = f"rllib:{folder.resolve().name}"
-
-    def reset_options(self, scenario, params) -> dict[str, Any]:
-        return {}
-
-    def reset(self, env) -> None:
-        pass
-
-    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        torch = self._torch
-        with torch.no_grad():
-            out = self.module.forward_inference({"obs": torch.as_tensor(np.asarray(obs, np.float32)[None])})
-            dist = self._dist.from_logits(out["action_dist_inputs"])
-            action = (dist.to_deterministic() if self.deterministic else dist).sample()
-        return np.clip(action.numpy().reshape(1), -1.0, 1.0).astype(np.float32)

@@ -685,11 +685,11 @@ def _load_model(sb3, path: Path, algo_name: str):
 
 def make_policy(spec: str) -> Policy:
     """A policy from its name: ``pn``, ``tracking``, ``optimal``, ``optimal-replan``, ``model:PATH`` or
-    ``rllib:PATH`` (an RLlib checkpoint, :class:`agents.rllib.RLlibPolicy`; the ``rllib`` extra)."""
+    ``rllib:PATH`` (an RLlib checkpoint, :class:`baselines.rllib_policy.RLlibPolicy`; the ``rllib`` extra)."""
     if spec.startswith("model:"):
         return ModelPolicy(spec[len("model:"):])
     if spec.startswith("rllib:"):
-        from agents.rllib import RLlibPolicy
+        from baselines.rllib_policy import RLlibPolicy
 
         return RLlibPolicy(spec[len("rllib:"):])
     builders = {"pn": PNPolicy, "tracking": TrackingPolicy, "optimal": OptimalPolicy,

@@ -18,7 +18,8 @@ os.environ.setdefault("RAY_AUTH_MODE", "disabled")    # before Ray reads its con
 ray = pytest.importorskip("ray")
 pytest.importorskip("ray.rllib")
 
-from agents.rllib import ENV_FILE, MODULE_PREFIX, RLlibPolicy, build_config, env_spec, save_checkpoint  # noqa: E402
+from agents.rllib import build_config, env_spec, save_checkpoint  # noqa: E402
+from baselines.rllib_policy import ENV_FILE, MODULE_PREFIX, RLlibPolicy  # noqa: E402
 
 ENV_ID = "auv_current_env/R2D4-VortexPair3-v0"
 
