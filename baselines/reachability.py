@@ -9,16 +9,25 @@ scenarios.
              scenario_options={"accept": solver_reachable})
 
 It is a module-level function, so an env holding it pickles (by reference) and deep-copies.
+
+``python -m baselines.reachability random-eddies-strong --seeds 0 200 --fly 40`` measures what
+``docs/scenarios.md`` reports: the share of a random scenario's raw draws (the first draw of
+``numpy.random.default_rng(seed)``, what ``reset(seed=seed)`` draws) the solver cannot reach, and the success
+rates of ``pn`` and ``tracking`` on the first ``--fly`` accepted fields (:func:`baselines.evaluate.evaluate`).
 """
 
 from __future__ import annotations
+
+import argparse
+from collections import Counter
+from collections.abc import Sequence
 
 import numpy as np
 
 from auv_current_env.scenarios import DESIGN_SPEED, Scenario
 from baselines.reference import reference_for
 
-__all__ = ["solver_reachable", "REACHED"]
+__all__ = ["solver_reachable", "REACHED", "unreachable_seeds", "main"]
 
 #: The solver statuses that come with a path to the goal in water (``"optimal"``, and ``"feasible"`` with land).
 REACHED = ("optimal", "feasible")
@@ -43,3 +52,41 @@ def solver_reachable(scenario: Scenario) -> bool:
         return False
     xmin, xmax, ymin, ymax = scenario.bounds
     return bool(np.all((sol.x >= xmin) & (sol.x <= xmax) & (sol.y >= ymin) & (sol.y <= ymax)))
+
+
+def unreachable_seeds(scenario: str, seeds: Sequence[int], **options) -> list[int]:
+    """The seeds whose raw draw of the random scenario ``scenario`` (``accept`` left out) :func:`solver_reachable`
+    refuses; ``options`` are its ``scenario_options``."""
+    from auv_current_env.scenarios import make_scenario
+
+    return [int(s) for s in seeds
+            if not solver_reachable(make_scenario(scenario, np.random.default_rng(int(s)), **options))]
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m baselines.reachability", description=__doc__.split("\n")[0])
+    parser.add_argument("scenario", help="a random built-in scenario, e.g. random-eddies-strong")
+    parser.add_argument("--seeds", nargs=2, type=int, default=(0, 200), metavar=("FIRST", "STOP"),
+                        help="the raw draws of seeds FIRST..STOP-1 (default 0 200)")
+    parser.add_argument("--fly", type=int, default=0, metavar="N",
+                        help="also fly pn and tracking on N accepted fields (seeds FIRST..FIRST+N-1)")
+    args = parser.parse_args(argv)
+    seeds = range(*args.seeds)
+    refused = unreachable_seeds(args.scenario, seeds)
+    print(f"{args.scenario}: {len(refused)} of {len(seeds)} raw draws unreachable by the solver "
+          f"({len(refused) / len(seeds):.1%}), seeds {refused}")
+    if args.fly > 0:
+        from baselines.evaluate import evaluate
+
+        ev = evaluate(args.scenario, ["pn", "tracking"], episodes=args.fly, seed=args.seeds[0], progress=False,
+                      env_kwargs={"scenario_options": {"accept": solver_reachable}})
+        for policy in ("pn", "tracking"):
+            runs = [e for e in ev.episodes if e.policy == policy]
+            reached = [e for e in runs if e.success]
+            ratio = np.mean([e.t_ratio for e in reached]) if reached else float("nan")
+            print(f"{policy}: success {len(reached)} of {len(runs)} ({len(reached) / len(runs):.0%}), mean t/t* "
+                  f"{ratio:.3f} over the fields it reaches; endings {dict(Counter(e.reason for e in runs))}")
+
+
+if __name__ == "__main__":
+    main()
