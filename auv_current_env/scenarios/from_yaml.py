@@ -2,13 +2,15 @@
 
 :func:`field_from_config` builds a current field from ``{"type": ..., parameters}``, :func:`scenario_from_dict`
 a scenario from the file's layout, :func:`load_scenario_file` reads a file. Unknown keys are refused with the
-closest valid name, and a YAML boolean where a number belongs is refused rather than read as 0 or 1.
+closest valid name, a YAML boolean where a number belongs is refused rather than read as 0 or 1, and a number
+PyYAML leaves as text because YAML 1.1 wants a dot in it (``h: 1e3``) is read as YAML 1.2 reads it, a float.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -27,6 +29,21 @@ _TEXT_KEYS = frozenset({"type", "name", "description", "field", "parts", "outsid
                         "depth_method", "velocity_units", "time_window", "time_origin", "land"})
 
 
+# YAML 1.2's float (core schema, without .inf/.nan): PyYAML reads YAML 1.1, where a float needs a dot and a signed
+# exponent, so ``1e3`` or ``1.5e3`` arrive as text.
+_YAML12_FLOAT = re.compile(r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?")
+
+
+def _yaml12_numbers(value: Any) -> Any:
+    """``value`` with every string that YAML 1.2 reads as a finite number (``1e3``) read as a float, in lists too
+    (an overflowing one, ``1e999``, stays text for the checks to refuse by its own spelling)."""
+    if isinstance(value, str):
+        return float(value) if _YAML12_FLOAT.fullmatch(value) and math.isfinite(float(value)) else value
+    if isinstance(value, list):
+        return [_yaml12_numbers(v) for v in value]
+    return value
+
+
 def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:
     unknown = [k for k in cfg if not isinstance(k, str) or (k not in allowed and k != "type")]
     if unknown:
@@ -39,7 +56,7 @@ def _take(cfg: Mapping, allowed: Mapping[str, Any], what: str) -> dict:
     for key, value in out.items():
         if key not in _TEXT_KEYS and holds_bool(value):
             raise ValueError(f"{what}: {key} must be a number (or numbers), got the boolean {short_repr(value)}")
-    return out
+    return {k: v if k in _TEXT_KEYS else _yaml12_numbers(v) for k, v in out.items()}
 
 
 _REQUIRED = object()

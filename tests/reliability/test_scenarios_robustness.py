@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import U0
 
 import auv_current_env  # noqa: F401  (registers the env ids)
 import auv_current_env.currents as cur
@@ -134,6 +135,25 @@ def test_bad_file_ids_are_documented():
     table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
     missing = [c[0] for c in BAD_FILES if f"test_bad_scenario_file[{c[0]}]" not in table]
     assert not missing, f"docs/reliability.md does not list {missing}"
+
+
+def test_numbers_yaml_1_1_leaves_as_text_are_read_as_yaml_1_2_reads_them(tmp_path):
+    # PyYAML reads YAML 1.1, where a float needs a dot and a signed exponent: ``1e3`` and ``1.5e3`` arrive as text.
+    # The number keys read them as YAML 1.2 does; booleans are still refused, words and overflows still text.
+    text = (SCENARIO_YAML.replace("time_limit: 1500", "time_limit: 1.5e3")
+            .replace("start: [-400, 0]", "start: [-4e2, 0]")
+            .replace("field: {type: uniform, u: 0.0, v: 0.5}", "field: {type: shear, h: 1e3}"))
+    path = tmp_path / "exponents.yml"
+    path.write_text(text, encoding="utf-8")
+    loaded = load_scenario_file(path)
+    assert loaded.time_limit == 1500.0 and loaded.start.tolist() == [-400.0, 0.0]
+    np.testing.assert_array_equal(loaded.field.A, cur.shear_current(U0, 1000.0).A)
+    assert field_from_config({"type": "shear", "h": "1e3"}).A.tolist() == field_from_config(
+        {"type": "shear", "h": 1000.0}).A.tolist()
+    assert field_from_config({"type": "tidal", "mean": ["1e-1", 0]}).mean == (0.1, 0.0)
+    for value, message in ((True, "got the boolean True"), ("north", "got 'north'"), ("1e999", "got '1e999'")):
+        with pytest.raises(ValueError, match=message):
+            field_from_config({"type": "uniform", "u": value})
 
 
 def test_scenario_file_that_is_not_utf8(tmp_path):
