@@ -144,12 +144,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="override one of the task's env options (JSON value)")
     args = parser.parse_args(argv)
     task = task_by_name(args.task)
-    env_kwargs = dict(task.env_kwargs)
+    agent_kwargs = dict(task.agent_env_kwargs)
     for item in args.env_kwarg:
         key, _, value = item.partition("=")
-        env_kwargs[key] = json.loads(value)
+        agent_kwargs[key] = json.loads(value)
     train(task, seed=args.seed, out=Path(args.out), fields=args.fields, rounds=args.rounds,
-          validation=args.validation, epochs=args.epochs, env_kwargs=env_kwargs, workers=args.workers)
+          validation=args.validation, epochs=args.epochs, agent_kwargs=agent_kwargs, workers=args.workers)
     return 0
 
 
@@ -184,9 +184,11 @@ def _init_worker() -> None:
 
 
 def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: int, epochs: int,
-          env_kwargs: dict[str, Any], workers: int = 1) -> dict[str, Any]:
-    """DAgger on ``task``'s training seeds; writes the run folder ``out`` and returns its log. ``workers``
-    processes fly and label the episodes (the result does not depend on their number)."""
+          agent_kwargs: dict[str, Any], workers: int = 1) -> dict[str, Any]:
+    """DAgger on ``task``'s training seeds; writes the run folder ``out`` and returns its log. ``agent_kwargs``
+    are the learner's observation and action options (the task's, or overridden), flown over the task's own env
+    options. ``workers`` processes fly and label the episodes (the result does not depend on their number)."""
+    env_kwargs = {**task.env_kwargs, **agent_kwargs}
     import multiprocessing
 
     import torch
@@ -208,7 +210,7 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
                                "log_std_init": -2.0})
     train_seeds = iter(task.train_seeds(seed))
     data_obs, data_act = [], []
-    log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": env_kwargs, "fields_per_round": fields,
+    log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": agent_kwargs, "fields_per_round": fields,
                            "epochs": epochs, "rounds": []}
     best = (math.inf, -1.0)
     pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker) if workers > 1 else None
@@ -229,9 +231,9 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
             norm = _Normaliser(observations)
             loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3,
                        seed=seed + round_)
-            _save(model, norm, vec, task, env_kwargs, seed, out / "last")
+            _save(model, norm, vec, task, agent_kwargs, seed, out / "last")
             ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
-                          seed=task.validation_seeds[0], env_kwargs=task.eval_env_kwargs, progress=False)
+                          seed=task.validation_seeds[0], env_kwargs=task.eval_options, progress=False)
             row = ev.summary()[0]
             entry = {"round": round_, "samples": int(labels.size), "loss": loss,
                      "rollout_success": float(np.mean(returns)), "validation_success": row["success_rate"],
@@ -241,7 +243,7 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
             key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
             if key < (-best[1], best[0]):
                 best = (key[1], row["success_rate"])
-                _save(model, norm, vec, task, env_kwargs, seed, out)
+                _save(model, norm, vec, task, agent_kwargs, seed, out)
                 log["best_round"] = round_
             io.atomic_write_text(out / "imitation-log.json", json.dumps(io.json_ready(log), indent=1))
     finally:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from auv_current_env import io
+from baselines.reachability import solver_reachable
 
 GENERIC_ENV_ID = "auv_current_env/R2D4-v0"
 TRAIN_SEEDS_PER_RUN = 100_000   # training run s draws its fields from seeds [s * 100 000, (s + 1) * 100 000)
@@ -44,7 +45,12 @@ class Task:
     @property
     def env_kwargs(self) -> dict[str, Any]:
         """The env options of a learned agent's training env: the task's, then the agent's observation/action."""
-        return {"scenario": self.scenario, **self.eval_env_kwargs, **self.agent_env_kwargs}
+        return {"scenario": self.scenario, **_plain(self.eval_env_kwargs), **self.agent_env_kwargs}
+
+    @property
+    def eval_options(self) -> dict[str, Any]:
+        """The env options every policy flies the task with (as ``gymnasium.make`` takes them)."""
+        return _plain(self.eval_env_kwargs)
 
     @property
     def validation_seeds(self) -> range:
@@ -64,6 +70,11 @@ class Task:
         return range(lo, hi)
 
 
+def _plain(options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` with nested read-only mappings made dicts (gymnasium.make and the env's checks want dicts)."""
+    return {k: _plain(v) if isinstance(v, Mapping) else v for k, v in options.items()}
+
+
 _AGENT = MappingProxyType({"action_mode": "heading-los", "control_period": 10.0, "current_patch": 5,
                            "patch_spacing": 100.0})
 
@@ -78,6 +89,19 @@ TASKS: dict[str, Task] = {
         "random-eddies", "random-eddies",
         "a new field of 3-8 random eddies (peak current 70 % of the vehicle's speed), start and goal per reset",
         train=(0, 1_000_000), validation=(1_000_000, 1_000_050), test=(2_000_000, 2_000_200), randomized=True,
+        agent_env_kwargs=_AGENT),
+    "random-eddies-strong": Task(
+        "random-eddies-strong", "random-eddies-strong",
+        "random eddies whose cores reach 1.2-1.5 x the vehicle's speed; draws the solver cannot finish are redrawn",
+        train=(0, 1_000_000), validation=(1_000_000, 1_000_050), test=(2_000_000, 2_000_200), randomized=True,
+        eval_env_kwargs=MappingProxyType({"scenario_options": MappingProxyType({"accept": solver_reachable})}),
+        agent_env_kwargs=_AGENT),
+    "ocean-sample": Task(
+        "ocean-sample", "ocean-sample-random",
+        "the shipped ocean-model sample (coastal jet, eddy, tide, headland) with a random start and goal on water; "
+        "running aground is a failure",
+        train=(0, 1_000_000), validation=(1_000_000, 1_000_050), test=(2_000_000, 2_000_200), randomized=True,
+        eval_env_kwargs=MappingProxyType({"scenario_options": MappingProxyType({"accept": solver_reachable})}),
         agent_env_kwargs=_AGENT),
 }
 
@@ -157,7 +181,7 @@ def fly(task: Task, policies, *, fields: int | None = None, progress: bool | Non
     if isinstance(fields, bool) or not isinstance(fields, int) or not 1 <= fields <= n:
         raise ValueError(f"fields must be an integer in [1, {n}] (the size of {task.name!r}'s test split), "
                          f"got {fields!r}")
-    return evaluate(task.scenario, policies, episodes=fields, seed=task.test[0], env_kwargs=dict(task.eval_env_kwargs),
+    return evaluate(task.scenario, policies, episodes=fields, seed=task.test[0], env_kwargs=task.eval_options,
                     progress=progress, ray_address=ray_address)
 
 
