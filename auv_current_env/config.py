@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from auv_current_env.autopilot import PIDGains
-from auv_current_env.io import unexpected_keyword_error, unknown_name_error
+from auv_current_env.checks import finite, non_negative, positive
+from auv_current_env.io import short_repr, unexpected_keyword_error, unknown_name_error
 from auv_current_env.scenarios import Scenario, ScenarioFactory
 from auv_current_env.simulation import ACTION_MODES, current_at
 from auv_current_env.vehicle import RK4_REAL_LIMIT, R2D4Params, cruise_state
@@ -39,22 +40,6 @@ MAX_STEP_REWARD = 1e12                # bound on |reward| of a step that the con
 START_DRAWS = 1000                    # start_position_noise: draws before giving up on a start in water
 
 
-def _number(name: str, value, *, low: float | None = None, high: float | None = None, strict_low: bool = True):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    if low is not None and (value <= low if strict_low else value < low):
-        raise ValueError(f"{name} must be {'>' if strict_low else '>='} {low:g}, got {value!r}")
-    if high is not None and value > high:
-        raise ValueError(f"{name} must be <= {high:g}, got {value!r}")
-    return float(value)
-
-
-def _short(value, limit: int = 120) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + " ..."
-
-
 def real_array(value, name: str) -> np.ndarray:
     """``value`` as a float64 array of real numbers, or a ValueError naming ``name``.
 
@@ -67,14 +52,14 @@ def real_array(value, name: str) -> np.ndarray:
         value = value.detach().cpu().numpy()
     if isinstance(value, np.ma.MaskedArray):
         if np.ma.getmaskarray(value).any():
-            raise ValueError(f"{name} must not hold masked values, got {_short(value)}")
+            raise ValueError(f"{name} must not hold masked values, got {short_repr(value)}")
         value = np.ma.getdata(value)
     try:
         array = np.asarray(value)
     except Exception:  # noqa: BLE001 - whatever a foreign object's __array__ raises, the answer is the same
-        raise ValueError(f"{name} must be real numbers, got {_short(value)}") from None
+        raise ValueError(f"{name} must be real numbers, got {short_repr(value)}") from None
     if array.dtype.kind not in "fiu":
-        raise ValueError(f"{name} must be real numbers (int or float), got {_short(value)} "
+        raise ValueError(f"{name} must be real numbers (int or float), got {short_repr(value)} "
                          f"(dtype {array.dtype})")
     return array.astype(np.float64, copy=False)
 
@@ -89,7 +74,7 @@ def action_value(action) -> float:
             raise ValueError(f"action must hold exactly one value (shape (1,)), got shape {values.shape}")
     a = float(values[0])
     if not math.isfinite(a):
-        raise ValueError(f"action must be finite, got {_short(action)}")
+        raise ValueError(f"action must be finite, got {short_repr(action)}")
     return min(max(a, -1.0), 1.0)
 
 
@@ -98,7 +83,7 @@ def check_seed(seed, name: str = "seed") -> int | None:
     if seed is None:
         return None
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"{name} must be None or a non-negative integer, got {_short(seed)}")
+        raise ValueError(f"{name} must be None or a non-negative integer, got {short_repr(seed)}")
     return int(seed)
 
 
@@ -107,7 +92,7 @@ def check_reset_options(options) -> dict[str, Any]:
     if options is None:
         return {}
     if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
-        raise ValueError(f"options must be None or a dict of named reset options, got {_short(options)}")
+        raise ValueError(f"options must be None or a dict of named reset options, got {short_repr(options)}")
     return dict(options)
 
 
@@ -138,8 +123,8 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
-        set_("control_period", _number("control_period", self.control_period, low=0.0))
-        set_("physics_dt", _number("physics_dt", self.physics_dt, low=0.0, high=self.control_period))
+        set_("control_period", positive("control_period", self.control_period, "s"))
+        set_("physics_dt", finite("physics_dt", self.physics_dt, "s", above=0, at_most=self.control_period))
         if self.control_period > MAX_SUBSTEPS_PER_STEP * self.physics_dt:
             raise ValueError(f"control_period / physics_dt must be at most {MAX_SUBSTEPS_PER_STEP:,} RK4 substeps per "
                              f"step, got control_period={self.control_period:g} s / physics_dt={self.physics_dt:g} s "
@@ -150,9 +135,9 @@ class EnvConfig:
                              f"({self.physics_dt:g} s)")
         if self.physics_dt > 0.5:
             raise ValueError(f"physics_dt must be <= 0.5 s for an accurate RK4 integration, got {self.physics_dt!r}")
-        set_("goal_radius", _number("goal_radius", self.goal_radius, low=0.0))
+        set_("goal_radius", positive("goal_radius", self.goal_radius, "m"))
         if self.time_limit is not None:
-            set_("time_limit", _number("time_limit", self.time_limit, low=0.0))
+            set_("time_limit", positive("time_limit", self.time_limit, "s"))
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         if self.reward not in REWARD_MODES:
@@ -163,17 +148,15 @@ class EnvConfig:
                 or not 0 <= self.current_patch <= 15:
             raise ValueError(f"current_patch must be an integer k in [0, 15] (k x k samples), "
                              f"got {self.current_patch!r}")
-        set_("patch_spacing", _number("patch_spacing", self.patch_spacing, low=0.0))
-        set_("reward_time_scale", _number("reward_time_scale", self.reward_time_scale, low=0.0))
+        set_("patch_spacing", positive("patch_spacing", self.patch_spacing, "m"))
+        set_("reward_time_scale", positive("reward_time_scale", self.reward_time_scale, "s"))
         low, high = REWARD_TIME_SCALE_RANGE
         if not low <= self.reward_time_scale <= high:
             raise ValueError(f"reward_time_scale must be in [{low:g}, {high:g}] s (the reward's unit of time), "
                              f"got {self.reward_time_scale!r}")
-        set_("shaping", _number("shaping", self.shaping, low=0.0, strict_low=False, high=MAX_SHAPING))
-        set_("start_position_noise", _number("start_position_noise", self.start_position_noise, low=0.0,
-                                             strict_low=False))
-        set_("start_heading_noise", _number("start_heading_noise", self.start_heading_noise, low=0.0,
-                                            strict_low=False))
+        set_("shaping", finite("shaping", self.shaping, at_least=0, at_most=MAX_SHAPING))
+        set_("start_position_noise", non_negative("start_position_noise", self.start_position_noise, "m"))
+        set_("start_heading_noise", non_negative("start_heading_noise", self.start_heading_noise, "rad"))
         if isinstance(self.vehicle, Mapping):
             set_("vehicle", R2D4Params.from_dict(dict(self.vehicle)))
         elif not isinstance(self.vehicle, R2D4Params):
@@ -288,7 +271,7 @@ def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvC
     if factory.randomized:
         scenario = factory(rng, **config.scenario_options)
         check_scenario(scenario, config)
-    heading = scenario.initial_heading if start_heading is None else _number("start_heading", start_heading)
+    heading = scenario.initial_heading if start_heading is None else finite("start_heading", start_heading)
     start = scenario.start.copy()
     if config.start_position_noise > 0:
         land = scenario.land

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import U0
 
 from baselines.guidance import (
     cross_track_current,
@@ -16,7 +17,6 @@ from baselines.guidance import (
 
 START = (-186.0, 366.0)
 GOAL = (0.0, 0.0)
-U0 = 1.544
 
 
 def test_pn_heading_from_shear_start_is_paper_value():

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import U0
 
 from auv_current_env.currents import GriddedField, UniformCurrent
 from baselines.land import segment_times, stencil, stencil_rho, tangent_arc_tangent
 from baselines.optimal import solve_min_time
 
-U0 = 1.544
 START, GOAL = (-600.0, 0.0), (600.0, 0.0)
 HARBOUR = Path(__file__).resolve().parents[1] / "auv_current_env" / "scenarios" / "harbour.yml"
 

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import U0
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -29,7 +30,6 @@ from baselines.optimal import (
     uniform_analytic,
 )
 
-U0 = 1.544
 SHEAR_START, SHEAR_GOAL, SHEAR_H = (-186.0, 366.0), (0.0, 0.0), 100.0
 DEG = np.pi / 180.0
 

@@ -61,7 +61,7 @@ BAD_INPUT = [
      r"unknown autopilot gain 'kpp'; did you mean 'kp'\? \(valid: kp, ki, kd"),
     ("reset-option-unknown", lambda: _reset({"start_headin": 0.0}),
      r"unknown reset option\(s\) \['start_headin'\] \(allowed: 'start_heading'\)"),
-    ("env-goal-radius-zero", lambda: AUVCurrentEnv(goal_radius=0.0), r"goal_radius must be > 0, got 0\.0"),
+    ("env-goal-radius-zero", lambda: AUVCurrentEnv(goal_radius=0.0), r"goal_radius must be a finite number > 0 m, got 0\.0"),
     ("env-physics-dt-not-divisor", lambda: AUVCurrentEnv(control_period=1.0, physics_dt=0.3),
      r"control_period \(1 s\) must be a whole multiple of physics_dt \(0\.3 s\)"),
     ("env-current-patch-float", lambda: AUVCurrentEnv(current_patch=2.0),

@@ -82,7 +82,7 @@ def test_meaningless_vehicle_parameters_are_refused(kwargs, message):
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"reward_time_scale": 5e-324}, r"reward_time_scale must be in \[0.001, 1e\+09\] s .* got 5e-324"),
     ({"reward_time_scale": 1e300}, r"reward_time_scale must be in \[0.001, 1e\+09\] s"),
-    ({"shaping": 1e300}, r"shaping must be <= 1000, got 1e\+300"),
+    ({"shaping": 1e300}, r"shaping must be a finite number >= 0 and <= 1000, got 1e\+300"),
     ({"vehicle": {"deflection_lag": 0.01}}, r"physics_dt=0.1 s is beyond RK4's stability limit for this vehicle: "
                                             r"the largest stable step is 0.02785 s"),
     ({"vehicle": {"thrust": 1.2e4}, "physics_dt": 0.5}, r"physics_dt=0.5 s is beyond RK4's stability limit"),

@@ -15,11 +15,11 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import U0
 
 from auv_current_env.currents import FunctionField, UniformCurrent, VorticalSource, shear_current
 from baselines.optimal import MAX_SWEEP_STEPS, WorkLimitError, pn_arrival_time, solve_min_time
 
-U0 = 1.544
 START, GOAL = (-400.0, 0.0), (400.0, 0.0)
 
 # A uniform 0.3 m/s current along x with a disc where it is non-finite (NaN or +inf): by the rule, an island.
