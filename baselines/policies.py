@@ -38,7 +38,7 @@ from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
 from baselines.reference import PLAN_CLEARANCE, clearance_water, plan_for, water_mask
 
 __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPolicy", "OptimalReplanPolicy",
-           "ModelPolicy", "make_policy", "POLICY_NAMES"]
+           "ModelPolicy", "make_policy", "normalize_observation", "POLICY_NAMES"]
 
 POLICY_NAMES = ("pn", "tracking", "optimal", "optimal-replan")
 
@@ -455,10 +455,17 @@ class ModelPolicy:
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         if self.obs_rms is not None:
-            obs = np.clip((obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
-                          -self.clip_obs, self.clip_obs).astype(np.float32)
+            obs = normalize_observation(obs, self.obs_rms.mean, self.obs_rms.var, self.epsilon, self.clip_obs)
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         return np.asarray(action, dtype=np.float32).reshape(1)
+
+
+def normalize_observation(obs: np.ndarray, mean: np.ndarray, var: np.ndarray, epsilon: float,
+                          clip: float) -> np.ndarray:
+    """``obs`` normalised as stable-baselines3's ``VecNormalize`` does it: ``(obs - mean) / sqrt(var + epsilon)``
+    clipped to ``[-clip, clip]``, as float32 (the same expression in the same order, so a model flies on the
+    observations it was trained on, bit for bit)."""
+    return np.clip((obs - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)
 
 
 def _read_run_config(cfg_file: Path) -> dict[str, Any]:

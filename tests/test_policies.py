@@ -210,3 +210,21 @@ def test_open_water_plans_are_the_reference():
     sc = make_scenario("vortex-pair-3")
     assert plan_for(sc, 1.544) is reference_for(sc, 1.544)
     assert plan_for(sc, 1.544, 0.0) is reference_for(sc, 1.544)
+
+
+def test_observation_normalisation_is_vecnormalize_s():
+    # ModelPolicy (and agents.imitate's data set statistics) normalise as the VecNormalize the model trained behind
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from baselines.policies import normalize_observation
+
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("auv_current_env/R2D4-Shear-v0")]), norm_reward=False,
+                        clip_obs=3.0)
+    rng = np.random.default_rng(5)
+    shape = venv.obs_rms.mean.shape
+    venv.obs_rms.mean, venv.obs_rms.var = rng.normal(size=shape), rng.uniform(0.1, 4.0, size=shape)
+    obs = rng.normal(scale=4.0, size=(3, venv.obs_rms.mean.size)).astype(np.float32)
+    got = normalize_observation(obs, venv.obs_rms.mean, venv.obs_rms.var, venv.epsilon, venv.clip_obs)
+    assert got.dtype == np.float32 and np.any(np.abs(got) == 3.0)
+    np.testing.assert_array_equal(got, venv.normalize_obs(obs).astype(np.float32))
+    venv.close()
