@@ -1,7 +1,7 @@
 """Soak test (issue 8): a million steps and ten thousand resets with bounded memory and no drift in step cost.
 
-Not run in CI (minutes, and timings are never asserted); ``tests/test_reliability.py`` runs a tiny version so the
-script cannot rot. Three phases:
+Not run in CI (minutes, and timings are never asserted); ``tests/reliability/test_env_robustness.py`` runs a tiny
+version so the script cannot rot. Three phases:
 
 * **steps**: one env (``gymnasium.make``, compiled control step), ``--steps`` steps of random actions on
   ``vortex-pair-3`` with start jitter, resetting whenever an episode ends;

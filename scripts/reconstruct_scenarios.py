@@ -7,7 +7,7 @@
 The seed paper gives the strengths of its two vortical sources (Table IV) and the times of Tables V and VI, but
 neither the positions of the sources nor the start and goal. The geometry in ``auv_current_env/scenarios/builtin.py``
 (``VORTEX_PAIR_*``, ``ARBITRARY_*``, ``arbitrary_field_analytic``) was chosen with the search below so that the
-paper's orderings hold, with a margin, for the kinematic references of ``baselines/optimal.py`` and for the
+paper's orderings hold, with a margin, for the kinematic references of ``baselines/optimal/`` and for the
 R2D4 dynamics of the environment. This script prints the evidence:
 
 * kinematic: ``pn_arrival_time``, ``tracking_arrival_time`` and ``solve_min_time`` at 1.544 m/s (to the goal

@@ -10,9 +10,9 @@ The rules:
 2. **No private names across modules.** ``from m import _x`` (a name with one leading underscore; dunders such
    as ``__version__`` are public) is a violation wherever ``m`` is another module of these packages: a name that
    is genuinely shared is made public and documented, or the code moves to where it belongs.
-3. **Private modules stay in their package.** A module whose name starts with an underscore (``_kernels``) may be
+3. **Private modules stay in their package.** A module whose name starts with an underscore (``_support``) may be
    imported only by modules of the package that contains it (its parent package and that package's subpackages):
-   ``auv_current_env._kernels`` by ``auv_current_env.env``, never by ``baselines.optimal``;
+   a module ``auv_current_env._support`` by ``auv_current_env.env``, never by ``baselines.optimal``;
    ``auv_current_env.compiled._support`` only inside ``auv_current_env.compiled``.
 4. **No import cycles inside a package**, checked twice: among module-level imports (what runs at import time),
    and among all imports, function-level ones included (a function-local import that only defers a cycle does

@@ -3,7 +3,7 @@ and the input checks it shares with the reference navigations and the analytic s
 
 The checks are :mod:`auv_current_env.checks` (the one set of validators: what counts as a number, a point);
 :func:`positive` keeps the solver's own wording ("speed must be a positive finite number [m/s], got 0.0"),
-which ``tests/test_reliability.py`` pins.
+which ``tests/reliability/test_optimal_robustness.py`` and ``tests/reliability/test_solver_inputs.py`` pin.
 """
 
 from __future__ import annotations

@@ -51,10 +51,11 @@ def test_atomic_writes_get_the_usual_permissions(tmp_path):
 
 
 @pytest.mark.parametrize("module", ["baselines/evaluate.py", "baselines/paper.py", "baselines/cli.py",
-                                    "auv_current_env/render.py", "agents/train.py", "agents/setup.py",
+                                    "auv_current_env/render/figures.py", "auv_current_env/render/frames.py",
+                                    "auv_current_env/render/field.py", "agents/train.py", "agents/setup.py",
                                     "agents/run_folder.py", "agents/callbacks.py", "agents/export.py"])
 def test_result_writers_go_through_the_atomic_helpers(module):
-    """No plain writes of results: files are written by auv_current_env.io or render.save_figure (whose own
+    """No plain writes of results: files are written by auv_current_env.io or render.figures.save_figure (whose own
     ``savefig`` goes to a temporary file it renames)."""
     plain = []
     for call in calls(ROOT / module):
@@ -65,6 +66,6 @@ def test_result_writers_go_through_the_atomic_helpers(module):
         if name == "open" and len(call.args) > 1 and isinstance(call.args[1], ast.Constant) \
                 and any(c in str(call.args[1].value) for c in "wax"):
             plain.append((name, call.lineno))
-        if name == "savefig" and module != "auv_current_env/render.py":
+        if name == "savefig" and module != "auv_current_env/render/figures.py":
             plain.append((name, call.lineno))
     assert not plain, f"{module}: plain writes at {plain}"

@@ -122,7 +122,7 @@ def test_every_hit_in_a_strong_field_truly_hits(name):
 
 
 def test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core():
-    # found by tests/test_fuzz.py in exploration mode (AUV_FUZZ_EXPLORE=1)
+    # found by tests/fuzz/ in exploration mode (AUV_FUZZ_EXPLORE=1)
     core = cur.VorticalSource(150, 3, 3, -5, core_radius=3.30769) + cur.VorticalSource(148, 3, 3, -5,
                                                                                           core_radius=3.30769)
     start, goal = (0.0, 0.0), (150.0, 2.0)
