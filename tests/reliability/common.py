@@ -51,3 +51,13 @@ def calls(path: Path):
 def python_files():
     for folder in ("auv_current_env", "baselines", "agents", "benchmarks", "scripts", "tests"):
         yield from sorted((ROOT / folder).rglob("*.py"))
+
+
+def assert_cases_documented(cases, test: str) -> None:
+    """The ids of ``cases`` (``(id, ...)`` rows of a parametrized table) are unique and each is listed in
+    ``docs/reliability.md`` as ``test[id]``."""
+    ids = [c[0] for c in cases]
+    assert len(ids) == len(set(ids)), f"duplicate ids in {test}'s cases"
+    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
+    missing = [i for i in ids if f"{test}[{i}]" not in table]
+    assert not missing, f"docs/reliability.md does not list {missing}"

@@ -14,7 +14,7 @@ import pytest
 import auv_current_env  # noqa: F401  (registers the env ids)
 import auv_current_env.currents as cur
 
-from .common import ROOT
+from .common import assert_cases_documented
 
 BAD_INPUT = [
     ("shear-speed-zero", lambda: cur.shear_current(0.0, 100.0), r"speed must be a finite number > 0 m/s.*got 0\.0"),
@@ -48,11 +48,7 @@ def test_bad_input(call, pattern):
 
 
 def test_bad_input_ids_are_unique_and_documented():
-    ids = [c[0] for c in BAD_INPUT]
-    assert len(ids) == len(set(ids))
-    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    missing = [i for i in ids if f"test_bad_input[{i}]" not in table]
-    assert not missing, f"docs/reliability.md does not list {missing}"
+    assert_cases_documented(BAD_INPUT, "test_bad_input")
 
 
 def test_netcdf_file_that_is_not_netcdf(tmp_path):

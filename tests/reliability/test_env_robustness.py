@@ -19,7 +19,7 @@ from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.vector import AUVCurrentVectorEnv
 from auv_current_env.vehicle import R2D4Params
 
-from .common import ROOT, STRONG_FIELDS, scenario
+from .common import ROOT, STRONG_FIELDS, assert_cases_documented, scenario
 
 
 def _env_step(action):
@@ -81,11 +81,7 @@ def test_bad_input(call, pattern):
 
 
 def test_bad_input_ids_are_unique_and_documented():
-    ids = [c[0] for c in BAD_INPUT]
-    assert len(ids) == len(set(ids))
-    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    missing = [i for i in ids if f"test_bad_input[{i}]" not in table]
-    assert not missing, f"docs/reliability.md does not list {missing}"
+    assert_cases_documented(BAD_INPUT, "test_bad_input")
 
 
 def _assert_finite_info(info):

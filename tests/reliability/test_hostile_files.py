@@ -15,13 +15,9 @@ from agents.config import HyperparameterError, load_hyperparams
 from auv_current_env.io import MAX_REPR, MAX_YAML_BYTES, read_yaml, short_repr
 from auv_current_env.scenarios import load_scenario_file, make_scenario
 
-GOOD = """name: cross
-field: {type: uniform, u: 0.0, v: 0.5}
-start: [-400, 0]
-goal: [400, 0]
-bounds: [-800, 800, -800, 800]
-time_limit: 1500
-"""
+from .common import SCENARIO_YAML
+
+GOOD = SCENARIO_YAML   # a valid scenario file the cases below spoil
 
 # "Billion laughs": 9 levels of 9 aliases, 9**9 = 387 million strings from a 486-byte file.
 BOMB = "".join([f"a0: &a0 [{', '.join(['lol'] * 9)}]\n"]

@@ -26,7 +26,7 @@ from baselines.optimal import (
     uniform_analytic,
 )
 
-from .common import ROOT, STILL, STRONG_FIELDS
+from .common import ROOT, STILL, STRONG_FIELDS, assert_cases_documented
 
 BAD_INPUT = [
     ("solver-speed-zero", lambda: solve_min_time(STILL, (0, 0), (100, 0), 0.0),
@@ -55,11 +55,7 @@ def test_bad_input(call, pattern):
 
 
 def test_bad_input_ids_are_unique_and_documented():
-    ids = [c[0] for c in BAD_INPUT]
-    assert len(ids) == len(set(ids))
-    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    missing = [i for i in ids if f"test_bad_input[{i}]" not in table]
-    assert not missing, f"docs/reliability.md does not list {missing}"
+    assert_cases_documented(BAD_INPUT, "test_bad_input")
 
 
 # A uniform current w = 2 m/s along +x: the vehicle (1.544 m/s) can only make good the directions within

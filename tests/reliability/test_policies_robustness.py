@@ -34,7 +34,7 @@ from baselines.policies import (
     make_policy,
 )
 
-from .common import ROOT, STRONG_FIELDS, scenario
+from .common import ROOT, STRONG_FIELDS, assert_cases_documented, scenario
 
 BAD_INPUT = [
     ("tracking-law-speed-zero", lambda: guidance.tracking_heading(0, 0, (0, 0), (1, 0), 0.1, 0.2, 0.0),
@@ -61,11 +61,7 @@ def test_bad_input(call, pattern):
 
 
 def test_bad_input_ids_are_unique_and_documented():
-    ids = [c[0] for c in BAD_INPUT]
-    assert len(ids) == len(set(ids))
-    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    missing = [i for i in ids if f"test_bad_input[{i}]" not in table]
-    assert not missing, f"docs/reliability.md does not list {missing}"
+    assert_cases_documented(BAD_INPUT, "test_bad_input")
 
 
 class _Recorder:

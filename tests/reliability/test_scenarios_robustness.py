@@ -19,7 +19,7 @@ import auv_current_env.currents as cur
 from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import Scenario, field_from_config, load_scenario_file, make_scenario
 
-from .common import GRID, ROOT, SCENARIO_YAML, STILL, calls, python_files, scenario
+from .common import GRID, ROOT, SCENARIO_YAML, STILL, assert_cases_documented, calls, python_files, scenario
 
 
 def _on_land_goal():
@@ -98,11 +98,7 @@ def test_bad_input(call, pattern):
 
 
 def test_bad_input_ids_are_unique_and_documented():
-    ids = [c[0] for c in BAD_INPUT]
-    assert len(ids) == len(set(ids))
-    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    missing = [i for i in ids if f"test_bad_input[{i}]" not in table]
-    assert not missing, f"docs/reliability.md does not list {missing}"
+    assert_cases_documented(BAD_INPUT, "test_bad_input")
 
 
 BAD_FILES = [
@@ -132,9 +128,7 @@ def test_bad_scenario_file(tmp_path, text, pattern):
 
 
 def test_bad_file_ids_are_documented():
-    table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
-    missing = [c[0] for c in BAD_FILES if f"test_bad_scenario_file[{c[0]}]" not in table]
-    assert not missing, f"docs/reliability.md does not list {missing}"
+    assert_cases_documented(BAD_FILES, "test_bad_scenario_file")
 
 
 def test_numbers_yaml_1_1_leaves_as_text_are_read_as_yaml_1_2_reads_them(tmp_path):
