@@ -3,7 +3,9 @@
 The expert is optimal guidance re-solved at every control step: from the vehicle's present position (and time)
 :func:`baselines.optimal.solve_min_time` gives the heading that starts the fastest path to the goal, which the
 env's ``heading-los`` action commands as ``(psi* - los) / pi``; within ``terminal_distance`` of the goal it flies
-pure pursuit (action 0), as ``optimal-replan`` does. Labelling a state costs one solve.
+the current-compensated line of sight (the heading whose ground track points at the goal), as
+``optimal-replan`` does: pure pursuit there misses the 5 m circle in a cross current and loops round the goal.
+Labelling a state costs one solve.
 
 Training (Ross et al., 2011, "A reduction of imitation learning ... to no-regret online learning"):
 
@@ -45,22 +47,22 @@ TERMINAL_DISTANCE = 30.0   # m, pure pursuit inside it (as optimal-replan)
 
 def expert_action(env, info: dict[str, Any], terminal_distance: float = TERMINAL_DISTANCE) -> float:
     """The expert's ``heading-los`` action in the unwrapped ``env``'s present state: the initial heading of the
-    minimum-time path from here, relative to the line of sight, / pi. Pure pursuit (0) within
-    ``terminal_distance`` of the goal; straight-line tracking where the solver finds no path."""
+    minimum-time path from here, relative to the line of sight, / pi. Within ``terminal_distance`` of the goal,
+    and where the solver finds no path, the current-compensated line of sight."""
     x, y = (float(v) for v in info["position"])
     goal = env.scenario.goal
     los = math.atan2(goal[1] - y, goal[0] - x)
-    if info["distance_to_goal"] <= terminal_distance:
-        return 0.0
     speed = env.params.design_speed
-    try:
-        sol = solve_min_time(env.scenario.field, (x, y), goal, speed, t0=float(info["elapsed_time"]))
-        psi = float(sol.initial_heading) if sol.has_path else math.nan
-    except ValueError:
-        psi = math.nan
+    psi = math.nan
+    if info["distance_to_goal"] > terminal_distance:
+        try:
+            sol = solve_min_time(env.scenario.field, (x, y), goal, speed, t0=float(info["elapsed_time"]))
+            psi = float(sol.initial_heading) if sol.has_path else math.nan
+        except ValueError:
+            psi = math.nan
     if not math.isfinite(psi):
         u, v = info["current"]
-        psi = float(tracking_heading(x, y, env.scenario.start, goal, u, v, speed))
+        psi = float(tracking_heading(x, y, (x, y), goal, u, v, speed))
     return float(wrap_angle(psi - los) / math.pi)
 
 
