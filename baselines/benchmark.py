@@ -9,6 +9,7 @@ agent are scored on exactly the same test seeds. ``docs/benchmark.md`` is the pr
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -197,7 +198,6 @@ def score_rows(evaluation, policy: str) -> list[dict[str, Any]]:
 def write_scores(folder, task: Task, label: str, policy: str, rows, meta: Mapping[str, Any] | None = None):
     """Write one run's test scores to ``folder/<label>.json`` atomically; ``label`` is ``<method>`` for a fixed
     policy, ``<method>-s<seed>`` for one training seed of a learned method."""
-    import json
     from pathlib import Path
 
     path = Path(folder) / f"{label}.json"
@@ -352,3 +352,77 @@ def plot_learning_curves(curves: Mapping[str, list[tuple[np.ndarray, np.ndarray]
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The shipped score files, and reproducing them
+# ---------------------------------------------------------------------------------------------------------------
+
+def shipped_scores(task: Task):
+    """The folder of ``task``'s shipped score files (package data ``baselines/scores/<task>/``)."""
+    from pathlib import Path
+
+    return Path(__file__).resolve().parent / "scores" / task.name
+
+
+def check_against(folder, task: Task, fields: int, *, progress: bool | None = None) -> list[str]:
+    """Re-fly the fixed policies whose score files are in ``folder`` on the first ``fields`` test seeds and list
+    every row that differs from the file (empty: reproduced exactly, to the last bit of every number)."""
+    problems = []
+    for method, files in read_scores(folder, task).items():
+        data = files[0]
+        if method not in FIXED_POLICIES:
+            continue
+        ev = fly(task, [method], fields=fields, progress=progress)
+        new = json.loads(json.dumps(io.json_ready(score_rows(ev, method))))
+        for old_row, new_row in zip(data["rows"][:fields], new, strict=True):
+            if old_row != new_row:
+                problems.append(f"{method}, seed {old_row['seed']}: shipped {old_row}, flown {new_row}")
+    return problems
+
+
+def add_arguments(parser) -> None:
+    """The ``auv-eval benchmark`` options."""
+    parser.add_argument("--task", required=True, help=f"one of {', '.join(TASKS)}")
+    parser.add_argument("--scores", default=None,
+                        help="folder of score files (default: the shipped ones, baselines/scores/<task>)")
+    parser.add_argument("--fly", action="store_true",
+                        help="fly the fixed policies (and --model runs) on the test split and write score files")
+    parser.add_argument("--check", type=int, default=None, metavar="N",
+                        help="re-fly the fixed policies on the first N test fields and compare with the score files")
+    parser.add_argument("--fields", type=int, default=None, help="with --fly: the first N test fields only")
+    parser.add_argument("--model", action="append", default=[], metavar="LABEL=RUN",
+                        help="with --fly: a learned run to score, LABEL = <method>-s<seed> (repeatable)")
+    parser.add_argument("--figures", default=None, metavar="DIR", help="also draw the t/t* distribution there")
+
+
+def command(args) -> int:
+    """``auv-eval benchmark``: the task's table from its score files; ``--fly`` writes them, ``--check``
+    re-flies the fixed policies and compares."""
+    from pathlib import Path
+
+    task = task_by_name(args.task)
+    folder = Path(args.scores) if args.scores else shipped_scores(task)
+    if args.fly:
+        models = {}
+        for item in args.model:
+            label, sep, run_dir = item.partition("=")
+            if not sep or not run_dir:
+                raise ValueError(f"--model takes LABEL=RUN (e.g. dagger-s0=runs/re-dagger-s0), got {item!r}")
+            models[label] = run_dir
+        for path in run(task, folder, models=models, fields=args.fields):
+            print(f"wrote {path}")
+    if args.check is not None:
+        problems = check_against(folder, task, args.check)
+        for p in problems:
+            print(p)
+        print(f"{task.name}: the fixed policies' first {args.check} test fields "
+              f"{'reproduce the score files exactly' if not problems else f'differ in {len(problems)} rows'}")
+        if problems:
+            return 1
+    print(table(folder, task))
+    if args.figures:
+        path = Path(args.figures) / f"{task.name}-t-ratio.png"
+        plot_distribution(folder, task, path)
+        print(f"figure: {path}")
+    return 0
