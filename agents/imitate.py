@@ -126,8 +126,9 @@ class _Normaliser:
         self.count = float(observations.shape[0])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip_obs,
-                       self.clip_obs).astype(np.float32)
+        from baselines.policies import normalize_observation
+
+        return normalize_observation(obs, self.mean, self.var, self.epsilon, self.clip_obs)
 
 
 def main(argv: list[str] | None = None) -> int:
