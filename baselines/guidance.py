@@ -19,6 +19,7 @@ from auv_current_env.autopilot import wrap_angle  # one wrapping rule for the au
 
 __all__ = [
     "wrap_angle",
+    "intercept_heading",
     "wrap_2pi",
     "heading_difference",
     "line_angle",
@@ -130,3 +131,16 @@ def tracking_heading(x, y, start, goal, current_u, current_v, speed, max_correct
     """
     corr = tracking_correction(cross_track_current(start, goal, current_u, current_v), speed, max_correction)
     return wrap_angle(pn_heading(x, y, goal) - corr)
+
+
+def intercept_heading(x, y, goal, current_u, current_v, speed, max_correction=np.pi / 2):
+    """Current-compensated line of sight [rad], in (-pi, pi]: :func:`tracking_heading` on the line from the
+    vehicle's present position to the goal, so the current's component across the line of sight is cancelled
+    and the ground velocity points at the goal.
+
+    The terminal law of the optimal policies. Pure pursuit (:func:`pn_heading`) in a cross current makes the
+    ground track curve into the goal, so the turn it asks for grows without bound as the distance shrinks and a
+    vehicle with a finite turning rate and an autopilot lag passes the 5 m circle and loops round it; the
+    intercept heading keeps the ground track straight and the heading nearly constant to the end.
+    """
+    return tracking_heading(x, y, (x, y), goal, current_u, current_v, speed, max_correction)

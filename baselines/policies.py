@@ -33,7 +33,7 @@ from auv_current_env.autopilot import pid_command, wrap_angle
 from auv_current_env.io import unknown_name_error
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
-from baselines.guidance import pn_heading, tracking_heading
+from baselines.guidance import intercept_heading, pn_heading, tracking_heading
 from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
 from baselines.reference import PLAN_CLEARANCE, clearance_water, plan_for, water_mask
 
@@ -153,8 +153,12 @@ class OptimalPolicy(HeadingPolicy):
       ramped heading command by several seconds (``docs/benchmarks.md``), and without the lead the vehicle
       ends the series metres from the goal in the vortex-pair and arbitrary scenarios, misses the goal circle
       and loops back;
-    * ``homing_distance`` [m]: within it of the goal, or once the series is used up, it homes by straight-line
-      tracking, the optimal law where the current is locally uniform (5.4), which keeps the optimum's crab.
+    * ``homing_distance`` [m]: within it of the goal, or once the series is used up, it homes on the
+      current-compensated line of sight (:func:`baselines.guidance.intercept_heading`: straight-line tracking on
+      the line from where the vehicle is, the optimal law where the current is locally uniform (5.4), which
+      keeps the optimum's crab). Tracking the start-goal line instead, or pure pursuit, lets a cross current
+      curve the ground track into the goal until the turn it needs exceeds the vehicle's, and the vehicle
+      passes the 5 m circle and loops round it.
     """
 
     name = "optimal"
@@ -186,10 +190,13 @@ class OptimalPolicy(HeadingPolicy):
         t = info["elapsed_time"] + self.lead
         if sol is None or not sol.has_path or t >= sol.time or info["distance_to_goal"] <= self.homing_distance:
             x, y = info["position"]
-            s = self.env.scenario
             u, v = info["current"]
-            return float(tracking_heading(x, y, s.start, s.goal, u, v, self.env.params.design_speed))
+            return float(intercept_heading(x, y, self.env.scenario.goal, u, v, self.env.params.design_speed))
         return float(sol.heading_at(t))
+
+
+#: A re-solve slower than finishing the present plan by more than this fraction is not adopted.
+REPLAN_SLOWER = 1e-3
 
 
 class OptimalReplanPolicy(HeadingPolicy):
@@ -198,7 +205,10 @@ class OptimalReplanPolicy(HeadingPolicy):
     What one would fly on a real vehicle whose dynamics lag the kinematic optimum: each re-solve starts from
     where the vehicle really is (and at the present time, for time-varying fields): a warm start from the
     present plan (:func:`baselines.optimal.refine_extremal`) when it converges, the full sweep otherwise.
-    Within ``terminal_distance`` of the goal it flies PN, where the optimum and pursuit coincide.
+    Within ``terminal_distance`` of the goal it flies the current-compensated line of sight
+    (:func:`baselines.guidance.intercept_heading`), where the optimum is a straight crab to the goal; pure pursuit
+    there missed the 5 m circle in a cross current and looped round the goal. A full re-solve slower than
+    finishing the present plan is not adopted (:meth:`_replan`).
     """
 
     name = "optimal-replan"
@@ -235,10 +245,14 @@ class OptimalReplanPolicy(HeadingPolicy):
 
     def _replan(self, x: float, y: float, goal, t: float) -> OptimalSolution | None:
         """Re-solve from the present position: first a warm start from the present plan (the Newton polish
-        of its heading now and its remaining time, cheap), else the full sweep."""
+        of its heading now and its remaining time, cheap), else the full sweep -- adopted only when it is no
+        slower than finishing the present plan by more than :data:`REPLAN_SLOWER` (a sweep can miss the bundle
+        the plan is on, and switching to a slower extremal throws away the faster route the vehicle is
+        flying). None: keep the present plan."""
         field_ = self.env.scenario.field
         speed = self.env.params.design_speed
         plan = self.plan
+        remaining = math.inf
         if plan is not None and plan.has_path:
             elapsed = t - self._plan_time
             remaining = plan.time - elapsed
@@ -252,10 +266,13 @@ class OptimalReplanPolicy(HeadingPolicy):
                 if warm is not None and (water is None or np.all(water(warm.x, warm.y))):
                     return warm
         try:
-            return solve_min_time(field_, (x, y), goal, speed, t0=t,
-                                  **{"valid": self._valid((x, y)), **self.solver_options})
+            new = solve_min_time(field_, (x, y), goal, speed, t0=t,
+                                 **{"valid": self._valid((x, y)), **self.solver_options})
         except ValueError:
             return None
+        if new.has_path and remaining > 1.0 and new.time > remaining * (1.0 + REPLAN_SLOWER):
+            return None
+        return new
 
     def _valid(self, position):
         """The water a re-plan from ``position`` may use: the clearance water from there, the exact water
@@ -298,7 +315,8 @@ class OptimalReplanPolicy(HeadingPolicy):
         goal = self.env.scenario.goal
         t = info["elapsed_time"]
         if info["distance_to_goal"] <= self.terminal_distance:
-            return float(pn_heading(x, y, goal))
+            u, v = info["current"]
+            return float(intercept_heading(x, y, goal, u, v, self.env.params.design_speed))
         # a failed re-solve (no path from here) is retried one interval later, not at every step
         if t - max(self._plan_time, self._attempt_time) >= self.replan_interval - 1e-9:
             self._attempt_time = t

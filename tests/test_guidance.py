@@ -1,5 +1,7 @@
 """Closed-form checks of the pure heading laws in baselines.guidance."""
 
+import math
+
 import numpy as np
 import pytest
 from conftest import U0
@@ -7,6 +9,7 @@ from conftest import U0
 from baselines.guidance import (
     cross_track_current,
     heading_difference,
+    intercept_heading,
     line_angle,
     pn_heading,
     tracking_correction,
@@ -115,3 +118,21 @@ def test_invalid_parameters_raise():
         tracking_heading(0.0, 0.0, START, GOAL, 0.0, 0.0, 1.0, max_correction=2.0)
     with pytest.raises(ValueError, match="goal"):
         pn_heading(0.0, 0.0, (1.0, 2.0, 3.0))
+
+
+@pytest.mark.parametrize("los_deg", [0.0, 35.0, -120.0, 180.0])
+@pytest.mark.parametrize("cross", [-0.9, -0.3, 0.0, 0.6])
+def test_intercept_heading_makes_the_ground_velocity_point_at_the_goal(los_deg, cross):
+    """In a current with component ``cross`` across the line of sight and 0.4 m/s along it, the intercept heading
+    psi = los - asin(cross / U0) cancels the cross component: the ground velocity is along the line of sight."""
+    los = math.radians(los_deg)
+    x, y = 10.0, -20.0
+    goal = (x + 300.0 * math.cos(los), y + 300.0 * math.sin(los))
+    n = (-math.sin(los), math.cos(los))
+    u = cross * n[0] + 0.4 * math.cos(los)
+    v = cross * n[1] + 0.4 * math.sin(los)
+    psi = float(intercept_heading(x, y, goal, u, v, U0))
+    assert psi == pytest.approx(float(wrap_angle(los - math.asin(cross / U0))), abs=1e-12)
+    gx, gy = U0 * math.cos(psi) + u, U0 * math.sin(psi) + v
+    assert -math.sin(los) * gx + math.cos(los) * gy == pytest.approx(0.0, abs=1e-12)
+    assert math.cos(los) * gx + math.sin(los) * gy > 0

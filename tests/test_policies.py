@@ -1,5 +1,6 @@
 """Guidance policies flown in the environment, and the evaluator."""
 
+import dataclasses
 import json
 import math
 
@@ -228,3 +229,45 @@ def test_observation_normalisation_is_vecnormalize_s():
     assert got.dtype == np.float32 and np.any(np.abs(got) == 3.0)
     np.testing.assert_array_equal(got, venv.normalize_obs(obs).astype(np.float32))
     venv.close()
+
+
+# -- the terminal phase and the re-plan rule (issue 14) ------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["optimal", "optimal-replan"])
+@pytest.mark.parametrize("seed", [2000045, 2000058])
+def test_optimal_policies_do_not_loop_round_the_goal(name, seed):
+    """On these random-eddies test fields pure pursuit in the last 30 m (optimal-replan) and start-goal tracking
+    in the last 50 m (optimal) passed the 5 m circle 8-10 m off in the cross current and looped round the goal:
+    t/t* 1.22-1.32. Homing on the current-compensated line of sight hits it at the first pass."""
+    policy = make_policy(name)
+    env = gym.make("auv_current_env/R2D4-v0", scenario="random-eddies", **policy.env_overrides)
+    env.reset(seed=seed)
+    ref = reference_for(env.unwrapped.scenario, env.unwrapped.params.design_speed)
+    result = run_episode(env, policy, seed, 0, ref)
+    assert result.success
+    assert result.t_ratio <= 1.01
+    # no loop: within 60 m of the goal the distance only shrinks (by at most 0.5 m of jitter per step)
+    goal = env.unwrapped.scenario.goal
+    d = np.hypot(result.series["x"] - goal[0], result.series["y"] - goal[1])
+    assert np.all(np.diff(d)[d[1:] < 60.0] <= 0.5)
+
+
+def test_a_slower_full_re_solve_is_not_adopted(monkeypatch):
+    """When the warm start from the present plan fails and the full sweep returns a slower extremal than the rest
+    of the present plan, the policy keeps the present plan (it was throwing away the faster route)."""
+    import baselines.policies as pol
+
+    policy = make_policy("optimal-replan")
+    env = gym.make("auv_current_env/R2D4-v0", scenario="vortex-pair-3", **policy.env_overrides)
+    env.reset(seed=0)
+    policy.reset(env.unwrapped)
+    plan = policy.plan
+    assert plan.has_path
+    slower = dataclasses.replace(plan, time=plan.time * 1.01)
+    monkeypatch.setattr(pol, "refine_extremal", lambda *a, **k: (_ for _ in ()).throw(ValueError("no warm start")))
+    monkeypatch.setattr(pol, "solve_min_time", lambda *a, **k: slower)
+    x, y = env.unwrapped.scenario.start
+    assert policy._replan(float(x), float(y), env.unwrapped.scenario.goal, 0.0) is None
+    faster = dataclasses.replace(plan, time=plan.time * 0.99)
+    monkeypatch.setattr(pol, "solve_min_time", lambda *a, **k: faster)
+    assert policy._replan(float(x), float(y), env.unwrapped.scenario.goal, 0.0) is faster
