@@ -37,7 +37,7 @@ from auv_current_env.config import (
     reject_unknown_options,
 )
 from auv_current_env.engine import Engine, EpisodeBatch
-from auv_current_env.layout import REASON_NUMERICAL, SIM_CURRENT, SIM_DIST_AFTER, SIM_TIME, reason_name
+from auv_current_env.layout import REASON_NAMES, REASON_NUMERICAL, SIM_CURRENT, SIM_DIST_AFTER, SIM_TIME
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import OBS_NAMES, REWARD_LIMIT, observation_size, step_reward
 from auv_current_env.vehicle import DELTA, PSI, STATE_SIZE, R2D4Params, X, Y, cruise_state
@@ -212,7 +212,7 @@ class AUVCurrentEnv(gym.Env):
         self._unit = self._reward_unit()
         # The episode runs on an n = 1 batch (compiled engine where the field has a kernel, else numpy); until the
         # first reset the vehicle sits at the start of the scenario.
-        self._batch = EpisodeBatch(1, cfg, self._obs_low, self._obs_high, self._unit)
+        self._batch = EpisodeBatch(1, cfg, self._obs_low, self._obs_high, self._unit, single=True)
         self._batch.load(0, self.scenario)
         self._batch.start(0, cruise_state(*self.scenario.start, self.scenario.initial_heading, self.params))
         self._time_limit = self.time_limit
@@ -221,7 +221,6 @@ class AUVCurrentEnv(gym.Env):
         self._renderer = None
         self._one = np.ones(1, dtype=bool)
         self._action_buffer = np.zeros(1)
-        self._current = (0.0, 0.0)
 
     # -- helpers ------------------------------------------------------------------------------------------------
     @property
@@ -268,16 +267,16 @@ class AUVCurrentEnv(gym.Env):
         return 1.0
 
     def _info(self, reason: str) -> dict[str, Any]:
-        sim = self._batch.sim[0]
-        time = float(sim[SIM_TIME])
+        sim = self._batch.sim[0].tolist()  # the engine's row as Python floats, at once (a step reads it per key)
+        time = sim[SIM_TIME]
         return {
             "elapsed_time": time,
             "energy_kj": self._power_kw * time,
-            "distance_to_goal": float(sim[SIM_DIST_AFTER]),
-            "deflection": float(sim[DELTA]),
-            "current": np.array(self._current),
+            "distance_to_goal": sim[SIM_DIST_AFTER],
+            "deflection": sim[DELTA],
+            "current": np.array((sim[SIM_CURRENT], sim[SIM_CURRENT + 1])),
             "position": np.array((sim[X], sim[Y])),
-            "heading": float(sim[PSI]),
+            "heading": sim[PSI],
             "is_success": reason == "goal",
             "reason": reason,
         }
@@ -300,24 +299,19 @@ class AUVCurrentEnv(gym.Env):
         batch.start(0, state)
         obs = np.empty((1, self.observation_space.shape[0]), dtype=np.float32)
         batch.observe(self._one, obs)
-        self._read_current()
         if self._renderer is not None:
             self._renderer.reset(self)
         if self.render_mode == "human":
             self.render()
         return obs[0], self._info("")
 
-    def _read_current(self) -> None:
-        sim = self._batch.sim[0]
-        self._current = (float(sim[SIM_CURRENT]), float(sim[SIM_CURRENT + 1]))
-
     def step(self, action):
         if self._done:
             raise RuntimeError("step() called after the episode ended; call reset() first")
         self._action_buffer[0] = action_value(action)
         obs, reward, terminated, truncated, reasons = self._batch.step(self._action_buffer)
-        self._read_current()
-        if reasons[0] == REASON_NUMERICAL:
+        reason = int(reasons[0])
+        if reason == REASON_NUMERICAL:
             warnings.warn(f"{type(self).__name__}: the episode ended with reason 'numerical_error' at t = "
                           f"{self._time:g} s (the integration gave a non-finite state, or a step reward beyond "
                           f"{REWARD_LIMIT:g}, in a finite current); the vehicle stopped at its last finite state",
@@ -328,7 +322,7 @@ class AUVCurrentEnv(gym.Env):
             self._trajectory.append((self._time, float(self._state[X]), float(self._state[Y])))
         if self.render_mode == "human":
             self.render()
-        return obs[0], float(reward[0]), terminated, truncated, self._info(reason_name(reasons[0]))
+        return obs[0], float(reward[0]), terminated, truncated, self._info(REASON_NAMES[reason])
 
     def render(self):
         if self.render_mode is None:

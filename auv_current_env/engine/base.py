@@ -47,8 +47,9 @@ class Engine(Protocol):
         ...
 
     def outcome(self, landed: np.ndarray, skip: np.ndarray, time_limit: np.ndarray, time_scale: float,
-                shaping: float, design_speed: float, unit: float):
+                shaping: float, design_speed: float, unit: float, out: tuple | None = None):
         """Reward, terminated, truncated and reason code (``layout.REASON_*``) of every slot after :meth:`step`,
         by :func:`auv_current_env.simulation.step_outcome`; ``landed`` 0.0 / 1.0 (on a land mask), slots in
-        ``skip`` get reward 0, neither flag, reason 0."""
+        ``skip`` get reward 0, neither flag, reason 0. Written into ``out`` (float64, bool, bool, int64 arrays
+        of length ``n``) and returned if given, else returned in new arrays."""
         ...

@@ -94,14 +94,16 @@ class CompiledEngine:
                     self.patch, self.obs_bounds, obs, self.flags)
         return self.flags
 
-    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit):
-        """Reward, terminated, truncated and reason code of the last step (``simulation.step_outcome``)."""
-        n = self.n
-        reward, reasons = np.empty(n), np.empty(n, dtype=np.int64)
-        terminated, truncated = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit, out=None):
+        """Reward, terminated, truncated and reason code of the last step (``simulation.step_outcome``), into
+        ``out`` if given, else into new arrays."""
+        if out is None:
+            n = self.n
+            out = (np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty(n, dtype=np.int64))
+        reward, terminated, truncated, reasons = out
         outcome_batch(self.flags, landed, skip, self.sim, time_limit, time_scale, shaping, design_speed, unit,
                       reward, terminated, truncated, reasons)
-        return reward, terminated, truncated, reasons
+        return out
 
     def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:
         """Observations (and the current at the vehicle) of the vehicles in ``mask`` into ``obs``."""

@@ -33,10 +33,17 @@ class EpisodeBatch:
 
     ``obs_low`` / ``obs_high`` are the observation bounds (float64), ``unit`` the reward's unit (1, or kJ per
     unit of the time reward), ``parallel`` the compiled engine's all-cores switch.
+
+    ``single=True`` (the single env's batch, ``n = 1``): :meth:`step` (without ``skip``) returns reward,
+    terminated, truncated and reasons in arrays the batch owns, overwritten by the next step, so the caller must
+    read them at once (the single env turns them into Python scalars); the observation array is new at every
+    step either way.
     """
 
     def __init__(self, n: int, config: EnvConfig, obs_low: np.ndarray, obs_high: np.ndarray, unit: float,
-                 parallel: bool | None = None):
+                 parallel: bool | None = None, single: bool = False):
+        if single and n != 1:
+            raise ValueError(f"single=True is the single env's batch and needs n = 1, got n = {n}")
         self.n = n
         self.config = config
         self.params, self.gains = config.vehicle, config.autopilot
@@ -57,6 +64,11 @@ class EpisodeBatch:
         self._numpy_for_good = False   # a batch (n > 1) that met a field without a kernel
         self._none = np.zeros(n, dtype=bool)
         self._no_land = np.zeros(n)
+        self._any_land = False   # has_land.any(), kept as a Python bool: a numpy reduction costs a step's 1/10
+        # The single env's step: its substeps and outcome buffers, made once (see step()).
+        self._single = single
+        self._substeps = np.zeros(n, dtype=np.int64)
+        self._outputs = (np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty(n, dtype=np.int64))
 
     # -- the engines ----------------------------------------------------------------------------------------------
     def _numpy(self) -> NumpyEngine:
@@ -91,6 +103,7 @@ class EpisodeBatch:
         self.scenarios[i] = scenario
         self.land[i] = scenario.land
         self.has_land[i] = scenario.land is not None
+        self._any_land = bool(self.has_land.any())
         tl = config.time_limit if config.time_limit is not None else scenario.time_limit
         self.time_limit[i] = tl
         args = (scenario.field, scenario.goal, scenario.bounds, tl)
@@ -133,19 +146,30 @@ class EpisodeBatch:
         """
         cfg = self.config
         engine = self.engine
-        t = engine.sim[:, SIM_TIME]
-        period = np.minimum(cfg.control_period, self.time_limit - t)
-        substeps = np.maximum(1, np.round(period / cfg.physics_dt)).astype(np.int64)
-        skip_mask = self._none if skip is None else skip
-        if skip is not None:
-            substeps[skip] = 0
+        if self._single and skip is None:
+            # The single env's step, the same step in scalar arithmetic: numpy calls on length-1 arrays cost about
+            # a microsecond each, as much together as the kernel itself, and an allocation per output. Python's
+            # min/max/round on floats give the array expressions' bits (IEEE subtraction and division, rounding
+            # half to even); the outcome is the same kernel call, into the batch's own buffers.
+            period = min(cfg.control_period, float(self.time_limit[0]) - float(engine.sim[0, SIM_TIME]))
+            substeps = self._substeps
+            substeps[0] = max(1, round(period / cfg.physics_dt))
+            skip_mask, out = self._none, self._outputs
+        else:
+            t = engine.sim[:, SIM_TIME]
+            period = np.minimum(cfg.control_period, self.time_limit - t)
+            substeps = np.maximum(1, np.round(period / cfg.physics_dt)).astype(np.int64)
+            skip_mask, out = (self._none if skip is None else skip), None
+            if skip is not None:
+                substeps[skip] = 0
         obs = np.empty((self.n, self.obs_size), dtype=np.float32)
         flags = engine.step(actions, substeps, obs)
         landed = self._landed(flags, skip_mask)
         reward, terminated, truncated, reasons = engine.outcome(landed, skip_mask, self.time_limit,
                                                                 cfg.reward_time_scale, cfg.shaping,
-                                                                self.params.design_speed, self.unit)
-        if not np.max(np.abs(reward)) <= REWARD_LIMIT:  # NaN too: a numerical failure
+                                                                self.params.design_speed, self.unit, out)
+        largest = abs(reward[0]) if self.n == 1 else np.max(np.abs(reward))
+        if not largest <= REWARD_LIMIT:  # NaN too: a numerical failure
             bad = ~(np.abs(reward) <= REWARD_LIMIT)
             reward[bad] = -(self.time_limit[bad] / cfg.reward_time_scale + 1.0) * self.unit  # the leaving penalty
             terminated[bad], truncated[bad], reasons[bad] = True, False, REASON_NUMERICAL
@@ -154,7 +178,7 @@ class EpisodeBatch:
     def _landed(self, flags: np.ndarray, skip: np.ndarray) -> np.ndarray:
         """1.0 for the slots that stand on land after this step (fields with a land mask; not those that arrived,
         left the domain or were skipped), else 0.0."""
-        if not self.has_land.any():
+        if not self._any_land:
             return self._no_land
         landed = np.zeros(self.n)
         sim = self.engine.sim

@@ -121,7 +121,7 @@ class NumpyEngine:
         self.flags[active & ~water & (self.flags == 0)] = FLAG_LAND  # a non-finite current at the vehicle is land
         return self.flags
 
-    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit):
+    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit, out=None):
         sim = self.sim
         reward, terminated, truncated, reasons = step_outcome(
             self.flags, landed, sim[:, SIM_TIME], time_limit, sim[:, SIM_ELAPSED], sim[:, SIM_DIST_BEFORE],
@@ -133,4 +133,8 @@ class NumpyEngine:
             terminated[skip] = False
             truncated[skip] = False
             reasons[skip] = 0
-        return reward, terminated, truncated, reasons
+        if out is None:
+            return reward, terminated, truncated, reasons
+        for buffer, value in zip(out, (reward, terminated, truncated, reasons), strict=True):
+            buffer[:] = value
+        return out
