@@ -7,6 +7,7 @@ Commands::
                        [--episodes N] [--seed S] [--out DIR] [--env-kwargs k=v ...] [--no-plots] [--ray [ADDRESS]]
     auv-eval solve     --scenario NAME|FILE|ID [--method extremals|aren] [--seed S] [--json] [--out DIR]
     auv-eval plot-field --scenario NAME|FILE|ID|NETCDF [--time T] [--out FILE]
+    auv-eval benchmark --task NAME [--fly [--fields N] [--model LABEL=RUN ...]] [--check N] [--scores DIR]
     auv-eval scenarios
 
 Loading a model (``model:PATH``) unpickles code: load only files you trust.
@@ -33,6 +34,15 @@ def _policies(text: str) -> list[str]:
     if not names:
         raise ValueError("--policies needs at least one policy name")
     return names
+
+
+def cmd_benchmark(args) -> int:
+    from baselines import benchmark
+    from baselines.warmup import compile_kernels
+
+    if args.fly or args.check is not None:
+        compile_kernels()
+    return benchmark.command(args)
 
 
 def cmd_scenarios(args) -> int:
@@ -202,6 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed for random scenarios (default: %(default)s)")
     p.add_argument("--out", help="image file (.png, .pdf, .svg; default: field-NAME.png)")
     p.set_defaults(func=cmd_plot_field)
+
+    p = sub.add_parser("benchmark", help="a benchmark task's table (docs/benchmark.md) from its score files; "
+                                         "--fly writes them, --check re-flies and compares")
+    from baselines import benchmark
+
+    benchmark.add_arguments(p)
+    p.set_defaults(func=cmd_benchmark)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=cmd_scenarios)
