@@ -3,7 +3,9 @@
 Each checkout runs in its own worker process (``PYTHONPATH`` at the checkout, so its own code and numba cache),
 started once; the parent asks the workers in turn for one measurement of each case, several rounds, and prints
 the median steps/s of both and their ratio (new / old). Interleaving makes a change of the machine's load hit
-both sides alike, so the ratio holds on a shared machine where the absolute rates do not.
+both sides alike, so the ratio holds on a shared machine where the absolute rates do not. The clock is the
+worker's CPU time (``time.process_time``) unless ``--wall``: on a busy machine the wall clock also counts the
+time the worker waits for a core, which moves from one second to the next.
 
 Cases: the single env through ``gymnasium.make`` with random actions (``single``), ``SyncVectorEnv`` of 64
 single envs (``sync64``) and the native vector env at 64 and 1024 envs (``native64``, ``native1024``).
@@ -11,7 +13,7 @@ single envs (``sync64``) and the native vector env at 64 and 1024 envs (``native
 Usage::
 
     python benchmarks/single_step_ab.py --old /work/golden-base [--new .] [--rounds 5] [--seconds 2]
-        [--cases single,sync64,native64,native1024]
+        [--cases single,sync64,native64,native1024] [--wall]
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 ENV_ID = "auv_current_env/R2D4-VortexPair3-v0"
 CASES = ("single", "sync64", "native64", "native1024")
+clock = time.process_time
 
 
 def _single_rate(seconds: float) -> float:
@@ -41,14 +44,14 @@ def _single_rate(seconds: float) -> float:
         *_, terminated, truncated, _ = env.step(a)
         if terminated or truncated:
             env.reset()
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
+    steps, t0 = 0, clock()
+    while clock() - t0 < seconds:
         for a in actions:
             *_, terminated, truncated, _ = env.step(a)
             if terminated or truncated:
                 env.reset()
         steps += len(actions)
-    return steps / (time.perf_counter() - t0)
+    return steps / (clock() - t0)
 
 
 def _vector_rate(num_envs: int, mode: str, seconds: float) -> float:
@@ -60,12 +63,12 @@ def _vector_rate(num_envs: int, mode: str, seconds: float) -> float:
     rng = np.random.default_rng(0)
     actions = [rng.uniform(-1, 1, (num_envs, 1)).astype(np.float32) for _ in range(8)]
     envs.step(actions[0])
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds or steps == 0:
+    steps, t0 = 0, clock()
+    while clock() - t0 < seconds or steps == 0:
         for a in actions:
             envs.step(a)
         steps += len(actions)
-    rate = steps * num_envs / (time.perf_counter() - t0)
+    rate = steps * num_envs / (clock() - t0)
     envs.close()
     return rate
 
@@ -81,8 +84,10 @@ def measure(case: str, seconds: float) -> float:
     raise ValueError(f"unknown case {case!r} (allowed: {', '.join(CASES)})")
 
 
-def worker() -> None:
+def worker(wall: bool) -> None:
     """Answer ``case seconds`` lines on stdin with one JSON rate a line."""
+    global clock
+    clock = time.perf_counter if wall else time.process_time
     import auv_current_env  # noqa: F401  (registers the env ids)
 
     print(json.dumps({"ready": auv_current_env.__file__}), flush=True)
@@ -94,9 +99,10 @@ def worker() -> None:
 class Worker:
     """A worker process running the checkout at ``path``."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, wall: bool):
         env = {**os.environ, "PYTHONPATH": str(path)}
-        self.proc = subprocess.Popen([sys.executable, __file__, "--worker"], cwd=path, env=env, text=True,
+        command = [sys.executable, __file__, "--worker"] + (["--wall"] if wall else [])
+        self.proc = subprocess.Popen(command, cwd=path, env=env, text=True,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         self.origin = json.loads(self.proc.stdout.readline())["ready"]
 
@@ -118,9 +124,10 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--cases", default=",".join(CASES))
+    parser.add_argument("--wall", action="store_true", help="time by the wall clock, not the workers' CPU time")
     args = parser.parse_args()
     if args.worker:
-        worker()
+        worker(args.wall)
         return
     if args.old is None:
         parser.error("--old is required")
@@ -128,9 +135,9 @@ def main() -> None:
     for c in cases:
         if c not in CASES:
             parser.error(f"unknown case {c!r} (allowed: {', '.join(CASES)})")
-    old, new = Worker(args.old.resolve()), Worker(args.new.resolve())
+    old, new = Worker(args.old.resolve(), args.wall), Worker(args.new.resolve(), args.wall)
     print(f"old: {old.origin}\nnew: {new.origin}\nload average {os.getloadavg()[0]:.1f}, {args.rounds} rounds "
-          f"of {args.seconds:g} s, interleaved\n")
+          f"of {args.seconds:g} s, interleaved, {'wall' if args.wall else 'CPU'} time\n")
     print("| case | old steps/s | new steps/s | new / old |\n|---|---:|---:|---:|")
     try:
         for case in cases:

@@ -67,6 +67,14 @@ class CompiledEngine:
             self.kernel = step_batch_parallel if parallel else step_batch
         else:
             self.kernel = step_batch_wide_parallel if parallel else step_batch_wide
+        self._gather()
+
+    def _gather(self) -> None:
+        # The arrays every kernel call reads, in the kernels' argument order, gathered once per load rather than
+        # looked up at every step (the field table may replace its arrays when a field is set).
+        f = self.fields
+        self._arrays = (self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob, self.patch,
+                        self.obs_bounds)
 
     def load(self, i: int, field, goal, bounds, time_limit: float) -> bool:
         """Vehicle ``i`` now crosses ``field`` to ``goal`` within ``bounds``; False if the field has no kernel."""
@@ -76,6 +84,7 @@ class CompiledEngine:
         g[GEO_GOAL], g[GEO_GOAL + 1] = goal[0], goal[1]
         g[GEO_BOUNDS:GEO_BOUNDS + 4] = bounds
         g[GEO_TIME_LIMIT] = time_limit
+        self._gather()
         return True
 
     def start(self, i: int, state: np.ndarray) -> None:
@@ -89,9 +98,7 @@ class CompiledEngine:
 
     def step(self, actions: np.ndarray, substeps: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Advance every vehicle with ``substeps[i] > 0`` by one control step; observations into ``obs``."""
-        f = self.fields
-        self.kernel(actions, substeps, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob,
-                    self.patch, self.obs_bounds, obs, self.flags)
+        self.kernel(actions, substeps, *self._arrays, obs, self.flags)
         return self.flags
 
     def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit, out=None):
@@ -107,6 +114,4 @@ class CompiledEngine:
 
     def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:
         """Observations (and the current at the vehicle) of the vehicles in ``mask`` into ``obs``."""
-        f = self.fields
-        observe_batch(mask, self.sim, self.geo, self.cfg, f.kinds, f.params, f.counts, f.blob, self.patch,
-                      self.obs_bounds, obs)
+        observe_batch(mask, *self._arrays, obs)

@@ -164,7 +164,7 @@ class EpisodeBatch:
                 substeps[skip] = 0
         obs = np.empty((self.n, self.obs_size), dtype=np.float32)
         flags = engine.step(actions, substeps, obs)
-        landed = self._landed(flags, skip_mask)
+        landed = self._landed(flags, skip_mask) if self._any_land else self._no_land
         reward, terminated, truncated, reasons = engine.outcome(landed, skip_mask, self.time_limit,
                                                                 cfg.reward_time_scale, cfg.shaping,
                                                                 self.params.design_speed, self.unit, out)
@@ -178,8 +178,6 @@ class EpisodeBatch:
     def _landed(self, flags: np.ndarray, skip: np.ndarray) -> np.ndarray:
         """1.0 for the slots that stand on land after this step (fields with a land mask; not those that arrived,
         left the domain or were skipped), else 0.0."""
-        if not self._any_land:
-            return self._no_land
         landed = np.zeros(self.n)
         sim = self.engine.sim
         for i in np.flatnonzero((flags == 0) & ~skip & self.has_land):
