@@ -110,3 +110,24 @@ def test_score_files_of_other_test_fields_are_refused(tmp_path):
         bm.read_scores(tmp_path, task)
     with pytest.raises(ValueError, match="no score files"):
         bm.read_scores(tmp_path / "empty", task)
+
+
+@pytest.mark.parametrize("name", ["random-eddies", "random-eddies-strong"])
+def test_the_shipped_scores_of_the_fixed_policies_are_reproduced_exactly(name):
+    """Re-flying PN, tracking, optimal and optimal-replan on the first two test fields gives the shipped rows to
+    the last bit (times, energies, t*, reasons)."""
+    task = bm.TASKS[name]
+    folder = bm.shipped_scores(task)
+    if not folder.is_dir():
+        pytest.fail(f"no shipped score files for {name} in {folder}")
+    assert sorted(bm.read_scores(folder, task)) == sorted(bm.FIXED_POLICIES)
+    assert bm.check_against(folder, task, 2, progress=False) == []
+
+
+def test_the_benchmark_command_prints_the_shipped_table(capsys):
+    from baselines.cli import main
+
+    assert main(["benchmark", "--task", "random-eddies"]) == 0
+    out = capsys.readouterr().out
+    assert "| optimal-replan | 1 | 100.0 %" in out
+    assert "200 test fields" in out
