@@ -64,7 +64,7 @@ class EpisodeBatch:
         self._numpy_for_good = False   # a batch (n > 1) that met a field without a kernel
         self._none = np.zeros(n, dtype=bool)
         self._no_land = np.zeros(n)
-        self._any_land = False   # has_land.any(), kept as a Python bool: a numpy reduction costs a step's 1/10
+        self._any_land = False   # has_land.any(), kept as a Python bool: a numpy reduction per step costs more
         # The single env's step: its substeps and outcome buffers, made once (see step()).
         self._single = single
         self._substeps = np.zeros(n, dtype=np.int64)
@@ -147,8 +147,8 @@ class EpisodeBatch:
         cfg = self.config
         engine = self.engine
         if self._single and skip is None:
-            # The single env's step, the same step in scalar arithmetic: numpy calls on length-1 arrays cost about
-            # a microsecond each, as much together as the kernel itself, and an allocation per output. Python's
+            # The single env's step, the same step in scalar arithmetic: each numpy call on a length-1 array has a
+            # fixed overhead that, summed, rivals the kernel itself, and so does an allocation per output. Python's
             # min/max/round on floats give the array expressions' bits (IEEE subtraction and division, rounding
             # half to even); the outcome is the same kernel call, into the batch's own buffers.
             period = min(cfg.control_period, float(self.time_limit[0]) - float(engine.sim[0, SIM_TIME]))
