@@ -264,9 +264,12 @@ def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvC
     """The scenario and start state of a new episode, drawn from ``rng`` (shared by the single and vector env).
 
     A random factory draws a new scenario first (checked by :func:`check_scenario`), then the start-position
-    and start-heading jitter. A jittered start is redrawn from the same generator until it lies strictly inside
-    the bounds, off land and where the current is finite (at most :data:`START_DRAWS` draws, then a
-    ValueError): a truncated Gaussian, so the same seed gives the same start.
+    and start-heading jitter; ``scenario`` is the fixed scenario itself, never an earlier episode's jittered copy
+    (:attr:`Scenario.nominal` gives it back). With a start-position jitter the scenario returned is the episode's
+    copy starting at the jittered start (:meth:`Scenario.jittered`), so everything that reads an episode's
+    ``scenario.start`` sees the vehicle's real start. A jittered start is redrawn from the same generator until
+    it lies strictly inside the bounds, off land and where the current is finite (at most :data:`START_DRAWS`
+    draws, then a ValueError): a truncated Gaussian, so the same seed gives the same start.
     """
     if factory.randomized:
         scenario = factory(rng, **config.scenario_options)
@@ -283,6 +286,10 @@ def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvC
             raise ValueError(f"start_position_noise={config.start_position_noise:g} m: no start in water inside the "
                              f"bounds in {START_DRAWS} draws round {tuple(scenario.start.tolist())}; lower "
                              f"start_position_noise")
+    if config.start_position_noise > 0:
+        # The episode's scenario starts where the vehicle does: its reference t*, the optimal policies' plans and
+        # tracking's start-goal line are from there (they were from the nominal start, a silent wrong t/t*).
+        scenario = scenario.jittered(start, heading)
     if config.start_heading_noise > 0:
         heading = heading + float(rng.normal(0.0, config.start_heading_noise))
     return scenario, cruise_state(start[0], start[1], heading, params)

@@ -289,7 +289,7 @@ class AUVCurrentEnv(gym.Env):
         start_heading = options.pop("start_heading", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading')")
-        self.scenario, state = initial_condition(self._factory, self.scenario, self.config, self.params,
+        self.scenario, state = initial_condition(self._factory, self.scenario.nominal, self.config, self.params,
                                                  self.np_random, start_heading)
         self._time_limit = self.time_limit
         self._done = False

@@ -163,7 +163,7 @@ class AUVCurrentVectorEnv(VectorEnv):
             if draw and (seeds[i] is not None or self._rngs[i] is None):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             if draw:
-                scenario, state = initial_condition(self._factory, batch.scenarios[i], self.config, self.params,
+                scenario, state = initial_condition(self._factory, batch.scenarios[i].nominal, self.config, self.params,
                                                     self._rngs[i], start_heading)
             else:
                 scenario = self._template.scenario

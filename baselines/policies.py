@@ -455,7 +455,7 @@ class ModelPolicy:
             return True
         from baselines.reference import field_fingerprint
 
-        current = field_fingerprint(scenario)
+        current = field_fingerprint(scenario.nominal)   # an episode's start jitter is not another scenario
         if current == recorded:
             return True
         if current not in self._warned_fingerprints:

@@ -339,3 +339,33 @@ def test_paper_scenario_geometry():
     np.testing.assert_array_equal(s.goal, [0.0, 0.0])
     assert s.field.velocity(100.0, 0.0)[1] == pytest.approx(-1.544)
     assert math.degrees(s.initial_heading) % 360 == pytest.approx(296.94, abs=0.005)
+
+
+def test_a_jittered_start_is_the_episode_scenario_s_start_and_the_centre_stays_nominal():
+    """With start_position_noise the episode's scenario starts where the vehicle does (its t*, the optimal plans
+    and tracking's line are from there), and every episode's jitter is drawn round the nominal start."""
+    from baselines.reference import reference_for
+
+    env = gym.make("auv_current_env/R2D4-VortexPair3-v0", start_position_noise=30.0)
+    nominal = env.unwrapped.scenario.start.copy()
+    starts = []
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        sc = env.unwrapped.scenario
+        np.testing.assert_array_equal(sc.start, info["position"])
+        np.testing.assert_array_equal(sc.nominal.start, nominal)
+        starts.append(sc.start)
+    # drawn round the nominal start, not round the previous episode's (which would random-walk away)
+    assert np.max(np.hypot(*(np.array(starts) - nominal).T)) < 4 * 30.0 * 1.5
+    env.reset(seed=0)
+    again = env.unwrapped.scenario
+    np.testing.assert_array_equal(again.start, starts[0])
+    # the reference is the minimum time from the real start: another start, another t*
+    t_jittered = reference_for(again, env.unwrapped.params.design_speed).time
+    t_nominal = reference_for(again.nominal, env.unwrapped.params.design_speed).time
+    assert t_jittered != t_nominal
+    venv = gym.make_vec("auv_current_env/R2D4-VortexPair3-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        start_position_noise=30.0)
+    venv.reset(seed=0)
+    np.testing.assert_array_equal(venv.unwrapped.scenarios[0].start, starts[0])
+    np.testing.assert_array_equal(venv.unwrapped.scenarios[1].start, starts[1])

@@ -10,6 +10,7 @@ redraws until an ``accept`` predicate (e.g. "the solver reaches the goal") holds
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Callable, Mapping
@@ -58,6 +59,7 @@ class Scenario:
     start_heading: float | None = None   # [rad]; None = facing the goal (the paper's PN start)
     description: str = ""
     paper: Mapping[str, Any] = field(default_factory=dict)   # the paper's published numbers, if any
+    nominal_start: np.ndarray | None = None   # an episode's jittered copy: the start it was jittered from
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", point("start", self.start, "(x, y) in metres"))
@@ -103,6 +105,19 @@ class Scenario:
     def distance(self) -> float:
         """Straight-line distance from start to goal [m]."""
         return float(np.hypot(*(self.goal - self.start)))
+
+    @property
+    def nominal(self) -> Scenario:
+        """The scenario before an episode's start jitter (``start_position_noise``): itself when not jittered."""
+        if self.nominal_start is None:
+            return self
+        return dataclasses.replace(self, start=self.nominal_start, nominal_start=None)
+
+    def jittered(self, start, start_heading: float) -> Scenario:
+        """This scenario started from ``start`` with ``start_heading`` [rad] (an episode's start jitter): the
+        reference, the plans and the start-goal line of that episode are from where the vehicle really starts."""
+        return dataclasses.replace(self, start=start, start_heading=start_heading,
+                                   nominal_start=self.nominal.start)
 
     @property
     def initial_heading(self) -> float:
