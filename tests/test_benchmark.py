@@ -120,7 +120,7 @@ def test_the_shipped_scores_of_the_fixed_policies_are_reproduced_exactly(name):
     folder = bm.shipped_scores(task)
     if not folder.is_dir():
         pytest.fail(f"no shipped score files for {name} in {folder}")
-    assert sorted(bm.read_scores(folder, task)) == sorted(bm.FIXED_POLICIES)
+    assert set(bm.FIXED_POLICIES) <= set(bm.read_scores(folder, task))
     assert bm.check_against(folder, task, 2, progress=False) == []
 
 
@@ -130,4 +130,23 @@ def test_the_benchmark_command_prints_the_shipped_table(capsys):
     assert main(["benchmark", "--task", "random-eddies"]) == 0
     out = capsys.readouterr().out
     assert "| optimal-replan | 1 | 100.0 %" in out
+    assert "| dagger | 1 | 99.0 %" in out
     assert "200 test fields" in out
+
+
+def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields():
+    """agents/pretrained/random-eddies-dagger flown on the first three test fields gives the rows of its score
+    file exactly (the model, its normalisation and its env options are what was scored)."""
+    import json as _json
+
+    from auv_current_env import io
+
+    task = bm.TASKS["random-eddies"]
+    shipped = io.read_json(bm.shipped_scores(task) / "dagger-s0.json", "score file")
+    root = bm.shipped_scores(task).parent.parent.parent
+    from baselines.policies import ModelPolicy
+
+    policy = ModelPolicy(root / shipped["model"])
+    ev = bm.fly(task, [policy], fields=3, progress=False)
+    rows = _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name))))
+    assert rows == shipped["rows"][:3]
