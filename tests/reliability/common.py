@@ -61,3 +61,23 @@ def assert_cases_documented(cases, test: str) -> None:
     table = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
     missing = [i for i in ids if f"{test}[{i}]" not in table]
     assert not missing, f"docs/reliability.md does not list {missing}"
+
+
+def bad_input_tests(cases):
+    """The two tests of a module's bad-input table ``cases`` (rows ``(id, call, pattern)``): ``test_bad_input``,
+    each call raising a ValueError whose message matches its pattern, and the check that every id is unique and
+    documented. A module binds them to those names so pytest collects them::
+
+        test_bad_input, test_bad_input_ids_are_unique_and_documented = bad_input_tests(BAD_INPUT)
+    """
+    import pytest
+
+    @pytest.mark.parametrize(("call", "pattern"), [c[1:] for c in cases], ids=[c[0] for c in cases])
+    def test_bad_input(call, pattern):
+        with pytest.raises(ValueError, match=pattern):
+            call()
+
+    def test_bad_input_ids_are_unique_and_documented():
+        assert_cases_documented(cases, "test_bad_input")
+
+    return test_bad_input, test_bad_input_ids_are_unique_and_documented

@@ -14,7 +14,7 @@ import pytest
 import auv_current_env  # noqa: F401  (registers the env ids)
 import auv_current_env.currents as cur
 
-from .common import assert_cases_documented
+from .common import bad_input_tests
 
 BAD_INPUT = [
     ("shear-speed-zero", lambda: cur.shear_current(0.0, 100.0), r"speed must be a finite number > 0 m/s.*got 0\.0"),
@@ -40,15 +40,7 @@ BAD_INPUT = [
 ]
 
 
-@pytest.mark.parametrize(("call", "pattern"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
-def test_bad_input(call, pattern):
-    with pytest.raises(ValueError, match=pattern):
-        call()
-
-
-
-def test_bad_input_ids_are_unique_and_documented():
-    assert_cases_documented(BAD_INPUT, "test_bad_input")
+test_bad_input, test_bad_input_ids_are_unique_and_documented = bad_input_tests(BAD_INPUT)
 
 
 def test_netcdf_file_that_is_not_netcdf(tmp_path):

@@ -19,7 +19,7 @@ from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.vector import AUVCurrentVectorEnv
 from auv_current_env.vehicle import R2D4Params
 
-from .common import ROOT, STRONG_FIELDS, assert_cases_documented, scenario
+from .common import ROOT, STRONG_FIELDS, bad_input_tests, scenario
 
 
 def _env_step(action):
@@ -73,15 +73,7 @@ BAD_INPUT = [
 ]
 
 
-@pytest.mark.parametrize(("call", "pattern"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
-def test_bad_input(call, pattern):
-    with pytest.raises(ValueError, match=pattern):
-        call()
-
-
-
-def test_bad_input_ids_are_unique_and_documented():
-    assert_cases_documented(BAD_INPUT, "test_bad_input")
+test_bad_input, test_bad_input_ids_are_unique_and_documented = bad_input_tests(BAD_INPUT)
 
 
 def _assert_finite_info(info):

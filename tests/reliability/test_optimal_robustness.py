@@ -26,7 +26,7 @@ from baselines.optimal import (
     uniform_analytic,
 )
 
-from .common import ROOT, STILL, STRONG_FIELDS, assert_cases_documented
+from .common import ROOT, STILL, STRONG_FIELDS, bad_input_tests
 
 BAD_INPUT = [
     ("solver-speed-zero", lambda: solve_min_time(STILL, (0, 0), (100, 0), 0.0),
@@ -47,15 +47,7 @@ BAD_INPUT = [
 ]
 
 
-@pytest.mark.parametrize(("call", "pattern"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
-def test_bad_input(call, pattern):
-    with pytest.raises(ValueError, match=pattern):
-        call()
-
-
-
-def test_bad_input_ids_are_unique_and_documented():
-    assert_cases_documented(BAD_INPUT, "test_bad_input")
+test_bad_input, test_bad_input_ids_are_unique_and_documented = bad_input_tests(BAD_INPUT)
 
 
 # A uniform current w = 2 m/s along +x: the vehicle (1.544 m/s) can only make good the directions within

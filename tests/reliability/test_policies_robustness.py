@@ -34,7 +34,7 @@ from baselines.policies import (
     make_policy,
 )
 
-from .common import ROOT, STRONG_FIELDS, assert_cases_documented, scenario
+from .common import ROOT, STRONG_FIELDS, bad_input_tests, scenario
 
 BAD_INPUT = [
     ("tracking-law-speed-zero", lambda: guidance.tracking_heading(0, 0, (0, 0), (1, 0), 0.1, 0.2, 0.0),
@@ -53,15 +53,7 @@ BAD_INPUT = [
 ]
 
 
-@pytest.mark.parametrize(("call", "pattern"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
-def test_bad_input(call, pattern):
-    with pytest.raises(ValueError, match=pattern):
-        call()
-
-
-
-def test_bad_input_ids_are_unique_and_documented():
-    assert_cases_documented(BAD_INPUT, "test_bad_input")
+test_bad_input, test_bad_input_ids_are_unique_and_documented = bad_input_tests(BAD_INPUT)
 
 
 class _Recorder:

@@ -19,7 +19,17 @@ import auv_current_env.currents as cur
 from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import Scenario, field_from_config, load_scenario_file, make_scenario
 
-from .common import GRID, ROOT, SCENARIO_YAML, STILL, assert_cases_documented, calls, python_files, scenario
+from .common import (
+    GRID,
+    ROOT,
+    SCENARIO_YAML,
+    STILL,
+    assert_cases_documented,
+    bad_input_tests,
+    calls,
+    python_files,
+    scenario,
+)
 
 
 def _on_land_goal():
@@ -90,15 +100,7 @@ BAD_INPUT = [
 ]
 
 
-@pytest.mark.parametrize(("call", "pattern"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
-def test_bad_input(call, pattern):
-    with pytest.raises(ValueError, match=pattern):
-        call()
-
-
-
-def test_bad_input_ids_are_unique_and_documented():
-    assert_cases_documented(BAD_INPUT, "test_bad_input")
+test_bad_input, test_bad_input_ids_are_unique_and_documented = bad_input_tests(BAD_INPUT)
 
 
 BAD_FILES = [
