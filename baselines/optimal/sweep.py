@@ -107,21 +107,22 @@ def _sweep_unguarded(dyn: Dynamics, start_rel, psi0, t0, dt, n_steps, valid, ori
     sig_star = sig[j, 0] + shift * (sig[1, 0] - sig[0, 0])
     # make sure the refined point is no worse than the best sample
     best_sample = np.argmin(d2, axis=0)
-    leftc = sig_star < 0
-    ia1 = np.where(leftc, lo, k)
-    ib1 = np.where(leftc, k, hi)
-    s1 = np.where(ia1 == ib1, 0.0, np.where(leftc, sig_star + 1.0, sig_star))
-    cx, cvx = _hermite(X[ia1, cols], VX[ia1, cols], X[ib1, cols], VX[ib1, cols], h, s1)
-    cy, cvy = _hermite(Y[ia1, cols], VY[ia1, cols], Y[ib1, cols], VY[ib1, cols], h, s1)
-    worse = cx * cx + cy * cy > d2[best_sample, cols]
-    if worse.any():
-        sig_star = np.where(worse, sig[best_sample, 0], sig_star)
+
+    def at(sig_star):
+        """The Hermite segment (its ends and local parameter) holding the refined point, and the point."""
         leftc = sig_star < 0
         ia1 = np.where(leftc, lo, k)
         ib1 = np.where(leftc, k, hi)
         s1 = np.where(ia1 == ib1, 0.0, np.where(leftc, sig_star + 1.0, sig_star))
         cx, cvx = _hermite(X[ia1, cols], VX[ia1, cols], X[ib1, cols], VX[ib1, cols], h, s1)
         cy, cvy = _hermite(Y[ia1, cols], VY[ia1, cols], Y[ib1, cols], VY[ib1, cols], h, s1)
+        return ia1, ib1, s1, cx, cvx, cy, cvy
+
+    ia1, ib1, s1, cx, cvx, cy, cvy = at(sig_star)
+    worse = cx * cx + cy * cy > d2[best_sample, cols]
+    if worse.any():
+        sig_star = np.where(worse, sig[best_sample, 0], sig_star)
+        ia1, ib1, s1, cx, cvx, cy, cvy = at(sig_star)
     tca = (ia1 + s1 * (ib1 - ia1)) * h
     tca = np.where(ia1 == ib1, k * h, tca)
     cpsi = P[ia1, cols] + s1 * (P[ib1, cols] - P[ia1, cols])
