@@ -19,7 +19,9 @@ Every figure comes from the code that draws it for users, with today's scenarios
   they are absent the figure is kept as it is and the manifest says so (``"regenerated": false``), with the
   scenario fingerprint the shipped model's ``config.json`` records for its training run;
 * ``benchmarks-scaling.png``: :func:`benchmarks.throughput.plot` of the scaling tables in ``docs/benchmarks.md``
-  (no benchmark is rerun).
+  (no benchmark is rerun);
+* ``figures/<task>-t-ratio.png``: :func:`baselines.benchmark.plot_distribution` of a benchmark task's shipped
+  score files (``baselines/scores/<task>/``; nothing is flown).
 
 Beside the figures it writes ``figures/manifest.json``: for each figure (path relative to ``docs/``) its SHA-256,
 the scenarios it shows with their fingerprints (:func:`baselines.reference.field_fingerprint`; for a random
@@ -253,13 +255,35 @@ def make_scaling(docs: Path) -> dict[str, dict[str, Any]]:
                                    "benchmarks.throughput.plot of the '### Scaling' tables", SCALING_SOURCE)}
 
 
+BENCHMARK_TASKS = ("vortex-pair-3", "random-eddies", "random-eddies-strong")
+
+
+def make_benchmark(docs: Path) -> dict[str, dict[str, Any]]:
+    """The t/t* distributions of docs/benchmark.md, from the shipped score files (nothing is flown)."""
+    from baselines import benchmark
+
+    entries = {}
+    for name in BENCHMARK_TASKS:
+        task = benchmark.TASKS[name]
+        figure = f"figures/{name}-t-ratio.png"
+        with tempfile.TemporaryDirectory() as tmp:
+            png = Path(tmp) / "t-ratio.png"
+            benchmark.plot_distribution(benchmark.shipped_scores(task), task, png)
+            atomic_write_bytes(docs / figure, png.read_bytes())
+        sources = ", ".join(sorted(p.relative_to(ROOT).as_posix()
+                                   for p in benchmark.shipped_scores(task).glob("*.json")))
+        entries[figure] = _entry([task.scenario], f"baselines.benchmark.plot_distribution of task {name!r}",
+                                 sources)
+    return entries
+
+
 MAKERS: dict[str, Callable[[Path], dict[str, dict[str, Any]]]] = {
     "frame": make_frame, "paper": make_paper, "agents": make_agents_paths, "learning": make_learning_curves,
-    "scaling": make_scaling,
+    "scaling": make_scaling, "benchmark": make_benchmark,
 }
 FIGURES_OF = {"frame": ["figures/frame-vortex-pair-3.png"], "paper": list(PAPER_FIGURES),
               "agents": ["figures/vortex-pair-3-paths.png"], "learning": list(LEARNING_CURVES),
-              "scaling": [SCALING_FIGURE]}
+              "scaling": [SCALING_FIGURE], "benchmark": [f"figures/{n}-t-ratio.png" for n in BENCHMARK_TASKS]}
 
 
 def write_manifest(docs: Path, entries: dict[str, dict[str, Any]]) -> Path:
