@@ -154,8 +154,21 @@ def test_an_env_id_without_an_entry_gets_default_whole():
     assert resolve_hyperparams(table, "auv_current_env/R2D4-Shear-v0", "ppo") == _PPO
 
 
-@pytest.mark.parametrize("folder", sorted(p for p in PRETRAINED.glob("*") if (p / "config.json").exists()),
-                         ids=lambda p: p.name)
+def _auv_train_runs() -> list[Path]:
+    """The shipped models trained by auv-train (an imitation run, ``"method": "dagger"``, has no hyperparameter
+    file: ``tests/test_benchmark.py`` checks it reproduces its scores)."""
+    folders = sorted(p for p in PRETRAINED.glob("*") if (p / "config.json").exists())
+    return [p for p in folders if json.loads((p / "config.json").read_text()).get("method") is None]
+
+
+def test_every_shipped_model_is_an_auv_train_run_or_a_scored_imitation_run():
+    for p in sorted(p for p in PRETRAINED.glob("*") if (p / "config.json").exists()):
+        method = json.loads((p / "config.json").read_text()).get("method")
+        assert method in (None, "dagger"), (p, method)
+    assert len(_auv_train_runs()) >= 3
+
+
+@pytest.mark.parametrize("folder", _auv_train_runs(), ids=lambda p: p.name)
 def test_pretrained_models_were_trained_with_what_the_shipped_files_resolve_to(folder):
     # The run records of the shipped models: the same file and env id resolve to the same hyperparameters and
     # env options today, so retraining reproduces them.
