@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -130,11 +131,12 @@ def test_the_benchmark_command_prints_the_shipped_table(capsys):
     assert main(["benchmark", "--task", "random-eddies"]) == 0
     out = capsys.readouterr().out
     assert "| optimal-replan | 1 | 100.0 %" in out
-    assert "| dagger | 1 | 99.0 %" in out
+    assert re.search(r"\| dagger \| [2-9] \| 9\d\.\d %", out)   # a learned method over its training seeds
     assert "200 test fields" in out
 
 
-def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields():
+@pytest.mark.parametrize("label", ["dagger-s0", "dagger-s1"])
+def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(label):
     """agents/pretrained/random-eddies-dagger flown on the first three test fields gives the rows of its score
     file exactly (the model, its normalisation and its env options are what was scored)."""
     import json as _json
@@ -142,7 +144,7 @@ def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields():
     from auv_current_env import io
 
     task = bm.TASKS["random-eddies"]
-    shipped = io.read_json(bm.shipped_scores(task) / "dagger-s0.json", "score file")
+    shipped = io.read_json(bm.shipped_scores(task) / f"{label}.json", "score file")
     root = bm.shipped_scores(task).parent.parent.parent
     from baselines.policies import ModelPolicy
 
