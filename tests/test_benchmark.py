@@ -135,7 +135,7 @@ def test_the_benchmark_command_prints_the_shipped_table(capsys):
     assert "200 test fields" in out
 
 
-@pytest.mark.parametrize("label", ["dagger-s0", "dagger-s1"])
+@pytest.mark.parametrize("label", ["dagger-s0", "dagger-s1", "dagger-s2"])
 def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(label):
     """agents/pretrained/random-eddies-dagger flown on the first three test fields gives the rows of its score
     file exactly (the model, its normalisation and its env options are what was scored)."""
