@@ -133,6 +133,7 @@ class _Normaliser:
 
 def main(argv: list[str] | None = None) -> int:
     from baselines.benchmark import TASKS, task_by_name
+    from baselines.cli_support import parse_env_kwargs
 
     parser = argparse.ArgumentParser(prog="python -m agents.imitate", description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True, help=f"benchmark task: {', '.join(TASKS)}")
@@ -143,14 +144,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--validation", type=int, default=50, help="validation episodes per round (default 50)")
     parser.add_argument("--epochs", type=int, default=40, help="fitting epochs per round (default 40)")
     parser.add_argument("--workers", type=int, default=1, help="processes flying and labelling (default 1)")
-    parser.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
-                        help="override one of the task's env options (JSON value)")
+    parser.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
+                        help="override the task's agent env options, e.g. current_patch=9 patch_spacing=150.0")
     args = parser.parse_args(argv)
     task = task_by_name(args.task)
-    agent_kwargs = dict(task.agent_env_kwargs)
-    for item in args.env_kwarg:
-        key, _, value = item.partition("=")
-        agent_kwargs[key] = json.loads(value)
+    agent_kwargs = {**task.agent_env_kwargs, **parse_env_kwargs(args.env_kwargs)}
     train(task, seed=args.seed, out=Path(args.out), fields=args.fields, rounds=args.rounds,
           validation=args.validation, epochs=args.epochs, agent_kwargs=agent_kwargs, workers=args.workers)
     return 0
