@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_current_env import io
+from auv_current_env import checks, io
 from baselines.reachability import solver_reachable
 
 GENERIC_ENV_ID = "auv_current_env/R2D4-v0"
@@ -179,9 +179,7 @@ def fly(task: Task, policies, *, fields: int | None = None, progress: bool | Non
     n = len(task.test_seeds)
     if fields is None:
         fields = n
-    if isinstance(fields, bool) or not isinstance(fields, int) or not 1 <= fields <= n:
-        raise ValueError(f"fields must be an integer in [1, {n}] (the size of {task.name!r}'s test split), "
-                         f"got {fields!r}")
+    fields = checks.integer("fields", fields, at_least=1, at_most=n)   # n: the size of the task's test split
     return evaluate(task.scenario, policies, episodes=fields, seed=task.test[0], env_kwargs=task.eval_options,
                     progress=progress, ray_address=ray_address)
 
