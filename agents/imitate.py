@@ -28,6 +28,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import time
@@ -38,11 +39,30 @@ import gymnasium as gym
 import numpy as np
 
 import auv_current_env  # noqa: F401  (registers the ids)
-from auv_current_env import io
+from auv_current_env import checks, io
 from baselines.guidance import tracking_heading, wrap_angle
 from baselines.optimal import solve_min_time
 
 TERMINAL_DISTANCE = 30.0   # m, pure pursuit inside it (as optimal-replan)
+#: torch threads: fixed, because a matrix product's sums are split by thread count, so fitted weights and even a
+#: single observation's action differ in their last bits between thread counts (measured). The learner flies its
+#: training episodes on FLY_THREADS (one process per episode) and is fitted and validated on FIT_THREADS, so a
+#: run is the same bit for bit whatever the machine and ``workers``; these are the counts the shipped runs had.
+FLY_THREADS = 1
+FIT_THREADS = 2
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    """torch's intra-op thread count set to ``n`` for the block, then restored."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def expert_action(env, info: dict[str, Any], terminal_distance: float = TERMINAL_DISTANCE) -> float:
@@ -86,7 +106,12 @@ def rollout(env, seed: int, act=None) -> tuple[np.ndarray, np.ndarray, dict[str,
 def fit(policy, observations: np.ndarray, labels: np.ndarray, *, epochs: int, batch_size: int, lr: float,
         seed: int) -> float:
     """Fit the Gaussian policy's mean to ``labels`` (mean-squared error) on normalised ``observations``; the
-    final epoch's mean loss."""
+    final epoch's mean loss. Fitted on :data:`FIT_THREADS` torch threads whatever the process has."""
+    with torch_threads(FIT_THREADS):
+        return _fit(policy, observations, labels, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed)
+
+
+def _fit(policy, observations, labels, *, epochs: int, batch_size: int, lr: float, seed: int) -> float:
     import torch
 
     generator = torch.Generator().manual_seed(seed)
@@ -131,9 +156,8 @@ class _Normaliser:
         return normalize_observation(obs, self.mean, self.var, self.epsilon, self.clip_obs)
 
 
-def main(argv: list[str] | None = None) -> int:
-    from baselines.benchmark import TASKS, task_by_name
-    from baselines.cli_support import parse_env_kwargs
+def build_parser() -> argparse.ArgumentParser:
+    from baselines.benchmark import TASKS
 
     parser = argparse.ArgumentParser(prog="python -m agents.imitate", description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True, help=f"benchmark task: {', '.join(TASKS)}")
@@ -146,9 +170,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="processes flying and labelling (default 1)")
     parser.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
                         help="override the task's agent env options, e.g. current_patch=9 patch_spacing=150.0")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from baselines.benchmark import task_by_name
+    from baselines.cli_support import parse_env_kwargs
+
+    parser = build_parser()
     args = parser.parse_args(argv)
-    task = task_by_name(args.task)
-    agent_kwargs = {**task.agent_env_kwargs, **parse_env_kwargs(args.env_kwargs)}
+    try:
+        task = task_by_name(args.task)
+        task.train_seeds(args.seed)
+        for name in ("fields", "rounds", "validation", "epochs", "workers"):
+            checks.integer(name, getattr(args, name), at_least=0 if name == "rounds" else 1)
+        agent_kwargs = {**task.agent_env_kwargs, **parse_env_kwargs(args.env_kwargs)}
+    except ValueError as exc:
+        parser.error(str(exc))
     train(task, seed=args.seed, out=Path(args.out), fields=args.fields, rounds=args.rounds,
           validation=args.validation, epochs=args.epochs, agent_kwargs=agent_kwargs, workers=args.workers)
     return 0
@@ -174,14 +212,9 @@ def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, 
 
         def act(obs):
             return policy.act(obs, {})
-    obs, labels, info = rollout(_WORKER["env"], seed, act)
+    with torch_threads(FLY_THREADS):
+        obs, labels, info = rollout(_WORKER["env"], seed, act)
     return obs, labels, bool(info["is_success"])
-
-
-def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)
 
 
 def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: int, epochs: int,
@@ -206,15 +239,16 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
         raise ValueError(f"the expert commands action_mode 'heading-los', the task's env has "
                          f"{env.unwrapped.config.action_mode!r}")
     vec = DummyVecEnv([lambda: gym.make(task.env_id, **env_kwargs)])
-    model = PPO("MlpPolicy", vec, seed=seed, device="cpu",
-                policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]}, "activation_fn": torch.nn.Tanh,
-                               "log_std_init": -2.0})
+    with torch_threads(FIT_THREADS):   # the orthogonal initialisation's QR depends on the thread count too
+        model = PPO("MlpPolicy", vec, seed=seed, device="cpu",
+                    policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]},
+                                   "activation_fn": torch.nn.Tanh, "log_std_init": -2.0})
     train_seeds = iter(task.train_seeds(seed))
     data_obs, data_act = [], []
     log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": agent_kwargs, "fields_per_round": fields,
                            "epochs": epochs, "rounds": []}
     best = (math.inf, -1.0)
-    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker) if workers > 1 else None
+    pool = multiprocessing.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
         for round_ in range(rounds + 1):
             started = time.perf_counter()
@@ -233,8 +267,9 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
             loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3,
                        seed=seed + round_)
             _save(model, norm, vec, task, agent_kwargs, seed, out / "last")
-            ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
-                          seed=task.validation_seeds[0], env_kwargs=task.eval_options, progress=False)
+            with torch_threads(FIT_THREADS):
+                ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
+                              seed=task.validation_seeds[0], env_kwargs=task.eval_options, progress=False)
             row = ev.summary()[0]
             entry = {"round": round_, "samples": int(labels.size), "loss": loss,
                      "rollout_success": float(np.mean(returns)), "validation_success": row["success_rate"],

@@ -1,0 +1,116 @@
+"""``python -m agents.retrain``: a task's learned method retrained over its seeds and scored, resumable; the
+imitation's result independent of the process's torch threads and of its worker count; the recipes are the
+shipped runs' options."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import replace
+
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+from agents import imitate, retrain  # noqa: E402
+from baselines import benchmark as bm  # noqa: E402
+
+TINY = ["--fields", "2", "--rounds", "0", "--validation", "2", "--epochs", "1", "--workers", "1",
+        "--test-fields", "2", "--no-progress"]
+
+
+def _weights(folder) -> str:
+    from stable_baselines3 import PPO
+
+    policy = PPO.load(folder / "best_model.zip", device="cpu").policy
+    return hashlib.sha256(b"".join(p.detach().numpy().tobytes() for p in policy.parameters())).hexdigest()
+
+
+def test_an_imitation_run_does_not_depend_on_the_torch_threads_or_the_workers(tmp_path):
+    """The same seed trained with 1 and with 2 torch threads in the calling process, and with 2 worker processes,
+    gives the same weights to the bit (before the thread counts were fixed, the orthogonal initialisation and
+    the learner's flights differed in their last bits between 1 and 2 threads)."""
+    recipe = replace(retrain.recipe_for("vortex-pair-3"), fields=3, rounds=1, validation=2, epochs=2)
+    before = torch.get_num_threads()
+    digests = []
+    try:
+        for threads, workers in ((1, 1), (2, 1), (1, 2)):
+            torch.set_num_threads(threads)
+            folder = tmp_path / f"t{threads}w{workers}"
+            retrain.train_seed(recipe, 0, folder, workers=workers)
+            assert torch.get_num_threads() == threads          # restored after the run
+            digests.append(_weights(folder))
+    finally:
+        torch.set_num_threads(before)
+    assert digests[0] == digests[1] == digests[2]
+
+
+def test_retrain_trains_every_seed_scores_it_and_resumes(tmp_path, capsys):
+    out = tmp_path / "bench"
+    assert retrain.main(["--task", "vortex-pair-3", "--seeds", "0", "1", "--out", str(out), *TINY]) == 0
+    text = capsys.readouterr().out
+    assert "| dagger | 2 | " in text and "| optimal | 1 | " in text
+    assert "vortex-pair-3: 2 test fields" in text
+    scores = out / "scores"
+    for s in (0, 1):
+        data = json.loads((scores / f"dagger-s{s}.json").read_text())
+        assert [r["seed"] for r in data["rows"]] == [2_000_000, 2_000_001]
+        assert data["model"] == str(out / f"vortex-pair-3-dagger-s{s}")
+    # the fixed policies' rows are the shipped ones, cut to the same fields
+    shipped = json.loads((bm.shipped_scores(bm.TASKS["vortex-pair-3"]) / "pn.json").read_text())
+    assert json.loads((scores / "pn.json").read_text())["rows"] == shipped["rows"][:2]
+    model = out / "vortex-pair-3-dagger-s0" / "best_model.zip"
+    stamp = model.stat().st_mtime_ns
+    first = (scores / "dagger-s0.json").read_bytes()
+    assert retrain.main(["--task", "vortex-pair-3", "--seeds", "0", "1", "--out", str(out), *TINY]) == 0
+    again = capsys.readouterr().out
+    assert "seed 0: finished run in" in again and "seed 1: finished run in" in again
+    assert model.stat().st_mtime_ns == stamp                  # not trained again
+    assert (scores / "dagger-s0.json").read_bytes() == first  # and scored the same
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--task", "random-edies"], "did you mean 'random-eddies'"),
+    (["--task", "ocean-sample"], "has no shipped learned method"),
+    (["--task", "random-eddies", "--seeds", "1", "1"], "seeds must not repeat"),
+    (["--task", "random-eddies", "--seeds", "10"], "run seed must be in [0, 10)"),
+    (["--task", "random-eddies", "--fields", "0"], "fields must be"),
+    (["--task", "random-eddies", "--test-fields", "201"], "test_fields must be"),
+])
+def test_retrain_refuses_bad_requests_before_training(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        retrain.main([*argv, "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("task", sorted(retrain.RECIPES))
+def test_the_recipes_are_the_options_the_shipped_runs_were_trained_with(task):
+    """Every seed of a recipe is shipped, and its imitation log records the recipe's options."""
+    from auv_current_env import io
+
+    recipe = retrain.RECIPES[task]
+    agent = {**bm.TASKS[task].agent_env_kwargs, **recipe.env_kwargs}
+    for seed in recipe.seeds:
+        folder = recipe.shipped_folder(seed)
+        assert retrain.finished(folder, recipe), f"{folder} is not a finished run of the {task} recipe"
+        log = io.read_json(folder / "imitation-log.json", "imitation log")
+        assert (log["task"], log["seed"], log["fields_per_round"], log["epochs"]) == \
+            (task, seed, recipe.fields, recipe.epochs)
+        assert log["env_kwargs"] == agent
+        config = io.read_json(folder / "config.json", "config")
+        assert config["env_kwargs"] == agent and config["seed"] == seed
+
+
+def test_the_recipe_command_is_the_imitation_command_line():
+    """The command the docs print for a seed parses, with agents.imitate's own parser, to the recipe."""
+    from baselines.cli_support import parse_env_kwargs
+
+    recipe = retrain.RECIPES["random-eddies"]
+    args = imitate.build_parser().parse_args(recipe.command(3, "runs/x").split()[3:])
+    assert (args.task, args.seed, args.out) == ("random-eddies", 3, "runs/x")
+    assert (args.fields, args.rounds, args.validation, args.epochs, args.workers) == \
+        (recipe.fields, recipe.rounds, recipe.validation, recipe.epochs, recipe.workers)
+    assert parse_env_kwargs(args.env_kwargs) == dict(recipe.env_kwargs)
