@@ -434,3 +434,36 @@ def test_distributed_evaluation_equals_serial(cluster, tmp_path, monkeypatch):
         for key in a.series:
             np.testing.assert_array_equal(a.series[key], b.series[key])
     assert [e.seed for e in distributed.episodes] == [11, 12, 13] * 3
+
+
+def test_retrain_on_ray_trains_the_same_models_as_one_after_another(cluster, tmp_path, monkeypatch):
+    """agents.retrain with --ray-address: one Ray task per seed on the cluster, the same weights and the same
+    imitation log (but its wall-clock seconds) as the seeds trained here one after another."""
+    import hashlib
+    from dataclasses import replace
+
+    from stable_baselines3 import PPO
+
+    from agents import retrain
+
+    for key, value in cluster.env.items():
+        if key.startswith("RAY_"):
+            monkeypatch.setenv(key, value)
+    recipe = replace(retrain.recipe_for("vortex-pair-3"), fields=2, rounds=1, validation=2, epochs=1, workers=1)
+    here = retrain.retrain(recipe, [0, 1], tmp_path / "here", progress=False)
+    there = retrain.retrain(recipe, [0, 1], tmp_path / "ray", ray_address=cluster.address, progress=False)
+    assert not ray.is_initialized()      # the Ray session retrain opened is closed
+
+    def weights(folder):
+        policy = PPO.load(folder / "best_model.zip", device="cpu").policy
+        return hashlib.sha256(b"".join(p.detach().numpy().tobytes() for p in policy.parameters())).hexdigest()
+
+    def log(folder):
+        data = json.loads((folder / "imitation-log.json").read_text())
+        for entry in data["rounds"]:
+            entry.pop("seconds")
+        return data
+
+    assert [weights(f) for f in here] == [weights(f) for f in there]
+    assert weights(here[0]) != weights(here[1])
+    assert [log(f) for f in here] == [log(f) for f in there]
