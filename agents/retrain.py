@@ -35,7 +35,7 @@ from typing import Any
 from auv_current_env import checks, io
 
 __all__ = ["Recipe", "RECIPES", "recipe_for", "run_folder", "finished", "train_seed", "retrain", "score",
-           "copy_to_pretrained", "main"]
+           "learning_curves", "copy_to_pretrained", "main"]
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
 
@@ -245,6 +245,22 @@ def main(argv: list[str] | None = None) -> int:
                 progress=progress))
     print(f"\nrun folders: {', '.join(str(f) for f in folders)}; score files: {out / 'scores'}")
     return 0
+
+
+def learning_curves(recipe: Recipe, folders: Sequence[Path] | None = None) -> dict[str, list[tuple[list, list]]]:
+    """The validation curves of a recipe's runs (default: its shipped seeds) from their imitation logs, as
+    :func:`baselines.benchmark.plot_learning_curves` takes them: ``{label: [(rounds, mean t/t*), ...]}``, one
+    pair per seed; round 0 is behaviour cloning on the expert's episodes, round k the k-th DAgger round."""
+    if folders is None:
+        folders = [recipe.shipped_folder(s) for s in recipe.seeds]
+    runs = []
+    for folder in folders:
+        log = io.read_json(Path(folder) / "imitation-log.json", "imitation log")
+        rounds = [e["round"] for e in log["rounds"]]
+        ratio = [e["validation_mean_t_ratio"] if e["validation_mean_t_ratio"] is not None else float("nan")
+                 for e in log["rounds"]]
+        runs.append((rounds, ratio))
+    return {f"{recipe.method} ({recipe.task})": runs}
 
 
 def copy_to_pretrained(folder: Path, recipe: Recipe, seed: int) -> Path:

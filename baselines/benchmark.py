@@ -325,8 +325,23 @@ def plot_distribution(folder, task: Task, path) -> None:
     save_figure(fig, path)
 
 
+def curve_bands(runs: list[tuple[Any, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(x, median, 25th percentile, 75th percentile)`` over the seeds' curves ``[(x, y), ...]``, on the first
+    seed's x cut to the shortest curve; a point missing in a seed (NaN) is left out of that point's statistics."""
+    if not runs:
+        raise ValueError("runs must hold at least one (x, y) curve")
+    n = min(len(x) for x, _ in runs)
+    x = np.asarray(runs[0][0][:n], dtype=float)
+    for other, _ in runs[1:]:
+        if not np.array_equal(np.asarray(other[:n], dtype=float), x):
+            raise ValueError("every seed's curve must be evaluated at the same x")
+    ys = np.array([np.asarray(y[:n], dtype=float) for _, y in runs])
+    lo, med, hi = np.nanpercentile(ys, [25, 50, 75], axis=0)
+    return x, med, lo, hi
+
+
 def plot_learning_curves(curves: Mapping[str, list[tuple[np.ndarray, np.ndarray]]], path, *, ylabel: str,
-                         title: str) -> None:
+                         title: str, xlabel: str = "environment steps") -> None:
     """Learning curves of learned methods: the median over training seeds and the band between the seeds'
     25th and 75th percentiles (``curves``: ``{method: [(x, y) per seed]}``, x shared by a method's seeds)."""
     import matplotlib
@@ -338,13 +353,11 @@ def plot_learning_curves(curves: Mapping[str, list[tuple[np.ndarray, np.ndarray]
 
     fig, ax = plt.subplots(figsize=(7.0, 4.2))
     for method, runs in curves.items():
-        n = min(len(x) for x, _ in runs)
-        x = np.asarray(runs[0][0][:n], dtype=float)
-        ys = np.array([np.asarray(y[:n], dtype=float) for _, y in runs])
-        med = np.median(ys, axis=0)
-        lo, hi = np.percentile(ys, [25, 75], axis=0)
-        line, = ax.plot(x, med, label=f"{method} (median of {len(runs)} seeds)")
-        ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, linewidth=0)
+        x, med, lo, hi = curve_bands(runs)
+        line, = ax.plot(x, med, marker="o", label=f"{method}: median of {len(runs)} seeds")
+        ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, linewidth=0,
+                        label="25th-75th percentile of the seeds")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)

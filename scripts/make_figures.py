@@ -21,7 +21,9 @@ Every figure comes from the code that draws it for users, with today's scenarios
 * ``benchmarks-scaling.png``: :func:`benchmarks.throughput.plot` of the scaling tables in ``docs/benchmarks.md``
   (no benchmark is rerun);
 * ``figures/<task>-t-ratio.png``: :func:`baselines.benchmark.plot_distribution` of a benchmark task's shipped
-  score files (``baselines/scores/<task>/``; nothing is flown).
+  score files (``baselines/scores/<task>/``; nothing is flown);
+* ``figures/<task>-dagger-learning.png``: :func:`baselines.benchmark.plot_learning_curves` of the shipped
+  imitation runs' logs over their seeds (:func:`agents.retrain.learning_curves`; nothing is trained).
 
 Beside the figures it writes ``figures/manifest.json``: for each figure (path relative to ``docs/``) its SHA-256,
 the scenarios it shows with their fingerprints (:func:`baselines.reference.field_fingerprint`; for a random
@@ -277,13 +279,41 @@ def make_benchmark(docs: Path) -> dict[str, dict[str, Any]]:
     return entries
 
 
+IMITATION_FIGURE = "figures/{task}-dagger-learning.png"
+
+
+def make_imitation(docs: Path) -> dict[str, dict[str, Any]]:
+    """The validation curves of the shipped imitation runs over their seeds (median and interquartile band),
+    from their imitation logs (nothing is trained)."""
+    from agents import retrain
+    from baselines import benchmark
+
+    entries = {}
+    for name, recipe in retrain.RECIPES.items():
+        figure = IMITATION_FIGURE.format(task=name)
+        with tempfile.TemporaryDirectory() as tmp:
+            png = Path(tmp) / "learning.png"
+            benchmark.plot_learning_curves(
+                retrain.learning_curves(recipe), png, xlabel="round (0: behaviour cloning, then DAgger)",
+                ylabel="validation mean t/t* (50 fields)",
+                title=f"{name}: imitation of the solver, {len(recipe.seeds)} training seeds")
+            atomic_write_bytes(docs / figure, png.read_bytes())
+        sources = ", ".join((recipe.shipped_folder(s) / "imitation-log.json").relative_to(ROOT).as_posix()
+                            for s in recipe.seeds)
+        entries[figure] = _entry([benchmark.TASKS[name].scenario],
+                                 f"baselines.benchmark.plot_learning_curves of agents.retrain.learning_curves "
+                                 f"({name!r})", sources)
+    return entries
+
+
 MAKERS: dict[str, Callable[[Path], dict[str, dict[str, Any]]]] = {
     "frame": make_frame, "paper": make_paper, "agents": make_agents_paths, "learning": make_learning_curves,
-    "scaling": make_scaling, "benchmark": make_benchmark,
+    "scaling": make_scaling, "benchmark": make_benchmark, "imitation": make_imitation,
 }
 FIGURES_OF = {"frame": ["figures/frame-vortex-pair-3.png"], "paper": list(PAPER_FIGURES),
               "agents": ["figures/vortex-pair-3-paths.png"], "learning": list(LEARNING_CURVES),
-              "scaling": [SCALING_FIGURE], "benchmark": [f"figures/{n}-t-ratio.png" for n in BENCHMARK_TASKS]}
+              "scaling": [SCALING_FIGURE], "benchmark": [f"figures/{n}-t-ratio.png" for n in BENCHMARK_TASKS],
+              "imitation": [IMITATION_FIGURE.format(task=n) for n in ("random-eddies", "vortex-pair-3")]}
 
 
 def write_manifest(docs: Path, entries: dict[str, dict[str, Any]]) -> Path:

@@ -152,3 +152,18 @@ def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(labe
     ev = bm.fly(task, [policy], fields=3, progress=False)
     rows = _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name))))
     assert rows == shipped["rows"][:3]
+
+
+def test_learning_curve_bands_are_the_median_and_quartiles_over_seeds(tmp_path):
+    runs = [([0, 1, 2], [1.5, 1.2, 1.1]), ([0, 1, 2], [1.3, 1.1, 1.05]), ([0, 1, 2, 3], [1.7, 1.0, 1.2, 9.0])]
+    x, med, lo, hi = bm.curve_bands(runs)
+    assert x.tolist() == [0, 1, 2]                  # cut to the shortest curve
+    np.testing.assert_allclose(med, [1.5, 1.1, 1.1])
+    np.testing.assert_allclose(lo, [1.4, 1.05, 1.075])   # linear between order statistics: (1.3 + 1.5) / 2, ...
+    np.testing.assert_allclose(hi, [1.6, 1.15, 1.15])
+    _, med2, _, _ = bm.curve_bands([([0, 1], [1.2, float("nan")]), ([0, 1], [1.4, 1.3])])
+    np.testing.assert_allclose(med2, [1.3, 1.3])    # a missing point is left out
+    with pytest.raises(ValueError, match="same x"):
+        bm.curve_bands([([0, 1], [1, 1]), ([0, 2], [1, 1])])
+    bm.plot_learning_curves({"m": runs}, tmp_path / "c.png", ylabel="y", title="t", xlabel="round")
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
