@@ -46,12 +46,19 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
 def run_reporting_errors(prog: str, func, *args) -> int:
     """``func(*args)``, with every failure of the input or the machine reported as one line on stderr and an
     exit status: 2 for bad input (``ValueError``: every reader raises only that), 1 for a file or system error
-    (``OSError``, ``MemoryError``, ``RecursionError``), 130 on Ctrl-C. Other exceptions are bugs and keep their
-    traceback."""
+    (``OSError``, ``MemoryError``, ``RecursionError``), 130 on Ctrl-C, and 141 (as a shell reports SIGPIPE),
+    silently, when the reader of the output has gone (``auv-eval ... | head``). Other exceptions are bugs and keep
+    their traceback."""
+    import os
+
     from auv_current_env.io import one_line
 
     try:
         return func(*args)
+    except BrokenPipeError:
+        # what is still buffered for the closed pipe must not fail again at exit (the Python docs' recipe)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except ValueError as exc:
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2

@@ -111,3 +111,18 @@ def test_two_runs_with_the_same_seeds_write_the_same_bytes(tmp_path, capsys):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
     assert "wall_s" not in (tmp_path / "one" / "evaluation.json").read_text()
     assert "wall_s" in (tmp_path / "one" / "timings.json").read_text()
+
+
+def test_output_piped_into_a_reader_that_has_gone_ends_quietly():
+    """``auv-eval benchmark --task random-eddies | head -0``: no traceback, no error line, the SIGPIPE status
+    (the reader's end of the pipe is closed before the table is written)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from baselines.cli import main; "
+                             "sys.exit(main(['benchmark', '--task', 'random-eddies']))"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    stderr = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141
+    assert stderr == b""
