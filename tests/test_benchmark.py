@@ -135,7 +135,7 @@ def test_the_benchmark_command_prints_the_shipped_table(capsys):
     assert "200 test fields" in out
 
 
-@pytest.mark.parametrize("label", ["dagger-s0", "dagger-s1", "dagger-s2"])
+@pytest.mark.parametrize("label", ["dagger-s0", "dagger-s1", "dagger-s2", "dagger-s3", "dagger-s4"])
 def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(label):
     """agents/pretrained/random-eddies-dagger flown on the first three test fields gives the rows of its score
     file exactly (the model, its normalisation and its env options are what was scored)."""
@@ -167,3 +167,17 @@ def test_learning_curve_bands_are_the_median_and_quartiles_over_seeds(tmp_path):
         bm.curve_bands([([0, 1], [1, 1]), ([0, 2], [1, 1])])
     bm.plot_learning_curves({"m": runs}, tmp_path / "c.png", ylabel="y", title="t", xlabel="round")
     assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_shipped_learned_method_meets_the_random_eddies_targets():
+    """The protocol's targets on random-eddies' test split, from the shipped score files of the learned method's
+    five training seeds: success >= 99 %, IQM t/t* <= 1.04, and the interval's upper end below both guidance
+    laws' mean t/t* (the rows themselves are re-flown from the shipped models by the test above)."""
+    task = bm.TASKS["random-eddies"]
+    methods = bm.read_scores(bm.shipped_scores(task), task)
+    dagger = bm.method_summary(methods["dagger"], reps=500)
+    assert dagger["runs"] >= 5 and dagger["fields"] == len(task.test_seeds)
+    assert dagger["success"] >= 0.99
+    assert dagger["iqm_t_ratio"] <= 1.04
+    for law in ("pn", "tracking"):
+        assert dagger["iqm_ci"][1] < bm.method_summary(methods[law], reps=500)["mean_t_ratio"]
