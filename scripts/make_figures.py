@@ -257,7 +257,7 @@ def make_scaling(docs: Path) -> dict[str, dict[str, Any]]:
                                    "benchmarks.throughput.plot of the '### Scaling' tables", SCALING_SOURCE)}
 
 
-BENCHMARK_TASKS = ("vortex-pair-3", "random-eddies", "random-eddies-strong")
+BENCHMARK_TASKS = ("vortex-pair-3", "random-eddies", "random-eddies-strong", "ocean-sample")
 
 
 def make_benchmark(docs: Path) -> dict[str, dict[str, Any]]:

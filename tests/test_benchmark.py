@@ -113,7 +113,7 @@ def test_score_files_of_other_test_fields_are_refused(tmp_path):
         bm.read_scores(tmp_path / "empty", task)
 
 
-@pytest.mark.parametrize("name", ["random-eddies", "random-eddies-strong", "vortex-pair-3"])
+@pytest.mark.parametrize("name", ["random-eddies", "random-eddies-strong", "vortex-pair-3", "ocean-sample"])
 def test_the_shipped_scores_of_the_fixed_policies_are_reproduced_exactly(name):
     """Re-flying PN, tracking, optimal and optimal-replan on the first two test fields gives the shipped rows to
     the last bit (times, energies, t*, reasons)."""
