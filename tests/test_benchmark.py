@@ -181,3 +181,20 @@ def test_the_shipped_learned_method_meets_the_random_eddies_targets():
     assert dagger["iqm_t_ratio"] <= 1.04
     for law in ("pn", "tracking"):
         assert dagger["iqm_ci"][1] < bm.method_summary(methods[law], reps=500)["mean_t_ratio"]
+
+
+@pytest.mark.parametrize("label", ["dagger-random-eddies-s0", "dagger-random-eddies-s3"])
+def test_the_zero_shot_strong_scores_of_the_random_eddies_models_are_reproduced(label):
+    """The random-eddies DAgger models flown on random-eddies-strong (never trained on it): the first two rows of
+    their shipped score files, re-flown from the shipped models."""
+    import json as _json
+
+    from auv_current_env import io
+    from baselines.policies import ModelPolicy
+
+    task = bm.TASKS["random-eddies-strong"]
+    shipped = io.read_json(bm.shipped_scores(task) / f"{label}.json", "score file")
+    policy = ModelPolicy(bm.shipped_scores(task).parent.parent.parent / shipped["model"])
+    assert policy.name == shipped["policy"]
+    ev = bm.fly(task, [policy], fields=2, progress=False)
+    assert _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name)))) == shipped["rows"][:2]
