@@ -135,20 +135,23 @@ def test_the_benchmark_command_prints_the_shipped_table(capsys):
     assert "200 test fields" in out
 
 
-@pytest.mark.parametrize("label", ["dagger-s0", "dagger-s1", "dagger-s2", "dagger-s3", "dagger-s4"])
-def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(label):
-    """agents/pretrained/random-eddies-dagger flown on the first three test fields gives the rows of its score
-    file exactly (the model, its normalisation and its env options are what was scored)."""
+@pytest.mark.parametrize(("task_name", "label"), [("random-eddies", f"dagger-s{s}") for s in range(5)]
+                         + [("vortex-pair-3", f"dagger-s{s}") for s in range(5)])
+def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(task_name, label):
+    """Each shipped DAgger model (agents/pretrained/<task>-dagger[-s<seed>]) flown on the first three test fields
+    gives the rows of its score file exactly (the model, its normalisation and its env options are what was
+    scored)."""
     import json as _json
 
     from auv_current_env import io
 
-    task = bm.TASKS["random-eddies"]
+    task = bm.TASKS[task_name]
     shipped = io.read_json(bm.shipped_scores(task) / f"{label}.json", "score file")
     root = bm.shipped_scores(task).parent.parent.parent
     from baselines.policies import ModelPolicy
 
     policy = ModelPolicy(root / shipped["model"])
+    assert policy.name == shipped["policy"]
     ev = bm.fly(task, [policy], fields=3, progress=False)
     rows = _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name))))
     assert rows == shipped["rows"][:3]
@@ -198,3 +201,13 @@ def test_the_zero_shot_strong_scores_of_the_random_eddies_models_are_reproduced(
     assert policy.name == shipped["policy"]
     ev = bm.fly(task, [policy], fields=2, progress=False)
     assert _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name)))) == shipped["rows"][:2]
+
+
+def test_the_shipped_learned_method_meets_the_vortex_pair_3_target():
+    """vortex-pair-3 with 25 m start jitter: the learned method's mean t/t* over its five seeds and the 200 test
+    starts is at most 1.02, and it arrives from every start."""
+    task = bm.TASKS["vortex-pair-3"]
+    dagger = bm.method_summary(bm.read_scores(bm.shipped_scores(task), task)["dagger"], reps=500)
+    assert dagger["runs"] >= 5 and dagger["fields"] == len(task.test_seeds)
+    assert dagger["success"] == 1.0
+    assert dagger["mean_t_ratio"] <= 1.02
