@@ -9,7 +9,8 @@ Labelling a state costs one solve.
 
 Training (Ross et al., 2011, "A reduction of imitation learning ... to no-regret online learning"):
 
-* round 0 flies the expert on ``fields`` training fields and records (observation, expert action);
+* round 0 flies the expert on ``fields`` training fields and records (observation, expert action); the
+  expert's own t/t* there is logged (``rollout_mean_t_ratio``), with a warning when it is slow;
 * round k >= 1 flies the current learner on ``fields`` new training fields, labels every visited state with
   the expert's action there, adds them to the data set, and fits the policy again on all of it;
 * after every round the learner is scored on the validation fields (never the test split); the best round by
@@ -50,6 +51,9 @@ TERMINAL_DISTANCE = 30.0   # m, pure pursuit inside it (as optimal-replan)
 #: run is the same bit for bit whatever the machine and ``workers``; these are the counts the shipped runs had.
 FLY_THREADS = 1
 FIT_THREADS = 2
+#: the expert's mean t/t* on round 0's episodes above which a warning is printed (at vortex-pair-3's 30 s control
+#: period it is 1.8-1.9: holding each re-solved heading for 30 s it cannot home onto the 5 m goal circle)
+EXPERT_SLOW = 1.05
 
 
 @contextlib.contextmanager
@@ -195,8 +199,9 @@ def main(argv: list[str] | None = None) -> int:
 _WORKER: dict[str, Any] = {}
 
 
-def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, np.ndarray, bool]:
-    """One labelled episode in a worker process: ``(env id, env options, seed, learner run folder or None)``."""
+def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, np.ndarray, bool, float]:
+    """One labelled episode in a worker process: ``(env id, env options, seed, learner run folder or None)``
+    -> observations, expert labels, success, and t/t* (NaN for a failure)."""
     env_id, env_kwargs, seed, learner = job
     key = (env_id, json.dumps(env_kwargs, sort_keys=True, default=str))
     if _WORKER.get("key") != key:
@@ -214,7 +219,14 @@ def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, 
             return policy.act(obs, {})
     with torch_threads(FLY_THREADS):
         obs, labels, info = rollout(_WORKER["env"], seed, act)
-    return obs, labels, bool(info["is_success"])
+    ratio = math.nan
+    if info["is_success"]:
+        from baselines.reference import reference_for
+
+        base = _WORKER["env"].unwrapped
+        t_star = reference_for(base.scenario, base.params.design_speed).time
+        ratio = float(info["elapsed_time"]) / t_star if math.isfinite(t_star) and t_star > 0 else math.nan
+    return obs, labels, bool(info["is_success"]), ratio
 
 
 def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: int, epochs: int,
@@ -255,11 +267,12 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
             learner = None if round_ == 0 else str(out / "last")
             jobs = [(task.env_id, env_kwargs, next(train_seeds), learner) for _ in range(fields)]
             flown = pool.map(_fly, jobs, chunksize=1) if pool is not None else [_fly(j) for j in jobs]
-            returns = []
-            for o, a, ok in flown:
+            returns, ratios = [], []
+            for o, a, ok, ratio in flown:
                 data_obs.append(o)
                 data_act.append(a)
                 returns.append(ok)
+                ratios.append(ratio)
             observations, labels = np.concatenate(data_obs), np.concatenate(data_act)
             with io.atomic_path(out / "dataset.npz") as tmp, open(tmp, "wb") as fh:
                 np.savez_compressed(fh, observations=observations, labels=labels)
@@ -272,10 +285,17 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
                               seed=task.validation_seeds[0], env_kwargs=task.eval_options, progress=False)
             row = ev.summary()[0]
             entry = {"round": round_, "samples": int(labels.size), "loss": loss,
-                     "rollout_success": float(np.mean(returns)), "validation_success": row["success_rate"],
+                     "rollout_success": float(np.mean(returns)),
+                     "rollout_mean_t_ratio": float(np.nanmean(ratios)) if any(map(math.isfinite, ratios))
+                     else math.nan, "validation_success": row["success_rate"],
                      "validation_mean_t_ratio": row["mean_t_ratio"], "seconds": time.perf_counter() - started}
             log["rounds"].append(entry)
-            print(json.dumps(entry), flush=True)
+            print(json.dumps(io.json_ready(entry)), flush=True)
+            if round_ == 0 and entry["rollout_mean_t_ratio"] > EXPERT_SLOW:
+                print(f"warning: the expert itself flies {entry['rollout_mean_t_ratio']:.3f} x t* on the training "
+                      f"fields with these env options (control period "
+                      f"{env.unwrapped.config.control_period:g} s): the learner cannot do better than its "
+                      "teacher; a shorter control period lets it home onto the goal", flush=True)
             key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
             if key < (-best[1], best[0]):
                 best = (key[1], row["success_rate"])

@@ -114,3 +114,18 @@ def test_the_recipe_command_is_the_imitation_command_line():
     assert (args.fields, args.rounds, args.validation, args.epochs, args.workers) == \
         (recipe.fields, recipe.rounds, recipe.validation, recipe.epochs, recipe.workers)
     assert parse_env_kwargs(args.env_kwargs) == dict(recipe.env_kwargs)
+
+
+def test_the_imitation_logs_the_expert_s_own_score_and_warns_when_it_is_slow(tmp_path, capsys):
+    """At vortex-pair-3's 30 s control period the expert holding each re-solved heading for 30 s cannot home onto
+    the 5 m circle (t/t* > 1.05: a warning); at 10 s it flies within a few per mille of t*."""
+    for period, slow in ((30.0, True), (10.0, False)):
+        out = tmp_path / f"cp{period:g}"
+        assert imitate.main(["--task", "vortex-pair-3", "--out", str(out), "--fields", "2", "--rounds", "0",
+                             "--validation", "1", "--epochs", "1", "--env-kwargs", f"control_period={period}"]) == 0
+        text = capsys.readouterr().out
+        ratio = json.loads((out / "imitation-log.json").read_text())["rounds"][0]["rollout_mean_t_ratio"]
+        assert ("warning: the expert itself flies" in text) is slow
+        assert (ratio > imitate.EXPERT_SLOW) is slow
+        if not slow:
+            assert 0.99 < ratio < 1.01
