@@ -295,8 +295,9 @@ def make_imitation(docs: Path) -> dict[str, dict[str, Any]]:
             png = Path(tmp) / "learning.png"
             benchmark.plot_learning_curves(
                 retrain.learning_curves(recipe), png, xlabel="round (0: behaviour cloning, then DAgger)",
-                ylabel="validation mean t/t* (50 fields)",
-                title=f"{name}: imitation of the solver, {len(recipe.seeds)} training seeds")
+                ylabel="validation mean t/t*",
+                title=f"{name}: imitation of the solver, {len(recipe.seeds)} training seeds, "
+                      f"{recipe.validation} validation episodes")
             atomic_write_bytes(docs / figure, png.read_bytes())
         sources = ", ".join((recipe.shipped_folder(s) / "imitation-log.json").relative_to(ROOT).as_posix()
                             for s in recipe.seeds)
