@@ -310,17 +310,29 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
 
 
 def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, folder: Path) -> None:
+    """The model, its normalisation and its config, published together (``io.atomic_paths``): a run killed while
+    saving keeps the previous round's files whole. A fixed scenario's fingerprint is recorded, as ``auv-train``
+    records it, so a model scored on a changed field or geometry is detected (``ModelPolicy.check_scenario``)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    folder.mkdir(parents=True, exist_ok=True)
-    model.save(folder / "best_model.zip")
+    from baselines.reference import field_fingerprint
+
+    fingerprint = None
+    if not task.randomized:
+        probe = gym.make(task.env_id, **{**task.env_kwargs, **env_kwargs})
+        fingerprint = field_fingerprint(probe.unwrapped.scenario.nominal)
+        probe.close()
     vn = VecNormalize(vec, norm_obs=True, norm_reward=False, clip_obs=norm.clip_obs, epsilon=norm.epsilon)
     vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = norm.mean, norm.var, norm.count
-    vn.save(str(folder / "vecnormalize.pkl"))
     config = {"algo": "ppo", "method": "dagger", "env_id": task.env_id, "scenario": task.scenario,
               "env_kwargs": env_kwargs, "hyperparameters": {"normalize": {"norm_obs": True, "norm_reward": False}},
-              "seed": seed, "randomized_scenario": task.randomized, "task": task.name}
-    io.atomic_write_text(folder / "config.json", json.dumps(io.json_ready(config), indent=1))
+              "seed": seed, "randomized_scenario": task.randomized, "scenario_fingerprint": fingerprint,
+              "task": task.name}
+    names = ("best_model.zip", "vecnormalize.pkl", "config.json")
+    with io.atomic_paths([folder / n for n in names]) as (model_tmp, norm_tmp, config_tmp):
+        model.save(model_tmp)
+        vn.save(str(norm_tmp))
+        config_tmp.write_text(json.dumps(io.json_ready(config), indent=1), encoding="utf-8")
 
 
 if __name__ == "__main__":
