@@ -160,6 +160,15 @@ class _Normaliser:
         return normalize_observation(obs, self.mean, self.var, self.epsilon, self.clip_obs)
 
 
+#: the training options and their least allowed values (round 0 alone is behaviour cloning)
+OPTION_MINIMUMS = {"fields": 1, "rounds": 0, "validation": 1, "epochs": 1, "workers": 1}
+
+
+def check_option(name: str, value) -> int:
+    """``value`` of the training option ``name`` (:data:`OPTION_MINIMUMS`) checked; a clear ValueError if bad."""
+    return checks.integer(name, value, at_least=OPTION_MINIMUMS[name])
+
+
 def build_parser() -> argparse.ArgumentParser:
     from baselines.benchmark import TASKS
 
@@ -186,8 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         task = task_by_name(args.task)
         task.train_seeds(args.seed)
-        for name in ("fields", "rounds", "validation", "epochs", "workers"):
-            checks.integer(name, getattr(args, name), at_least=0 if name == "rounds" else 1)
+        for name in OPTION_MINIMUMS:
+            check_option(name, getattr(args, name))
         agent_kwargs = {**task.agent_env_kwargs, **parse_env_kwargs(args.env_kwargs)}
     except ValueError as exc:
         parser.error(str(exc))

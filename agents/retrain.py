@@ -219,10 +219,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         recipe = recipe_for(args.task)
         overrides = {}
-        for name in ("fields", "rounds", "validation", "epochs", "workers"):
+        from agents.imitate import OPTION_MINIMUMS, check_option
+
+        for name in OPTION_MINIMUMS:
             value = getattr(args, name)
             if value is not None:
-                overrides[name] = checks.integer(name, value, at_least=0 if name == "rounds" else 1)
+                overrides[name] = check_option(name, value)
         if overrides:
             from dataclasses import replace
 
