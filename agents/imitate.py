@@ -252,6 +252,7 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
 
     from baselines.evaluate import evaluate
     from baselines.policies import ModelPolicy
+    from baselines.reference import field_fingerprint
 
     torch.manual_seed(seed)
     out.mkdir(parents=True, exist_ok=True)
@@ -259,6 +260,8 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
     if env.unwrapped.config.action_mode != "heading-los":
         raise ValueError(f"the expert commands action_mode 'heading-los', the task's env has "
                          f"{env.unwrapped.config.action_mode!r}")
+    # a fixed scenario's field and geometry by value, recorded with every saved model (as auv-train records it)
+    fingerprint = None if task.randomized else field_fingerprint(env.unwrapped.scenario.nominal)
     vec = DummyVecEnv([lambda: gym.make(task.env_id, **env_kwargs)])
     with torch_threads(FIT_THREADS):   # the orthogonal initialisation's QR depends on the thread count too
         model = PPO("MlpPolicy", vec, seed=seed, device="cpu",
@@ -288,7 +291,7 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
             norm = _Normaliser(observations)
             loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3,
                        seed=seed + round_)
-            _save(model, norm, vec, task, agent_kwargs, seed, out / "last")
+            _save(model, norm, vec, task, agent_kwargs, seed, fingerprint, out / "last")
             with torch_threads(FIT_THREADS):
                 ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
                               seed=task.validation_seeds[0], env_kwargs=task.eval_options, progress=False)
@@ -308,7 +311,7 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
             key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
             if key < (-best[1], best[0]):
                 best = (key[1], row["success_rate"])
-                _save(model, norm, vec, task, agent_kwargs, seed, out)
+                _save(model, norm, vec, task, agent_kwargs, seed, fingerprint, out)
                 log["best_round"] = round_
             io.atomic_write_text(out / "imitation-log.json", json.dumps(io.json_ready(log), indent=1))
     finally:
@@ -318,19 +321,12 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
     return log
 
 
-def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, folder: Path) -> None:
+def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, fingerprint: str | None,
+          folder: Path) -> None:
     """The model, its normalisation and its config, published together (``io.atomic_paths``): a run killed while
-    saving keeps the previous round's files whole. A fixed scenario's fingerprint is recorded, as ``auv-train``
-    records it, so a model scored on a changed field or geometry is detected (``ModelPolicy.check_scenario``)."""
+    saving keeps the previous round's files whole. ``fingerprint`` (a fixed scenario's; None for a random one) is
+    recorded, so a model scored on a changed field or geometry is detected (``ModelPolicy.check_scenario``)."""
     from stable_baselines3.common.vec_env import VecNormalize
-
-    from baselines.reference import field_fingerprint
-
-    fingerprint = None
-    if not task.randomized:
-        probe = gym.make(task.env_id, **{**task.env_kwargs, **env_kwargs})
-        fingerprint = field_fingerprint(probe.unwrapped.scenario.nominal)
-        probe.close()
     vn = VecNormalize(vec, norm_obs=True, norm_reward=False, clip_obs=norm.clip_obs, epsilon=norm.epsilon)
     vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = norm.mean, norm.var, norm.count
     config = {"algo": "ppo", "method": "dagger", "env_id": task.env_id, "scenario": task.scenario,

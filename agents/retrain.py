@@ -23,7 +23,6 @@ processes it ran: the trained models and their scores are the same.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 from collections.abc import Mapping, Sequence
@@ -125,9 +124,6 @@ def _plain_recipe(recipe: Recipe) -> dict[str, Any]:
 
 
 def _train_in_ray(recipe: dict[str, Any], seed: int, folder: str) -> str:
-    import torch
-
-    torch.set_num_threads(1)
     return train_seed(Recipe(**recipe), seed, Path(folder), workers=1)
 
 
@@ -135,10 +131,12 @@ def retrain(recipe: Recipe, seeds: Sequence[int], out: Path, *, ray_address: str
             progress: bool = True) -> list[Path]:
     """Train every seed of ``seeds`` (skipping finished ones) into ``out``; the run folders in seed order."""
     folders = [run_folder(out, recipe, s) for s in seeds]
-    todo = [(s, f) for s, f in zip(seeds, folders, strict=True) if not finished(f, recipe)]
+    todo = []
     for s, f in zip(seeds, folders, strict=True):
-        if (s, f) not in todo:
+        if finished(f, recipe):
             print(f"seed {s}: finished run in {f}, not trained again", flush=True)
+        else:
+            todo.append((s, f))
     if ray_address is not None and todo:
         from baselines.distributed import ray_session
 
@@ -185,9 +183,9 @@ def score(recipe: Recipe, folders: Mapping[int, Path], scores: Path, *, fields: 
     for method, files in benchmark.read_scores(benchmark.shipped_scores(task), task).items():
         if method not in benchmark.FIXED_POLICIES:
             continue
-        data = dict(files[0])
-        data["rows"] = data["rows"][:fields] if fields is not None else data["rows"]
-        io.atomic_write_text(scores / f"{method}.json", json.dumps(data, indent=1) + "\n")
+        data = files[0]
+        meta = {k: v for k, v in data.items() if k not in ("task", "label", "policy", "test", "rows")}
+        benchmark.write_scores(scores, task, method, data["policy"], data["rows"][:fields], meta)
     models = {f"{recipe.method}-s{s}": str(f) for s, f in folders.items()}
     benchmark.run(task, scores, policies=(), models=models, fields=fields, progress=progress,
                   ray_address=ray_address)
