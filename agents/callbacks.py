@@ -307,6 +307,47 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
         self.close()
 
 
+class CriticWarmupCallback(BaseCallback):
+    """Train only the value function (the critic) until ``steps`` environment steps: the policy's (actor's)
+    parameters take no gradient, so the optimiser leaves them as they are. For fine-tuning from a policy whose
+    critic was never trained (an imitation run): PPO's first updates would otherwise follow advantages of a random
+    value function away from the initial policy. PPO: every parameter but the value network's is held; SAC / TD3:
+    the actor's."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__(verbose=0)
+        self.steps = int(steps)
+        self.held: list[Any] = []
+
+    def _actor_parameters(self) -> list[Any]:
+        policy = self.model.policy
+        if hasattr(policy, "actor"):
+            return list(policy.actor.parameters())
+        return [p for name, p in policy.named_parameters()
+                if not name.startswith(("value_net", "mlp_extractor.value_net", "vf_features_extractor"))]
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps < self.steps:
+            self.held = [p for p in self._actor_parameters() if p.requires_grad]
+            for p in self.held:
+                p.requires_grad_(False)
+
+    def _on_rollout_start(self) -> None:
+        if self.held and self.model.num_timesteps >= self.steps:
+            self.release()
+
+    def release(self) -> None:
+        for p in self.held:
+            p.requires_grad_(True)
+        self.held = []
+
+    def _on_training_end(self) -> None:
+        self.release()
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class TrainingStartCallback(BaseCallback):
     """Call ``fn()`` once, when training has started (after SB3 has set up the run and its callbacks)."""
 

@@ -189,6 +189,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "then starts with an empty one)")
     p.add_argument("--out", help="the run folder to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in folder RUN from its newest checkpoint")
+    p.add_argument("--init", metavar="RUN",
+                   help="fine-tune: start from the policy of RUN (an auv-train or agents.imitate run folder, an "
+                        "export or a model .zip of the same algorithm) instead of a fresh one: its network, weights "
+                        "and observation statistics (held fixed), and its env options under --env-kwargs")
+    p.add_argument("--critic-warmup", type=int_at_least("--critic-warmup", 0), metavar="STEPS",
+                   help="with --init: for the first STEPS environment steps train only the value function (the "
+                        "critic), the initial policy held, so fine-tuning starts from its value estimates "
+                        "(default: 0)")
     p.add_argument("--tensorboard", action="store_true", help="log to RUN/tb for TensorBoard")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar (without tqdm and rich installed there is none, with a warning)")
@@ -265,7 +273,8 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         if args.env is not None and _resolve_env(args.env)[0] != config.get("env_id"):
             raise TrainingSetupError(f"--env {args.env!r} differs from the run's {config['env_id']!r}; "
                                      f"a resumed run keeps its configuration")
-        for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer"):
+        for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer", "init",
+                     "critic_warmup"):
             if getattr(args, flag) not in (None, False, []):
                 raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
                                          f"(the run keeps its configuration; start a new run instead)")
@@ -300,7 +309,8 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         hp = resolve_hyperparams(table, env_id, args.algo, source=str(hp_file))
     except HyperparameterError as exc:
         raise TrainingSetupError(str(exc)) from exc
-    env_kwargs = {**hp.pop("env_kwargs"), **env_kwargs_cli}
+    init = _init_policy(args, hp)
+    env_kwargs = {**hp.pop("env_kwargs"), **(init.env_overrides if init is not None else {}), **env_kwargs_cli}
     if "scenario" in env_kwargs and env_id != _generic_id():
         raise TrainingSetupError(f"--env {args.env} fixes its scenario; pass scenario=... only with "
                                  f"--env {_generic_id()} (or give the scenario as --env)")
@@ -328,9 +338,18 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         randomized = bool(get_factory(scenario_spec).randomized)
         # A fixed scenario's field and geometry by value: a model trained on another geometry is detectable.
         fingerprint = None if randomized else field_fingerprint(probe.unwrapped.scenario)
+        spaces = probe.observation_space, probe.action_space
         probe.close()
     except (ValueError, TypeError) as exc:
         raise TrainingSetupError(f"--env-kwargs / env_kwargs: {exc}") from exc
+    if init is not None:
+        for what, ours, theirs in zip(("observation", "action"), spaces,
+                                      (init.model.observation_space, init.model.action_space), strict=True):
+            if ours.shape != theirs.shape:
+                raise TrainingSetupError(
+                    f"--init: the {what} space of {str(init.path)!r} has shape {theirs.shape}, this run's env "
+                    f"{ours.shape}: the env options that set it (current_patch, action_mode, ...) must be the "
+                    f"initial model's ({init.env_overrides})")
     # ModelPolicy lays env_kwargs over the scenario it is evaluated on: the scenario is kept apart.
     env_kwargs.pop("scenario", None)
     run = Path(args.out)
@@ -349,7 +368,36 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         "eval_seeds": eval_seeds,
         "versions": _versions(), "status": "created",
     }
-    return {"run": run, "config": config, "checkpoint": None, "args": args, "argv": argv}
+    if init is not None:
+        config["init"] = {"model": str(init.path), "critic_warmup": int(args.critic_warmup or 0)}
+    return {"run": run, "config": config, "checkpoint": None, "args": args, "argv": argv, "init_policy": init}
+
+
+def _init_policy(args: argparse.Namespace, hp: dict[str, Any]):
+    """The :class:`baselines.policies.ModelPolicy` of ``--init`` (None without it), checked against the run: the
+    same algorithm; the run normalises observations exactly when the initial model did (``hp['normalize']`` is
+    set to match, with the statistics held fixed, so no reward normalisation)."""
+    if args.init is None:
+        if args.critic_warmup:
+            raise TrainingSetupError("--critic-warmup needs --init RUN (a fresh policy has nothing to hold)")
+        return None
+    from baselines.policies import ModelPolicy
+
+    try:
+        init = ModelPolicy(args.init)
+    except (ValueError, OSError) as exc:
+        raise TrainingSetupError(f"--init: {exc}") from exc
+    if init.algo.lower() != args.algo:
+        raise TrainingSetupError(f"--init: {str(init.path)!r} is a {init.algo.lower()} model; it initialises "
+                                 f"--algo {init.algo.lower()} only, got --algo {args.algo}")
+    from agents.config import normalize_kwargs
+
+    norm = normalize_kwargs(hp["normalize"]) or {}
+    if norm.get("norm_reward"):
+        raise TrainingSetupError("--init holds the initial model's observation statistics fixed, so the "
+                                 "hyperparameters' normalize.norm_reward must be false")
+    hp["normalize"] = {"norm_obs": True, "norm_reward": False} if init.obs_rms is not None else False
+    return init
 
 def _generic_id() -> str:
     import auv_current_env

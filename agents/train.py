@@ -233,7 +233,7 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
                 if not (checkpoint / "vecnormalize.pkl").exists():
                     raise TrainingSetupError("vecnormalize.pkl is missing")
                 venv = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), venv)
-                venv.training = True
+                venv.training = "init" not in config   # a fine-tuning run holds its initial statistics
             model = algo_cls.load(str(checkpoint / "model.zip"), env=venv, device="cpu", tensorboard_log=tb,
                                   verbose=verbose)
             if (checkpoint / "replay_buffer.pkl").exists():
@@ -249,13 +249,31 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
         return venv, model, checkpoint, state
     raise TrainingSetupError(f"--resume: no checkpoint of {str(setup['run'])!r} loads ({'; '.join(failures)[:800]})")
 
+def start_from(model, venv, init) -> None:
+    """Fine-tuning's start: ``model`` (built with ``init``'s network) takes the weights of ``init`` (a
+    :class:`baselines.policies.ModelPolicy` of the same algorithm) and ``venv`` (a ``VecNormalize`` when ``init``
+    normalised observations) its observation statistics, held fixed: the new run's first action in any state is
+    the initial model's."""
+    import copy
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    model.policy.load_state_dict(init.model.policy.state_dict())
+    if init.obs_rms is not None:
+        if not isinstance(venv, VecNormalize):   # prepare() sets normalize to match; a guard, not a path
+            raise TypeError("a model trained on normalised observations needs a VecNormalize env")
+        venv.obs_rms = copy.deepcopy(init.obs_rms)
+        venv.clip_obs, venv.epsilon = init.clip_obs, init.epsilon
+        venv.training = False
+
+
 def run(setup: dict[str, Any]) -> int:
     import gymnasium as gym
     import stable_baselines3 as sb3
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.callbacks import PeriodicCallback, ReferenceEvalCallback, TrainingStartCallback
+    from agents.callbacks import CriticWarmupCallback, PeriodicCallback, ReferenceEvalCallback, TrainingStartCallback
     from agents.config import build_algo_kwargs, normalize_kwargs
 
     args, config, run_dir, checkpoint = setup["args"], setup["config"], setup["run"], setup["checkpoint"]
@@ -287,6 +305,9 @@ def run(setup: dict[str, Any]) -> int:
             venv = VecNormalize(venv, **{"gamma": hp.get("gamma", 0.99), **norm})
             folder.vecnorm = venv
         kwargs = build_algo_kwargs(hp, config["algo"], int(venv.action_space.shape[0]))
+        init = setup.get("init_policy")
+        if init is not None:
+            kwargs["policy_kwargs"] = dict(init.model.policy_kwargs)   # the initial model's network
         try:
             model = algo_cls(hp["policy"], venv, seed=config["seed"], verbose=args.verbose, device="cpu",
                              tensorboard_log=tb, **kwargs)
@@ -294,6 +315,9 @@ def run(setup: dict[str, Any]) -> int:
             venv.close()
             print(f"auv-train: error: the hyperparameters do not fit {config['algo']}: {exc}", file=sys.stderr)
             return 2
+        if init is not None:
+            start_from(model, venv, init)
+            print(f"initialised from {init.path}", flush=True)
 
     def started() -> None:
         # The run folder is written only now, so a failed start (a missing progress-bar package, a bad
@@ -333,6 +357,9 @@ def run(setup: dict[str, Any]) -> int:
         eval_cb.on_evaluation = lambda row: on_evaluation(row, checkpoint_now(model))
 
     callbacks = [TrainingStartCallback(started)]
+    warmup = int(config.get("init", {}).get("critic_warmup", 0))
+    if warmup > int(model.num_timesteps):
+        callbacks.append(CriticWarmupCallback(warmup))
     if hp["checkpoint_freq"] > 0:
         callbacks.append(PeriodicCallback(hp["checkpoint_freq"], checkpoint_now))
     if eval_cb is not None:
