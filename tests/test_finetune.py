@@ -1,0 +1,116 @@
+"""``auv-train --init RUN``: fine-tuning from another run's policy (the shipped random-eddies DAgger model), with
+``--critic-warmup`` holding the policy while the value function learns."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.train import main  # noqa: E402
+from baselines.policies import ModelPolicy  # noqa: E402
+
+INIT = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / "random-eddies-dagger"
+HP = """\
+default:
+  policy: MlpPolicy
+  n_envs: 2
+  normalize: {norm_obs: true, norm_reward: false}
+  env_kwargs: {action_mode: heading-los, control_period: 10.0}
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 2
+  learning_rate: 1.0e-3
+  policy_kwargs: "dict(net_arch=dict(pi=[8], vf=[8]))"
+"""
+
+
+def _args(tmp_path: Path, out: str, steps: int, *extra: str) -> list[str]:
+    hp = tmp_path / "hp.yml"
+    hp.write_text(HP, encoding="utf-8")
+    return ["--algo", "ppo", "--env", "random-eddies-strong", "--init", str(INIT), "--hyperparams", str(hp),
+            "-n", str(steps), "--eval-freq", "0", "--out", str(tmp_path / out), "--no-progress", *extra]
+
+
+def _weights(run: Path) -> dict[str, np.ndarray]:
+    return {k: v.detach().numpy().copy() for k, v in ModelPolicy(run).model.policy.state_dict().items()}
+
+
+def _actor(weights: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {k: v for k, v in weights.items() if not k.startswith(("value_net", "mlp_extractor.value_net"))}
+
+
+def _stats(run: Path):
+    with open(run / "vecnormalize.pkl", "rb") as fh:
+        return pickle.load(fh).obs_rms  # noqa: S301 - written by this test
+
+
+def test_a_fine_tuning_run_starts_as_the_initial_policy_and_the_warmup_trains_only_the_critic(tmp_path):
+    init = _weights(INIT)
+    # The warm-up covers the whole run: the policy is the initial one to the bit, the value net has learned.
+    assert main(_args(tmp_path, "held", 256, "--critic-warmup", "256")) == 0
+    run = tmp_path / "held"
+    held = _weights(run / "final")
+    assert held.keys() == init.keys()   # the initial model's network, not the file's pi=[8]
+    assert all(np.array_equal(held[k], v) for k, v in _actor(init).items())
+    assert any(not np.array_equal(held[k], init[k]) for k in held if k.startswith("mlp_extractor.value_net"))
+    # Its observation statistics are the initial model's and stay so (also through a resume).
+    ours, theirs = _stats(run / "final"), ModelPolicy(INIT).obs_rms
+    assert np.array_equal(ours.mean, theirs.mean) and np.array_equal(ours.var, theirs.var)
+    config = json.loads((run / "config.json").read_text())
+    assert config["init"] == {"model": str(INIT / "best_model.zip"), "critic_warmup": 256}
+    assert config["env_kwargs"] == ModelPolicy(INIT).env_overrides   # the initial model's env options
+    assert main(["--resume", str(run), "-n", "512", "--no-progress"]) == 0
+    resumed = _weights(run / "final")
+    assert any(not np.array_equal(resumed[k], v) for k, v in _actor(init).items())   # warm-up over: it learns
+    assert np.array_equal(_stats(run / "final").mean, theirs.mean)
+    # Without a warm-up the first update already moves the policy.
+    assert main(_args(tmp_path, "free", 128)) == 0
+    free = _weights(tmp_path / "free" / "final")
+    assert any(not np.array_equal(free[k], v) for k, v in _actor(init).items())
+
+
+def test_the_fine_tuned_model_flies_the_initial_models_first_action(tmp_path):
+    assert main(_args(tmp_path, "held", 128, "--critic-warmup", "128")) == 0
+    import gymnasium as gym
+
+    ours, theirs = ModelPolicy(tmp_path / "held"), ModelPolicy(INIT)
+    env = gym.make("auv_current_env/R2D4-v0", scenario="random-eddies-strong", **theirs.env_overrides)
+    obs, _ = env.reset(seed=2_000_000)
+    assert np.array_equal(ours.act(obs, {}), theirs.act(obs, {}))
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--algo", "sac"], "is a ppo model; it initialises --algo ppo only, got --algo sac"),
+    (["--env-kwargs", "current_patch=5"], "observation space of"),
+    (["--init", "no/such/run"], "--init: model file 'no/such/run' does not exist"),
+])
+def test_an_init_that_does_not_fit_is_refused_before_training(tmp_path, capsys, extra, message):
+    argv = _args(tmp_path, "bad", 64)
+    if "sac" in extra:   # the shipped SAC file, ours is PPO's
+        del argv[argv.index("--hyperparams"):argv.index("--hyperparams") + 2]
+    for flag, value in zip(extra[::2], extra[1::2], strict=True):
+        if flag in argv:
+            argv[argv.index(flag) + 1] = value
+        else:
+            argv += [flag, value]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_critic_warmup_needs_init_and_init_does_not_combine_with_resume(tmp_path, capsys):
+    hp = tmp_path / "hp.yml"
+    hp.write_text(HP, encoding="utf-8")
+    assert main(["--algo", "ppo", "--env", "random-eddies-strong", "--hyperparams", str(hp), "-n", "64",
+                 "--critic-warmup", "64", "--out", str(tmp_path / "x")]) == 2
+    assert "--critic-warmup needs --init RUN" in capsys.readouterr().err
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "config.json").write_text("{}", encoding="utf-8")
+    assert main(["--resume", str(tmp_path / "r"), "--init", str(INIT)]) == 2
+    assert "--init cannot be combined with --resume" in capsys.readouterr().err
