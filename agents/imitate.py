@@ -14,7 +14,11 @@ Training (Ross et al., 2011, "A reduction of imitation learning ... to no-regret
 * round k >= 1 flies the current learner on ``fields`` new training fields, labels every visited state with
   the expert's action there, adds them to the data set, and fits the policy again on all of it;
 * after every round the learner is scored on the validation fields (never the test split); the best round by
-  validation mean t/t* (ties: success) is kept as ``best_model.zip``.
+  validation success, then mean t/t*, is kept as ``best_model.zip``.
+
+A run stopped at any point goes on from its last finished round when started again with the same options and
+``--out`` (more ``--rounds`` extend a finished run): the log, the weights after that round (``resume.zip``) and
+the data set are in the folder, and the result is the same to the bit as a run that was never stopped.
 
 The policy is an SB3 ``PPO`` ``MlpPolicy`` whose action mean is fitted by mean-squared error (the deterministic
 action is that mean, clipped), so the result loads with ``model:RUN`` like any ``auv-train`` run and can be
@@ -40,6 +44,7 @@ import gymnasium as gym
 import numpy as np
 
 import auv_current_env  # noqa: F401  (registers the ids)
+from agents.run_folder import file_sha256
 from auv_current_env import checks, io
 from baselines.guidance import tracking_heading, wrap_angle
 from baselines.optimal import solve_min_time
@@ -270,11 +275,23 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
     train_seeds = iter(task.train_seeds(seed))
     data_obs, data_act = [], []
     log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": agent_kwargs, "fields_per_round": fields,
-                           "epochs": epochs, "rounds": []}
+                           "epochs": epochs, "validation": validation, "rounds": []}
     best = (math.inf, -1.0)
+    first = 0
+    if (out / LOG_NAME).exists():
+        log, first, best = _resume(out, log, model, data_obs, data_act)
+        for _ in range(first * fields):
+            next(train_seeds)
+        if first > rounds:
+            print(f"{out}: all {rounds + 1} rounds done; nothing to do", flush=True)
+            return log
+        if first:   # the learner the next round flies: RUN/last may hold a stopped round's newer weights
+            _save(model, _Normaliser(np.concatenate(data_obs)), vec, task, agent_kwargs, seed, fingerprint,
+                  out / "last")
+            print(f"resuming {out} after round {first - 1} ({first} of {rounds + 1} rounds done)", flush=True)
     pool = multiprocessing.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
-        for round_ in range(rounds + 1):
+        for round_ in range(first, rounds + 1):
             started = time.perf_counter()
             learner = None if round_ == 0 else str(out / "last")
             jobs = [(task.env_id, env_kwargs, next(train_seeds), learner) for _ in range(fields)]
@@ -308,17 +325,65 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
                       f"fields with these env options (control period "
                       f"{env.unwrapped.config.control_period:g} s): the learner cannot do better than its "
                       "teacher; a shorter control period lets it home onto the goal", flush=True)
-            key = (-row["success_rate"], row["mean_t_ratio"] if math.isfinite(row["mean_t_ratio"]) else math.inf)
+            key = _key(entry)
             if key < (-best[1], best[0]):
                 best = (key[1], row["success_rate"])
                 _save(model, norm, vec, task, agent_kwargs, seed, fingerprint, out)
                 log["best_round"] = round_
-            io.atomic_write_text(out / "imitation-log.json", json.dumps(io.json_ready(log), indent=1))
+            # the round's end: the log and the weights to go on from, published together
+            with io.atomic_paths([out / RESUME_NAME, out / LOG_NAME]) as (weights_tmp, log_tmp):
+                model.save(weights_tmp)
+                entry["resume_sha256"] = file_sha256(weights_tmp)
+                log_tmp.write_text(json.dumps(io.json_ready(log), indent=1), encoding="utf-8")
     finally:
         if pool is not None:
             pool.close()
             pool.join()
     return log
+
+
+LOG_NAME = "imitation-log.json"
+#: the policy's weights after the last logged round (``RUN/last`` is rewritten mid-round, before the log)
+RESUME_NAME = "resume.zip"
+#: the options a resumed run must share with the run in its folder (``rounds`` may grow)
+RESUMED_OPTIONS = ("task", "seed", "env_kwargs", "fields_per_round", "epochs", "validation")
+
+
+def _key(entry: dict[str, Any]) -> tuple[float, float]:
+    """A round's rank for the kept model: validation success first, then mean t/t* (lower is better)."""
+    mean = entry["validation_mean_t_ratio"]
+    return -entry["validation_success"], mean if mean is not None and math.isfinite(mean) else math.inf
+
+
+def _resume(out: Path, fresh: dict[str, Any], model, data_obs: list, data_act: list):
+    """Go on from the last finished round of the run in ``out``: ``(log, next round, best (mean, success))``,
+    with ``model`` given that round's weights and the data set's first ``samples`` rows appended to ``data_obs``
+    / ``data_act`` (the data set only grows, and a kill mid-round may have saved the next round's). The same run
+    then follows to the bit as if it had not stopped. A folder of a run with other options is refused."""
+    log = io.read_json(out / LOG_NAME, "imitation log")
+    differ = [k for k in RESUMED_OPTIONS if io.json_ready(log.get(k)) != io.json_ready(fresh[k])]
+    if differ:
+        raise ValueError(f"out: {str(out)!r} holds an imitation run with other options ("
+                         + ", ".join(f"{k} {log.get(k)!r}, asked {fresh[k]!r}" for k in differ)
+                         + "); pick a new folder, or the same options to resume it")
+    rounds = log.get("rounds", [])
+    if not rounds:
+        return fresh, 0, (math.inf, -1.0)
+    weights, last = out / RESUME_NAME, rounds[-1]
+    if not weights.is_file() or file_sha256(weights) != last.get("resume_sha256"):
+        raise ValueError(f"out: {str(out)!r} cannot be resumed: {RESUME_NAME} is missing or is not the weights "
+                         f"of round {last['round']} its log ends with; start it in a new folder")
+    model.set_parameters(str(weights), exact_match=True, device="cpu")
+    with np.load(out / "dataset.npz") as data:
+        n = int(last["samples"])
+        if data["labels"].shape[0] < n:
+            raise ValueError(f"out: {str(out)!r} cannot be resumed: dataset.npz holds "
+                             f"{data['labels'].shape[0]} samples, its log {n}")
+        data_obs.append(data["observations"][:n])
+        data_act.append(data["labels"][:n])
+    kept = [r for r in rounds if r["round"] == log.get("best_round")]
+    best = (_key(kept[0])[1], kept[0]["validation_success"]) if kept else (math.inf, -1.0)
+    return log, len(rounds), best
 
 
 def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, fingerprint: str | None,

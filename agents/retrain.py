@@ -11,8 +11,8 @@ trained with) into ``OUT/<task>-<method>-s<seed>``, then flies every trained see
 ``OUT/scores/`` (one score file per seed, beside copies of the shipped score files of the fixed policies) and
 prints the task's table (:func:`baselines.benchmark.table`), the same table ``auv-eval benchmark --task T`` prints
 from the shipped files. A seed whose run folder already holds a finished run is not trained again, so an
-interrupted retrain goes on where it stopped (a seed interrupted mid-run starts again: the imitation keeps its
-last round in ``RUN/last`` but not the state to go on from it).
+interrupted retrain goes on where it stopped (a seed interrupted mid-run goes on from its last finished round,
+as :func:`agents.imitate.train` resumes).
 
 Seeds run one after another here, each on ``--workers`` processes; with ``--ray-address`` (``""``: a local Ray,
 or ``RAY_ADDRESS``) each seed is one Ray task of one CPU on the cluster, so five seeds run at once on five CPUs

@@ -129,3 +129,49 @@ def test_the_imitation_logs_the_expert_s_own_score_and_warns_when_it_is_slow(tmp
         assert (ratio > imitate.EXPERT_SLOW) is slow
         if not slow:
             assert 0.99 < ratio < 1.01
+
+
+def _round_rows(folder):
+    """The log's rounds without their wall times and the digests of their weights files (a saved zip holds its
+    time of saving; the weights themselves are compared by _weights)."""
+    log = json.loads((folder / "imitation-log.json").read_text())
+    return [{k: v for k, v in r.items() if k not in ("seconds", "resume_sha256")} for r in log["rounds"]], \
+        log.get("best_round")
+
+
+def test_a_stopped_imitation_run_goes_on_from_its_last_round_to_the_same_bits(tmp_path, capsys):
+    import shutil
+
+    small = replace(retrain.recipe_for("vortex-pair-3"), fields=3, validation=2, epochs=2)
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    retrain.train_seed(replace(small, rounds=2), 0, whole, workers=1)
+    retrain.train_seed(replace(small, rounds=1), 0, part, workers=1)
+    # a kill during round 2: its data set and RUN/last were already written, the log and resume.zip not yet
+    shutil.copy(whole / "dataset.npz", part / "dataset.npz")
+    shutil.rmtree(part / "last")
+    shutil.copytree(whole / "last", part / "last")
+    capsys.readouterr()
+    retrain.train_seed(replace(small, rounds=2), 0, part, workers=1)
+    assert "resuming " + str(part) + " after round 1" in capsys.readouterr().out
+    assert _weights(part) == _weights(whole)
+    assert _round_rows(part) == _round_rows(whole)
+    assert (part / "resume.zip").read_bytes() != b"" and _weights(part / "last") == _weights(whole / "last")
+    # a finished run started again does nothing
+    stamp = (part / "best_model.zip").stat().st_mtime_ns
+    imitate.train(bm.task_by_name("vortex-pair-3"), seed=0, out=part, fields=3, rounds=2, validation=2, epochs=2,
+                  agent_kwargs={**bm.TASKS["vortex-pair-3"].agent_env_kwargs, **small.env_kwargs})
+    assert "nothing to do" in capsys.readouterr().out
+    assert (part / "best_model.zip").stat().st_mtime_ns == stamp
+
+
+def test_an_imitation_folder_of_other_options_or_damaged_weights_is_not_resumed(tmp_path):
+    small = replace(retrain.recipe_for("vortex-pair-3"), fields=3, rounds=0, validation=2, epochs=2)
+    folder = tmp_path / "run"
+    retrain.train_seed(small, 0, folder, workers=1)
+    task = bm.task_by_name("vortex-pair-3")
+    kwargs = {**task.agent_env_kwargs, **small.env_kwargs}
+    with pytest.raises(ValueError, match=r"holds an imitation run with other options \(fields_per_round 3, asked 4"):
+        imitate.train(task, seed=0, out=folder, fields=4, rounds=1, validation=2, epochs=2, agent_kwargs=kwargs)
+    (folder / "resume.zip").write_bytes(b"not the weights")
+    with pytest.raises(ValueError, match="resume.zip is missing or is not the weights of round 0"):
+        imitate.train(task, seed=0, out=folder, fields=3, rounds=1, validation=2, epochs=2, agent_kwargs=kwargs)
