@@ -175,3 +175,48 @@ def test_an_imitation_folder_of_other_options_or_damaged_weights_is_not_resumed(
     (folder / "resume.zip").write_bytes(b"not the weights")
     with pytest.raises(ValueError, match="resume.zip is missing or is not the weights of round 0"):
         imitate.train(task, seed=0, out=folder, fields=3, rounds=1, validation=2, epochs=2, agent_kwargs=kwargs)
+
+
+def _heldout_script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "imitation_heldout.py"
+    spec = importlib.util.spec_from_file_location("imitation_heldout", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_heldout_heading_error_is_the_wrapped_angle_in_degrees():
+    import numpy as np
+
+    script = _heldout_script()
+    # 0.99 and -0.99 are headings 3.6 degrees apart across +-180; 0.5 and 0 are 90 degrees apart
+    row = script.heading_errors(np.array([0.99, 0.5, 0.0, 0.0]), np.array([-0.99, 0.0, 0.0, 0.0]))
+    assert row["median"] == pytest.approx(1.8) and row["over30"] == 0.25
+    assert row["rms"] == pytest.approx(np.sqrt((3.6 ** 2 + 90.0 ** 2) / 4))
+
+
+def test_the_heldout_fits_find_a_function_of_the_observation_and_nothing_in_noise(tmp_path):
+    """Labels that are a smooth function of the observation are learned (small held-out error); labels drawn
+    independently of it leave every fit at the closed form of a random heading: error uniform on [0, 180] degrees,
+    median 90, share above 30 degrees 5/6."""
+    import numpy as np
+
+    script = _heldout_script()
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(3000, 6)).astype(np.float32)
+    for name, labels, check in [
+        ("signal", 0.8 * np.tanh(obs[:, 0] - 0.5 * obs[:, 1]),
+         lambda r: r["median"] < 5.0 and r["over30"] < 0.02),
+        ("noise", rng.uniform(-1, 1, size=3000),
+         lambda r: abs(r["median"] - 90.0) < 12.0 and abs(r["over30"] - 5 / 6) < 0.05),
+    ]:
+        path = tmp_path / f"{name}.npz"
+        np.savez(path, observations=obs, labels=labels.astype(np.float32))
+        rows = script.run(path, 0.2, epochs=30)
+        assert [r["fit"] for r in rows] == ["mse-256x2-tanh", "mse-512x3-relu", "bins72-256x2-tanh",
+                                            "bins72-512x3-relu", "data-0.25", "data-0.5", "data-1"]
+        mse_and_bins = rows[:4] if name == "noise" else [rows[0], rows[1], rows[-1]]
+        assert all(check(r) for r in mse_and_bins), (name, rows)
