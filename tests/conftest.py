@@ -21,6 +21,22 @@ CRUISE_SPEED: float = R2D4Params().cruise_speed
 REPO = Path(__file__).resolve().parent.parent
 
 
+def load_script(relative: str, name: str | None = None):
+    """The module of a script that is not in a package (``scripts/...``, ``benchmarks/...``), by its path from the
+    repository's root; registered in ``sys.modules`` under ``name`` (its file stem) while it loads, so its
+    dataclasses can find their module."""
+    import importlib.util
+    import sys
+
+    path = REPO / relative
+    name = name or path.stem
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(name, module)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture
 def u0() -> float:
     """R2D4's design speed [m/s] (:data:`U0`)."""

@@ -4,13 +4,12 @@ Fast: no solving, no flying; the fingerprints are of the scenarios' fields and g
 """
 
 import hashlib
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 from matplotlib.figure import Figure
 
 from auv_current_env.scenarios import get_factory
@@ -19,14 +18,6 @@ from baselines.reference import field_fingerprint
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 MANIFEST = DOCS / "figures" / "manifest.json"
-
-
-def _load_script():
-    spec = importlib.util.spec_from_file_location("make_figures", ROOT / "scripts" / "make_figures.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("make_figures", module)   # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
@@ -75,14 +66,14 @@ def test_the_readme_frame_and_the_paper_figures_were_regenerated_and_data_plots_
 
 
 def test_the_script_knows_every_figure_of_the_manifest(manifest):
-    script = _load_script()
+    script = load_script("scripts/make_figures.py")
     known = {name for names in script.FIGURES_OF.values() for name in names}
     assert known == {entry["figure"] for entry in manifest["figures"]}
     assert script.scenario_fingerprint("vortex-pair-3") == _today("vortex-pair-3")
 
 
 def test_scaling_rows_read_the_benchmarks_tables():
-    script = _load_script()
+    script = load_script("scripts/make_figures.py")
     page = """# Benchmarks
 
 ### Scaling

@@ -12,22 +12,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from agents.ray_local import TINY_PPO  # noqa: E402
 from agents.train import main  # noqa: E402
 from baselines.policies import ModelPolicy  # noqa: E402
 
 INIT = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / "random-eddies-dagger"
-HP = """\
-default:
-  policy: MlpPolicy
-  n_envs: 2
-  normalize: {norm_obs: true, norm_reward: false}
-  env_kwargs: {action_mode: heading-los, control_period: 10.0}
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 2
-  learning_rate: 1.0e-3
-  policy_kwargs: "dict(net_arch=dict(pi=[8], vf=[8]))"
-"""
+#: the sweep tests' tiny PPO file: 64-step rollouts, one epoch (its network and control period are overridden by
+#: the initial model's, which is what the tests check)
+HP = TINY_PPO
 
 
 def _args(tmp_path: Path, out: str, steps: int, *extra: str) -> list[str]:
@@ -56,7 +48,7 @@ def test_a_fine_tuning_run_starts_as_the_initial_policy_and_the_warmup_trains_on
     assert main(_args(tmp_path, "held", 256, "--critic-warmup", "256")) == 0
     run = tmp_path / "held"
     held = _weights(run / "final")
-    assert held.keys() == init.keys()   # the initial model's network, not the file's pi=[8]
+    assert held.keys() == init.keys()   # the initial model's network, not the file's pi=[16]
     assert all(np.array_equal(held[k], v) for k, v in _actor(init).items())
     assert any(not np.array_equal(held[k], init[k]) for k in held if k.startswith("mlp_extractor.value_net"))
     # Its observation statistics are the initial model's and stay so (also through a resume).

@@ -25,6 +25,8 @@ import pytest
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 ray = pytest.importorskip("ray", reason="the ray extra (pip install -e '.[ray]')")
 
+from conftest import load_script  # noqa: E402
+
 from agents.ray_local import TINY_PPO, LocalCluster, children  # noqa: E402
 from agents.sweep import (  # noqa: E402
     SweepError,
@@ -183,19 +185,9 @@ def test_local_cluster_refuses_bad_arguments():
         LocalCluster(start_timeout=0.0)
 
 
-def _sweep_scaling():
-    import importlib.util
-
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "sweep_scaling.py"
-    spec = importlib.util.spec_from_file_location("sweep_scaling", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_sweep_scaling_benchmark_derives_the_overheads_by_hand():
     """benchmarks/sweep_scaling.py's arithmetic (its runs take minutes and are not run here)."""
-    bench = _sweep_scaling()
+    bench = load_script("benchmarks/sweep_scaling.py")
 
     def trials(times, train, nodes):
         return [{"time_total_s": t, "train_wall_s": train, "timesteps": 512, "node_id": n}
@@ -221,7 +213,7 @@ def test_sweep_scaling_benchmark_derives_the_overheads_by_hand():
 
 
 def test_sweep_scaling_benchmark_replaces_only_its_marked_block(tmp_path):
-    bench = _sweep_scaling()
+    bench = load_script("benchmarks/sweep_scaling.py")
     doc = f"# T\n\nkept above\n{bench.BEGIN}\nold table\n{bench.END}\nkept below\n"
     assert bench.replace_block(doc, "new\n") == f"# T\n\nkept above\n{bench.BEGIN}\nnew\n{bench.END}\nkept below\n"
     with pytest.raises(ValueError, match="must hold the line .* once"):

@@ -13,6 +13,8 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
+from conftest import load_script  # noqa: E402
+
 from agents import imitate, retrain  # noqa: E402
 from baselines import benchmark as bm  # noqa: E402
 
@@ -177,21 +179,10 @@ def test_an_imitation_folder_of_other_options_or_damaged_weights_is_not_resumed(
         imitate.train(task, seed=0, out=folder, fields=3, rounds=1, validation=2, epochs=2, agent_kwargs=kwargs)
 
 
-def _heldout_script():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parent.parent / "scripts" / "imitation_heldout.py"
-    spec = importlib.util.spec_from_file_location("imitation_heldout", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_heldout_heading_error_is_the_wrapped_angle_in_degrees():
     import numpy as np
 
-    script = _heldout_script()
+    script = load_script("scripts/imitation_heldout.py")
     # 0.99 and -0.99 are headings 3.6 degrees apart across +-180; 0.5 and 0 are 90 degrees apart
     row = script.heading_errors(np.array([0.99, 0.5, 0.0, 0.0]), np.array([-0.99, 0.0, 0.0, 0.0]))
     assert row["median"] == pytest.approx(1.8) and row["over30"] == 0.25
@@ -204,7 +195,7 @@ def test_the_heldout_fits_find_a_function_of_the_observation_and_nothing_in_nois
     median 90, share above 30 degrees 5/6."""
     import numpy as np
 
-    script = _heldout_script()
+    script = load_script("scripts/imitation_heldout.py")
     rng = np.random.default_rng(0)
     obs = rng.normal(size=(3000, 6)).astype(np.float32)
     for name, labels, check in [

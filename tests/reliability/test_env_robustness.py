@@ -19,7 +19,7 @@ from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.vector import AUVCurrentVectorEnv
 from auv_current_env.vehicle import R2D4Params
 
-from .common import ROOT, STRONG_FIELDS, bad_input_tests, scenario
+from .common import STRONG_FIELDS, bad_input_tests, scenario
 
 
 def _env_step(action):
@@ -106,11 +106,9 @@ def test_env_stays_physical_when_the_current_outruns_the_vehicle(name, mode):
 
 def test_soak_benchmark_runs():
     """benchmarks/soak.py (not CI: a million steps) in miniature, so it cannot rot."""
-    import importlib.util
+    from conftest import load_script
 
-    spec = importlib.util.spec_from_file_location("soak", ROOT / "benchmarks" / "soak.py")
-    soak = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(soak)
+    soak = load_script("benchmarks/soak.py")
     results = soak.soak(steps=2000, resets=20, vector_envs=4, vector_steps=40, checkpoints=4)
     assert [r["phase"] for r in results] == ["steps", "resets", "vector"]
     for r in results:
