@@ -107,6 +107,7 @@ _OFF = {"policy": "MlpPolicy", "n_timesteps": 100_000, "n_envs": 1, "normalize":
 _SAC = {**_OFF, "learning_rate": 3.0e-4, "ent_coef": "auto"}
 _TD3 = {**_OFF, "learning_rate": 1.0e-3, "noise_type": "normal", "noise_std": 0.1}
 _VP3, _RE = "auv_current_env/R2D4-VortexPair3-v0", "auv_current_env/R2D4-RandomEddies-v0"
+_OCEAN = "auv_current_env/R2D4-OceanSampleRandom-v0"
 _RE_OFF_KW = {"action_mode": "heading-los", "control_period": 10.0, "current_patch": 3, "patch_spacing": 100.0}
 _PPO_VP3_SHORT = {k: v for k, v in _PPO.items() if k not in ("n_epochs", "gae_lambda", "clip_range", "ent_coef")}
 SHIPPED_RESOLVED = {
@@ -119,6 +120,12 @@ SHIPPED_RESOLVED = {
                                              "current_patch": 5, "patch_spacing": 100.0},
                               "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]},
                                                 "activation_fn": "tanh", "log_std_init": -1.5}},
+    ("ppo.yml", "ppo", _OCEAN): {**_PPO, "n_timesteps": 800_000, "n_steps": 512, "batch_size": 512,
+                                 "eval_freq": 100_000, "eval_episodes": 50,
+                                 "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0,
+                                                "current_patch": 5, "patch_spacing": 100.0},
+                                 "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]},
+                                                   "activation_fn": "tanh", "log_std_init": -1.5}},
     ("sac.yml", "sac", "default"): _SAC,
     ("sac.yml", "sac", _VP3): {**_SAC, "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0}},
     ("sac.yml", "sac", _RE): {**_SAC, "env_kwargs": _RE_OFF_KW, "eval_episodes": 20},

@@ -65,3 +65,26 @@ auv_current_env/R2D4-RandomEddies-v0:
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.5)"
   callback:
     agents.callbacks.MinTimeEvalCallback: {eval_freq: 50000, eval_episodes: 50}
+
+auv_current_env/R2D4-OceanSampleRandom-v0:
+  # The shipped ocean-model sample, a random start and goal on water every episode (running aground ends it
+  # as leaving the domain does); evaluated on 50 held-out pairs (seeds 1000000..1000049). A land cell of the
+  # current patch reads as still water, but the coast is the same in every episode, so the position in the
+  # observation says where it is. The random-eddies entry's settings with a budget of 800 k steps (the
+  # validation success reached 98 % at 400 k steps in the run that chose it).
+  policy: MlpPolicy
+  n_timesteps: 800000
+  n_envs: 8
+  normalize: {norm_obs: true, norm_reward: false}
+  env_kwargs: {action_mode: heading-los, control_period: 10.0, current_patch: 5, patch_spacing: 100.0}
+  n_steps: 512
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, log_std_init=-1.5)"
+  callback:
+    agents.callbacks.MinTimeEvalCallback: {eval_freq: 100000, eval_episodes: 50}
