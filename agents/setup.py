@@ -357,10 +357,17 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         raise TrainingSetupError(f"--out: {str(run)!r} already holds a run; pick a new folder or --resume it")
     evaluating = hp["eval_freq"] > 0
     eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"])) if evaluating else []
-    if evaluating and randomized and hp["eval_seed"] < args.seed + 1000 * n_envs:
-        raise TrainingSetupError(
-            f"--eval-seed ({hp['eval_seed']}) must be >= seed + 1000 * n_envs ({args.seed + 1000 * n_envs}) so "
-            f"the evaluation fields of a random scenario stay disjoint from the training ones")
+    if evaluating and randomized:
+        from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+
+        low, high = args.seed * TRAIN_SEEDS_PER_RUN, (args.seed + 1) * TRAIN_SEEDS_PER_RUN
+        if hp["eval_seed"] < high and hp["eval_seed"] + hp["eval_episodes"] > low:
+            raise TrainingSetupError(
+                f"--eval-seed: the evaluation seeds [{hp['eval_seed']}, {hp['eval_seed'] + hp['eval_episodes']}) "
+                f"overlap the training env seeds of --seed {args.seed}, [{low}, {high}) (run seed s trains on "
+                f"the block s * {TRAIN_SEEDS_PER_RUN} ..): pick --eval-seed >= {high} or a run seed whose block "
+                f"lies below it, so the evaluation fields of a random scenario stay disjoint from the training "
+                f"ones")
     config = {
         "algo": args.algo, "env_id": env_id, "scenario": scenario, "env_kwargs": env_kwargs,
         "hyperparameters": hp, "hyperparams_file": str(hp_file), "seed": args.seed, "timesteps": timesteps,

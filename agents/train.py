@@ -249,6 +249,16 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
         return venv, model, checkpoint, state
     raise TrainingSetupError(f"--resume: no checkpoint of {str(setup['run'])!r} loads ({'; '.join(failures)[:800]})")
 
+def training_env_seed(seed: int) -> int:
+    """The seed of training env 0 of run ``seed`` (env ``i`` gets this + ``i``): the first of the run's own block of
+    :data:`baselines.benchmark.TRAIN_SEEDS_PER_RUN` seeds, as the benchmark's training runs draw theirs, so runs of
+    different seeds share no env stream (with ``seed + i``, runs 0 and 1 shared seven of their eight). Run 0 keeps
+    seeds 0 .. n - 1."""
+    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+
+    return int(seed) * TRAIN_SEEDS_PER_RUN
+
+
 def start_from(model, venv, init) -> None:
     """Fine-tuning's start: ``model`` (built with ``init``'s network) takes the weights of ``init`` (a
     :class:`baselines.policies.ModelPolicy` of the same algorithm) and ``venv`` (a ``VecNormalize`` when ``init``
@@ -318,6 +328,8 @@ def run(setup: dict[str, Any]) -> int:
         if init is not None:
             start_from(model, venv, init)
             print(f"initialised from {init.path}", flush=True)
+        # SB3 seeded the envs seed + i when it built the model; each run seed gets its own block instead
+        venv.seed(training_env_seed(config["seed"]))
 
     def started() -> None:
         # The run folder is written only now, so a failed start (a missing progress-bar package, a bad

@@ -1,5 +1,6 @@
-"""``auv-train --init RUN``: fine-tuning from another run's policy (the shipped random-eddies DAgger model), with
-``--critic-warmup`` holding the policy while the value function learns."""
+"""How an ``auv-train`` run starts: ``--init RUN`` fine-tuning from another run's policy (the shipped random-eddies
+DAgger model), with ``--critic-warmup`` holding the policy while the value function learns; and the training env
+seeds of each run seed."""
 
 from __future__ import annotations
 
@@ -106,3 +107,25 @@ def test_critic_warmup_needs_init_and_init_does_not_combine_with_resume(tmp_path
     (tmp_path / "r" / "config.json").write_text("{}", encoding="utf-8")
     assert main(["--resume", str(tmp_path / "r"), "--init", str(INIT)]) == 2
     assert "--init cannot be combined with --resume" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_each_run_seed_trains_on_its_own_block_of_env_seeds(tmp_path, monkeypatch, seed):
+    """Run seed s resets its n training envs with seeds s * 100,000 + i (SB3 seeds them s + i, so runs 0 and 1
+    shared seven of their eight env streams); run 0 keeps 0 .. n - 1."""
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
+    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+
+    seen = []
+    reset = SB3VecEnv.reset
+
+    def recording(self):
+        seen.append(list(self._seeds))
+        return reset(self)
+
+    monkeypatch.setattr(SB3VecEnv, "reset", recording)
+    hp = tmp_path / "hp.yml"
+    hp.write_text(HP.replace("n_envs: 1", "n_envs: 3"), encoding="utf-8")
+    assert main(["--algo", "ppo", "--env", "random-eddies", "--hyperparams", str(hp), "-n", "64",
+                 "--eval-freq", "0", "--seed", str(seed), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    assert seen[0] == [seed * TRAIN_SEEDS_PER_RUN + i for i in range(3)]
