@@ -23,7 +23,8 @@ Every figure comes from the code that draws it for users, with today's scenarios
 * ``figures/<task>-t-ratio.png``: :func:`baselines.benchmark.plot_distribution` of a benchmark task's shipped
   score files (``baselines/scores/<task>/``; nothing is flown);
 * ``figures/<task>-dagger-learning.png``: :func:`baselines.benchmark.plot_learning_curves` of the shipped
-  imitation runs' logs over their seeds (:func:`agents.retrain.learning_curves`; nothing is trained).
+  imitation runs' logs over their seeds (:func:`agents.retrain.learning_curves`; nothing is trained);
+* ``figures/ocean-sample-ppo-learning.png``: the same of the shipped ocean-sample PPO seeds' evaluations.
 
 Beside the figures it writes ``figures/manifest.json``: for each figure (path relative to ``docs/``) its SHA-256,
 the scenarios it shows with their fingerprints (:func:`baselines.reference.field_fingerprint`; for a random
@@ -307,14 +308,47 @@ def make_imitation(docs: Path) -> dict[str, dict[str, Any]]:
     return entries
 
 
+#: the shipped PPO models of a benchmark task over their training seeds: figure -> (task, model folders)
+PPO_SEEDS_FIGURE = "figures/ocean-sample-ppo-learning.png"
+PPO_SEEDS = ("ocean-sample", tuple(f"agents/pretrained/ocean-sample-ppo{'' if s == 0 else f'-s{s}'}"
+                                   for s in range(5)))
+
+
+def make_ppo_seeds(docs: Path) -> dict[str, dict[str, Any]]:
+    """The validation success of the shipped ocean-sample PPO seeds during training (median and interquartile
+    band), from the evaluations.csv each shipped folder keeps (nothing is trained)."""
+    import csv
+
+    from baselines import benchmark
+
+    task, folders = PPO_SEEDS
+    runs = []
+    for folder in folders:
+        with open(ROOT / folder / "evaluations.csv", encoding="utf-8", newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if not r.get("superseded")]
+        runs.append(([int(r["timesteps"]) for r in rows], [100.0 * float(r["success_rate"]) for r in rows]))
+    episodes = int(rows[0]["episodes"])
+    with tempfile.TemporaryDirectory() as tmp:
+        png = Path(tmp) / "learning.png"
+        benchmark.plot_learning_curves({f"ppo ({task})": runs}, png, ylabel="validation success (%)",
+                                       title=f"{task}: PPO, {len(folders)} training seeds, {episodes} validation "
+                                             "start-goal pairs")
+        atomic_write_bytes(docs / PPO_SEEDS_FIGURE, png.read_bytes())
+    sources = ", ".join(f"{f}/evaluations.csv" for f in folders)
+    return {PPO_SEEDS_FIGURE: _entry([benchmark.TASKS[task].scenario],
+                                     "baselines.benchmark.plot_learning_curves of the shipped seeds' evaluations",
+                                     sources)}
+
+
 MAKERS: dict[str, Callable[[Path], dict[str, dict[str, Any]]]] = {
     "frame": make_frame, "paper": make_paper, "agents": make_agents_paths, "learning": make_learning_curves,
-    "scaling": make_scaling, "benchmark": make_benchmark, "imitation": make_imitation,
+    "scaling": make_scaling, "benchmark": make_benchmark, "imitation": make_imitation, "ppo-seeds": make_ppo_seeds,
 }
 FIGURES_OF = {"frame": ["figures/frame-vortex-pair-3.png"], "paper": list(PAPER_FIGURES),
               "agents": ["figures/vortex-pair-3-paths.png"], "learning": list(LEARNING_CURVES),
               "scaling": [SCALING_FIGURE], "benchmark": [f"figures/{n}-t-ratio.png" for n in BENCHMARK_TASKS],
-              "imitation": [IMITATION_FIGURE.format(task=n) for n in ("random-eddies", "vortex-pair-3")]}
+              "imitation": [IMITATION_FIGURE.format(task=n) for n in ("random-eddies", "vortex-pair-3")],
+              "ppo-seeds": [PPO_SEEDS_FIGURE]}
 
 
 def write_manifest(docs: Path, entries: dict[str, dict[str, Any]]) -> Path:

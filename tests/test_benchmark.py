@@ -186,16 +186,19 @@ def test_the_shipped_learned_method_meets_the_random_eddies_targets():
         assert dagger["iqm_ci"][1] < bm.method_summary(methods[law], reps=500)["mean_t_ratio"]
 
 
-@pytest.mark.parametrize("label", ["dagger-random-eddies-s0", "dagger-random-eddies-s3"])
-def test_the_zero_shot_strong_scores_of_the_random_eddies_models_are_reproduced(label):
-    """The random-eddies DAgger models flown on random-eddies-strong (never trained on it): the first two rows of
-    their shipped score files, re-flown from the shipped models."""
+@pytest.mark.parametrize(("task_name", "label"), [
+    ("random-eddies-strong", "dagger-random-eddies-s0"), ("random-eddies-strong", "dagger-random-eddies-s3"),
+    ("ocean-sample", "dagger-random-eddies-s1"), ("ocean-sample", "ppo-s0"), ("ocean-sample", "ppo-s3")])
+def test_the_shipped_learned_scores_of_the_other_tasks_are_reproduced(task_name, label):
+    """The random-eddies DAgger models flown zero-shot on random-eddies-strong and ocean-sample (never trained on
+    them) and the ocean-sample PPO seeds: the first two rows of their shipped score files, re-flown from the
+    shipped models."""
     import json as _json
 
     from auv_current_env import io
     from baselines.policies import ModelPolicy
 
-    task = bm.TASKS["random-eddies-strong"]
+    task = bm.TASKS[task_name]
     shipped = io.read_json(bm.shipped_scores(task) / f"{label}.json", "score file")
     policy = ModelPolicy(bm.shipped_scores(task).parent.parent.parent / shipped["model"])
     assert policy.name == shipped["policy"]
@@ -211,3 +214,14 @@ def test_the_shipped_learned_method_meets_the_vortex_pair_3_target():
     assert dagger["runs"] >= 5 and dagger["fields"] == len(task.test_seeds)
     assert dagger["success"] == 1.0
     assert dagger["mean_t_ratio"] <= 1.02
+
+
+def test_the_ocean_sample_ppo_seeds_arrive_more_often_than_the_guidance_laws():
+    """ocean-sample (no target of its own): the shipped PPO method's five seeds on the 200 test pairs; the lower
+    end of its success interval lies above both guidance laws' success (they run aground on the coast)."""
+    task = bm.TASKS["ocean-sample"]
+    methods = bm.read_scores(bm.shipped_scores(task), task)
+    ppo = bm.method_summary(methods["ppo"], reps=500)
+    assert ppo["runs"] >= 5 and ppo["fields"] == len(task.test_seeds)
+    for law in ("pn", "tracking"):
+        assert ppo["success_ci"][0] > bm.method_summary(methods[law], reps=500)["success"]
