@@ -110,22 +110,17 @@ _VP3, _RE = "auv_current_env/R2D4-VortexPair3-v0", "auv_current_env/R2D4-RandomE
 _OCEAN = "auv_current_env/R2D4-OceanSampleRandom-v0"
 _RE_OFF_KW = {"action_mode": "heading-los", "control_period": 10.0, "current_patch": 3, "patch_spacing": 100.0}
 _PPO_VP3_SHORT = {k: v for k, v in _PPO.items() if k not in ("n_epochs", "gae_lambda", "clip_range", "ent_coef")}
+_PPO_RE = {**_PPO, "n_timesteps": 2_000_000, "n_steps": 512, "batch_size": 512, "eval_freq": 50_000,
+           "eval_episodes": 50, "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0,
+                                               "current_patch": 5, "patch_spacing": 100.0},
+           "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation_fn": "tanh",
+                             "log_std_init": -1.5}}
 SHIPPED_RESOLVED = {
     ("ppo.yml", "ppo", "default"): _PPO,
     ("ppo.yml", "ppo", _VP3): {**_PPO, "env_kwargs": {"action_mode": "heading-los", "control_period": 30.0},
                                "learning_rate": "lin_3.0e-4"},
-    ("ppo.yml", "ppo", _RE): {**_PPO, "n_timesteps": 2_000_000, "n_steps": 512, "batch_size": 512,
-                              "eval_freq": 50_000, "eval_episodes": 50,
-                              "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0,
-                                             "current_patch": 5, "patch_spacing": 100.0},
-                              "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]},
-                                                "activation_fn": "tanh", "log_std_init": -1.5}},
-    ("ppo.yml", "ppo", _OCEAN): {**_PPO, "n_timesteps": 800_000, "n_steps": 512, "batch_size": 512,
-                                 "eval_freq": 100_000, "eval_episodes": 50,
-                                 "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0,
-                                                "current_patch": 5, "patch_spacing": 100.0},
-                                 "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]},
-                                                   "activation_fn": "tanh", "log_std_init": -1.5}},
+    ("ppo.yml", "ppo", _RE): _PPO_RE,
+    ("ppo.yml", "ppo", _OCEAN): {**_PPO_RE, "n_timesteps": 800_000, "eval_freq": 100_000},
     ("sac.yml", "sac", "default"): _SAC,
     ("sac.yml", "sac", _VP3): {**_SAC, "env_kwargs": {"action_mode": "heading-los", "control_period": 10.0}},
     ("sac.yml", "sac", _RE): {**_SAC, "env_kwargs": _RE_OFF_KW, "eval_episodes": 20},
