@@ -430,7 +430,7 @@ def test_distributed_evaluation_equals_serial(cluster, tmp_path, monkeypatch):
 
 def test_retrain_on_ray_trains_the_same_models_as_one_after_another(cluster, tmp_path, monkeypatch):
     """agents.retrain with --ray-address: one Ray task per seed on the cluster, the same weights and the same
-    imitation log (but its wall-clock seconds) as the seeds trained here one after another."""
+    imitation log as the seeds trained here one after another."""
     import hashlib
     from dataclasses import replace
 
@@ -451,9 +451,12 @@ def test_retrain_on_ray_trains_the_same_models_as_one_after_another(cluster, tmp
         return hashlib.sha256(b"".join(p.detach().numpy().tobytes() for p in policy.parameters())).hexdigest()
 
     def log(folder):
+        # but the wall-clock seconds and the digest of each round's resume.zip (a saved zip holds its time of
+        # saving; the weights themselves are compared above)
         data = json.loads((folder / "imitation-log.json").read_text())
         for entry in data["rounds"]:
             entry.pop("seconds")
+            entry.pop("resume_sha256")
         return data
 
     assert [weights(f) for f in here] == [weights(f) for f in there]
