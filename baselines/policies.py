@@ -462,6 +462,14 @@ class ModelPolicy:
             self._warned_fingerprints.add(current)
             import warnings
 
+            if len(str(recorded)) != len(current):
+                # a SHA-1 of the sampled floats' bits, which differ between CPUs: it cannot be compared
+                warnings.warn(f"{self.name}'s run records a scenario fingerprint of another form "
+                              f"({str(recorded)[:12]}..., {len(str(recorded))} hex digits, not {len(current)}), "
+                              f"so whether {scenario.name!r} is its training scenario "
+                              f"{self.config.get('scenario')!r} is not checked: record today's with "
+                              "baselines.reference.field_fingerprint in its config.json", UserWarning, stacklevel=3)
+                return True
             warnings.warn(f"{self.name} was trained on scenario {self.config.get('scenario')!r} (fingerprint "
                           f"{str(recorded)[:12]}) and is scored on {scenario.name!r} (fingerprint {current[:12]}), "
                           "a different field or geometry: its score says how it generalises, not how it does on "

@@ -2,8 +2,9 @@
 
 Random scenarios build a new field object at every reset, so two envs flying the same seed hold equal but
 distinct fields; the cache key is therefore a digest of the field's velocities and gradients at fixed sample
-points (and of the start, goal and bounds), not the object's identity. Fields that mark land (ocean products)
-are solved with the land as invalid water, so extremals that cross it are discarded.
+points, rounded well above the float noise between machines (and of the start, goal and bounds), not the
+object's identity. Fields that mark land (ocean products) are solved with the land as invalid water, so
+extremals that cross it are discarded.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ import numpy as np
 from auv_current_env.scenarios import Scenario
 from baselines.optimal import OptimalSolution, solve_min_time
 
-__all__ = ["field_fingerprint", "reference_for", "water_mask", "clearance_water", "plan_for", "PLAN_CLEARANCE"]
+__all__ = ["field_fingerprint", "FINGERPRINT_RESOLUTION", "reference_for", "water_mask", "clearance_water", "plan_for",
+           "PLAN_CLEARANCE"]
 
 
 def water_mask(scenario: Scenario):
@@ -26,17 +28,44 @@ def water_mask(scenario: Scenario):
     return lambda x, y: ~land(x, y)
 
 
+#: Resolution of the values :func:`field_fingerprint` hashes: velocities to 1e-9 m/s, gradients to 1e-12 1/s.
+#: Far above the float noise between CPUs (numpy's ``exp``/``sin``/``cos`` differ in the last bit or two between
+#: its AVX-512 and its other code paths: 1e-16 m/s on a 1 m/s current), far below any change of a field that
+#: matters (a 1e-9 m/s current moves a vehicle 1 um in a 1000 s episode).
+FINGERPRINT_RESOLUTION = {"velocity": 1e-9, "gradient": 1e-12}
+
+
+def _quantised(values, step: float) -> bytes:
+    """``values`` as multiples of ``step`` (float64 integers, exact below 2**53 steps), non-finite values kept
+    as they are (NaN marks land) and -0 made +0: the bytes a fingerprint hashes."""
+    arr = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(arr)
+    out = np.where(finite, np.rint(np.where(finite, arr, 0.0) / step), arr) + 0.0
+    out[np.isnan(out)] = np.nan          # one NaN bit pattern
+    return np.ascontiguousarray(out).tobytes()
+
+
 def field_fingerprint(scenario: Scenario) -> str:
-    """A digest identifying a scenario's field and geometry by its values (not by object identity)."""
+    """A digest identifying a scenario's field and geometry by its values (not by object identity), the same on
+    every machine: the velocities and gradients at 48 fixed points and three times, each rounded to
+    :data:`FINGERPRINT_RESOLUTION`, and the start, goal and bounds exactly (SHA-256, 64 hex digits).
+
+    The values are rounded because the last bits of sampled floats are not a property of the scenario: they
+    depend on the CPU's code path (docs/architecture.md, "Reproducibility"). A value that lies within the noise
+    of a rounding boundary could still tip; at a resolution of 1e-9 m/s over 864 values of order 1 m/s with
+    noise of order 1e-16 m/s, that is a chance of order 1e-4 per scenario.
+    """
     rng = np.random.default_rng(12345)
     b = scenario.bounds
     x = rng.uniform(b[0], b[1], 48)
     y = rng.uniform(b[2], b[3], 48)
-    h = hashlib.sha1()
+    h = hashlib.sha256(b"field_fingerprint/2")
     for t in (0.0, 317.0, 1733.0):
-        for arr in (*scenario.field.velocity(x, y, t), *scenario.field.gradient(x, y, t)):
-            h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-    h.update(np.concatenate([scenario.start, scenario.goal, scenario.bounds]).tobytes())
+        for arr in scenario.field.velocity(x, y, t):
+            h.update(_quantised(arr, FINGERPRINT_RESOLUTION["velocity"]))
+        for arr in scenario.field.gradient(x, y, t):
+            h.update(_quantised(arr, FINGERPRINT_RESOLUTION["gradient"]))
+    h.update(np.concatenate([scenario.start, scenario.goal, scenario.bounds]).astype(np.float64).tobytes())
     return h.hexdigest()
 
 

@@ -357,7 +357,8 @@ def write_manifest(docs: Path, entries: dict[str, dict[str, Any]]) -> Path:
     for name in sorted(entries):
         figures.append({"figure": name, "sha256": sha256(docs / name), **entries[name]})
     manifest = {"generator": "scripts/make_figures.py",
-                "fingerprint": "baselines.reference.field_fingerprint(scenario); of the draw with seed 0 for a "
+                "fingerprint": "baselines.reference.field_fingerprint(scenario), its values rounded to "
+                               "FINGERPRINT_RESOLUTION (the same on every machine); of the draw with seed 0 for a "
                                "random scenario",
                 "figures": figures}
     path = docs / MANIFEST

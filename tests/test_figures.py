@@ -42,6 +42,7 @@ def test_every_figure_in_docs_is_in_the_manifest_and_is_the_file_it_describes(ma
         assert digest == entry["sha256"], f"{name} was changed after scripts/make_figures.py wrote the manifest"
 
 
+@pytest.mark.cross_machine
 def test_every_recorded_scenario_fingerprint_is_todays(manifest):
     for entry in manifest["figures"]:
         assert entry["scenarios"], f"{entry['figure']} records no scenario"

@@ -106,7 +106,7 @@ def test_a_model_scored_on_another_scenario_warns_once():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert policy.reset_options(make_scenario("vortex-pair-3"), params) == {}   # its own: silent
-    with pytest.warns(UserWarning, match=r"was trained on scenario 'vortex-pair-3' \(fingerprint 4732dbcb65a3\) "
+    with pytest.warns(UserWarning, match=r"was trained on scenario 'vortex-pair-3' \(fingerprint 7853de50f49b\) "
                                          r"and is scored on 'vortex-pair-2'"):
         policy.reset_options(make_scenario("vortex-pair-2"), params)
     with warnings.catch_warnings():
