@@ -20,6 +20,7 @@ import numpy as np
 
 from auv_current_env import checks, io
 from baselines.reachability import solver_reachable
+from baselines.reproducibility import FLOAT64_POLICY, RowComparison, compare_rows
 
 GENERIC_ENV_ID = "auv_current_env/R2D4-v0"
 TRAIN_SEEDS_PER_RUN = 100_000   # training run s draws its fields from seeds [s * 100 000, (s + 1) * 100 000)
@@ -376,20 +377,19 @@ def shipped_scores(task: Task):
     return Path(__file__).resolve().parent / "scores" / task.name
 
 
-def check_against(folder, task: Task, fields: int, *, progress: bool | None = None) -> list[str]:
-    """Re-fly the fixed policies whose score files are in ``folder`` on the first ``fields`` test seeds and list
-    every row that differs from the file (empty: reproduced exactly, to the last bit of every number)."""
-    problems = []
+def check_against(folder, task: Task, fields: int, *, progress: bool | None = None) -> RowComparison:
+    """Re-fly the fixed policies whose score files are in ``folder`` on the first ``fields`` test seeds and compare
+    with the files by the cross-machine rule (:func:`baselines.reproducibility.compare_rows`: seed, success and
+    reason equal, every number within :data:`~baselines.reproducibility.FLOAT64_POLICY`'s tolerance); the
+    comparison over all of them, with the largest deviation of each number."""
+    results = []
     for method, files in read_scores(folder, task).items():
-        data = files[0]
         if method not in FIXED_POLICIES:
             continue
         ev = fly(task, [method], fields=fields, progress=progress)
         new = json.loads(json.dumps(io.json_ready(score_rows(ev, method))))
-        for old_row, new_row in zip(data["rows"][:fields], new, strict=True):
-            if old_row != new_row:
-                problems.append(f"{method}, seed {old_row['seed']}: shipped {old_row}, flown {new_row}")
-    return problems
+        results.append(compare_rows(files[0]["rows"][:fields], new, FLOAT64_POLICY, label=method))
+    return RowComparison.merge(results, FLOAT64_POLICY)
 
 
 def add_arguments(parser) -> None:
@@ -400,7 +400,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fly", action="store_true",
                         help="fly the fixed policies (and --model runs) on the test split and write score files")
     parser.add_argument("--check", type=int, default=None, metavar="N",
-                        help="re-fly the fixed policies on the first N test fields and compare with the score files")
+                        help="re-fly the fixed policies on the first N test fields and compare with the score files "
+                             "(seed, success and reason equal, numbers within the cross-machine tolerance)")
     parser.add_argument("--fields", type=int, default=None, help="with --fly: the first N test fields only")
     parser.add_argument("--model", action="append", default=[], metavar="LABEL=RUN",
                         help="with --fly: a learned run to score, LABEL = <method>-s<seed> (repeatable)")
@@ -424,12 +425,13 @@ def command(args) -> int:
         for path in run(task, folder, models=models, fields=args.fields):
             print(f"wrote {path}")
     if args.check is not None:
-        problems = check_against(folder, task, args.check)
-        for p in problems:
+        result = check_against(folder, task, args.check)
+        for p in result.problems:
             print(p)
-        print(f"{task.name}: the fixed policies' first {args.check} test fields "
-              f"{'reproduce the score files exactly' if not problems else f'differ in {len(problems)} rows'}")
-        if problems:
+        verdict = ("reproduce the score files" if result.ok
+                   else f"differ from the score files (values outside the tolerance: {len(result.problems)})")
+        print(f"{task.name}: the fixed policies' first {args.check} test fields {verdict} ({result.summary()})")
+        if not result.ok:
             return 1
     print(table(folder, task))
     if args.figures:

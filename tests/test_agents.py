@@ -601,6 +601,7 @@ PRETRAINED_RUNS = sorted(p for p in PRETRAINED.glob("*") if (p / "config.json").
     if PRETRAINED.is_dir() else []
 
 
+@pytest.mark.cross_machine
 @pytest.mark.parametrize("folder", PRETRAINED_RUNS, ids=[p.name for p in PRETRAINED_RUNS])
 def test_pretrained_model_loads_and_reaches_the_goal(folder):
     config = json.loads((folder / "config.json").read_text())

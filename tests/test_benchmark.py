@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from baselines import benchmark as bm
+from baselines.reproducibility import LEARNED_POLICY, compare_rows
 
 
 @pytest.mark.parametrize("name", sorted(bm.TASKS))
@@ -113,16 +114,40 @@ def test_score_files_of_other_test_fields_are_refused(tmp_path):
         bm.read_scores(tmp_path / "empty", task)
 
 
+@pytest.mark.cross_machine
 @pytest.mark.parametrize("name", ["random-eddies", "random-eddies-strong", "vortex-pair-3", "ocean-sample"])
-def test_the_shipped_scores_of_the_fixed_policies_are_reproduced_exactly(name):
-    """Re-flying PN, tracking, optimal and optimal-replan on the first two test fields gives the shipped rows to
-    the last bit (times, energies, t*, reasons)."""
+def test_the_shipped_scores_of_the_fixed_policies_are_reproduced(name):
+    """Re-flying PN, tracking, optimal and optimal-replan on the first two test fields gives the shipped rows by
+    the cross-machine rule (seeds, successes and reasons equal; times, energies, t* within the tolerance)."""
     task = bm.TASKS[name]
     folder = bm.shipped_scores(task)
     if not folder.is_dir():
         pytest.fail(f"no shipped score files for {name} in {folder}")
     assert set(bm.FIXED_POLICIES) <= set(bm.read_scores(folder, task))
-    assert bm.check_against(folder, task, 2, progress=False) == []
+    result = bm.check_against(folder, task, 2, progress=False)
+    assert result.ok, result.problems
+    assert result.rows == 2 * len(bm.FIXED_POLICIES)
+
+
+@pytest.mark.cross_machine
+def test_the_benchmark_check_prints_its_largest_deviation_and_fails_on_a_changed_row(tmp_path, capsys):
+    from baselines.cli import main
+
+    task = bm.TASKS["vortex-pair-3"]
+    assert main(["benchmark", "--task", task.name, "--check", "1"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"first 1 test fields reproduce the score files \(4 rows, largest deviations: time \S+, "
+                     r"t_star \S+, t_ratio \S+, energy_kj \S+, final_miss \S+ m \(tolerance of a float64 policy: "
+                     r"1e-06 relative", out), out
+    for path in bm.shipped_scores(task).glob("*.json"):
+        (tmp_path / path.name).write_text(path.read_text())
+    pn = json.loads((tmp_path / "pn.json").read_text())
+    pn["rows"][0]["time"] *= 1 + 1e-5
+    (tmp_path / "pn.json").write_text(json.dumps(pn))
+    assert main(["benchmark", "--task", task.name, "--check", "1", "--scores", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "pn, seed 2000000: time 599.47" in out and "(deviation 1e-05 relative > 1e-06" in out
+    assert "differ from the score files (values outside the tolerance: 1)" in out
 
 
 def test_the_benchmark_command_prints_the_shipped_table(capsys):
@@ -135,12 +160,13 @@ def test_the_benchmark_command_prints_the_shipped_table(capsys):
     assert "200 test fields" in out
 
 
+@pytest.mark.cross_machine
 @pytest.mark.parametrize(("task_name", "label"), [("random-eddies", f"dagger-s{s}") for s in range(5)]
                          + [("vortex-pair-3", f"dagger-s{s}") for s in range(5)])
 def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(task_name, label):
     """Each shipped DAgger model (agents/pretrained/<task>-dagger[-s<seed>]) flown on the first three test fields
-    gives the rows of its score file exactly (the model, its normalisation and its env options are what was
-    scored)."""
+    gives the rows of its score file by the cross-machine rule of a learned policy (the model, its normalisation
+    and its env options are what was scored; torch's float32 inference is CPU-dependent in the last bits)."""
     import json as _json
 
     from auv_current_env import io
@@ -154,7 +180,8 @@ def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(task
     assert policy.name == shipped["policy"]
     ev = bm.fly(task, [policy], fields=3, progress=False)
     rows = _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name))))
-    assert rows == shipped["rows"][:3]
+    result = compare_rows(shipped["rows"][:3], rows, LEARNED_POLICY, label=label)
+    assert result.ok and result.rows == 3, result.problems
 
 
 def test_learning_curve_bands_are_the_median_and_quartiles_over_seeds(tmp_path):
@@ -186,6 +213,7 @@ def test_the_shipped_learned_method_meets_the_random_eddies_targets():
         assert dagger["iqm_ci"][1] < bm.method_summary(methods[law], reps=500)["mean_t_ratio"]
 
 
+@pytest.mark.cross_machine
 @pytest.mark.parametrize(("task_name", "label"), [
     ("random-eddies-strong", "dagger-random-eddies-s0"), ("random-eddies-strong", "dagger-random-eddies-s3"),
     ("ocean-sample", "dagger-random-eddies-s1"), ("ocean-sample", "ppo-s0"), ("ocean-sample", "ppo-s3")])
@@ -203,7 +231,9 @@ def test_the_shipped_learned_scores_of_the_other_tasks_are_reproduced(task_name,
     policy = ModelPolicy(bm.shipped_scores(task).parent.parent.parent / shipped["model"])
     assert policy.name == shipped["policy"]
     ev = bm.fly(task, [policy], fields=2, progress=False)
-    assert _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name)))) == shipped["rows"][:2]
+    rows = _json.loads(_json.dumps(io.json_ready(bm.score_rows(ev, policy.name))))
+    result = compare_rows(shipped["rows"][:2], rows, LEARNED_POLICY, label=label)
+    assert result.ok and result.rows == 2, result.problems
 
 
 def test_the_shipped_learned_method_meets_the_vortex_pair_3_target():

@@ -14,7 +14,14 @@ from auv_current_env.currents import FunctionField
 from auv_current_env.scenarios import SCENARIOS
 from baselines import benchmark as bm
 from baselines.reference import FINGERPRINT_RESOLUTION, field_fingerprint
-from baselines.reproducibility import CROSS_MACHINE_RTOL, compare_rows, relative_deviation
+from baselines.reproducibility import (
+    CROSS_MACHINE_RTOL,
+    FLOAT64_POLICY,
+    LEARNED_POLICY,
+    RowComparison,
+    compare_rows,
+    relative_deviation,
+)
 
 # numpy's SVML kernels (taken on AVX-512 CPUs) are within 4 ULP of libm's results (numpy pull request #19478).
 SVML_ULP = 4
@@ -97,11 +104,31 @@ def _row(seed=0, **kw):
 def test_rows_agree_within_the_tolerance_and_differ_beyond_it():
     ok = compare_rows([_row(), _row(1)], [_row(time=500.0 * (1 + 0.5 * CROSS_MACHINE_RTOL)), _row(1)])
     assert ok.ok and ok.rows == 2
-    assert ok.largest == pytest.approx(0.5 * CROSS_MACHINE_RTOL / (1 + 0.5 * CROSS_MACHINE_RTOL), rel=1e-6)
-    assert ok.largest_at == "seed 0, time"
+    assert ok.largest["time"] == pytest.approx(0.5 * CROSS_MACHINE_RTOL / (1 + 0.5 * CROSS_MACHINE_RTOL), rel=1e-6)
+    assert ok.largest["t_ratio"] == 0.0
     bad = compare_rows([_row()], [_row(time=500.0 * (1 + 2 * CROSS_MACHINE_RTOL))], label="pn")
     assert not bad.ok and bad.problems[0].startswith("pn, seed 0: time 500.0 expected")
-    assert "pn: time" not in bad.summary() and "largest relative deviation" in bad.summary()
+    assert "the tolerance of a float64 policy" in bad.problems[0]
+
+
+def test_a_learned_policy_s_rows_have_the_looser_tolerance_but_not_for_t_star():
+    moved = _row(time=500.0 * (1 + 0.5 * LEARNED_POLICY.rtol), final_miss=4.9 + 0.5 * LEARNED_POLICY.final_miss)
+    assert not compare_rows([_row()], [moved]).ok
+    result = compare_rows([_row()], [moved], LEARNED_POLICY)
+    assert result.ok
+    assert result.largest["final_miss"] == pytest.approx(0.5 * LEARNED_POLICY.final_miss)   # metres
+    far = _row(final_miss=4.9 + 2 * LEARNED_POLICY.final_miss)
+    assert not compare_rows([_row()], [far], LEARNED_POLICY).ok
+    t_star = _row(t_star=490.0 * (1 + 10 * CROSS_MACHINE_RTOL))
+    assert not compare_rows([_row()], [t_star], LEARNED_POLICY).ok   # the solver's, not the policy's
+
+
+def test_merged_comparisons_keep_every_problem_and_the_largest_deviations():
+    a = compare_rows([_row()], [_row(time=500.0 * (1 + 1e-9))], label="a")
+    b = compare_rows([_row()], [_row(reason="land", energy_kj=99.2 * (1 + 1e-8))], label="b")
+    merged = RowComparison.merge([a, b], FLOAT64_POLICY)
+    assert merged.rows == 2 and merged.problems == b.problems
+    assert merged.largest["time"] == a.largest["time"] and merged.largest["energy_kj"] == b.largest["energy_kj"]
 
 
 @pytest.mark.parametrize(("change", "words"), [
