@@ -358,9 +358,10 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     evaluating = hp["eval_freq"] > 0
     eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"])) if evaluating else []
     if evaluating and randomized:
-        from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+        from baselines.benchmark import TRAIN_SEEDS_PER_RUN, run_seed_block
 
-        low, high = args.seed * TRAIN_SEEDS_PER_RUN, (args.seed + 1) * TRAIN_SEEDS_PER_RUN
+        block = run_seed_block(args.seed)
+        low, high = block.start, block.stop
         if hp["eval_seed"] < high and hp["eval_seed"] + hp["eval_episodes"] > low:
             raise TrainingSetupError(
                 f"--eval-seed: the evaluation seeds [{hp['eval_seed']}, {hp['eval_seed'] + hp['eval_episodes']}) "

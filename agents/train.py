@@ -158,7 +158,9 @@ def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int):
         return None
     return SB3VecEnv.make(env_id, num_envs=n_envs, **kwargs)
 
-def build_vec_env(config: dict[str, Any], kind: str, seed: int):
+def build_vec_env(config: dict[str, Any], kind: str):
+    """The run's training envs, not yet seeded: :func:`run` seeds them once, after the model is built or loaded
+    (SB3 reseeds a model's envs when it builds one), by :func:`training_env_seed`."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     n = config["n_envs"]
@@ -166,19 +168,13 @@ def build_vec_env(config: dict[str, Any], kind: str, seed: int):
     if kind in ("auto", "native"):
         venv = _native_vec_env(config["env_id"], kwargs, n)
         if venv is not None:
-            venv = VecMonitor(venv, info_keywords=("is_success",))
-            venv.seed(seed)
-            return venv
+            return VecMonitor(venv, info_keywords=("is_success",))
         if kind == "native":
             raise TrainingSetupError("--vec-env native: auv_current_env.sb3 (the native vector env) is not available")
         kind = "subproc" if n > 1 else "dummy"
     if kind == "subproc":
-        venv = SubprocVecEnv([_env_factory(config["env_id"], kwargs, True) for _ in range(n)],
-                             start_method="fork")
-    else:
-        venv = DummyVecEnv([_env_factory(config["env_id"], kwargs, False) for _ in range(n)])
-    venv.seed(seed)
-    return venv
+        return SubprocVecEnv([_env_factory(config["env_id"], kwargs, True) for _ in range(n)], start_method="fork")
+    return DummyVecEnv([_env_factory(config["env_id"], kwargs, False) for _ in range(n)])
 
 
 # -- resuming -------------------------------------------------------------------------------------------------
@@ -228,7 +224,7 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
         try:
             state = read_json(checkpoint / "state.json", "checkpoint state", TrainingSetupError)
             resumes = int(state.get("resumes", 0)) + 1
-            venv = build_vec_env(config, setup["args"].vec_env, config["seed"] + config["n_envs"] * resumes)
+            venv = build_vec_env(config, setup["args"].vec_env)
             if normalize_kwargs(hp["normalize"]) is not None:
                 if not (checkpoint / "vecnormalize.pkl").exists():
                     raise TrainingSetupError("vecnormalize.pkl is missing")
@@ -249,14 +245,19 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
         return venv, model, checkpoint, state
     raise TrainingSetupError(f"--resume: no checkpoint of {str(setup['run'])!r} loads ({'; '.join(failures)[:800]})")
 
-def training_env_seed(seed: int) -> int:
-    """The seed of training env 0 of run ``seed`` (env ``i`` gets this + ``i``): the first of the run's own block of
-    :data:`baselines.benchmark.TRAIN_SEEDS_PER_RUN` seeds, as the benchmark's training runs draw theirs, so runs of
-    different seeds share no env stream (with ``seed + i``, runs 0 and 1 shared seven of their eight). Run 0 keeps
-    seeds 0 .. n - 1."""
-    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+def training_env_seed(seed: int, resumes: int, n_envs: int) -> int:
+    """The seed of training env 0 of run ``seed`` after ``resumes`` resumes (env ``i`` gets this + ``i``): the run's
+    own block of :data:`baselines.benchmark.TRAIN_SEEDS_PER_RUN` seeds, as the benchmark's training runs draw
+    theirs, from its start on a fresh run and ``resumes * n_envs`` further on each resume, so no two runs, and no
+    two segments of one run, share an env stream. Run 0 keeps seeds 0 .. n - 1 on its fresh start."""
+    from baselines.benchmark import run_seed_block
 
-    return int(seed) * TRAIN_SEEDS_PER_RUN
+    block = run_seed_block(seed)
+    first = block.start + int(resumes) * int(n_envs)
+    if first + int(n_envs) > block.stop:
+        raise TrainingSetupError(f"resume {resumes} of run seed {seed} with {n_envs} envs would seed its envs beyond "
+                                 f"the run's block of {len(block)} seeds; start a new run")
+    return first
 
 
 def start_from(model, venv, init) -> None:
@@ -308,8 +309,7 @@ def run(setup: dict[str, Any]) -> int:
             folder.vecnorm = venv
         print(f"resuming {run_dir} from {checkpoint.name} ({model.num_timesteps} steps)", flush=True)
     else:
-        # Each (re)start seeds its training envs afresh, on seeds that never reach the evaluation seeds.
-        venv = build_vec_env(config, args.vec_env, config["seed"])
+        venv = build_vec_env(config, args.vec_env)
         norm = normalize_kwargs(hp["normalize"])
         if norm is not None:
             venv = VecNormalize(venv, **{"gamma": hp.get("gamma", 0.99), **norm})
@@ -328,8 +328,9 @@ def run(setup: dict[str, Any]) -> int:
         if init is not None:
             start_from(model, venv, init)
             print(f"initialised from {init.path}", flush=True)
-        # SB3 seeded the envs seed + i when it built the model; each run seed gets its own block instead
-        venv.seed(training_env_seed(config["seed"]))
+    # Seeded once, here: SB3 seeds a model's envs seed + i when it builds one (runs 0 and 1 would share seven
+    # of eight streams); each (re)start takes the next envs' worth of the run's block, never the evaluation seeds.
+    venv.seed(training_env_seed(config["seed"], state["resumes"], config["n_envs"]))
 
     def started() -> None:
         # The run folder is written only now, so a failed start (a missing progress-bar package, a bad

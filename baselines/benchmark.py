@@ -26,6 +26,13 @@ GENERIC_ENV_ID = "auv_current_env/R2D4-v0"
 TRAIN_SEEDS_PER_RUN = 100_000   # training run s draws its fields from seeds [s * 100 000, (s + 1) * 100 000)
 
 
+def run_seed_block(run_seed: int, first: int = 0) -> range:
+    """The env seeds training run ``run_seed`` draws from: ``TRAIN_SEEDS_PER_RUN`` of them from
+    ``first + run_seed * TRAIN_SEEDS_PER_RUN``, a block no other run seed uses."""
+    lo = int(first) + int(run_seed) * TRAIN_SEEDS_PER_RUN
+    return range(lo, lo + TRAIN_SEEDS_PER_RUN)
+
+
 @dataclass(frozen=True)
 class Task:
     """One benchmark task (see the module docstring). Seed ranges are half-open ``(first, stop)``."""
@@ -64,12 +71,11 @@ class Task:
 
     def train_seeds(self, run_seed: int) -> range:
         """The training seeds of run ``run_seed``: a block of the train range no other run uses."""
-        lo = self.train[0] + run_seed * TRAIN_SEEDS_PER_RUN
-        hi = lo + TRAIN_SEEDS_PER_RUN
-        if run_seed < 0 or hi > self.train[1]:
+        block = run_seed_block(run_seed, self.train[0])
+        if run_seed < 0 or block.stop > self.train[1]:
             raise ValueError(f"run seed must be in [0, {(self.train[1] - self.train[0]) // TRAIN_SEEDS_PER_RUN}) "
                              f"for task {self.name!r}, got {run_seed!r}")
-        return range(lo, hi)
+        return block
 
 
 def _plain(options: Mapping[str, Any]) -> dict[str, Any]:

@@ -129,3 +129,43 @@ def test_each_run_seed_trains_on_its_own_block_of_env_seeds(tmp_path, monkeypatc
     assert main(["--algo", "ppo", "--env", "random-eddies", "--hyperparams", str(hp), "-n", "64",
                  "--eval-freq", "0", "--seed", str(seed), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
     assert seen[0] == [seed * TRAIN_SEEDS_PER_RUN + i for i in range(3)]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_resumed_run_seeds_its_envs_inside_its_own_block(tmp_path, monkeypatch, seed):
+    """The fresh start and each resume take the next n seeds of the run's block (one rule on both paths): a
+    resumed run 0 and a resumed run 1 share no env stream, and neither reuses its own earlier segment's."""
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
+    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+
+    seen = []
+    reset = SB3VecEnv.reset
+
+    def recording(self):
+        seen.append(list(self._seeds))
+        return reset(self)
+
+    monkeypatch.setattr(SB3VecEnv, "reset", recording)
+    hp = tmp_path / "hp.yml"
+    hp.write_text(HP.replace("n_envs: 1", "n_envs: 3"), encoding="utf-8")
+    run = tmp_path / "run"
+    assert main(["--algo", "ppo", "--env", "random-eddies", "--hyperparams", str(hp), "-n", "64",
+                 "--eval-freq", "0", "--seed", str(seed), "--out", str(run), "--no-progress"]) == 0
+    assert seen[0] == [seed * TRAIN_SEEDS_PER_RUN + i for i in range(3)]
+    for resumes, steps in ((1, 384), (2, 576)):   # a rollout of 3 envs x n_steps 64 is 192 steps
+        seen.clear()
+        assert main(["--resume", str(run), "--timesteps", str(steps), "--no-progress"]) == 0
+        first = seed * TRAIN_SEEDS_PER_RUN + 3 * resumes
+        assert seen[0] == [first + i for i in range(3)]
+        assert all(seed * TRAIN_SEEDS_PER_RUN <= s < (seed + 1) * TRAIN_SEEDS_PER_RUN for s in seen[0])
+
+
+def test_the_training_env_seeds_refuse_to_leave_the_run_s_block():
+    from agents.setup import TrainingSetupError
+    from agents.train import training_env_seed
+    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+
+    last = TRAIN_SEEDS_PER_RUN // 8 - 1
+    assert training_env_seed(2, last, 8) == 3 * TRAIN_SEEDS_PER_RUN - 8
+    with pytest.raises(TrainingSetupError, match="beyond the run's block of 100000 seeds"):
+        training_env_seed(2, last + 1, 8)
