@@ -1,6 +1,6 @@
 """Conformance with the tools RL users already run: Minari, torchrl, pickle / spawn workers, Gymnasium's vector API.
 
-Each test goes through the tool that exposed the gap (issue 12, section 4) where that tool is installed.
+Each test goes through the tool that exposed the gap where that tool is installed.
 """
 
 import copy

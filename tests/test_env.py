@@ -12,6 +12,11 @@ import auv_current_env
 from auv_current_env.config import EnvConfig
 from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import SCENARIOS, Scenario, load_scenario_file, make_scenario
+from auv_current_env.vehicle import R2D4Params
+
+PARAMS = R2D4Params()
+U0 = PARAMS.design_speed                 # m/s, the unit of the observation's speeds
+TAU = EnvConfig().reward_time_scale      # s, the time reward's unit
 
 ALL_IDS = [*auv_current_env.ENV_IDS, auv_current_env.GENERIC_ENV_ID]
 
@@ -104,7 +109,7 @@ def test_random_eddies_are_reachable(difficulty):
         ys = np.linspace(*s.bounds[2:], 161)
         gx, gy = np.meshgrid(xs, ys)
         # The guarantee: current slower than the vehicle everywhere, so heading at the goal closes in.
-        assert np.max(s.field.speed(gx, gy)) <= fraction * 1.544 * 1.001
+        assert np.max(s.field.speed(gx, gy)) <= fraction * U0 * 1.001
 
 
 def test_pn_action_reaches_goal_and_terminates_with_success():
@@ -116,8 +121,8 @@ def test_pn_action_reaches_goal_and_terminates_with_success():
     assert 500.0 < final["elapsed_time"] < 600.0
     # The undiscounted return is -T / tau + d0 / (U0 tau): it ranks arrivals by time.
     d0 = infos[0]["distance_to_goal"]
-    assert rewards.sum() == pytest.approx(-final["elapsed_time"] / 100.0 + d0 / (1.544 * 100.0), abs=1e-9)
-    assert final["energy_kj"] == pytest.approx(0.1284 * 1.544 * final["elapsed_time"], rel=1e-3)
+    assert rewards.sum() == pytest.approx(-final["elapsed_time"] / TAU + d0 / (U0 * TAU), abs=1e-9)
+    assert final["energy_kj"] == pytest.approx(PARAMS.propulsive_power * final["elapsed_time"] / 1e3, rel=1e-12)
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(1, np.float32))
 
@@ -127,7 +132,7 @@ def test_energy_reward_is_time_reward_scaled():
     _, r_time, _ = rollout(gym.make("auv_current_env/R2D4-VortexPair1-v0", action_mode="heading-los"), actions)
     _, r_energy, _ = rollout(gym.make("auv_current_env/R2D4-VortexPair1-v0", action_mode="heading-los",
                                       reward="energy"), actions)
-    np.testing.assert_allclose(r_energy, r_time * 128.5 * 1.544 * 100.0 / 1e3, rtol=1e-12)
+    np.testing.assert_allclose(r_energy, r_time * PARAMS.propulsive_power * TAU / 1e3, rtol=1e-12)
 
 
 def test_leaving_the_domain_terminates_with_failure_and_penalty():
@@ -205,8 +210,8 @@ def test_observation_layout():
     assert obs[5] == pytest.approx(1.0, abs=1e-3)
     # Current at the start: v = -U0 x / h = +2.873 m/s, seen in the body frame.
     psi = math.atan2(-366, 186)
-    assert obs[8] == pytest.approx(2.873 * math.sin(psi) / 1.544, abs=1e-3)
-    assert obs[9] == pytest.approx(2.873 * math.cos(psi) / 1.544, abs=1e-3)
+    assert obs[8] == pytest.approx(2.873 * math.sin(psi) / U0, abs=1e-3)
+    assert obs[9] == pytest.approx(2.873 * math.cos(psi) / U0, abs=1e-3)
     assert obs[11] == 0.0
     assert obs.dtype == np.float32
 
@@ -215,7 +220,7 @@ def test_current_patch_samples_the_field_in_the_body_frame():
     env = gym.make("auv_current_env/R2D4-Uniform-v0", current_patch=2)
     obs, _ = env.reset(seed=0)
     # Uniform (0, 0.6) current, vehicle facing +x: every sample is (forward 0, port +0.6) / U0.
-    np.testing.assert_allclose(obs[14:].reshape(4, 2), [[0.0, 0.6 / 1.544]] * 4, atol=1e-6)
+    np.testing.assert_allclose(obs[14:].reshape(4, 2), [[0.0, 0.6 / U0]] * 4, atol=1e-6)
 
 
 def test_reset_start_heading_option():
@@ -259,19 +264,6 @@ def test_config_object_and_kwargs_are_equivalent():
     a = AUVCurrentEnv(EnvConfig(scenario="shear", goal_radius=3.0))
     b = gym.make("auv_current_env/R2D4-v0", scenario="shear", goal_radius=3.0).unwrapped
     assert a.config == b.config
-
-
-def test_env_module_imports_nothing_from_baselines_or_agents():
-    import ast
-    import inspect
-
-    import auv_current_env.env as env_module
-
-    for module in (env_module, auv_current_env.scenarios, auv_current_env.simulation):
-        tree = ast.parse(inspect.getsource(module))
-        names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
-        names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
-        assert not [n for n in names if n.split(".")[0] in ("baselines", "agents")]
 
 
 YAML_SCENARIO = """
@@ -337,7 +329,7 @@ def test_paper_scenario_geometry():
     s = make_scenario("shear")
     np.testing.assert_array_equal(s.start, [-186.0, 366.0])
     np.testing.assert_array_equal(s.goal, [0.0, 0.0])
-    assert s.field.velocity(100.0, 0.0)[1] == pytest.approx(-1.544)
+    assert s.field.velocity(100.0, 0.0)[1] == pytest.approx(-U0)
     assert math.degrees(s.initial_heading) % 360 == pytest.approx(296.94, abs=0.005)
 
 

@@ -1,4 +1,4 @@
-"""The minimum-time reference with land (issue 15): coast-hugging optimum, certificate, no false "blocked".
+"""The minimum-time reference with land: coast-hugging optimum, certificate, no false "blocked".
 
 Closed forms: still water around a disc is tangent, arc, tangent (length / speed); a straight wall that the
 direct route runs along, in a uniform current parallel to it, is the straight line at U0 + u.

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import auv_current_env  # noqa: F401
+from auv_current_env.config import EnvConfig
+from auv_current_env.vehicle import R2D4Params
 from baselines.evaluate import evaluate, field_fingerprint, markdown_table, reference_for, run_episode, summarize
 from baselines.policies import (
     OptimalPolicy,
@@ -19,6 +21,9 @@ from baselines.policies import (
     make_policy,
 )
 
+PARAMS = R2D4Params()
+U0 = PARAMS.design_speed     # m/s
+
 
 def fly(scenario, policy, **env_kwargs):
     env = gym.make("auv_current_env/R2D4-v0", scenario=scenario, **{**policy.env_overrides, **env_kwargs})
@@ -26,9 +31,30 @@ def fly(scenario, policy, **env_kwargs):
     return run_episode(env, policy, seed=0, reference=reference_for(base.scenario, base.params.design_speed))
 
 
-def test_policies_satisfy_the_protocol():
-    for name in ("pn", "tracking", "optimal", "optimal-replan"):
-        assert isinstance(make_policy(name), Policy)
+@pytest.mark.parametrize("name", ["pn", "tracking", "optimal", "optimal-replan"])
+def test_policies_fly_an_episode_through_the_protocol(name):
+    """Each policy, driven only through the protocol (reset_options, reset, act), gives actions of the env's
+    action space for its options all the way to the goal, and the same actions again after another reset."""
+    policy = make_policy(name)
+    assert isinstance(policy, Policy) and policy.name == name
+    env = gym.make("auv_current_env/R2D4-VortexPair1-v0", **policy.env_overrides)
+    base = env.unwrapped
+    flights = []
+    for _ in range(2):
+        options = policy.reset_options(base.scenario, base.params)
+        assert isinstance(options, dict)
+        obs, info = env.reset(seed=0, options=options)
+        policy.reset(base)
+        actions, done = [], False
+        while not done:
+            action = np.asarray(policy.act(obs, info))
+            assert env.action_space.contains(action.astype(env.action_space.dtype)), (name, action)
+            actions.append(action.copy())
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        assert info["is_success"] and info["reason"] == "goal", info["reason"]
+        flights.append(np.array(actions))
+    np.testing.assert_array_equal(flights[0], flights[1])
 
 
 def test_unknown_policy_is_rejected_with_suggestion():
@@ -110,28 +136,50 @@ def test_reference_bounds_every_policy(scenario):
 
 
 def test_evaluate_rows_and_summary():
+    from auv_current_env.scenarios import make_scenario
+
     ev = evaluate("vortex-pair-1", ["pn", "tracking"], episodes=2, seed=3, progress=False)
     rows = ev.rows()
     assert len(rows) == 4
     assert {r["seed"] for r in rows} == {3, 4}
+    scenario = make_scenario("vortex-pair-1")
+    t_star = reference_for(scenario, U0).time
+    radius = EnvConfig().goal_radius
     for r in rows:
         assert r["success"]
-        assert r["energy_kj"] == pytest.approx(0.128 * 1.544 * r["time"], rel=0.01)
-        assert r["path_length"] >= 795.0
+        assert r["t_star"] == t_star and r["t_ratio"] == pytest.approx(r["time"] / t_star, rel=1e-12)
+        assert r["energy_kj"] == pytest.approx(PARAMS.propulsive_power * r["time"] / 1e3, rel=1e-12)
+        assert r["path_length"] >= np.linalg.norm(scenario.goal - scenario.start) - radius
         assert 0.0 <= r["peak_deflection_deg"] <= 20.0
+    # No arrival beats the optimum by more than the goal disc can save: from its edge the goal is at most
+    # radius / (U0 - c_max) away, c_max the field's largest speed (sampled on a 201 x 201 grid, 1 % margin).
+    gx, gy = np.meshgrid(np.linspace(*scenario.bounds[:2], 201), np.linspace(*scenario.bounds[2:], 201))
+    c_max = 1.01 * float(np.max(scenario.field.speed(gx, gy)))
+    floor = 1.0 - radius / ((U0 - c_max) * t_star)
     summary = {s["policy"]: s for s in summarize(ev.episodes)}
-    assert summary["pn"]["success_rate"] == 1.0
-    assert summary["pn"]["mean_t_ratio"] >= summary["pn"]["mean_t_ratio"] - 1e-12
-    assert summary["pn"]["worst_t_ratio"] >= summary["pn"]["mean_t_ratio"]
+    for name in ("pn", "tracking"):
+        ratios = [r["t_ratio"] for r in rows if r["policy"] == name]
+        assert summary[name]["success_rate"] == 1.0
+        assert summary[name]["mean_t_ratio"] == pytest.approx(np.mean(ratios), rel=1e-12)
+        assert summary[name]["worst_t_ratio"] == max(ratios)
+        assert min(ratios) >= floor
+    assert 0.98 < floor < 1.0
 
 
 def test_random_eddies_episodes_share_fields_across_policies():
-    ev = evaluate("random-eddies", ["pn", "tracking"], episodes=2, seed=10, progress=False)
+    ev = evaluate("random-eddies", ["pn", "tracking"], episodes=3, seed=10, progress=False)
     by_episode = {}
     for e in ev.episodes:
         by_episode.setdefault(e.episode, set()).add(round(e.t_star, 9))
     assert all(len(v) == 1 for v in by_episode.values())  # one reference per field
-    assert len({next(iter(v)) for v in by_episode.values()}) == 2  # two different fields
+    assert len({next(iter(v)) for v in by_episode.values()}) == 3  # three different fields
+    # the summary's statistics over fields that differ: the mean and the worst of the rows' t/t*
+    summary = {s["policy"]: s for s in summarize(ev.episodes)}
+    for name in ("pn", "tracking"):
+        ratios = [r["t_ratio"] for r in ev.rows() if r["policy"] == name and r["success"]]
+        assert len(set(ratios)) == 3
+        assert summary[name]["mean_t_ratio"] == pytest.approx(np.mean(ratios), rel=1e-12)
+        assert summary[name]["worst_t_ratio"] == max(ratios)
 
 
 def test_field_fingerprint_tells_fields_apart():
@@ -183,7 +231,7 @@ def test_optimal_policies_plan_at_the_vehicle_s_design_speed(name):
     sc = base.scenario
     # (5.4): in a uniform current the optimum is a straight line, its time in closed form
     t_slow = uniform_analytic(sc.field.velocity(0.0, 0.0, 0.0), sc.start, sc.goal, slow)[0].time
-    t_nominal = uniform_analytic(sc.field.velocity(0.0, 0.0, 0.0), sc.start, sc.goal, 1.544)[0].time
+    t_nominal = uniform_analytic(sc.field.velocity(0.0, 0.0, 0.0), sc.start, sc.goal, U0)[0].time
     assert abs(t_slow - t_nominal) > 10.0
     options = policy.reset_options(sc, base.params)
     env.reset(seed=0, options=options)
@@ -209,8 +257,8 @@ def test_open_water_plans_are_the_reference():
     from baselines.reference import plan_for, reference_for
 
     sc = make_scenario("vortex-pair-3")
-    assert plan_for(sc, 1.544) is reference_for(sc, 1.544)
-    assert plan_for(sc, 1.544, 0.0) is reference_for(sc, 1.544)
+    assert plan_for(sc, U0) is reference_for(sc, U0)
+    assert plan_for(sc, U0, 0.0) is reference_for(sc, U0)
 
 
 def test_observation_normalisation_is_vecnormalize_s():
@@ -231,7 +279,7 @@ def test_observation_normalisation_is_vecnormalize_s():
     venv.close()
 
 
-# -- the terminal phase and the re-plan rule (issue 14) ------------------------------------------------------------
+# -- the terminal phase and the re-plan rule -------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", ["optimal", "optimal-replan"])
 @pytest.mark.parametrize("seed", [2000045, 2000058])

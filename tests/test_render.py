@@ -287,7 +287,7 @@ def test_save_figure_formats_from_suffix_and_writes_atomically(tmp_path, monkeyp
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.SVG", "f.pdf", "f.png"]  # no temporary left
 
 
-# ---- issue 12: figures a user reads ---------------------------------------------------------------------------
+# ---- figures a user reads --------------------------------------------------------------------------------------
 
 def _shear_like_paths():
     """Four paths that coincide to within 3 m (the shear figure's optimal, re-plan, analytic and numerical), and

@@ -1,4 +1,4 @@
-"""The benchmark's random scenarios (issue 14): ``random-eddies-strong`` and ``ocean-sample-random``, the redraw
+"""The benchmark's random scenarios: ``random-eddies-strong`` and ``ocean-sample-random``, the redraw
 of an ``accept`` predicate, ``baselines.reachability.solver_reachable``, and the existing draws unchanged."""
 
 from __future__ import annotations

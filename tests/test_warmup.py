@@ -3,6 +3,7 @@
 import subprocess
 import sys
 import textwrap
+import types
 
 from baselines import warmup
 
@@ -43,7 +44,9 @@ def test_compile_kernels_announces_a_real_compilation_only(monkeypatch):
     warmup.compile_kernels(said.append)
     assert said == []
     monkeypatch.setattr(warmup, "needs_compiling", lambda *a, **k: True)
-    assert warmup.compile_kernels(said.append) >= 0.0
+    clock = iter([100.0, 102.75])   # the seconds it reports are those between its start and its end
+    monkeypatch.setattr(warmup, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
+    assert warmup.compile_kernels(said.append) == 2.75
     assert said == [warmup.COMPILE_NOTICE]
 
 

@@ -14,7 +14,7 @@ Properties:
 * the minimum-time solver is never slower than kinematic PN or straight-line tracking on the same field when
   they arrive, never says "unreachable" when one of them arrives, and every hit it reports re-integrates
   (independently, scipy) onto the goal;
-* non-finite fields (issue 16; :class:`Hole`: NaN, +inf or -inf over a disc or a half-plane, numpy path, or outside
+* non-finite fields (:class:`Hole`: NaN, +inf or -inf over a disc or a half-plane, numpy path, or outside
   a box, compiled path, over a generated field): a start or goal in the region is a ``ValueError`` at
   construction; otherwise the single and the vector env keep every observation finite and in its space, every
   reward finite, every reason documented, the vehicle never stands in the region, and each episode runs
@@ -24,14 +24,14 @@ Properties:
   coast-hugging route round a disc by the chords' documented step^2 / (8 R)) and whose free extremals
   re-integrate independently onto the goal outside it, or raises a named ``ValueError`` (start or goal in a
   non-finite current, ``WorkLimitError``), within a bounded time;
-* absurd parameters (issue 16): ``vehicle={...}`` and ``EnvConfig`` numbers across every order of magnitude of a
+* absurd parameters ``vehicle={...}`` and ``EnvConfig`` numbers across every order of magnitude of a
   double (1e-300..1e308, negatives, zero, subnormals): construction raises ``ValueError`` (single and vector env
   alike) or the env runs a few steps in bounded time with finite observations and rewards and no
   ``"numerical_error"``;
-* copies (issue 16): ``copy.deepcopy`` and a pickle round trip of a single or a native vector env, at a random
+* copies ``copy.deepcopy`` and a pickle round trip of a single or a native vector env, at a random
   step (after its end too), continue bit-identically to the original under the same actions (observation,
   reward, flags, ``info["reason"]``, ``info["position"]``, the state; and the next episode's start);
-* hostile files (issue 16): YAML documents with aliases and alias bombs, duplicate keys, nesting up to 20,000
+* hostile files YAML documents with aliases and alias bombs, duplicate keys, nesting up to 20,000
   deep, booleans, huge integers, Python tags, odd characters and invalid UTF-8: ``load_scenario_file`` and
   ``agents.config.load_hyperparams`` raise only ``ValueError`` (``HyperparameterError`` for the latter), within
   seconds, with a message under 2,000 characters.
@@ -324,7 +324,7 @@ def test_solver_is_never_slower_than_pn_or_tracking(field, leg):
     assert reintegrate_miss(field, start, goal, sol.initial_heading, sol.time, U0) < 1e-3
 
 
-# -- non-finite fields (issue 16): a non-finite current is land --------------------------------------------------
+# -- non-finite fields a non-finite current is land --------------------------------------------------
 
 class Hole:
     """A generated ``base`` field with a region where it is non-finite (``value``: NaN, +inf or -inf in velocity and
@@ -593,7 +593,7 @@ def test_solver_with_a_non_finite_region_goes_round_it_or_raises_a_named_error(b
         assert float(np.max(hole.depth(x, y))) < 0.0
 
 
-# -- absurd parameters (issue 16): refused at construction, or the env runs -------------------------------------
+# -- absurd parameters refused at construction, or the env runs -------------------------------------
 
 VEHICLE_DEFAULTS = {f.name: f.default for f in dataclasses.fields(R2D4Params)}
 ENV_DEFAULTS = {"control_period": 1.0, "physics_dt": 0.1, "goal_radius": 5.0, "time_limit": 100.0,
@@ -661,7 +661,7 @@ def test_absurd_parameters_are_refused_or_the_env_runs(field, leg, vehicle, opti
     assert refused[0] == refused[1]  # the single and the vector env accept the same configurations
 
 
-# -- copies (issue 16): a copy mid-episode continues as the original ----------------------------------------------
+# -- copies a copy mid-episode continues as the original ----------------------------------------------
 
 DUPLICATES = (copy.deepcopy, lambda env: pickle.loads(pickle.dumps(env)))
 
@@ -747,7 +747,7 @@ def test_a_copied_vector_env_continues_as_the_original(base, leg, spec, config, 
             np.testing.assert_array_equal(c.states, venv.states)
 
 
-# -- hostile files (issue 16): the readers raise only ValueError, soon, with a short message ----------------------
+# -- hostile files the readers raise only ValueError, soon, with a short message ----------------------
 
 SCENARIO_TEXT = ["name: cross", "description: fuzz", "field: {type: uniform, u: 0.0, v: 0.5}", "start: [-400, 0]",
                  "goal: [400, 0]", "bounds: [-800, 800, -800, 800]", "time_limit: 1500", "start_heading_deg: 10"]

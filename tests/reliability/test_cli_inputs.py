@@ -1,4 +1,4 @@
-"""Issue 16 section 8 (auv-eval) and section 6's result folders: what auv-eval does with a hostile model file,
+"""auv-eval's inputs and result folders: what it does with a hostile model file,
 a model scored on another scenario, env options it would ignore or read twice, and an earlier result folder."""
 
 from __future__ import annotations

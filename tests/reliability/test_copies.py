@@ -1,4 +1,4 @@
-"""Issue 16, section 3: a copied env is the same env.
+"""A copied env is the same env.
 
 Every registered id, a YAML scenario, and an island across the path (the issue's case: the original ran aground, the
 copy flew through the island and reported ``goal``): copied by pickle and by ``copy.deepcopy`` in the middle of an

@@ -1,4 +1,4 @@
-"""Issue 16, section 8 (the env's items): jittered starts in water, and actions and reset arguments that are refused
+"""Jittered starts in water, and actions and reset arguments that are refused
 with a ValueError (or, for torch tensors, taken by value), as the env's docstring states."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 16, section 7 (the env's part): every accepted configuration finishes.
+"""Every accepted configuration finishes.
 
 Before, ``physics_dt=1e-7`` made one ``step()`` take over 40 s (ten million RK4 substeps) and
 ``control_period=physics_dt=1e-300`` never ended an episode (1.5e303 steps). Now at most

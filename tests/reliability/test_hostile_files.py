@@ -1,4 +1,4 @@
-"""Issue 16 section 5: hostile scenario and hyperparameter files cost bounded time and memory, and end in one
+"""Hostile scenario and hyperparameter files cost bounded time and memory, and end in one
 ValueError (one line on the command line) -- never another exception type, a hang or a multi-gigabyte message."""
 
 import contextlib

@@ -1,4 +1,4 @@
-"""Issue 16 section 4: NetCDF layouts and options beyond the ecosystem issue (2-D NEMO axes, the projection origin,
+"""NetCDF layouts and options beyond the common ones (2-D NEMO axes, the projection origin,
 depth of the wrong type, files that are not regular files). The items the ecosystem work fixed are covered in
 tests/test_ocean.py (named in docs/reliability.md)."""
 

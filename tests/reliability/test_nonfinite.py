@@ -1,4 +1,4 @@
-"""Issue 16, section 1: no non-finite number reaches a state, an observation, a reward or an info.
+"""No non-finite number reaches a state, an observation, a reward or an info.
 
 The rule (``auv_current_env.simulation``, ``docs/reliability.md``): a non-finite current is land -- the vehicle stops
 at its last finite state in the substep that would have sampled it, and the episode ends ``"land"``; a non-finite

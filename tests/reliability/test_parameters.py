@@ -1,4 +1,4 @@
-"""Issue 16, section 2: vehicle and reward parameters that make the model meaningless are refused at construction.
+"""Vehicle and reward parameters that make the model meaningless are refused at construction.
 
 Hand-computed references: RK4's amplification on y' = lambda y is R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 with
 z = lambda dt; on the negative real axis |R| <= 1 until z = -2.7853 (the real root of 1 + z/2 + z^2/6 + z^3/24).

@@ -1,4 +1,4 @@
-"""Issue 16 section 6: auv-train run folders are locked, recoverable and never mixed.
+"""auv-train's run folders are locked, recoverable and never mixed.
 
 Smoke runs of a few hundred steps (tiny PPO, a 200 m crossing, a coarse physics step): the plumbing, not learning.
 """

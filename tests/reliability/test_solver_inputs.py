@@ -1,4 +1,4 @@
-"""Issue 16, the solver's inputs: non-finite currents are land, singular fields and tiny or huge scales end with
+"""The solver's inputs: non-finite currents are land, singular fields and tiny or huge scales end with
 a named error or the right answer, in seconds.
 
 Cases where the failure was a hang (the solver ran 120-389 s) run in a subprocess with a timeout, so a
