@@ -64,7 +64,7 @@ _RESERVED = {"self", "policy", "env", "verbose", "seed", "device", "tensorboard_
 ZOO_KEYS = ("policy", "n_timesteps", "n_envs", "normalize", "env_kwargs", "callback", "noise_type", "noise_std")
 # The zoo's keys that auv-train does not run.
 _ZOO_ONLY = ("env_wrapper", "vec_env_wrapper", "frame_stack", "monitor_kwargs", "replay_buffer_class")
-# Settings that were keys of this project's earlier layout, and where they went.
+# Run settings that are auv-train flags, not hyperparameter keys: a file that gives one is told the flag.
 _MOVED = {"eval_freq": "--eval-freq", "eval_episodes": "--eval-episodes", "eval_seed": "--eval-seed",
           "checkpoint_freq": "--save-freq", "keep_checkpoints": "--keep-checkpoints",
           "save_replay_buffer": "--no-replay-buffer"}

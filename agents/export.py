@@ -46,7 +46,7 @@ def export_run(run: str | Path, out: str | Path, drop: tuple[str, ...] = (), tes
         import gymnasium as gym
 
         import auv_current_env
-        from baselines.evaluate import field_fingerprint
+        from baselines.reference import field_fingerprint
 
         env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=config["scenario"])
         exported["scenario_fingerprint"] = field_fingerprint(env.unwrapped.scenario)

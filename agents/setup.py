@@ -329,7 +329,7 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     import gymnasium as gym
 
     from auv_current_env.scenarios import get_factory
-    from baselines.evaluate import field_fingerprint
+    from baselines.reference import field_fingerprint
 
     try:
         probe = gym.make(env_id, **env_kwargs)

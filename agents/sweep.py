@@ -443,8 +443,7 @@ def _trials_of(results) -> list[dict[str, Any]]:
 
 
 def _write_summary(results, out: Path) -> dict[str, Any]:
-    from auv_current_env.io import atomic_write_text
-    from baselines.evaluate import json_ready
+    from auv_current_env.io import atomic_write_text, json_ready
 
     trials = sorted(_trials_of(results), key=lambda t: (t["config_id"], t["seed"]))
     rows = aggregate(trials)

@@ -47,8 +47,7 @@ folders of a killed run are removed when the folder is next used. A write that f
 folder) ends the run with one line naming the file and the newest intact checkpoint, status 1.
 
 This module is the command and the training loop (vector envs, checkpoints, signals); the command line and its
-resolution into a configuration are :mod:`agents.setup`, the run folder's files :mod:`agents.run_folder`. The
-names they had here are still importable from this module.
+resolution into a configuration are :mod:`agents.setup`, the run folder's files :mod:`agents.run_folder`.
 """
 
 from __future__ import annotations
@@ -62,11 +61,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.run_folder import LOCK_NAME, RunFolder, append_command, checkpoint_problem, latest_checkpoint
-from agents.setup import HYPERPARAMS_DIR, RunLock, TrainingSetupError, build_parser, make_env_kwargs, prepare
+from agents.run_folder import RunFolder, append_command, latest_checkpoint
+from agents.setup import RunLock, TrainingSetupError, build_parser, make_env_kwargs, prepare
 
-__all__ = ["main", "run", "build_vec_env", "build_parser", "prepare", "TrainingSetupError", "latest_checkpoint",
-           "checkpoint_problem", "RunLock", "HYPERPARAMS_DIR", "LOCK_NAME"]
+__all__ = ["main", "run", "build_vec_env", "training_env_seed", "start_from"]
 
 
 class _Terminated(KeyboardInterrupt):
@@ -153,7 +151,7 @@ def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
 def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int):
     """The package's native batched env (:mod:`auv_current_env.vector`) as an SB3 VecEnv, or None."""
     try:
-        from auv_current_env.sb3 import SB3VecEnv
+        from auv_current_env.wrappers.sb3 import SB3VecEnv
     except ImportError:
         return None
     return SB3VecEnv.make(env_id, num_envs=n_envs, **kwargs)
@@ -170,7 +168,8 @@ def build_vec_env(config: dict[str, Any], kind: str):
         if venv is not None:
             return VecMonitor(venv, info_keywords=("is_success",))
         if kind == "native":
-            raise TrainingSetupError("--vec-env native: auv_current_env.sb3 (the native vector env) is not available")
+            raise TrainingSetupError("--vec-env native: auv_current_env.wrappers.sb3 (the native vector env) is not "
+                                     "available")
         kind = "subproc" if n > 1 else "dummy"
     if kind == "subproc":
         return SubprocVecEnv([_env_factory(config["env_id"], kwargs, True) for _ in range(n)], start_method="fork")

@@ -1,7 +1,7 @@
 """EnvConfig, the typed and validated configuration of the envs, and the checks of what goes into them.
 
 Shared by the single and the vector env: the configuration (:class:`EnvConfig`), the bounds that keep every
-accepted configuration finite and finishing (issue 16; ``docs/reliability.md``), the checks of a scenario
+accepted configuration finite and finishing (``docs/reliability.md``), the checks of a scenario
 against a configuration (:func:`check_scenario`), the start of an episode (:func:`initial_condition`) and the
 checks of ``reset``'s and ``step``'s arguments.
 """
@@ -31,7 +31,7 @@ __all__ = ["EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "re
 REWARD_MODES = ("time", "energy")
 RENDER_MODES = ("human", "rgb_array")
 
-# Bounds that keep every accepted configuration finite and finishing (issue 16; docs/reliability.md).
+# Bounds that keep every accepted configuration finite and finishing (docs/reliability.md).
 MAX_SUBSTEPS_PER_STEP = 10_000        # control_period / physics_dt: one step() stays well under a second
 MAX_STEPS_PER_EPISODE = 1_000_000     # time_limit / control_period: an episode ends
 REWARD_TIME_SCALE_RANGE = (1e-3, 1e9)  # s, tau
@@ -288,7 +288,7 @@ def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvC
                              f"start_position_noise")
     if config.start_position_noise > 0:
         # The episode's scenario starts where the vehicle does: its reference t*, the optimal policies' plans and
-        # tracking's start-goal line are from there (they were from the nominal start, a silent wrong t/t*).
+        # tracking's start-goal line are from there (from the nominal start, t/t* would be wrong).
         scenario = scenario.jittered(start, heading)
     if config.start_heading_noise > 0:
         heading = heading + float(rng.normal(0.0, config.start_heading_noise))

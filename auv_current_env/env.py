@@ -17,35 +17,23 @@ import numpy as np
 from gymnasium import spaces
 
 from auv_current_env.autopilot import PIDGains
-from auv_current_env.compiled import kernels_enabled
 from auv_current_env.config import (
-    MAX_SHAPING,
-    MAX_STEP_REWARD,
-    MAX_STEPS_PER_EPISODE,
-    MAX_SUBSTEPS_PER_STEP,
     RENDER_MODES,
-    REWARD_MODES,
-    REWARD_TIME_SCALE_RANGE,
-    START_DRAWS,
     EnvConfig,
     action_value,
     check_reset_options,
     check_scenario,
     check_seed,
     initial_condition,
-    real_array,
     reject_unknown_options,
 )
 from auv_current_env.engine import Engine, EpisodeBatch
 from auv_current_env.layout import REASON_NAMES, REASON_NUMERICAL, SIM_CURRENT, SIM_DIST_AFTER, SIM_TIME
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
-from auv_current_env.simulation import OBS_NAMES, REWARD_LIMIT, observation_size, step_reward
+from auv_current_env.simulation import REWARD_LIMIT, observation_size
 from auv_current_env.vehicle import DELTA, PSI, STATE_SIZE, R2D4Params, X, Y, cruise_state
 
-__all__ = ["AUVCurrentEnv", "EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "step_reward",
-           "kernels_enabled", "reject_unknown_options", "check_scenario", "real_array", "check_seed",
-           "check_reset_options", "MAX_SUBSTEPS_PER_STEP", "MAX_STEPS_PER_EPISODE", "REWARD_TIME_SCALE_RANGE",
-           "MAX_SHAPING", "MAX_STEP_REWARD", "START_DRAWS", "observation_bounds"]
+__all__ = ["AUVCurrentEnv", "observation_bounds"]
 
 
 def observation_bounds(patch_size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +127,7 @@ class AUVCurrentEnv(gym.Env):
       time is interpolated inside it.
     * Terminated with failure (``reason = "left_domain"``) when it leaves the scenario's bounds, or
       (``reason = "land"``) when it runs aground: a field with a land mask (NaN cells of an ocean product,
-      :mod:`auv_current_env.ocean`) is checked at the end of every control step. Both cost the same penalty.
+      :mod:`auv_current_env.currents.ocean`) is checked at the end of every control step. Both cost the same penalty.
       A non-finite current is land too (``reason = "land"``): where the field gives NaN or inf (a
       :class:`~auv_current_env.currents.FunctionField` returning NaN over a region, a gridded field with
       ``outside="nan"``), the vehicle stops at its last finite state, in the physics substep that would have
@@ -257,7 +245,7 @@ class AUVCurrentEnv(gym.Env):
 
     @property
     def trajectory(self) -> np.ndarray:
-        """Recorded ``(t, x, y)`` rows since reset (recorded when rendering or ``record_trajectory``)."""
+        """Recorded ``(t, x, y)`` rows since reset (recorded only when the env renders: ``render_mode`` set)."""
         return np.asarray(self._trajectory, dtype=float).reshape(-1, 3)
 
     def _reward_unit(self) -> float:
@@ -339,6 +327,3 @@ class AUVCurrentEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-OBSERVATION_NAMES = OBS_NAMES

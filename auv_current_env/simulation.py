@@ -9,7 +9,7 @@ Everything here is a pure function over arrays with any leading batch shape (``(
   time interpolated inside that substep) or leaves the domain;
 * :func:`observe` builds the observation vector documented in :mod:`auv_current_env.env`.
 
-Non-finite numbers (issue 16) follow one rule, here and in the compiled step alike: a vehicle whose RK4 substep
+Non-finite numbers follow one rule, here and in the compiled step alike: a vehicle whose RK4 substep
 would give a non-finite state stops at its last finite state. If the current was non-finite where that substep
 sampled it (:func:`current_finite_over_step`), the vehicle ran aground (``FLAG_LAND``: a non-finite current is
 land, as the NaN cells of an ocean grid are); otherwise the integration itself failed (``FLAG_FAILED``, the
@@ -34,7 +34,6 @@ from auv_current_env.layout import (
     REASON_GOAL,
     REASON_LAND,
     REASON_LEFT,
-    REASON_NONE,
     REASON_NUMERICAL,
     REASON_TIME,
 )
@@ -43,8 +42,7 @@ from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, r
 __all__ = ["ACTION_MODES", "StepResult", "action_to_command", "command_from_action", "advance", "observe",
            "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE", "step_reward", "step_outcome",
            "current_at", "current_finite_over_step", "body_frame", "patch_offsets", "initial_autopilot_state",
-           "FLAG_ARRIVED", "FLAG_LEFT", "FLAG_LAND", "FLAG_FAILED", "REASON_NONE", "REASON_GOAL", "REASON_LEFT",
-           "REASON_TIME", "REASON_LAND", "REASON_NUMERICAL", "REWARD_LIMIT"]
+           "REWARD_LIMIT"]
 
 ACTION_MODES = ("deflection", "heading", "heading-los")
 

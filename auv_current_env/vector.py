@@ -71,7 +71,7 @@ _INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "cu
 class AUVCurrentVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`~auv_current_env.env.AUVCurrentEnv` stepped as one batch.
 
-    Arguments: ``num_envs`` and every field of :class:`~auv_current_env.env.EnvConfig` (or ``config=``), as
+    Arguments: ``num_envs`` and every field of :class:`~auv_current_env.config.EnvConfig` (or ``config=``), as
     for the single env; ``autoreset_mode``, ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (a
     :class:`gymnasium.vector.AutoresetMode` or its value, as ``SyncVectorEnv`` takes it; see the module
     docstring); ``parallel=True`` runs the compiled step on all cores (numba ``prange``; the results are the

@@ -70,7 +70,7 @@ __all__ = [
 STATE_SIZE = 7
 X, Y, PSI, U, V, R, DELTA = range(STATE_SIZE)
 
-# Plausible ranges (issue 16): parameters outside them make the model meaningless (NaN states, RK4 blowing up,
+# Plausible ranges: parameters outside them make the model meaningless (NaN states, RK4 blowing up,
 # rewards that overflow), so R2D4Params refuses them at construction.
 SPEED_RANGE = (0.05, 25.0)             # m/s: still-water speed sqrt(thrust / -surge_drag), and design_speed
 WATER_DENSITY_RANGE = (500.0, 2000.0)  # kg/m^3: a water-like liquid (fresh 1000, sea 1025)
@@ -465,7 +465,7 @@ def max_stable_step(params: R2D4Params = R2D4Params()) -> float:
     the real axis that is ``|lambda| dt <= 2.785``. R2D4's defaults allow 1.39 s (the actuator's 0.5 s lag is the
     stiffest mode); the envs' physics_dt of 0.1 s is well inside. Beyond it the integration multiplies the mode by
     ``|R| > 1`` at every step and grows without bound whatever the true motion, so
-    :class:`~auv_current_env.env.EnvConfig` refuses a ``physics_dt`` above it."""
+    :class:`~auv_current_env.config.EnvConfig` refuses a ``physics_dt`` above it."""
     cached = _STEP_CACHE.get(params)
     if cached is None:
         cached = min((_stable_step(complex(value)) for value in linearised_eigenvalues(params)), default=math.inf)

@@ -28,17 +28,14 @@ import numpy as np
 import auv_current_env  # noqa: F401  (registers the env ids)
 from auv_current_env import checks
 from auv_current_env.ids import scenario_and_kwargs
-from auv_current_env.io import atomic_write_text, json_ready  # json_ready: re-exported for its users
+from auv_current_env.io import atomic_write_text, json_ready
 from auv_current_env.scenarios import Scenario
-from baselines.episodes import METRIC_FIELDS, EpisodeResult, Evaluation, run_episode, summarize
+from baselines.episodes import METRIC_FIELDS, EpisodeResult, Evaluation, run_episode
 from baselines.optimal import OptimalSolution
 from baselines.policies import Policy, make_policy
-from baselines.reference import field_fingerprint, reference_for
+from baselines.reference import reference_for
 
-# EpisodeResult, Evaluation, run_episode and summarize live in baselines.episodes (the Ray evaluator uses them
-# too); they are re-exported here, where they were.
-__all__ = ["EpisodeResult", "Evaluation", "run_episode", "evaluate", "summarize", "markdown_table",
-           "write_evaluation", "field_fingerprint", "reference_for"]
+__all__ = ["evaluate", "markdown_table", "write_evaluation", "summary_table", "plot_evaluation", "json_default"]
 
 
 def evaluate(scenario: str | Scenario, policies: Sequence[str | Policy], *, episodes: int = 1, seed: int = 0,

@@ -26,10 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from auv_current_env.io import atomic_write_text
+from auv_current_env.io import atomic_write_text, json_ready
 from auv_current_env.scenarios import PAPER_TABLE_V, PAPER_TABLE_VI, make_scenario
 from auv_current_env.vehicle import R2D4Params
-from baselines.evaluate import Evaluation, evaluate, json_default, json_ready, markdown_table, plot_evaluation
+from baselines.episodes import Evaluation
+from baselines.evaluate import evaluate, json_default, markdown_table, plot_evaluation
 from baselines.guidance import wrap_2pi
 from baselines.optimal import pn_arrival_time, shear_analytic, solve_min_time, tracking_arrival_time
 from baselines.warmup import compile_kernels

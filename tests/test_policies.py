@@ -11,7 +11,8 @@ import pytest
 import auv_current_env  # noqa: F401
 from auv_current_env.config import EnvConfig
 from auv_current_env.vehicle import R2D4Params
-from baselines.evaluate import evaluate, field_fingerprint, markdown_table, reference_for, run_episode, summarize
+from baselines.episodes import run_episode, summarize
+from baselines.evaluate import evaluate, markdown_table
 from baselines.policies import (
     OptimalPolicy,
     OptimalReplanPolicy,
@@ -20,6 +21,7 @@ from baselines.policies import (
     TrackingPolicy,
     make_policy,
 )
+from baselines.reference import field_fingerprint, reference_for
 
 PARAMS = R2D4Params()
 U0 = PARAMS.design_speed     # m/s

@@ -51,12 +51,12 @@ def _vortical(p, k, x, y):
     q = dx * dx + dy * dy
     rc2 = rc * rc
     a = q / rc2
-    # currents._core_profile scaled to h = phi(a) / rc^2 and dh = phi'(a) / rc^4, with three shortcuts (each
-    # moves the result by an ulp or two). Where exp(-a) - 1 loses nothing to cancellation (a >= 1) it replaces
-    # expm1, three times dearer than exp here; beyond a = 50 exp(-a) no longer changes either sum, so phi = 1/a
+    # currents.vortices._core_profile scaled to h = phi(a) / rc^2 and dh = phi'(a) / rc^4, with three shortcuts
+    # (each moves the result by an ulp or two). Where exp(-a) - 1 loses nothing to cancellation (a >= 1) it
+    # replaces expm1, which is dearer than exp; beyond a = 50 exp(-a) no longer changes either sum, so phi = 1/a
     # and phi' = -1/a^2 are the formula's exact values, i.e. h = 1/q and dh = -h^2; and outside the series the
-    # rc^2 and a factors cancel into 1/q, one division where there were five (divisions were the largest cost of
-    # the control step after the trigonometry).
+    # rc^2 and a factors cancel into 1/q, one division where there were five (divisions dominate the control
+    # step's cost after the trigonometry; docs/benchmarks.md).
     if a < SERIES_BELOW:
         h = _horner(PHI_SERIES, a) / rc2
         dh = _horner(DPHI_SERIES, a) / (rc2 * rc2)

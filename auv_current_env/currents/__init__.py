@@ -87,7 +87,7 @@ __all__ = [
     "GriddedField",
     "KernelComponent",
     "kernel_components",
-    # beyond the names of the single module this package was: the kernel codes, broadcasting, the grid's outside
+    # the kernel codes, broadcasting, the grid's outside
     # modes, the core-profile series and the ocean loader module
     "KERNEL_UNIFORM",
     "KERNEL_LINEAR",

@@ -1,8 +1,8 @@
 """The numpy engine: any current field, every slot advanced by :func:`auv_current_env.simulation.advance`.
 
 The slots that share a field and a substep count are advanced as one batch. The goal distances stored in
-``sim`` are Python's ``math.hypot`` of each vehicle (the single env's numbers before it became an n = 1
-engine), so one vehicle and a batch give the same bits here too.
+``sim`` are Python's ``math.hypot`` of each vehicle, as the compiled engine's, so one vehicle and a batch give
+the same bits here too.
 """
 
 from __future__ import annotations

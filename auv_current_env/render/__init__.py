@@ -66,7 +66,7 @@ __all__ = [
     "plot_paths",
     "plot_time_series",
     "save_figure",
-    # beyond the names of the single module this package was: the text box and the style constants
+    # the text box and the style constants
     "Readout",
     "LAND_RGBA",
     "ARROW_COLOR",

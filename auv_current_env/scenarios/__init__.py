@@ -55,9 +55,9 @@ from auv_current_env.scenarios.scenario import (
 
 __all__ = ["Scenario", "ScenarioFactory", "SCENARIOS", "make_scenario", "list_scenarios", "load_scenario_file",
            "scenario_from_dict", "field_from_config", "land_check", "DESIGN_SPEED",
-           # beyond the names of the single module this package was: the built-ins' constants and builders
+           # the built-ins' constants and builders
            "get_factory", "ARBITRARY_GOAL", "ARBITRARY_START", "OCEAN_SAMPLE", "PAPER_TABLE_V", "PAPER_TABLE_VI",
            "VORTEX_PAIR_GOAL", "VORTEX_PAIR_SOURCES", "VORTEX_PAIR_START", "RANDOM_EDDY_DIFFICULTY",
            "arbitrary_field_analytic", "vortex_pair_field", "random_eddies",
-           # the benchmark's random scenarios (issue 14)
+           # the benchmark's random scenarios
            "random_eddies_strong", "STRONG_PEAK_RANGE", "MAX_DRAWS", "draw_accepted"]

@@ -74,20 +74,6 @@ navigations), :mod:`~baselines.optimal.sweep`, :mod:`~baselines.optimal.polish` 
 
 from __future__ import annotations
 
-# Names the module ``baselines.optimal`` held before it became a package, kept importable from it.
-import functools  # noqa: F401
-import math  # noqa: F401
-import os  # noqa: F401
-import weakref  # noqa: F401
-from collections.abc import Callable, Sequence  # noqa: F401
-from dataclasses import dataclass, field  # noqa: F401
-from typing import Any  # noqa: F401
-
-import numpy as np  # noqa: F401
-from scipy.integrate import solve_ivp  # noqa: F401
-from scipy.optimize import brentq  # noqa: F401
-
-from baselines.guidance import pn_heading, tracking_heading, wrap_2pi  # noqa: F401
 from baselines.optimal.analytic import shear_analytic, shear_extremals, uniform_analytic
 from baselines.optimal.dynamics import CompiledDynamics, Dynamics, make_dynamics, zermelo_rhs
 from baselines.optimal.navigation import GRADIENT_STEP, pn_arrival_time, tracking_arrival_time

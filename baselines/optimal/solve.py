@@ -388,8 +388,7 @@ class MinTimeSolve:
             b = (inner & ~inner_n & was_min) | (~inner & inner_n & was_min[nxt_i])
             # A sign change is refined however close its two closest-approach points lie: next to a fold of the
             # bundle (a small strong core beside the goal) the hit hides in a sliver of headings whose neighbours
-            # miss by a metre on either side, and Newton from them fails (tests/reliability/test_optimal_robustness.py
-            # ::test_solver_finds_the_path_pn_proves_exists_next_to_a_small_strong_core).
+            # miss by a metre on either side, and Newton from them fails.
             crossing = (a | (b & (sep > self.separation_tol))) & (gap > min_gap)
             if hits and crossing.any():
                 hp = np.array([hh[0] for hh in hits])

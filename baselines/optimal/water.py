@@ -294,7 +294,3 @@ def land_answer(solve, cands, rejected):
                                                strict=True)])
     p = np.unwrap(np.concatenate([hd[:1], hd]))
     return result("feasible", grid.time, hd[0], hd[-1], 0.0, times, P[:, 0].copy(), P[:, 1].copy(), p, "grid")
-
-
-# --------------------------------------------------------------------------------------------------------------
-# analytic references

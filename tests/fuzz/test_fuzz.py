@@ -62,7 +62,8 @@ from hypothesis import strategies as st
 from independent import reintegrate_miss, reintegrate_path
 
 import auv_current_env.currents as cur
-from auv_current_env.env import AUVCurrentEnv, EnvConfig
+from auv_current_env.config import EnvConfig
+from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import Scenario, field_from_config, load_scenario_file, scenario_from_dict
 from auv_current_env.vector import AUVCurrentVectorEnv
 from auv_current_env.vehicle import R2D4Params

@@ -12,7 +12,8 @@ from gymnasium.utils import seeding
 
 import auv_current_env  # noqa: F401
 from auv_current_env import currents as cur
-from auv_current_env.env import START_DRAWS, AUVCurrentEnv
+from auv_current_env.config import START_DRAWS
+from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vector import AUVCurrentVectorEnv
 
@@ -148,7 +149,7 @@ def test_torch_tensors_are_taken_by_value_even_with_requires_grad():
 
 def test_the_sb3_adapter_checks_actions_as_the_vector_env():
     pytest.importorskip("stable_baselines3")
-    from auv_current_env.sb3 import SB3VecEnv
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
 
     venv = SB3VecEnv(AUVCurrentVectorEnv(num_envs=2, scenario="uniform"))
     venv.reset()

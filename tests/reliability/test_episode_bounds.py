@@ -12,7 +12,8 @@ import time
 import numpy as np
 import pytest
 
-from auv_current_env.env import MAX_STEPS_PER_EPISODE, MAX_SUBSTEPS_PER_STEP, AUVCurrentEnv, EnvConfig
+from auv_current_env.config import MAX_STEPS_PER_EPISODE, MAX_SUBSTEPS_PER_STEP, EnvConfig
+from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.vector import AUVCurrentVectorEnv
 
 

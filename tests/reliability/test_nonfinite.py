@@ -103,7 +103,7 @@ def test_a_non_finite_region_is_land_and_ends_the_episode_where_it_begins(value,
 
 def test_the_vector_env_and_the_sb3_adapter_end_the_same_way():
     pytest.importorskip("stable_baselines3")
-    from auv_current_env.sb3 import SB3VecEnv
+    from auv_current_env.wrappers.sb3 import SB3VecEnv
 
     venv = AUVCurrentVectorEnv(num_envs=2, scenario=disc_scenario())
     obs, info = venv.reset(seed=0)

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import auv_current_env  # noqa: F401
-from auv_current_env.env import AUVCurrentEnv, EnvConfig
+from auv_current_env.config import EnvConfig
+from auv_current_env.env import AUVCurrentEnv
 from auv_current_env.vector import AUVCurrentVectorEnv
 from auv_current_env.vehicle import R2D4Params, linearised_eigenvalues, max_stable_step, simulate
 

@@ -19,7 +19,8 @@ from conftest import U0
 import auv_current_env  # noqa: F401  (registers the env ids)
 import auv_current_env.currents as cur
 from baselines import guidance
-from baselines.evaluate import evaluate, run_episode, write_evaluation
+from baselines.episodes import run_episode
+from baselines.evaluate import evaluate, write_evaluation
 from baselines.optimal import (
     pn_arrival_time,
     solve_min_time,
