@@ -137,6 +137,17 @@ def integer(name: str, value, *, at_least: int | None = None, at_most: int | Non
     return int(value)
 
 
+def seed(name: str, value, *, optional: bool = True) -> int | None:
+    """``value`` as a Python int (None stays None when ``optional``); ``ValueError`` unless it is a non-negative
+    integer (:func:`is_integer`: not a bool, not a float), the seeds numpy's and Gymnasium's generators take."""
+    if value is None and optional:
+        return None
+    if not (is_integer(value) and value >= 0):
+        allowed = "None or a non-negative integer" if optional else "a non-negative integer"
+        raise ValueError(f"{name} must be {allowed}, got {short_repr(value)}")
+    return int(value)
+
+
 def flag(name: str, value) -> bool:
     """``value`` as a Python bool; ``ValueError`` unless it is ``True`` or ``False`` (a numpy bool too; ``1``, ``0``
     and ``"yes"`` are not flags)."""

@@ -24,7 +24,7 @@ from auv_current_env.simulation import ACTION_MODES, current_at
 from auv_current_env.vehicle import RK4_REAL_LIMIT, R2D4Params, cruise_state
 
 __all__ = ["EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "reject_unknown_options",
-           "check_scenario", "real_array", "check_seed", "check_reset_options", "action_value",
+           "check_scenario", "real_array", "check_reset_options", "action_value",
            "MAX_SUBSTEPS_PER_STEP", "MAX_STEPS_PER_EPISODE", "REWARD_TIME_SCALE_RANGE", "MAX_SHAPING",
            "MAX_STEP_REWARD", "START_DRAWS"]
 
@@ -76,15 +76,6 @@ def action_value(action) -> float:
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {short_repr(action)}")
     return min(max(a, -1.0), 1.0)
-
-
-def check_seed(seed, name: str = "seed") -> int | None:
-    """``seed`` as a Python int (or None); ValueError unless it is None or a non-negative integer (not a bool)."""
-    if seed is None:
-        return None
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"{name} must be None or a non-negative integer, got {short_repr(seed)}")
-    return int(seed)
 
 
 def check_reset_options(options) -> dict[str, Any]:

@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from auv_current_env import checks
 from auv_current_env.autopilot import PIDGains
 from auv_current_env.config import (
     RENDER_MODES,
@@ -23,7 +24,6 @@ from auv_current_env.config import (
     action_value,
     check_reset_options,
     check_scenario,
-    check_seed,
     initial_condition,
     reject_unknown_options,
 )
@@ -271,7 +271,7 @@ class AUVCurrentEnv(gym.Env):
 
     # -- Gymnasium API ------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        seed = check_seed(seed)
+        seed = checks.seed("seed", seed)
         options = check_reset_options(options)
         super().reset(seed=seed)
         start_heading = options.pop("start_heading", None)

@@ -40,10 +40,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from auv_current_env import checks
 from auv_current_env.config import (
     EnvConfig,
     check_reset_options,
-    check_seed,
     initial_condition,
     real_array,
     reject_unknown_options,
@@ -177,9 +177,9 @@ class AUVCurrentVectorEnv(VectorEnv):
         if seed is None:
             seeds = [None] * n
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            seeds = [check_seed(seed) + i for i in range(n)]
+            seeds = [checks.seed("seed", seed) + i for i in range(n)]
         elif isinstance(seed, (list, tuple, np.ndarray)):
-            seeds = [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+            seeds = [checks.seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
             if len(seeds) != n:
                 raise ValueError(f"a list of seeds must have num_envs={n} entries, got {len(seeds)}")
         else:

@@ -143,3 +143,22 @@ def test_pair_names_its_meaning():
     with pytest.raises(ValueError, match=re.escape("mean must be two finite numbers (u, v) in m/s, got (0.1,)")):
         checks.pair("mean", (0.1,), "(u, v) in m/s")
 
+
+
+@pytest.mark.parametrize(("value", "optional", "message"), [
+    (-1, True, r"s must be None or a non-negative integer, got -1"),
+    (1.0, True, r"s must be None or a non-negative integer, got 1\.0"),
+    (True, True, r"s must be None or a non-negative integer, got True"),
+    ("3", True, r"s must be None or a non-negative integer, got '3'"),
+    (None, False, r"s must be a non-negative integer, got None"),
+])
+def test_seed_refuses_what_a_generator_cannot_take(value, optional, message):
+    with pytest.raises(ValueError, match=message):
+        checks.seed("s", value, optional=optional)
+
+
+def test_seed_returns_a_python_int_or_none():
+    assert checks.seed("s", None) is None
+    out = checks.seed("s", np.int64(7))
+    assert out == 7 and type(out) is int
+    assert checks.seed("s", 0, optional=False) == 0
