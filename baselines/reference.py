@@ -69,6 +69,18 @@ def field_fingerprint(scenario: Scenario) -> str:
     return h.hexdigest()
 
 
+def _cached(cache: dict, key: str, size: int, make):
+    """``cache[key]``, made by ``make()`` when missing; a cache holding ``size`` entries is emptied first, so its
+    memory stays bounded (references and eroded water are cheap to make again next to a long evaluation)."""
+    value = cache.get(key)
+    if value is None:
+        value = make()
+        if len(cache) >= size:
+            cache.clear()
+        cache[key] = value
+    return value
+
+
 _REFERENCE_CACHE: dict[str, OptimalSolution] = {}
 
 
@@ -82,14 +94,8 @@ def reference_for(scenario: Scenario, speed: float, **solver_options) -> Optimal
 def _cached_solve(key: str, scenario: Scenario, speed: float, water, solver_options) -> OptimalSolution:
     """``solve_min_time`` from the scenario's start to its goal in the water ``water()`` returns (called only
     when ``key`` is not cached yet), cached under ``key``."""
-    sol = _REFERENCE_CACHE.get(key)
-    if sol is None:
-        sol = solve_min_time(scenario.field, scenario.start, scenario.goal, speed,
-                             **{"valid": water(), **solver_options})
-        if len(_REFERENCE_CACHE) >= 1024:
-            _REFERENCE_CACHE.clear()
-        _REFERENCE_CACHE[key] = sol
-    return sol
+    return _cached(_REFERENCE_CACHE, key, 1024, lambda: solve_min_time(
+        scenario.field, scenario.start, scenario.goal, speed, **{"valid": water(), **solver_options}))
 
 
 #: Default clearance [m] of the optimal policies' plans near land (docs/land.md, "Flying it").
@@ -103,17 +109,12 @@ def clearance_water(scenario: Scenario, clearance: float):
     from its start to its goal), cached by :func:`field_fingerprint`; None when the field marks no land."""
     from baselines.land import ClearanceWater
 
-    land = water_mask(scenario)
-    if land is None:
+    in_water = water_mask(scenario)
+    if in_water is None:
         return None
     key = f"{field_fingerprint(scenario)}:{clearance!r}"
-    water = _WATER_CACHE.get(key)
-    if water is None:
-        water = ClearanceWater(land, scenario.bounds, clearance, scenario.start, scenario.goal)
-        if len(_WATER_CACHE) >= 64:
-            _WATER_CACHE.clear()
-        _WATER_CACHE[key] = water
-    return water
+    return _cached(_WATER_CACHE, key, 64,
+                   lambda: ClearanceWater(in_water, scenario.bounds, clearance, scenario.start, scenario.goal))
 
 
 def plan_for(scenario: Scenario, speed: float, clearance: float | None = PLAN_CLEARANCE,
