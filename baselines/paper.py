@@ -20,7 +20,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -95,31 +95,24 @@ def _gain(t_opt: float, t_pn: float) -> float:
     return 100.0 * (1.0 - t_opt / t_pn) if math.isfinite(t_opt) and math.isfinite(t_pn) else math.nan
 
 
-def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True, progress: bool = True,
-                    log: Callable[[str], None] | None = None) -> str:
-    """Recompute Tables III, V and VI; write ``report.md``, ``results.json`` and figures to ``out_dir``.
+#: The policies flown in Tables V and VI.
+FOUR_POLICIES = ("pn", "tracking", "optimal", "optimal-replan")
 
-    Returns the Markdown report (also written to ``report.md``).
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    say = log or (lambda msg: None)
-    # The kernels first, timed apart: on a first run their compilation would otherwise count as solve time.
-    compile_seconds = compile_kernels()
-    started = time.perf_counter()
-    checks: list[Check] = []
-    results: dict[str, Any] = {}
-    sections: list[str] = ["# The seed paper reproduced", "",
-                           "Kim & Ura, *Fuel-optimally guided navigation and tracking control of AUV under current "
-                           "interaction*. Times in seconds, headings in degrees (counter-clockwise from +x), energy "
-                           f"in kJ ({POWER_KW * 1e3:.1f} W x time, as the paper counts it). Kinematic = the vehicle "
-                           f"moving by (2.1) at {U0:g} m/s; R2D4 = flown in the environment (3-DOF dynamics, "
-                           "actuator, PID autopilot), "
-                           "with the current entering only through the kinematics as in (2.1) (\"paper's current "
-                           "model\") or with the full model's non-uniform-current terms.", ""]
-    figures: list[str] = []
 
-    # ---- Table III: the shear ----------------------------------------------------------------------------------
+@dataclass
+class _Part:
+    """What one table of the report adds: its Markdown lines, its checks, its entries of ``results.json`` and
+    the figures it wrote."""
+
+    sections: list[str] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
+    results: dict[str, Any] = field(default_factory=dict)
+    figures: list[str] = field(default_factory=list)
+
+
+def _table_iii(out: Path, plots: bool, progress: bool, say: Callable[[str], None]) -> _Part:
+    """Table III: the shear's analytic and numerical optimum, AREN's, PN's, and R2D4's flights (Fig. 8)."""
+    part = _Part()
     say("Table III: shearing current")
     shear = make_scenario("shear")
     analytic = shear_analytic(shear.start, shear.goal, U0, 100.0)
@@ -145,7 +138,7 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
         ["navigation time", paper3["optimal_time"], paper3["pn_time"], analytic.time, numeric.time, aren.time,
          pn_kin, flights["paper"]["pn"], flights["full"]["pn"]],
     ]
-    sections += ["## Table III — optimal guidance in a shearing current (Table II data)", "",
+    part.sections += ["## Table III — optimal guidance in a shearing current (Table II data)", "",
                  markdown_table(["", "paper optimal (analytic/numerical)", "paper PN", "analytic (5.2)",
                                  "optimal, verified extremal", "AREN (paper's 0.5° sweep)", "PN kinematic",
                                  "PN, R2D4 (paper's current model)", "PN, R2D4 (full model)"], rows,
@@ -161,7 +154,7 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
                  "its path, which the kinematic optimum ignores, so the open-loop schedule drifts and only "
                  f"re-planning recovers the optimum. Solve time {solve_seconds:.3f} s (the kernels' one-time "
                  "compilation is not in it: it is reported at the end).", ""]
-    checks += [
+    part.checks += [
         Check("numeric optimum matches the analytic shear solution within 0.01 s and 0.01°",
               abs(numeric.time - analytic.time) < 0.01
               and abs(_deg(numeric.initial_heading) - _deg(analytic.initial_heading)) < 0.01
@@ -174,10 +167,9 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
               f"kinematic PN {pn_kin:.2f} s ({100 * (pn_kin / 739.17 - 1):+.2f} %); R2D4 PN "
               f"{flights['paper']['pn']:.2f} s (paper's current model), {flights['full']['pn']:.2f} s (full)"),
     ]
-    results["table_iii"] = {"analytic": analytic.to_dict(), "numeric": numeric.to_dict(), "aren": aren.to_dict(),
+    part.results["table_iii"] = {"analytic": analytic.to_dict(), "numeric": numeric.to_dict(), "aren": aren.to_dict(),
                             "pn_kinematic_time": pn_kin, "pn_initial_heading_deg": pn_heading0,
                             "flights": flights, "pn_final_heading_deg": pn_final, "solve_seconds": solve_seconds}
-    results["kernel_compile_seconds"] = compile_seconds
     if plots:
         from auv_current_env.render import plot_paths, save_figure
 
@@ -188,12 +180,16 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
         fig = plot_paths(shear.field, shear.bounds, paths, start=shear.start, goal=shear.goal,
                          title="Fig. 8: optimally guided navigation in a shearing current")
         save_figure(fig, out / "fig08-shear.png")
-        figures.append("fig08-shear.png")
+        part.figures.append("fig08-shear.png")
 
-    # ---- Table V: the vortex pairs ----------------------------------------------------------------------------
+    return part
+
+
+def _table_v(out: Path, plots: bool, progress: bool, say: Callable[[str], None]) -> _Part:
+    """Table V: PN, tracking and the optimum in the three vortex-pair cases, kinematic and flown (Figs. 9a-c)."""
+    part = _Part()
     rows_v: list[list[Any]] = []
-    results["table_v"] = {}
-    all_policies = ["pn", "tracking", "optimal", "optimal-replan"]
+    part.results["table_v"] = {}
     for case in (1, 2, 3):
         name = f"vortex-pair-{case}"
         say(f"Table V case {case}")
@@ -201,7 +197,7 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
         t_star = solve_min_time(sc.field, sc.start, sc.goal, U0).time
         kin = {"pn": pn_arrival_time(sc.field, sc.start, sc.goal, U0),
                "tracking": tracking_arrival_time(sc.field, sc.start, sc.goal, U0), "optimal": t_star}
-        evs = {p: _run(name, all_policies, p, progress) for p in PHYSICS}
+        evs = {p: _run(name, list(FOUR_POLICIES), p, progress) for p in PHYSICS}
         fl = {p: _times(ev) for p, ev in evs.items()}
         paper = PAPER_TABLE_V[case]
         for label, src in (("paper", None), ("kinematic", kin), (PHYSICS_LABEL["paper"], fl["paper"]),
@@ -216,20 +212,20 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
                            POWER_KW * t_op, _gain(t_op, t_pn)])
         for label, src in (("kinematic", kin), (PHYSICS_LABEL["paper"], fl["paper"])):
             ok = src["optimal"] <= src["tracking"] + 1e-6 and src["tracking"] <= src["pn"] + 1e-6
-            checks.append(Check(f"Table V case {case} ({label}): optimal ≤ tracking ≤ PN", ok,
+            part.checks.append(Check(f"Table V case {case} ({label}): optimal ≤ tracking ≤ PN", ok,
                                 f"{src['optimal']:.1f} ≤ {src['tracking']:.1f} ≤ {src['pn']:.1f}"))
             g = _gain(src["optimal"], src["pn"])
             lo, hi = {1: (-math.inf, 2.0), 2: (1.0, 5.0), 3: (10.0, math.inf)}[case]
             want = {1: "under 2 %", 2: "between 1 % and 5 %", 3: "at least 10 %"}[case]
-            checks.append(Check(f"Table V case {case} ({label}): gain of optimal over PN {want}",
+            part.checks.append(Check(f"Table V case {case} ({label}): gain of optimal over PN {want}",
                                 lo <= g <= hi if case != 1 else g < hi, f"{g:.1f} % (paper "
                                 f"{_gain(paper['optimal_time'], paper['pn_time']):.1f} %)"))
-        results["table_v"][case] = {"t_star": t_star, "kinematic": kin, "flights": fl}
+        part.results["table_v"][case] = {"t_star": t_star, "kinematic": kin, "flights": fl}
         if plots:
             ev = evs["paper"]
             plot_evaluation(ev, out, prefix=f"fig09{'abc'[case - 1]}-{name}-")
-            figures.append(f"fig09{'abc'[case - 1]}-{name}-paths.png")
-    sections += ["## Table V — navigation in a current induced by two vortical sources", "",
+            part.figures.append(f"fig09{'abc'[case - 1]}-{name}-paths.png")
+    part.sections += ["## Table V — navigation in a current induced by two vortical sources", "",
                  "The source positions and the start and goal are reconstructed (the paper gives only the "
                  "strengths, Table IV): see `docs/scenarios.md`. Optimal = open-loop tracking of the optimal "
                  "heading series, as in the paper; re-plan = the same, re-solved from the vehicle's position every "
@@ -238,13 +234,18 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
                                  "PN (kJ)", "tracking (kJ)", "optimal (kJ)", "gain opt/PN (%)"], rows_v,
                                 digits=[0, 0, 1, 1, 1, 1, 1, 1, 1, 1]), ""]
 
-    # ---- Table VI: the arbitrary field ------------------------------------------------------------------------
+    return part
+
+
+def _table_vi(out: Path, plots: bool, progress: bool, say: Callable[[str], None]) -> _Part:
+    """Table VI: the arbitrary field, kinematic and flown, and the optimal flight's peak deflection (Figs. 10-12)."""
+    part = _Part()
     say("Table VI: arbitrary field")
     sc = make_scenario("arbitrary")
     t_star = solve_min_time(sc.field, sc.start, sc.goal, U0).time
     kin = {"pn": pn_arrival_time(sc.field, sc.start, sc.goal, U0),
            "tracking": tracking_arrival_time(sc.field, sc.start, sc.goal, U0), "optimal": t_star}
-    evs = {p: _run("arbitrary", all_policies, p, progress) for p in PHYSICS}
+    evs = {p: _run("arbitrary", list(FOUR_POLICIES), p, progress) for p in PHYSICS}
     fl = {p: _times(ev) for p, ev in evs.items()}
     peak = {p: next(e.peak_deflection_deg for e in ev.episodes if e.policy == "optimal") for p, ev in evs.items()}
     rows_vi = []
@@ -255,7 +256,7 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
         rows_vi.append([label, src["pn"], src["tracking"], src["optimal"], src.get("optimal-replan", math.nan),
                         POWER_KW * src["pn"], POWER_KW * src["tracking"], POWER_KW * src["optimal"],
                         _gain(src["optimal"], src["pn"])])
-    sections += ["## Table VI — navigation in an arbitrarily distributed current", "",
+    part.sections += ["## Table VI — navigation in an arbitrarily distributed current", "",
                  "The field is a reconstruction of the paper's pattern (Fig. 10) on a regular grid; see "
                  "`docs/scenarios.md`.", "",
                  markdown_table(["", "PN (s)", "tracking (s)", "optimal (s)", "optimal re-plan (s)", "PN (kJ)",
@@ -266,19 +267,23 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
                  f"{peak['full']:.1f}° (full model); the paper reports 7.3° of the ±20° range.", ""]
     for label, src in (("kinematic", kin), (PHYSICS_LABEL["paper"], fl["paper"])):
         g = _gain(src["optimal"], src["pn"])
-        checks.append(Check(f"Table VI ({label}): optimal at least 30 % faster than PN", g >= 30.0, f"{g:.1f} %"))
-        checks.append(Check(f"Table VI ({label}): tracking slower than PN", src["tracking"] > src["pn"],
+        part.checks.append(Check(f"Table VI ({label}): optimal at least 30 % faster than PN", g >= 30.0, f"{g:.1f} %"))
+        part.checks.append(Check(f"Table VI ({label}): tracking slower than PN", src["tracking"] > src["pn"],
                             f"{src['tracking']:.1f} vs {src['pn']:.1f} s"))
-    checks.append(Check("the optimal flight's peak deflection is well inside ±20°", peak["paper"] < 15.0,
+    part.checks.append(Check("the optimal flight's peak deflection is well inside ±20°", peak["paper"] < 15.0,
                         f"{peak['paper']:.1f}° (paper 7.3°)"))
-    results["table_vi"] = {"t_star": t_star, "kinematic": kin, "flights": fl, "optimal_peak_deflection_deg": peak}
+    part.results["table_vi"] = {"t_star": t_star, "kinematic": kin, "flights": fl, "optimal_peak_deflection_deg": peak}
     if plots:
         ev = evs["paper"]
         plot_evaluation(ev, out, prefix="fig10-arbitrary-")
-        figures += ["fig10-arbitrary-paths.png", "fig10-arbitrary-headings.png (Fig. 11)",
+        part.figures += ["fig10-arbitrary-paths.png", "fig10-arbitrary-headings.png (Fig. 11)",
                     "fig10-arbitrary-deflections.png (Fig. 12)"]
 
-    # ---- the reference bounds every baseline ------------------------------------------------------------------
+    return part
+
+
+def _reference_bounds_check(results: dict[str, Any]) -> Check:
+    """Whether t* bounds every kinematic baseline and paper-model flight of Tables V and VI."""
     # t* is the minimum time of the kinematics (2.1), so it bounds the kinematic baselines and the flights in which
     # the current enters only through the kinematics, less the time the 5 m goal radius saves (5 m over the
     # slowest closing speed at the goal). The full model's gradient terms change the vehicle's speed through the
@@ -296,8 +301,44 @@ def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True
             ref_ok.append(ok)
             ref_detail.append(f"{'case ' + str(label) if key == 'table_v' else 'Table VI'}: t* {block['t_star']:.1f}"
                               f" ≤ {min(times):.1f} + {allowance:.1f} s")
-    checks.append(Check("the minimum-time reference is no greater than any kinematic baseline's or paper-model "
-                        "flight's time (less what the 5 m goal radius saves)", all(ref_ok), "; ".join(ref_detail)))
+    return Check("the minimum-time reference is no greater than any kinematic baseline's or paper-model "
+                        "flight's time (less what the 5 m goal radius saves)", all(ref_ok), "; ".join(ref_detail))
+
+
+
+def reproduce_paper(out_dir: str | Path = "paper-results", *, plots: bool = True, progress: bool = True,
+                    log: Callable[[str], None] | None = None) -> str:
+    """Recompute Tables III, V and VI; write ``report.md``, ``results.json`` and figures to ``out_dir``.
+
+    Returns the Markdown report (also written to ``report.md``).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    say = log or (lambda msg: None)
+    # The kernels first, timed apart: on a first run their compilation would otherwise count as solve time.
+    compile_seconds = compile_kernels()
+    started = time.perf_counter()
+    checks: list[Check] = []
+    results: dict[str, Any] = {}
+    sections: list[str] = ["# The seed paper reproduced", "",
+                           "Kim & Ura, *Fuel-optimally guided navigation and tracking control of AUV under current "
+                           "interaction*. Times in seconds, headings in degrees (counter-clockwise from +x), energy "
+                           f"in kJ ({POWER_KW * 1e3:.1f} W x time, as the paper counts it). Kinematic = the vehicle "
+                           f"moving by (2.1) at {U0:g} m/s; R2D4 = flown in the environment (3-DOF dynamics, "
+                           "actuator, PID autopilot), "
+                           "with the current entering only through the kinematics as in (2.1) (\"paper's current "
+                           "model\") or with the full model's non-uniform-current terms.", ""]
+    figures: list[str] = []
+
+    for number, table in enumerate((_table_iii, _table_v, _table_vi)):
+        part = table(out, plots, progress, say)
+        sections += part.sections
+        checks += part.checks
+        figures += part.figures
+        results.update(part.results)
+        if number == 0:
+            results["kernel_compile_seconds"] = compile_seconds
+    checks.append(_reference_bounds_check(results))
 
     elapsed = time.perf_counter() - started
     sections += ["## Checks", "", *[c.line() for c in checks], ""]
