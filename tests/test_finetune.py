@@ -109,14 +109,11 @@ def test_critic_warmup_needs_init_and_init_does_not_combine_with_resume(tmp_path
     assert "--init cannot be combined with --resume" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_each_run_seed_trains_on_its_own_block_of_env_seeds(tmp_path, monkeypatch, seed):
-    """Run seed s resets its n training envs with seeds s * 100,000 + i (SB3 seeds them s + i, so runs 0 and 1
-    shared seven of their eight env streams); run 0 keeps 0 .. n - 1."""
+def _record_reset_seeds(monkeypatch) -> list[list[int]]:
+    """A list that receives the seeds of every reset of the native vector env's SB3 adapter from now on."""
     from auv_current_env.wrappers.sb3 import SB3VecEnv
-    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
 
-    seen = []
+    seen: list[list[int]] = []
     reset = SB3VecEnv.reset
 
     def recording(self):
@@ -124,6 +121,16 @@ def test_each_run_seed_trains_on_its_own_block_of_env_seeds(tmp_path, monkeypatc
         return reset(self)
 
     monkeypatch.setattr(SB3VecEnv, "reset", recording)
+    return seen
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_each_run_seed_trains_on_its_own_block_of_env_seeds(tmp_path, monkeypatch, seed):
+    """Run seed s resets its n training envs with seeds s * 100,000 + i (SB3 seeds them s + i, so runs 0 and 1
+    shared seven of their eight env streams); run 0 keeps 0 .. n - 1."""
+    from baselines.benchmark import TRAIN_SEEDS_PER_RUN
+
+    seen = _record_reset_seeds(monkeypatch)
     hp = tmp_path / "hp.yml"
     hp.write_text(HP.replace("n_envs: 1", "n_envs: 3"), encoding="utf-8")
     assert main(["--algo", "ppo", "--env", "random-eddies", "--hyperparams", str(hp), "-n", "64",
@@ -135,17 +142,9 @@ def test_each_run_seed_trains_on_its_own_block_of_env_seeds(tmp_path, monkeypatc
 def test_a_resumed_run_seeds_its_envs_inside_its_own_block(tmp_path, monkeypatch, seed):
     """The fresh start and each resume take the next n seeds of the run's block (one rule on both paths): a
     resumed run 0 and a resumed run 1 share no env stream, and neither reuses its own earlier segment's."""
-    from auv_current_env.wrappers.sb3 import SB3VecEnv
     from baselines.benchmark import TRAIN_SEEDS_PER_RUN
 
-    seen = []
-    reset = SB3VecEnv.reset
-
-    def recording(self):
-        seen.append(list(self._seeds))
-        return reset(self)
-
-    monkeypatch.setattr(SB3VecEnv, "reset", recording)
+    seen = _record_reset_seeds(monkeypatch)
     hp = tmp_path / "hp.yml"
     hp.write_text(HP.replace("n_envs: 1", "n_envs: 3"), encoding="utf-8")
     run = tmp_path / "run"
