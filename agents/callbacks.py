@@ -36,6 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from auv_current_env import checks
 from auv_current_env.io import atomic_write_text, json_ready
+from baselines.model_policy import SB3Policy
 
 __all__ = ["LivePolicy", "ReferenceEvalCallback", "MinTimeEvalCallback", "PeriodicCallback", "TrainingStartCallback",
            "EVAL_FIELDS", "score_of"]
@@ -44,32 +45,21 @@ EVAL_FIELDS = ("timesteps", "wall_time_s", "episodes", "success_rate", "mean_tim
                "worst_t_ratio", "mean_energy_kj", "is_best", "segment", "superseded")
 
 
-class LivePolicy:
+class LivePolicy(SB3Policy):
     """The model being trained, behind the :class:`baselines.policies.Policy` protocol.
 
     ``normalizer`` is the training ``VecNormalize`` (or None): observations are normalised with its current
     statistics, as the saved model will be.
     """
 
-    name = "agent"
-    env_overrides: dict[str, Any] = {}
-
     def __init__(self, model, normalizer=None, deterministic: bool = True) -> None:
-        self.model = model
+        super().__init__(model, deterministic)
         self.normalizer = normalizer
-        self.deterministic = deterministic
 
-    def reset_options(self, scenario, params) -> dict[str, Any]:
-        return {}
-
-    def reset(self, env) -> None:
-        pass
-
-    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        if self.normalizer is not None:
-            obs = self.normalizer.normalize_obs(obs).astype(np.float32)
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
-        return np.asarray(action, dtype=np.float32).reshape(1)
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        if self.normalizer is None:
+            return obs
+        return self.normalizer.normalize_obs(obs).astype(np.float32)
 
 
 def score_of(row: Mapping[str, Any]) -> tuple[float, float]:

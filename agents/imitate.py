@@ -160,7 +160,7 @@ class _Normaliser:
         self.count = float(observations.shape[0])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        from baselines.policies import normalize_observation
+        from baselines.model_policy import normalize_observation
 
         return normalize_observation(obs, self.mean, self.var, self.epsilon, self.clip_obs)
 
@@ -222,7 +222,7 @@ def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, 
         _WORKER.update(key=key, env=gym.make(env_id, **env_kwargs), learner=None, stamp=None)
     act = None
     if learner is not None:
-        from baselines.policies import ModelPolicy
+        from baselines.model_policy import ModelPolicy
 
         stamp = (learner, (Path(learner) / "best_model.zip").stat().st_mtime_ns)
         if _WORKER["stamp"] != stamp:
@@ -256,7 +256,7 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from baselines.evaluate import evaluate
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
     from baselines.reference import field_fingerprint
 
     torch.manual_seed(seed)

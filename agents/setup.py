@@ -382,14 +382,14 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
 
 
 def _init_policy(args: argparse.Namespace, hp: dict[str, Any]):
-    """The :class:`baselines.policies.ModelPolicy` of ``--init`` (None without it), checked against the run: the
+    """The :class:`baselines.model_policy.ModelPolicy` of ``--init`` (None without it), checked against the run: the
     same algorithm; the run normalises observations exactly when the initial model did (``hp['normalize']`` is
     set to match, with the statistics held fixed, so no reward normalisation)."""
     if args.init is None:
         if args.critic_warmup:
             raise TrainingSetupError("--critic-warmup needs --init RUN (a fresh policy has nothing to hold)")
         return None
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     try:
         init = ModelPolicy(args.init)

@@ -261,7 +261,7 @@ def training_env_seed(seed: int, resumes: int, n_envs: int) -> int:
 
 def start_from(model, venv, init) -> None:
     """Fine-tuning's start: ``model`` (built with ``init``'s network) takes the weights of ``init`` (a
-    :class:`baselines.policies.ModelPolicy` of the same algorithm) and ``venv`` (a ``VecNormalize`` when ``init``
+    :class:`baselines.model_policy.ModelPolicy` of the same algorithm) and ``venv`` (a ``VecNormalize`` when ``init``
     normalised observations) its observation statistics, held fixed: the new run's first action in any state is
     the initial model's."""
     import copy

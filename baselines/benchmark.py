@@ -294,7 +294,8 @@ def run(task: Task, out, *, policies=FIXED_POLICIES, models: Mapping[str, str] |
     Every run flies the same test seeds with the task's env options (a model adds the options it was trained
     with, e.g. its observation), so the rows of one test seed are the same field for every policy.
     """
-    from baselines.policies import ModelPolicy, make_policy
+    from baselines.model_policy import ModelPolicy
+    from baselines.policies import make_policy
 
     written = []
     runs = [(name, make_policy(name), {}) for name in policies]

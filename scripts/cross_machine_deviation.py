@@ -40,7 +40,7 @@ KINDS = {"fixed": FLOAT64_POLICY, "learned": LEARNED_POLICY}
 
 def compare_shipped(fields: int, progress: bool) -> dict[str, RowComparison]:
     """``{kind: the comparison of every shipped file of that kind}``, each within its kind's tolerance."""
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     results: dict[str, list[RowComparison]] = {kind: [] for kind in KINDS}
     for task in bm.TASKS.values():

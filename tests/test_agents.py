@@ -26,7 +26,7 @@ from agents.run_folder import latest_checkpoint  # noqa: E402
 from agents.setup import HYPERPARAMS_DIR  # noqa: E402
 from agents.train import main  # noqa: E402
 from baselines.evaluate import evaluate  # noqa: E402
-from baselines.policies import ModelPolicy  # noqa: E402
+from baselines.model_policy import ModelPolicy  # noqa: E402
 from baselines.reference import field_fingerprint  # noqa: E402
 
 GENERIC = "auv_current_env/R2D4-v0"

@@ -174,7 +174,7 @@ def test_the_shipped_dagger_model_reproduces_its_score_file_on_three_fields(task
     task = bm.TASKS[task_name]
     shipped = io.read_json(bm.shipped_scores(task) / f"{label}.json", "score file")
     root = bm.shipped_scores(task).parent.parent.parent
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     policy = ModelPolicy(root / shipped["model"])
     assert policy.name == shipped["policy"]
@@ -224,7 +224,7 @@ def test_the_shipped_learned_scores_of_the_other_tasks_are_reproduced(task_name,
     import json as _json
 
     from auv_current_env import io
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     task = bm.TASKS[task_name]
     shipped = io.read_json(bm.shipped_scores(task) / f"{label}.json", "score file")

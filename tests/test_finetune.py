@@ -15,7 +15,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents.ray_local import TINY_PPO  # noqa: E402
 from agents.train import main  # noqa: E402
-from baselines.policies import ModelPolicy  # noqa: E402
+from baselines.model_policy import ModelPolicy  # noqa: E402
 
 INIT = Path(__file__).resolve().parent.parent / "agents" / "pretrained" / "random-eddies-dagger"
 #: the sweep tests' tiny PPO file: 64-step rollouts, one epoch (its network and control period are overridden by

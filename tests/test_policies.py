@@ -267,7 +267,7 @@ def test_observation_normalisation_is_vecnormalize_s():
     # ModelPolicy (and agents.imitate's data set statistics) normalise as the VecNormalize the model trained behind
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from baselines.policies import normalize_observation
+    from baselines.model_policy import normalize_observation
 
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("auv_current_env/R2D4-Shear-v0")]), norm_reward=False,
                         clip_obs=3.0)

@@ -151,7 +151,7 @@ def test_a_missing_row_is_a_difference():
 
 def test_a_shipped_model_flown_twice_on_one_machine_gives_the_same_bits():
     """The same-machine rule: the same seeded episodes, twice in one process, to the last bit."""
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     task = bm.TASKS["random-eddies"]
     shipped = json.loads((bm.shipped_scores(task) / "dagger-s0.json").read_text())
@@ -175,7 +175,7 @@ def test_a_run_with_a_fingerprint_of_the_older_form_is_told_it_is_not_checked(tm
 
     from auv_current_env.scenarios import make_scenario
     from auv_current_env.vehicle import R2D4Params
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     folder = tmp_path / "run"
     shutil.copytree(bm.shipped_scores(bm.TASKS["vortex-pair-3"]).parent.parent.parent / "agents" / "pretrained"

@@ -23,7 +23,8 @@ from agents.callbacks import MinTimeEvalCallback  # noqa: E402
 from agents.config import build_algo_kwargs, load_hyperparams, normalize_kwargs, resolve_hyperparams  # noqa: E402
 from agents.setup import HYPERPARAMS_DIR  # noqa: E402
 from baselines.evaluate import evaluate  # noqa: E402
-from baselines.policies import ModelPolicy, make_policy  # noqa: E402
+from baselines.model_policy import ModelPolicy  # noqa: E402
+from baselines.policies import make_policy  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 VP3 = "auv_current_env/R2D4-VortexPair3-v0"

@@ -59,7 +59,8 @@ def hostile_model(tmp_path: Path, where: str) -> tuple[Path, Path]:
 @pytest.mark.parametrize("where", ["model", "stats"])
 def test_a_pickle_payload_in_a_model_is_refused_before_it_runs(tmp_path, where):
     # Before: the payload ran, then the load was reported as "cannot load ... as a stable-baselines3 model".
-    from baselines.policies import ModelPolicy, UnsafePickleError
+    from baselines.model_policy import ModelPolicy
+    from baselines.safe_pickle import UnsafePickleError
 
     folder, marker = hostile_model(tmp_path, where)
     with pytest.raises(UnsafePickleError, match=r"holds a pickle that imports posix\.system, which no "
@@ -82,7 +83,7 @@ def test_auv_eval_reports_a_hostile_model_in_one_line_and_runs_nothing(tmp_path)
 
 def test_an_unloadable_model_says_what_ran(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     folder = tmp_path / "model"
     shutil.copytree(PRETRAINED, folder)
@@ -99,7 +100,7 @@ def test_an_unloadable_model_says_what_ran(tmp_path):
 def test_a_model_scored_on_another_scenario_warns_once():
     # Before: scored without a word although config.json records the training scenario's fingerprint.
     pytest.importorskip("stable_baselines3")
-    from baselines.policies import ModelPolicy
+    from baselines.model_policy import ModelPolicy
 
     policy = ModelPolicy(PRETRAINED)
     params = R2D4Params()

@@ -21,13 +21,13 @@ import auv_current_env.currents as cur
 from baselines import guidance
 from baselines.episodes import run_episode
 from baselines.evaluate import evaluate, write_evaluation
+from baselines.model_policy import ModelPolicy
 from baselines.optimal import (
     pn_arrival_time,
     solve_min_time,
     tracking_arrival_time,
 )
 from baselines.policies import (
-    ModelPolicy,
     OptimalPolicy,
     OptimalReplanPolicy,
     PNPolicy,
