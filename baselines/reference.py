@@ -105,9 +105,10 @@ _WATER_CACHE: dict[str, object] = {}
 
 
 def clearance_water(scenario: Scenario, clearance: float):
-    """The scenario's water eroded by ``clearance`` [m] (:class:`baselines.land.ClearanceWater` over its bounds,
-    from its start to its goal), cached by :func:`field_fingerprint`; None when the field marks no land."""
-    from baselines.land import ClearanceWater
+    """The scenario's water eroded by ``clearance`` [m] (:class:`baselines.optimal.clearance.ClearanceWater` over
+    its bounds, from its start to its goal), cached by :func:`field_fingerprint`; None when the field marks no
+    land."""
+    from baselines.optimal.clearance import ClearanceWater
 
     in_water = water_mask(scenario)
     if in_water is None:

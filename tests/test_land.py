@@ -14,8 +14,10 @@ import pytest
 from conftest import U0
 
 from auv_current_env.currents import GriddedField, UniformCurrent
-from baselines.land import segment_times, stencil, stencil_rho, tangent_arc_tangent
 from baselines.optimal import solve_min_time
+from baselines.optimal.analytic import tangent_arc_tangent
+from baselines.optimal.grid import stencil, stencil_rho
+from baselines.optimal.ground import segment_times
 
 START, GOAL = (-600.0, 0.0), (600.0, 0.0)
 HARBOUR = Path(__file__).resolve().parents[1] / "auv_current_env" / "scenarios" / "harbour.yml"
@@ -205,7 +207,7 @@ def island_scenario():
 
 
 def test_clearance_water_is_the_coast_moved_out_by_the_margin():
-    from baselines.land import ClearanceWater
+    from baselines.optimal.clearance import ClearanceWater
 
     water = ClearanceWater(disc_water(0, 0, 150), (-800, 800, -800, 800), 25.0, START, GOAL)
     h = water.h

@@ -332,7 +332,7 @@ def test_island_discards_the_faster_extremal(vortex_pair, vortex_solution):
 def test_island_blocking_the_only_extremal_is_passed_along_its_coast():
     """The only free extremal (the straight line) crosses the island: rejected, and the coast stage finds the
     still-water optimum round it, tangent-arc-tangent (was "blocked")."""
-    from baselines.land import tangent_arc_tangent
+    from baselines.optimal.analytic import tangent_arc_tangent
 
     s = solve_min_time(UniformCurrent(0.0, 0.0), (0.0, 0.0), (300.0, 0.0), 1.0,
                        valid=disc_island(150.0, 0.0, 20.0))

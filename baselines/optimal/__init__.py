@@ -37,12 +37,13 @@ Method "extremals" (default)
     5. The fastest hit (miss below ``hit_tol``) whose path stays in valid water is returned; every hit is
        listed in ``candidates``, sorted by time.
 
-With land (``valid`` given, or a field that marks land): :mod:`baselines.land` first finds the fastest route on
-a grid (its flown time is the horizon and the certificate's upper ``bound``, a relaxed grid gives a
-``lower_bound``), the extremal search above runs as it is, then the coast-hugging route (free extremals joined
-by coast-following arcs) is polished within the grid route's class when no free hit stays in water, or the grid
-route is faster than the best one, or it runs along a coast; the fastest of them is returned with its
-certificate in ``diagnostics["land"]`` (see :func:`solve_min_time` and ``docs/land.md``). Without land nothing
+With land (``valid`` given, or a field that marks land): :mod:`~baselines.optimal.grid` first finds the fastest
+route on a grid (its flown time is the horizon and the certificate's upper ``bound``, a relaxed grid gives a
+``lower_bound``), the extremal search above runs as it is, then the coast-hugging route of
+:mod:`~baselines.optimal.coast` (free extremals joined by coast-following arcs) is polished within the grid route's
+class when no free hit stays in water, or the grid route is faster than the best one, or it runs along a coast;
+the fastest of them is returned with its certificate in ``diagnostics["land"]`` (see :func:`solve_min_time` and
+``docs/land.md``). Without land nothing
 of this runs: every open-water result is the same to the bit.
 
 Method "aren"
@@ -68,8 +69,10 @@ work), :mod:`~baselines.optimal.solution` (the result types), :mod:`~baselines.o
 on numpy and on :mod:`~baselines.optimal.kernels`), :mod:`~baselines.optimal.navigation` (the reference
 navigations), :mod:`~baselines.optimal.sweep`, :mod:`~baselines.optimal.polish` (Newton, and
 :func:`refine_extremal`), :mod:`~baselines.optimal.water` (land and non-finite currents in the solve),
-:mod:`~baselines.optimal.solve` (:func:`solve_min_time`, the orchestration) and :mod:`~baselines.optimal.analytic`
-(the closed forms).
+:mod:`~baselines.optimal.ground` (the ground speed along a direction, segment times), :mod:`~baselines.optimal.grid`
+and :mod:`~baselines.optimal.coast` (the land stages), :mod:`~baselines.optimal.clearance` (water at a clearance
+from land, for the policies' plans), :mod:`~baselines.optimal.solve` (:func:`solve_min_time`, the orchestration)
+and :mod:`~baselines.optimal.analytic` (the closed forms).
 """
 
 from __future__ import annotations

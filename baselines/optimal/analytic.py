@@ -1,6 +1,7 @@
 """Closed-form references: the shear current (5.1) and its extremals (5.2) (:func:`shear_extremals`,
 :func:`shear_analytic`; Bryson & Ho), and a uniform current, where (2.21) gives a constant heading (5.4)
-(:func:`uniform_analytic`)."""
+(:func:`uniform_analytic`); and the still-water island, the shortest path round a disc
+(:func:`tangent_arc_tangent`)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from baselines.guidance import wrap_2pi
 from baselines.optimal.options import positive
 from baselines.optimal.solution import AnalyticSolution
 
-__all__ = ["shear_extremals", "shear_analytic", "uniform_analytic"]
+__all__ = ["shear_extremals", "shear_analytic", "uniform_analytic", "tangent_arc_tangent"]
 
 
 def shear_extremals(start, goal=(0.0, 0.0), speed: float = R2D4Params().design_speed, h: float = 100.0, *,
@@ -180,3 +181,23 @@ def uniform_analytic(current, start, goal, speed: float, *, samples: int = 201) 
         out.append(AnalyticSolution(float(T), psi, psi, t, start[0] + vel[0] * t, start[1] + vel[1] * t,
                                     np.full(samples, psi)))
     return tuple(out)
+
+
+def tangent_arc_tangent(start, goal, centre, radius: float) -> float:
+    """Length [m] of the shortest path from ``start`` to ``goal`` around a disc (``centre``, ``radius``): the
+    straight segment when it clears the disc, else tangent, arc, tangent (the closed form of the still-water
+    island: time = length / speed)."""
+    s = np.asarray(start, dtype=float) - np.asarray(centre, dtype=float)
+    g = np.asarray(goal, dtype=float) - np.asarray(centre, dtype=float)
+    R = float(radius)
+    ds_, dg = float(np.hypot(*s)), float(np.hypot(*g))
+    if ds_ <= R or dg <= R:
+        raise ValueError("start and goal must lie outside the disc")
+    d = g - s
+    u = float(np.clip(-(s @ d) / (d @ d), 0.0, 1.0))
+    if np.hypot(*(s + u * d)) >= R:
+        return float(np.hypot(*d))
+    ls, lg = math.sqrt(ds_ * ds_ - R * R), math.sqrt(dg * dg - R * R)
+    between = math.acos(float(np.clip((s @ g) / (ds_ * dg), -1.0, 1.0)))
+    arc = between - math.acos(R / ds_) - math.acos(R / dg)
+    return ls + lg + R * arc

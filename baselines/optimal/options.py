@@ -59,8 +59,8 @@ class SolverOptions:
     ``hit_tol``, ``separation_tol``: fractions of |goal - start|; ``sweep_dt``: horizon / sweep_steps; ``rtol``:
     1e-10, or :data:`~baselines.optimal.GRIDDED_RTOL` on a gridded field; ``reference_dt``: |goal - start| /
     (50 speed); ``valid``: the field's own land mask; ``compiled``: the kernels when the field has one;
-    ``coast_step``: a quarter of the land grid's cell). ``land_domain`` is checked by :mod:`baselines.land` when
-    there is land.
+    ``coast_step``: a quarter of the land grid's cell). ``land_domain`` is checked by
+    :mod:`~baselines.optimal.grid` when there is land.
     """
 
     method: str = "extremals"                      # "extremals" or "aren"

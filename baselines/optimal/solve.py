@@ -125,8 +125,9 @@ def solve_min_time(
     valid : optional ``valid(x, y) -> bool array`` (False = land); default: the water of the field's own land
         mask (a :class:`~auv_current_env.currents.GriddedField` with ``land``, e.g. an ocean product's NaN
         cells), or no land. Extremals whose path enters land before the goal are discarded; start and goal
-        must be valid. With land the solve has two more stages (:mod:`baselines.land`, ``docs/land.md``): the
-        grid stage (Dijkstra on ``land_grid`` nodes along the longer side of ``land_domain``, 80 directions)
+        must be valid. With land the solve has two more stages (:mod:`~baselines.optimal.grid`,
+        :mod:`~baselines.optimal.coast`, ``docs/land.md``): the grid stage (Dijkstra on ``land_grid`` nodes
+        along the longer side of ``land_domain``, 80 directions)
         gives a route in water whose flown time is the default horizon (times ``1 + horizon_margin``) and
         the certificate's ``bound``, and on a steady field a relaxed ``lower_bound``; after the extremal
         search, the coast-hugging route (free extremals and coast chords ``coast_step`` apart, default a
@@ -274,12 +275,12 @@ class MinTimeSolve:
 
     def find_horizon(self, land_mode: bool) -> None:
         """The horizon ``H`` [s], where it came from and the reference times; the sweep's step ``dt``. With land
-        the grid route (:func:`baselines.land.grid_route`, kept as ``grid``) is found first: its time is the
+        the grid route (:func:`~baselines.optimal.grid.grid_route`, kept as ``grid``) is found first: its time is the
         horizon (a route in water, so a bound; pursuit ignores land)."""
         o = self.options
         field, start, goal, speed, t0, dist = self.field, self.start, self.goal, self.speed, self.t0, self.dist
         if land_mode:
-            from baselines.land import grid_route
+            from baselines.optimal.grid import grid_route
 
             self.grid = grid_route(field, start, goal, speed, self.valid, t0=t0, domain=o.land_domain,
                                    nodes=o.land_grid)

@@ -1,7 +1,7 @@
 """Land in the solve: non-finite currents read as land (:func:`probe_non_finite`, :func:`finite_water`,
 :class:`LandFilled`), the field's own land mask (:func:`field_water`), the closed-form answer of a very short leg
 (:func:`short_leg`), and the answer with land (:func:`land_answer`: the free extremals, the coast route of
-:mod:`baselines.land` or its grid route, with the certificate). Without land none of this runs but the probe.
+:mod:`~baselines.optimal.coast` or its grid route, with the certificate). Without land none of this runs but the probe.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from baselines.guidance import wrap_2pi
+from baselines.optimal.ground import sliding_heading
 from baselines.optimal.options import TWO_PI
 from baselines.optimal.polish import polish
 from baselines.optimal.solution import Candidate, OptimalSolution, no_path
@@ -141,23 +142,15 @@ def _not_land(land, x, y):
     return ~np.asarray(land(x, y), dtype=bool)
 
 
-def _sliding_heading(cu, cv, ux, uy, speed):
-    """The heading [rad] that keeps the ground velocity along the unit vector (ux, uy) at full speed."""
-    cross = cu * uy - cv * ux
-    along = cu * ux + cv * uy
-    g = along + math.sqrt(max(speed * speed - cross * cross, 0.0))
-    return math.atan2(g * uy - cv, g * ux - cu)
-
-
 def land_answer(solve, cands, rejected):
-    """With land: the free answer, the coast route of :mod:`baselines.land` or the grid route, whichever is
+    """With land: the free answer, the coast route of :mod:`~baselines.optimal.coast` or the grid route, whichever is
     fastest, and its certificate (see :func:`~baselines.optimal.solve_min_time`).
 
     ``solve`` is the solve in progress (``baselines.optimal.solve``): its problem, settings, grid route, horizon
     and diagnostics, and its ``finish`` (the result of a free extremal); ``cands`` and ``rejected`` the verified
     free hits in water and on land, ``(Candidate, dense solution, row)`` each, fastest first.
     """
-    from baselines.land import coast_route
+    from baselines.optimal.coast import coast_route
 
     field_, dyn, speed, t0 = solve.field, solve.dyn, solve.speed, solve.t0
     valid, grid, finish, diag, wall0 = solve.valid, solve.grid, solve.finish, solve.diag, solve.wall0
@@ -267,7 +260,7 @@ def land_answer(solve, cands, rejected):
                 cu, cv = field_.velocity(mid[:, 0], mid[:, 1], t0 + 0.5 * (times[1:] + times[:-1]))
                 d = np.diff(pts, axis=0)
                 L = np.hypot(d[:, 0], d[:, 1])
-                hd = [_sliding_heading(float(a), float(b), float(dx / ll), float(dy / ll), speed)
+                hd = [sliding_heading(float(a), float(b), float(dx / ll), float(dy / ll), speed)
                       for a, b, dx, dy, ll in zip(np.atleast_1d(cu), np.atleast_1d(cv), d[:, 0], d[:, 1], L,
                                                   strict=True)]
                 ts.append(times[1:])
@@ -289,7 +282,7 @@ def land_answer(solve, cands, rejected):
     L = np.hypot(d[:, 0], d[:, 1])
     mid = 0.5 * (P[1:] + P[:-1])
     cu, cv = field_.velocity(mid[:, 0], mid[:, 1], t0 + times[:-1])
-    hd = np.array([_sliding_heading(float(a), float(b), float(dx / ll), float(dy / ll), speed)
+    hd = np.array([sliding_heading(float(a), float(b), float(dx / ll), float(dy / ll), speed)
                    for a, b, dx, dy, ll in zip(np.atleast_1d(cu), np.atleast_1d(cv), d[:, 0], d[:, 1], L,
                                                strict=True)])
     p = np.unwrap(np.concatenate([hd[:1], hd]))

@@ -1,0 +1,276 @@
+"""The grid stage of the solve with land (:func:`grid_route`).
+
+With land the minimum-time path is no longer a single free extremal of (2.21): it is made of free extremals
+joined by coast-following arcs, on which the vehicle slides along the coast at full speed with the heading
+that keeps its ground velocity tangent to the coast (:mod:`~baselines.optimal.ground`), and which it joins and
+leaves tangentially. :func:`solve_min_time <baselines.optimal.solve_min_time>` first finds a route on a grid,
+then the coast route within its class (:mod:`~baselines.optimal.coast`).
+
+A shortest path on a regular grid over a box around start and goal (Dijkstra, scipy's compiled
+``csgraph``), with a wide neighbour stencil: every offset (a, b) with max(|a|, |b|) <= ``max_offset``
+(5 by default: 80 directions, at most 11.3 deg apart) and gcd 1. The cost of an edge is the time to fly
+that straight segment at full speed in the local current, the integral of ds / g by composite Simpson on
+five points (the current sampled on a raster four times finer than the grid); an edge is dropped when the
+vehicle cannot hold the segment (|c x d| >= U0 or g <= 0) or when it crosses land (the segment sampled at
+every raster cell, land dilated by one raster cell). Start and goal are joined straight to every grid
+node within 2.5 cells. The route found is then flown again with 8-point Gauss quadrature per segment:
+that time, ``GridRoute.time``, is the time of a real route in water, so it bounds the optimum from
+above (up to the quadrature, ~1e-9 relative). A second Dijkstra on a relaxed graph gives an estimate of
+the optimum from below, ``GridRoute.lower_bound``: land eroded by one grid cell (a route may cut a coast
+by up to one cell), each edge costed at the fastest ground speed sampled on it, and the result divided by
+``rho``, the largest factor by which a route made of stencil directions can exceed a straight segment in
+direction theta between two neighbouring stencil directions, at the domain's peak current speed and any
+current direction (1.0049 in still water with ``max_offset = 5``). It is a discretisation estimate, not a
+proof: the current is only sampled, and the lattice's corner effects are of the order of one cell.
+Time-varying fields: two passes, the second with the current at each raster point taken at the time the
+first pass reached it; the flown time is integrated in time order, so it stays an upper bound; the lower
+bound is then not defined (NaN).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from baselines.optimal.ground import ground_speed, segment_times
+
+__all__ = ["GridRoute", "grid_route", "stencil", "stencil_rho"]
+
+
+def stencil(max_offset: int) -> np.ndarray:
+    """The neighbour offsets (a, b), max(|a|, |b|) <= ``max_offset``, gcd(|a|, |b|) = 1, sorted by angle."""
+    if int(max_offset) != max_offset or max_offset < 1:
+        raise ValueError(f"max_offset must be an integer >= 1, got {max_offset!r}")
+    m = int(max_offset)
+    offs = [(a, b) for a in range(-m, m + 1) for b in range(-m, m + 1)
+            if (a, b) != (0, 0) and math.gcd(abs(a), abs(b)) == 1]
+    offs.sort(key=lambda ab: math.atan2(ab[1], ab[0]))
+    return np.array(offs, dtype=int)
+
+
+def stencil_rho(offsets: np.ndarray, current_ratio: float, directions: int = 72, samples: int = 17) -> float:
+    """The largest ratio of the time of a route made of the two neighbouring stencil directions to the time of
+    the straight segment between them, over every direction, for currents of speed ``current_ratio`` (in
+    units of the vehicle's speed) and below, in any of ``directions`` directions. inf when some direction
+    the vehicle can hold is not covered by two directions it can hold."""
+    ang = np.arctan2(offsets[:, 1], offsets[:, 0])
+    a0, a1 = ang, np.roll(ang, -1)
+    a1 = np.where(a1 <= a0, a1 + 2 * np.pi, a1)
+    frac = np.linspace(0.0, 1.0, samples)[None, :]
+    th = a0[:, None] + frac * (a1 - a0)[:, None]
+    gap = (a1 - a0)[:, None]
+    lam = np.sin(a1[:, None] - th) / np.sin(gap)
+    mu = np.sin(th - a0[:, None]) / np.sin(gap)
+    rho = 1.0
+    for w in (0.0, 0.5 * current_ratio, current_ratio):
+        for phi in np.linspace(0.0, 2 * np.pi, directions, endpoint=False) if w > 0 else (0.0,):
+            cu, cv = w * math.cos(phi), w * math.sin(phi)
+            ga = ground_speed(cu, cv, np.cos(a0), np.sin(a0), 1.0)[:, None]
+            gb = ground_speed(cu, cv, np.cos(a1), np.sin(a1), 1.0)[:, None]
+            gt = ground_speed(cu, cv, np.cos(th), np.sin(th), 1.0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = (lam / ga + mu / gb) * gt
+            reach = np.isfinite(gt)
+            if np.any(reach & ~np.isfinite(ratio)):
+                return math.inf
+            rho = max(rho, float(np.nanmax(np.where(reach, ratio, np.nan))))
+    return rho
+
+
+@dataclass(frozen=True, eq=False)
+class GridRoute:
+    """Result of :func:`grid_route`.
+
+    ``time``: the grid route flown (an upper bound of the optimum); ``lower_bound``: the relaxed estimate from
+    below (NaN on a time-varying field or where ``rho`` is infinite); ``path`` (n, 2) the route's vertices
+    [m] from start to goal, ``times`` the elapsed time at each; ``near_land`` whether each vertex lies within
+    1.5 cells of land; ``spacing`` the grid cell [m]; ``rho`` the stencil factor; ``touches_edge`` whether the
+    route runs along the box's edge (a wider box might hold a faster route); ``diagnostics`` sizes and times.
+    """
+
+    time: float
+    lower_bound: float
+    path: np.ndarray
+    times: np.ndarray
+    near_land: np.ndarray
+    spacing: float
+    rho: float
+    domain: tuple[float, float, float, float]
+    touches_edge: bool
+    diagnostics: dict
+
+    def to_dict(self) -> dict:
+        return {"time": self.time, "lower_bound": self.lower_bound, "spacing": self.spacing, "rho": self.rho,
+                "domain": list(self.domain), "touches_edge": self.touches_edge, "vertices": int(len(self.path)),
+                **self.diagnostics}
+
+
+def _domain(start, goal, domain, pad):
+    if domain is not None:
+        try:
+            b = tuple(float(v) for v in domain)
+        except (TypeError, ValueError):
+            raise ValueError(f"land_domain must be (x_min, x_max, y_min, y_max) in m, got {domain!r}") from None
+        if len(b) != 4 or not all(map(math.isfinite, b)) or not (b[0] < b[1] and b[2] < b[3]):
+            raise ValueError(f"land_domain must be (x_min, x_max, y_min, y_max) in m, finite, x_min < x_max and "
+                             f"y_min < y_max, got {domain!r}")
+        for name, p in (("start", start), ("goal", goal)):
+            if not (b[0] <= p[0] <= b[1] and b[2] <= p[1] <= b[3]):
+                raise ValueError(f"land_domain {b} must contain the {name} {tuple(p)}")
+        return b
+    return (min(start[0], goal[0]) - pad, max(start[0], goal[0]) + pad,
+            min(start[1], goal[1]) - pad, max(start[1], goal[1]) + pad)
+
+
+def grid_route(field, start, goal, speed: float, valid: Callable, *, t0: float = 0.0, domain=None,
+               nodes: int = 241, max_offset: int = 5) -> GridRoute | None:
+    """The grid stage (module doc): the fastest route on the grid from ``start`` to ``goal`` in water, or None
+    when the grid holds none. ``domain`` (x_min, x_max, y_min, y_max) [m], default the bounding box of start
+    and goal padded by half their distance on every side; ``nodes`` grid nodes along its longer side."""
+    wall0 = _time.perf_counter()
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    dist = float(np.hypot(*(goal - start)))
+    if int(nodes) != nodes or nodes < 16:
+        raise ValueError(f"land_grid must be an integer >= 16 (grid nodes along the longer side), got {nodes!r}")
+    offsets = stencil(max_offset)
+    x0, x1, y0, y1 = _domain(start, goal, domain, 0.5 * dist)
+    h = max(x1 - x0, y1 - y0) / (nodes - 1)
+    nx = int(math.ceil((x1 - x0) / h - 1e-9)) + 1
+    ny = int(math.ceil((y1 - y0) / h - 1e-9)) + 1
+    f = 4
+    xf = x0 + np.arange(f * (nx - 1) + 1) * (h / f)
+    yf = y0 + np.arange(f * (ny - 1) + 1) * (h / f)
+    XF, YF = np.meshgrid(xf, yf)
+    water = np.asarray(valid(XF, YF), dtype=bool)
+    if water.shape != XF.shape:
+        water = np.broadcast_to(water, XF.shape).copy()
+    land = ~water
+    land_up = ndimage.binary_dilation(land) if land.any() else land
+    r = f  # erosion radius: one grid cell
+    disk = np.hypot(*np.mgrid[-r:r + 1, -r:r + 1]) <= r
+    land_lo = ndimage.binary_erosion(land, structure=disk, border_value=1) if land.any() else land
+    # distance to land [m] at raster points (for the coast contacts)
+    to_land = ndimage.distance_transform_edt(water) * (h / f) if land.any() else np.full(XF.shape, np.inf)
+    steady = bool(getattr(field, "steady", False))
+    cu, cv = (np.asarray(a, dtype=float) for a in field.velocity(XF, YF, t0))
+    peak = float(np.nanmax(np.hypot(cu, cv)))
+    rho = stencil_rho(offsets, peak / speed)
+    N = nx * ny
+    iS, iG = N, N + 1
+
+    def node_xy(k):
+        return np.stack([x0 + (k % nx) * h, y0 + (k // nx) * h], axis=-1)
+
+    def terminal_edges(p, outgoing, tt):
+        """Straight edges between ``p`` (start or goal) and the grid nodes within 2.5 cells, in water."""
+        i = np.arange(max(0, int((p[0] - x0) / h) - 3), min(nx, int((p[0] - x0) / h) + 5))
+        j = np.arange(max(0, int((p[1] - y0) / h) - 3), min(ny, int((p[1] - y0) / h) + 5))
+        I, J = np.meshgrid(i, j)
+        k = (J * nx + I).ravel()
+        q = node_xy(k)
+        near = np.hypot(q[:, 0] - p[0], q[:, 1] - p[1]) <= 2.5 * h
+        k, q = k[near], q[near]
+        s = np.linspace(0.0, 1.0, 33)[:, None]
+        a, b = (p[None, :], q) if outgoing else (q, p[None, :])
+        X = a[:, 0][None, :] + s * (b[:, 0] - a[:, 0])[None, :]
+        Y = a[:, 1][None, :] + s * (b[:, 1] - a[:, 1])[None, :]
+        ok = np.all(np.asarray(valid(X, Y), dtype=bool), axis=0)
+        k, a, b = k[ok], a[ok] if a.shape[0] > 1 else a, b[ok] if b.shape[0] > 1 else b
+        times = np.array([segment_times(field, np.array([a[min(m, a.shape[0] - 1)], b[min(m, b.shape[0] - 1)]]),
+                                        speed, tt)[0] for m in range(k.size)])
+        fin = np.isfinite(times) & (times > 0)
+        return k[fin], times[fin]
+
+    def build(tf, land_mask, optimistic):
+        rows, cols, data = [], [], []
+        gi, gj = np.meshgrid(np.arange(nx), np.arange(ny))
+        node_water = ~land_mask[::f, ::f]
+        for a, b in offsets:
+            m = max(abs(a), abs(b))
+            i_lo, i_hi = max(0, -a), nx - max(0, a)
+            j_lo, j_hi = max(0, -b), ny - max(0, b)
+            if i_lo >= i_hi or j_lo >= j_hi:
+                continue
+            sl = (slice(j_lo, j_hi), slice(i_lo, i_hi))
+            ok = node_water[sl].copy()
+            fj0, fi0 = f * j_lo, f * i_lo
+            nj, ni = j_hi - j_lo, i_hi - i_lo
+            for q in range(1, f * m + 1):
+                da, db = int(round(q * a / m)), int(round(q * b / m))
+                ok &= ~land_mask[fj0 + db: fj0 + db + f * (nj - 1) + 1: f, fi0 + da: fi0 + da + f * (ni - 1) + 1: f]
+            L = h * math.hypot(a, b)
+            dx, dy = a / math.hypot(a, b), b / math.hypot(a, b)
+            gs = []
+            for q in range(5):
+                jj = slice(fj0 + q * b, fj0 + q * b + f * (nj - 1) + 1, f)
+                ii = slice(fi0 + q * a, fi0 + q * a + f * (ni - 1) + 1, f)
+                gs.append(ground_speed(tf[0][jj, ii], tf[1][jj, ii], dx, dy, speed))
+            gs = np.stack(gs)
+            if optimistic:
+                with np.errstate(all="ignore"):
+                    gmax = np.nanmax(np.where(np.isfinite(gs), gs, -np.inf), axis=0)
+                cost = np.where(gmax > 0, L / np.where(gmax > 0, gmax, 1.0), np.inf)
+            else:
+                cost = L / 12.0 * (1 / gs[0] + 4 / gs[1] + 2 / gs[2] + 4 / gs[3] + 1 / gs[4])
+            ok &= np.isfinite(cost) & (cost > 0)
+            src = (gj[sl] * nx + gi[sl])[ok]
+            rows.append(src)
+            cols.append(src + b * nx + a)
+            data.append(cost[ok])
+        ks, ts = terminal_edges(start, True, t0)
+        kg, tg = terminal_edges(goal, False, t0)
+        rows += [np.full(ks.size, iS), kg]
+        cols += [ks, np.full(kg.size, iG)]
+        data += [ts, tg]
+        if np.hypot(*(goal - start)) <= 2.5 * h:
+            rows.append(np.array([iS]))
+            cols.append(np.array([iG]))
+            data.append(segment_times(field, np.array([start, goal]), speed, t0))
+        return csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(N + 2, N + 2))
+
+    passes = 1 if steady else 2
+    tf = (cu, cv)
+    edges = 0
+    for _ in range(passes):
+        G = build(tf, land_up, False)
+        edges = G.nnz
+        dist_s, pred = dijkstra(G, directed=True, indices=iS, return_predecessors=True)
+        if not np.isfinite(dist_s[iG]):
+            return None
+        if not steady:
+            # the current at each raster point at the time the first pass reached its nearest node
+            tau = dist_s[:N].reshape(ny, nx)
+            tau = np.where(np.isfinite(tau), tau, np.nanmax(np.where(np.isfinite(tau), tau, np.nan)))
+            tfine = ndimage.zoom(tau, f, order=1, grid_mode=False)[:yf.size, :xf.size]
+            tfine = np.pad(tfine, ((0, yf.size - tfine.shape[0]), (0, xf.size - tfine.shape[1])), mode="edge")
+            tf = tuple(np.asarray(a, dtype=float) for a in field.velocity(XF, YF, t0 + tfine))
+    seq = [iG]
+    while seq[-1] != iS:
+        seq.append(int(pred[seq[-1]]))
+    seq = seq[::-1]
+    pts = np.array([start] + [node_xy(np.array(k)) for k in seq[1:-1]] + [goal])
+    seg = segment_times(field, pts, speed, t0)
+    times = np.concatenate([[0.0], np.cumsum(seg)])
+    T = float(times[-1])
+    lower = math.nan
+    if steady and math.isfinite(rho):
+        Glo = build(tf, land_lo, True)
+        d_lo = dijkstra(Glo, directed=True, indices=iS)[iG]
+        lower = float(d_lo / rho) if np.isfinite(d_lo) else math.nan
+    vi = np.clip(np.rint((pts[:, 0] - x0) / (h / f)).astype(int), 0, xf.size - 1)
+    vj = np.clip(np.rint((pts[:, 1] - y0) / (h / f)).astype(int), 0, yf.size - 1)
+    near = to_land[vj, vi] <= 1.5 * h
+    inner = pts[1:-1]
+    edge = bool(inner.size and np.any((inner[:, 0] <= x0 + 0.5 * h) | (inner[:, 0] >= x0 + (nx - 1.5) * h)
+                                      | (inner[:, 1] <= y0 + 0.5 * h) | (inner[:, 1] >= y0 + (ny - 1.5) * h)))
+    diag = {"nodes": int(N), "edges": int(edges), "directions": int(len(offsets)), "passes": passes,
+            "peak_current": peak, "wall_s": _time.perf_counter() - wall0}
+    return GridRoute(T, lower, pts, times, near, h, rho, (x0, x0 + (nx - 1) * h, y0, y0 + (ny - 1) * h), edge, diag)
