@@ -36,10 +36,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from auv_current_env import checks
 from auv_current_env.io import atomic_write_text, json_ready
+from baselines.benchmark import rank_key
 from baselines.model_policy import SB3Policy
 
 __all__ = ["LivePolicy", "ReferenceEvalCallback", "MinTimeEvalCallback", "PeriodicCallback", "TrainingStartCallback",
-           "EVAL_FIELDS", "score_of"]
+           "EVAL_FIELDS"]
 
 EVAL_FIELDS = ("timesteps", "wall_time_s", "episodes", "success_rate", "mean_time", "mean_t_ratio",
                "worst_t_ratio", "mean_energy_kj", "is_best", "segment", "superseded")
@@ -62,31 +63,20 @@ class LivePolicy(SB3Policy):
         return self.normalizer.normalize_obs(obs).astype(np.float32)
 
 
-def score_of(row: Mapping[str, Any]) -> tuple[float, float]:
-    """Ranking of an evaluation row: higher success first, then lower mean t / t* (then mean time)."""
-    ratio = row.get("mean_t_ratio")
-    if ratio is None or not math.isfinite(ratio):
-        ratio = row.get("mean_time")
-    if ratio is None or not math.isfinite(ratio):
-        ratio = math.inf
-    return (float(row["success_rate"]), -float(ratio))
-
-
 class ReferenceEvalCallback(BaseCallback):
     """Evaluate every ``eval_freq`` environment steps on ``seeds``; save the best model with ``save_best``.
 
     ``make_env()`` builds the (single, unwrapped-by-VecEnv) evaluation env. ``log_path`` is the folder of
     ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation; None: no files);
-    ``history`` holds the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is
-    called when an evaluation beats every earlier one by :func:`score_of`; ``on_evaluation(row)``, when given,
-    with every evaluation's row once it is logged (a sweep reports it to Ray Tune). ``publish(model,
-    render_logs)``, when given, replaces ``save_best`` and the log writing: it writes the new best model
-    (``model``; None when the evaluation is not a new best) and the log files ``render_logs(files)`` returns
-    together or not at all, ``files`` being the SHA-256 of the model files it wrote (recorded in the row). A
-    failed publish (a full disk) leaves the history as it was and re-raises; the row was printed before.
-    ``row_extra`` is added to every row (auv-train's ``segment``). The SB3 logger gets the summary under
-    ``<log_prefix>/`` (``success_rate``, ``mean_t_ratio``, ...). ``last_evaluated`` is the step count of the latest
-    evaluation (None before the first).
+    ``history`` holds the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is called
+    when an evaluation beats every earlier one by :func:`baselines.benchmark.rank_key`; ``on_evaluation(row)``, when
+    given, with every evaluation's row once it is logged (a sweep reports it to Ray Tune). ``publish(model,
+    render_logs)``, when given, replaces ``save_best`` and the log writing: it writes the new best model (``model``;
+    None when the evaluation is not a new best) and the log files ``render_logs(files)`` returns together or not at
+    all, ``files`` being the SHA-256 of the model files it wrote (recorded in the row). A failed publish (a full
+    disk) leaves the history as it was and re-raises; the row was printed before. ``row_extra`` is added to every
+    row (auv-train's ``segment``). The SB3 logger gets the summary under ``<log_prefix>/`` (``success_rate``,
+    ``mean_t_ratio``, ...). ``last_evaluated`` is the step count of the latest evaluation (None before the first).
     """
 
     def __init__(self, make_env: Callable[[], gym.Env], seeds: Sequence[int], eval_freq: int,
@@ -113,7 +103,7 @@ class ReferenceEvalCallback(BaseCallback):
         self.last_evaluated: int | None = None
         self.normalizer = normalizer
         self.history: list[dict[str, Any]] = [dict(r) for r in history]
-        self.best_score = max((score_of(r) for r in self.history), default=None)
+        self.best_score = max((rank_key(r) for r in self.history), default=None)
         self.wall_time_offset = wall_time_offset
         self._start = time.monotonic()
         self._next = None
@@ -167,7 +157,7 @@ class ReferenceEvalCallback(BaseCallback):
             "mean_energy_kj": summary["mean_energy_kj"],
         }
         row.update(self.row_extra)
-        score = score_of(row)
+        score = rank_key(row)
         row["is_best"] = self.best_score is None or score > self.best_score
         self.last_evaluated = row["timesteps"]
         if self.verbose:  # first: a failing write below must not lose the result

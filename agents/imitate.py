@@ -46,6 +46,7 @@ import numpy as np
 import auv_current_env  # noqa: F401  (registers the ids)
 from agents.run_folder import file_sha256
 from auv_current_env import checks, io
+from baselines.benchmark import rank_key
 from baselines.guidance import tracking_heading, wrap_angle
 from baselines.optimal import solve_min_time
 
@@ -276,10 +277,10 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
     data_obs, data_act = [], []
     log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": agent_kwargs, "fields_per_round": fields,
                            "epochs": epochs, "validation": validation, "rounds": []}
-    best = (math.inf, -1.0)
+    best_key = None
     first = 0
     if (out / LOG_NAME).exists():
-        log, first, best = _resume(out, log, model, data_obs, data_act)
+        log, first, best_key = _resume(out, log, model, data_obs, data_act)
         for _ in range(first * fields):
             next(train_seeds)
         if first > rounds:
@@ -326,8 +327,8 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
                       f"{env.unwrapped.config.control_period:g} s): the learner cannot do better than its "
                       "teacher; a shorter control period lets it home onto the goal", flush=True)
             key = _key(entry)
-            if key < (-best[1], best[0]):
-                best = (key[1], row["success_rate"])
+            if best_key is None or key > best_key:
+                best_key = key
                 _save(model, norm, vec, task, agent_kwargs, seed, fingerprint, out)
                 log["best_round"] = round_
             # the round's end: the log and the weights to go on from, published together
@@ -350,13 +351,13 @@ RESUMED_OPTIONS = ("task", "seed", "env_kwargs", "fields_per_round", "epochs", "
 
 
 def _key(entry: dict[str, Any]) -> tuple[float, float]:
-    """A round's rank for the kept model: validation success first, then mean t/t* (lower is better)."""
-    mean = entry["validation_mean_t_ratio"]
-    return -entry["validation_success"], mean if mean is not None and math.isfinite(mean) else math.inf
+    """A round's rank for the kept model (the larger the better): its validation's
+    :func:`baselines.benchmark.rank_key`."""
+    return rank_key({"success_rate": entry["validation_success"], "mean_t_ratio": entry["validation_mean_t_ratio"]})
 
 
 def _resume(out: Path, fresh: dict[str, Any], model, data_obs: list, data_act: list):
-    """Go on from the last finished round of the run in ``out``: ``(log, next round, best (mean, success))``,
+    """Go on from the last finished round of the run in ``out``: ``(log, next round, the kept round's key)``,
     with ``model`` given that round's weights and the data set's first ``samples`` rows appended to ``data_obs``
     / ``data_act`` (the data set only grows, and a kill mid-round may have saved the next round's). The same run
     then follows to the bit as if it had not stopped. A folder of a run with other options is refused."""
@@ -368,7 +369,7 @@ def _resume(out: Path, fresh: dict[str, Any], model, data_obs: list, data_act: l
                          + "); pick a new folder, or the same options to resume it")
     rounds = log.get("rounds", [])
     if not rounds:
-        return fresh, 0, (math.inf, -1.0)
+        return fresh, 0, None
     weights, last = out / RESUME_NAME, rounds[-1]
     if not weights.is_file() or file_sha256(weights) != last.get("resume_sha256"):
         raise ValueError(f"out: {str(out)!r} cannot be resumed: {RESUME_NAME} is missing or is not the weights "
@@ -382,8 +383,7 @@ def _resume(out: Path, fresh: dict[str, Any], model, data_obs: list, data_act: l
         data_obs.append(data["observations"][:n])
         data_act.append(data["labels"][:n])
     kept = [r for r in rounds if r["round"] == log.get("best_round")]
-    best = (_key(kept[0])[1], kept[0]["validation_success"]) if kept else (math.inf, -1.0)
-    return log, len(rounds), best
+    return log, len(rounds), _key(kept[0]) if kept else None
 
 
 def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, fingerprint: str | None,

@@ -52,12 +52,12 @@ from typing import Any
 import numpy as np
 
 from agents.config import int_at_least
+from baselines.benchmark import BOOTSTRAP_REPS, iqm, rank_key, stratified_bootstrap
 
-__all__ = ["main", "build_parser", "parse_values", "configurations", "tune_score", "iqm", "bootstrap_interval",
-           "aggregate", "summary_markdown", "SweepError"]
+__all__ = ["main", "build_parser", "parse_values", "configurations", "tune_score", "aggregate", "summary_markdown",
+           "SweepError"]
 
 SCORE_T_RATIO_CAP = 10.0     # t/t* above this (or none: no success) counts as this in tune_score
-BOOTSTRAP_RESAMPLES = 2000
 METRIC = "score"
 
 
@@ -131,45 +131,22 @@ def configurations(grid: Mapping[str, Sequence[Any]], choice: Mapping[str, Seque
 
 
 def tune_score(row: Mapping[str, Any]) -> float:
-    """One number that orders evaluations as :func:`agents.callbacks.score_of` does for up to 999 episodes:
-    ``success_rate - 1e-4 * min(mean_t_ratio, 10)`` (no finite t/t*: counted as 10)."""
-    ratio = row.get("mean_t_ratio")
-    ratio = SCORE_T_RATIO_CAP if ratio is None or not math.isfinite(ratio) else min(float(ratio), SCORE_T_RATIO_CAP)
-    return float(row["success_rate"]) - 1e-4 * ratio
+    """:func:`baselines.benchmark.rank_key` as the one number Tune ranks by: ``success_rate - 1e-4 * min(mean
+    t/t*, 10)`` (no finite t/t*: counted as 10). It orders rows as ``rank_key`` does for evaluations of up to 999
+    episodes whose t/t* lie below 10."""
+    success, neg_ratio = rank_key(row)
+    return success - 1e-4 * min(-neg_ratio, SCORE_T_RATIO_CAP)
 
 
 # -- statistics across seeds ----------------------------------------------------------------------------------
-def iqm(values: Sequence[float]) -> float:
-    """Interquartile mean: the mean of the values left after cutting ``floor(n / 4)`` from each end (rliable's
-    ``scipy.stats.trim_mean(x, 0.25)``; below 4 values it is the mean). NaN for no values."""
-    x = np.sort(np.asarray(values, dtype=float))
-    if x.size == 0:
-        return math.nan
-    cut = x.size // 4
-    return float(np.mean(x[cut:x.size - cut]))
-
-
-def bootstrap_interval(values: Sequence[float], level: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
-                       seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean: ``resamples`` resamplings of the values with replacement
-    (``numpy.random.default_rng(seed)``), the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of their
-    means. One value gives ``(v, v)``; none gives NaNs."""
-    if not 0 < level < 1:
-        raise ValueError(f"level must be between 0 and 1, got {level!r}")
-    x = np.asarray(values, dtype=float)
-    if x.size == 0:
-        return math.nan, math.nan
-    rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, x.size, size=(int(resamples), x.size))].mean(axis=1)
-    low, high = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
-
-
 def _stats(values: Sequence[float]) -> dict[str, Any]:
+    """Count, mean, IQM and the bootstrap interval of the mean of the finite ``values`` (one per seed): the
+    benchmark's :func:`baselines.benchmark.stratified_bootstrap` with the seeds as its runs."""
     finite = [float(v) for v in values if v is not None and math.isfinite(v)]
-    low, high = bootstrap_interval(finite)
-    return {"n": len(finite), "mean": float(np.mean(finite)) if finite else math.nan, "iqm": iqm(finite),
-            "ci_low": low, "ci_high": high}
+    if not finite:
+        return {"n": 0, "mean": math.nan, "iqm": math.nan, "ci_low": math.nan, "ci_high": math.nan}
+    _, low, high = stratified_bootstrap(np.array(finite)[:, None], np.mean)
+    return {"n": len(finite), "mean": float(np.mean(finite)), "iqm": iqm(finite), "ci_low": low, "ci_high": high}
 
 
 def _stopped_early(final: Mapping[str, Any]) -> bool:
@@ -236,7 +213,7 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], best: Mapping[str, Any] 
                      f"{_counted(t['n'], len(r['seeds']))} |")
     notes = ["Final evaluation of each trial that trained to its budget (trials stopped early by ASHA are listed, "
              "not counted); IQM = mean of the middle half; the interval is a percentile bootstrap of the mean across "
-             f"seeds ({BOOTSTRAP_RESAMPLES} resamples)."]
+             f"seeds ({BOOTSTRAP_REPS} resamples)."]
     if best is not None:
         notes.append(f"Best run: trial {best['trial_id']} (config {best['config_id']}, seed {best['seed']}), "
                      f"best evaluation score {best['score']:.4f}; its run folder: `{best['folder']}` "

@@ -170,6 +170,17 @@ def stratified_bootstrap(scores, statistic=iqm, *, reps: int = BOOTSTRAP_REPS, c
     return statistic(s), float(lo), float(hi)
 
 
+def rank_key(row: Mapping[str, Any]) -> tuple[float, float]:
+    """The order of evaluations of one policy, the larger key the better: the higher ``success_rate`` first,
+    then the lower ``mean_t_ratio``; a missing or non-finite mean t/t* (no success, or no finite t*) ranks below
+    every finite one, and two such rows of equal success tie. It chooses the best model of ``auv-train``
+    (``agents.callbacks``), of a sweep (``agents.sweep.tune_score``) and of an imitation run
+    (``agents.imitate``)."""
+    ratio = row.get("mean_t_ratio")
+    ratio = float(ratio) if ratio is not None and math.isfinite(ratio) else math.inf
+    return float(row["success_rate"]), -ratio
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Scores: flying a task's test split, the per-run files, the table
 # ---------------------------------------------------------------------------------------------------------------

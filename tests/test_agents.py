@@ -8,6 +8,7 @@ that check the plumbing, not learning; learning is measured by the runs document
 from __future__ import annotations
 
 import json
+import math
 import os
 import shlex
 import signal
@@ -169,6 +170,48 @@ def test_every_shipped_model_is_an_auv_train_run_or_a_scored_imitation_run():
         method = json.loads((p / "config.json").read_text()).get("method")
         assert method in (None, "dagger"), (p, method)
     assert len(_auv_train_runs()) >= 3
+
+
+def test_rank_key_orders_success_then_t_ratio_with_no_t_ratio_last():
+    from baselines.benchmark import rank_key
+
+    ordered = [{"success_rate": 1.0, "mean_t_ratio": 1.01}, {"success_rate": 1.0, "mean_t_ratio": 1.2},
+               {"success_rate": 1.0, "mean_t_ratio": math.nan, "mean_time": 100.0},
+               {"success_rate": 0.5, "mean_t_ratio": 1.0}, {"success_rate": 0.0, "mean_t_ratio": None}]
+    assert sorted(ordered, key=rank_key, reverse=True) == ordered
+    # the mean time is no tie-breaker: two rows without a t/t* tie, whatever their times
+    assert rank_key({"success_rate": 1.0, "mean_t_ratio": math.nan, "mean_time": 90.0}) == \
+        rank_key({"success_rate": 1.0, "mean_t_ratio": math.inf, "mean_time": 100.0})
+
+
+def test_the_shipped_best_models_are_the_best_by_rank_key():
+    """Every shipped evaluation log, replayed with rank_key, marks the same rows best (auv-train's ``is_best``)
+    and keeps the same imitation round (``best_round``): no shipped model depends on the ranking's tie-breaks."""
+    import csv
+
+    from baselines.benchmark import rank_key
+
+    def replay(keys):
+        best, marks = None, []
+        for key in keys:
+            marks.append(best is None or key > best)
+            best = key if marks[-1] else best
+        return marks
+
+    logs = sorted(PRETRAINED.glob("*/evaluations.csv"))
+    for path in logs:
+        rows = list(csv.DictReader(path.open(encoding="utf-8")))
+        keys = [rank_key({"success_rate": float(r["success_rate"]),
+                          "mean_t_ratio": float(r["mean_t_ratio"]) if r["mean_t_ratio"] else None}) for r in rows]
+        assert replay(keys) == [r["is_best"] == "True" for r in rows], path
+    imitation = sorted(PRETRAINED.glob("*/imitation-log.json"))
+    for path in imitation:
+        log = json.loads(path.read_text(encoding="utf-8"))
+        keys = [rank_key({"success_rate": e["validation_success"], "mean_t_ratio": e["validation_mean_t_ratio"]})
+                for e in log["rounds"]]
+        kept = [e["round"] for e, best in zip(log["rounds"], replay(keys), strict=True) if best][-1]
+        assert kept == log["best_round"], path
+    assert len(logs) >= 5 and len(imitation) >= 10
 
 
 @pytest.mark.parametrize("folder", _auv_train_runs(), ids=lambda p: p.name)

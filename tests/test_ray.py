@@ -31,13 +31,12 @@ from agents.ray_local import TINY_PPO, LocalCluster, children  # noqa: E402
 from agents.sweep import (  # noqa: E402
     SweepError,
     aggregate,
-    bootstrap_interval,
     configurations,
-    iqm,
     parse_values,
     summary_markdown,
     tune_score,
 )
+from baselines.benchmark import rank_key  # noqa: E402
 
 ENV_ID = "auv_current_env/R2D4-VortexPair3-v0"
 # A few hundred env steps a trial: 64-step rollouts, one epoch, a 16-unit network, evaluated every rollout.
@@ -45,24 +44,32 @@ STEPS, EVAL_FREQ = 512, 64
 
 
 # -- statistics and the search space (no cluster) ---------------------------------------------------------------
-def test_iqm_cuts_a_quarter_from_each_end():
-    assert iqm([1, 2, 3, 4, 5, 6, 7, 100]) == pytest.approx(4.5)     # mean of 3, 4, 5, 6
-    assert iqm([100, 1, 3, 2]) == pytest.approx(2.5)                  # sorted 1 2 3 100 -> 2, 3
-    assert iqm([0.2, 0.4, 0.9]) == pytest.approx(0.5)                 # under 4 values: the mean
-    assert math.isnan(iqm([]))
+def _success_stats(rates):
+    """The success statistics aggregate() gives one configuration whose seeds ended with ``rates``."""
+    trials = [{"config_id": 0, "seed": k, "hyperparameters": {}, "final": {"success_rate": r, "mean_t_ratio": 1.0,
+                                                                          "timesteps": 1}}
+              for k, r in enumerate(rates)]
+    [row] = aggregate(trials)
+    return row["success_rate"]
 
 
-def test_bootstrap_interval_closed_forms():
-    # Two values 0 and 1: a resample's mean is 0, 1/2 or 1 with probabilities 1/4, 1/2, 1/4, so the 2.5 % and
-    # 97.5 % quantiles of 2000 resampled means are 0 and 1.
-    assert bootstrap_interval([0.0, 1.0]) == (0.0, 1.0)
-    assert bootstrap_interval([0.7, 0.7, 0.7]) == pytest.approx((0.7, 0.7))
-    assert bootstrap_interval([3.0]) == (3.0, 3.0)
-    low, high = bootstrap_interval([0.0] * 9 + [1.0])
-    assert low == 0.0 and 0.2 <= high <= 0.4     # Binomial(10, 0.1) / 10: the 97.5 % quantile is 0.3
-    assert all(math.isnan(v) for v in bootstrap_interval([]))
-    with pytest.raises(ValueError, match="level must be between 0 and 1"):
-        bootstrap_interval([1.0], level=1.5)
+def test_the_statistics_across_seeds_are_the_benchmarks():
+    # IQM: a quarter cut from each end (under 4 values: the mean)
+    assert _success_stats([1, 2, 3, 4, 5, 6, 7, 100])["iqm"] == pytest.approx(4.5)     # mean of 3, 4, 5, 6
+    assert _success_stats([0.2, 0.4, 0.9])["iqm"] == pytest.approx(0.5)
+    # The bootstrap of the mean over seeds, closed forms: with 0 and 1 a resample's mean is 0, 1/2 or 1 with
+    # probabilities 1/4, 1/2, 1/4, so the 2.5 % and 97.5 % quantiles of 2000 resampled means are 0 and 1.
+    two = _success_stats([0.0, 1.0])
+    assert (two["ci_low"], two["ci_high"]) == (0.0, 1.0)
+    same = _success_stats([0.7, 0.7, 0.7])
+    assert (same["ci_low"], same["ci_high"]) == pytest.approx((0.7, 0.7))
+    one = _success_stats([0.3])
+    assert (one["mean"], one["ci_low"], one["ci_high"]) == (0.3, 0.3, 0.3)
+    rare = _success_stats([0.0] * 9 + [1.0])
+    assert rare["ci_low"] == 0.0 and 0.2 <= rare["ci_high"] <= 0.4     # Binomial(10, 0.1) / 10: 97.5 % is 0.3
+    none = aggregate([{"config_id": 0, "seed": 0, "hyperparameters": {},
+                       "final": {"success_rate": 0.0, "mean_t_ratio": math.nan}}])[0]["t_ratio"]
+    assert none["n"] == 0 and all(math.isnan(none[k]) for k in ("mean", "iqm", "ci_low", "ci_high"))
 
 
 def test_aggregate_groups_by_configuration_across_seeds():
@@ -113,6 +120,9 @@ def test_parse_values_and_score():
     assert tune_score({"success_rate": 1.0, "mean_t_ratio": 1.2}) == pytest.approx(1.0 - 1.2e-4)
     assert tune_score({"success_rate": 0.0, "mean_t_ratio": math.nan}) == pytest.approx(-1e-3)
     assert tune_score({"success_rate": 0.5, "mean_t_ratio": 50.0}) == pytest.approx(0.5 - 1e-3)
+    # the order of rank_key, for evaluations of up to 999 episodes with t/t* below 10
+    rows = [{"success_rate": s / 999, "mean_t_ratio": t} for s in (0, 1, 998, 999) for t in (1.0, 1.001, 9.99, None)]
+    assert sorted(rows, key=tune_score) == sorted(rows, key=rank_key)
 
 
 def test_sweep_rejects_a_hyperparameter_typo_before_any_trial(tmp_path, monkeypatch, capsys):
