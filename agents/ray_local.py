@@ -27,6 +27,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from auv_current_env import checks
+
+#: Ray's smallest object store, in bytes.
+MIN_OBJECT_STORE = 78_643_200
+
 #: A few hundred env steps a trial, for the sweep tests and ``benchmarks/sweep_scaling.py``: a PPO
 #: hyperparameter file (rl-zoo3 layout) with 64-step rollouts, one epoch and a 16-unit network, so that a
 #: trial's cost is mostly the env and the pipeline, not gradient steps (``-n`` sets the budget).
@@ -94,7 +99,7 @@ class LocalCluster:
 
     Arguments:
         num_cpus: CPUs each node offers Ray (an integer >= 1; default 1, so that a one-CPU trial per node runs).
-        object_store_memory: bytes of each node's object store (>= 78,643,200, Ray's minimum; default 100 MB).
+        object_store_memory: bytes of each node's object store (>= :data:`MIN_OBJECT_STORE`; default 100 MB).
         start_timeout: seconds to wait for a node to join (> 0).
 
     Attributes: ``address`` (``127.0.0.1:PORT``, for ``--address`` / ``ray.init``), ``env`` (the environment
@@ -103,17 +108,10 @@ class LocalCluster:
     """
 
     def __init__(self, num_cpus: int = 1, object_store_memory: int = 100_000_000, start_timeout: float = 120.0) -> None:
-        if isinstance(num_cpus, bool) or not isinstance(num_cpus, int) or num_cpus < 1:
-            raise ValueError(f"num_cpus must be an integer >= 1, got {num_cpus!r}")
-        if isinstance(object_store_memory, bool) or not isinstance(object_store_memory, int) \
-                or object_store_memory < 78_643_200:
-            raise ValueError(f"object_store_memory must be an integer of at least 78643200 bytes (Ray's minimum), "
-                             f"got {object_store_memory!r}")
-        if not start_timeout > 0:
-            raise ValueError(f"start_timeout must be a positive number of seconds, got {start_timeout!r}")
-        self.num_cpus = num_cpus
-        self.object_store_memory = object_store_memory
-        self.start_timeout = float(start_timeout)
+        self.num_cpus = checks.integer("num_cpus", num_cpus, at_least=1)
+        self.object_store_memory = checks.integer("object_store_memory", object_store_memory,
+                                                  at_least=MIN_OBJECT_STORE)
+        self.start_timeout = checks.positive("start_timeout", start_timeout, "s")
         self.temp = tempfile.mkdtemp(prefix="rt", dir="/tmp")
         self.port = free_port()
         self.address = f"127.0.0.1:{self.port}"

@@ -38,6 +38,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from auv_current_env import checks
 from baselines.rllib_policy import ENV_FILE, MODULE_PREFIX, RLlibPolicy
 
 __all__ = ["build_config", "env_spec", "save_checkpoint", "RLlibPolicy", "ENV_FILE", "MODULE_PREFIX"]
@@ -81,10 +82,8 @@ def build_config(env: str, *, env_kwargs: Mapping[str, Any] | None = None, num_e
                              ("num_envs_per_env_runner", num_envs_per_env_runner, 1),
                              ("train_batch_size", train_batch_size, 1), ("minibatch_size", minibatch_size, 1),
                              ("num_epochs", num_epochs, 1)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    if not (isinstance(lr, (int, float)) and lr > 0):
-        raise ValueError(f"lr must be a positive number, got {lr!r}")
+        checks.integer(name, value, at_least=low)
+    checks.positive("lr", lr)
     options = _default_env_kwargs(env) if env_kwargs is None else dict(env_kwargs)
     env_id, env_config = env_spec(env, options)
     return (

@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from agents.config import int_at_least
+from auv_current_env import checks
 from baselines.benchmark import BOOTSTRAP_REPS, iqm, rank_key, stratified_bootstrap
 
 __all__ = ["main", "build_parser", "parse_values", "configurations", "tune_score", "aggregate", "summary_markdown",
@@ -63,6 +64,14 @@ METRIC = "score"
 
 class SweepError(ValueError):
     """A bad sweep command line (reported before any trial starts)."""
+
+
+def _checked(check, name: str, value, **bounds):
+    """``check(name, value, **bounds)``, one of :mod:`auv_current_env.checks`, its ValueError a :class:`SweepError`."""
+    try:
+        return check(name, value, **bounds)
+    except ValueError as exc:
+        raise SweepError(str(exc)) from None
 
 
 # -- the search space -----------------------------------------------------------------------------------------
@@ -88,7 +97,7 @@ def parse_values(item: str, flag: str) -> tuple[str, list[Any]]:
 
 def _bounds(item: str, flag: str) -> tuple[str, float, float]:
     key, values = parse_values(item, flag)
-    if len(values) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+    if len(values) != 2 or not all(checks.is_real(v) for v in values):
         raise SweepError(f"{flag} {key}: give two numbers LO,HI, got {values!r}")
     low, high = float(values[0]), float(values[1])
     if not (math.isfinite(low) and math.isfinite(high) and low < high):
@@ -110,8 +119,7 @@ def configurations(grid: Mapping[str, Sequence[Any]], choice: Mapping[str, Seque
     if repeated:
         raise SweepError(f"each hyperparameter may be swept once; repeated: {', '.join(repeated)}")
     random_keys = bool(choice or uniform or loguniform)
-    if isinstance(num_samples, bool) or not isinstance(num_samples, int) or num_samples < 1:
-        raise SweepError(f"--num-samples must be a positive integer, got {num_samples!r}")
+    _checked(checks.integer, "--num-samples", num_samples, at_least=1)
     if num_samples > 1 and not random_keys:
         raise SweepError("--num-samples > 1 needs a random key (--choice, --uniform or --loguniform); a grid "
                          "is enumerated once")
@@ -538,8 +546,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     try:
-        if args.cpus_per_trial <= 0 or not math.isfinite(args.cpus_per_trial):
-            raise SweepError(f"--cpus-per-trial must be a positive number, got {args.cpus_per_trial}")
+        _checked(checks.positive, "--cpus-per-trial", args.cpus_per_trial)
         _init_ray(args.address, args.num_cpus)
         tuner, experiment = _tuner(args)
     except SweepError as exc:

@@ -187,11 +187,11 @@ def test_tuner_setup_and_restore_flags(tmp_path):
 def test_local_cluster_refuses_bad_arguments():
     from agents.ray_local import LocalCluster
 
-    with pytest.raises(ValueError, match="num_cpus must be an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match="num_cpus must be a positive integer, got 0"):
         LocalCluster(num_cpus=0)
-    with pytest.raises(ValueError, match="object_store_memory must be an integer of at least 78643200 bytes"):
+    with pytest.raises(ValueError, match="object_store_memory must be an integer >= 78643200, got "):
         LocalCluster(object_store_memory=1_000_000)
-    with pytest.raises(ValueError, match="start_timeout must be a positive number of seconds"):
+    with pytest.raises(ValueError, match=r"start_timeout must be a finite number > 0 s, got 0\.0"):
         LocalCluster(start_timeout=0.0)
 
 

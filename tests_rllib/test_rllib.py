@@ -45,7 +45,7 @@ def test_env_spec_is_the_module_form_with_the_options():
     assert config.gym_env_vectorize_mode == "vector_entry_point"
     # the PPO file's options for this id (agents/hyperparams/ppo.yml)
     assert config.env_config == {"scenario": "vortex-pair-3", "action_mode": "heading-los", "control_period": 30.0}
-    with pytest.raises(ValueError, match="num_envs_per_env_runner must be an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match="num_envs_per_env_runner must be a positive integer, got 0"):
         build_config(ENV_ID, num_envs_per_env_runner=0)
 
 
