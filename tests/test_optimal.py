@@ -602,6 +602,7 @@ def test_the_solver_kernels_are_warmed_up_and_stamped_on_their_sources():
 
 
 def test_solver_options_are_the_keywords():
+    from auv_current_env.io import UnexpectedKeywordError
     from baselines.optimal import SolverOptions
 
     field = shear_current(U0, 100.0)
@@ -610,20 +611,27 @@ def test_solver_options_are_the_keywords():
     by_options = solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options=options)
     assert by_options.time == by_keywords.time and by_options.initial_heading == by_keywords.initial_heading
     np.testing.assert_array_equal(by_options.x, by_keywords.x)
-    with pytest.raises(TypeError, match="samples"):
-        solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options=options, samples=201)
+    # a keyword replaces the setting of the options given
+    replaced = solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options, samples=51)
+    assert replaced.x.size == 51 and replaced.time == by_options.time
     with pytest.raises(TypeError, match="SolverOptions"):
         solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, options={"samples": 101})
+    with pytest.raises(UnexpectedKeywordError, match=r"solve_min_time\(\) got an unexpected keyword argument "
+                                                     r"'sampels'.*did you mean 'samples'\?"):
+        solve_min_time(field, SHEAR_START, SHEAR_GOAL, U0, sampels=101)
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    ({"heading_step": 1.0}, "heading_step must be at most pi/4"),
-    ({"horizon_margin": -0.1}, "horizon_margin must be >= 0"),
-    ({"sweep_steps": 4}, "sweep_steps must be an integer >= 8"),
+    ({"heading_step": 1.0}, r"heading_step must be a finite number > 0 rad and <= 0.785\d* rad, got 1.0"),
+    ({"horizon_margin": -0.1}, "horizon_margin must be a finite number >= 0, got -0.1"),
+    ({"sweep_steps": 4}, "sweep_steps must be an integer >= 8, got 4"),
+    ({"samples": 64.0}, "samples must be an integer >= 2, got 64.0"),
+    ({"newton_iter": True}, "newton_iter must be a positive integer, got True"),
+    ({"refine_rounds": False}, "refine_rounds must be a non-negative integer, got False"),
     ({"max_turn_per_step": 0.0}, "max_turn_per_step"),
-    ({"compiled": "yes"}, "compiled must be None, True or False"),
-    ({"land_grid": 8}, "land_grid must be an integer >= 16"),
-    ({"reference_dt": -1.0}, r"reference_dt must be a positive finite number \[s\], got -1.0"),
+    ({"compiled": "yes"}, "compiled must be True or False, got 'yes'"),
+    ({"land_grid": 8}, "land_grid must be an integer >= 16, got 8"),
+    ({"reference_dt": -1.0}, "reference_dt must be a finite number > 0 s, got -1.0"),
     ({"t0": np.nan}, "t0 must be a finite number"),
 ])
 def test_solver_options_are_validated(kwargs, match):

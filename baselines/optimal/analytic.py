@@ -13,7 +13,6 @@ from scipy.optimize import brentq
 from auv_current_env import checks
 from auv_current_env.vehicle import R2D4Params
 from baselines.guidance import wrap_2pi
-from baselines.optimal.options import positive
 from baselines.optimal.solution import AnalyticSolution
 
 __all__ = ["shear_extremals", "shear_analytic", "uniform_analytic", "tangent_arc_tangent"]
@@ -43,7 +42,7 @@ def shear_extremals(start, goal=(0.0, 0.0), speed: float = R2D4Params().design_s
     """
     start = checks.point("start", start)
     goal = checks.point("goal", goal)
-    speed = positive("speed", speed, "m/s")
+    speed = checks.positive("speed", speed, "m/s")
     h = checks.finite("h", h)
     if h == 0.0:
         raise ValueError("h must be non-zero, got 0")
@@ -151,7 +150,7 @@ def uniform_analytic(current, start, goal, speed: float, *, samples: int = 201) 
         c = checks.point("current", current)
     start = checks.point("start", start)
     goal = checks.point("goal", goal)
-    speed = positive("speed", speed, "m/s")
+    speed = checks.positive("speed", speed, "m/s")
     d = goal - start
     dd = float(d @ d)
     if dd == 0.0:

@@ -8,6 +8,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy import ndimage
 
+from auv_current_env import checks
+
 __all__ = ["ClearanceWater"]
 
 
@@ -26,14 +28,12 @@ class ClearanceWater:
     """
 
     def __init__(self, valid: Callable, box, margin: float, start, goal, resolution: float | None = None):
-        if not (isinstance(margin, (int, float, np.integer, np.floating)) and not isinstance(margin, bool)
-                and math.isfinite(margin) and margin > 0):
-            raise ValueError(f"clearance must be a positive finite number of metres, got {margin!r}")
+        margin = checks.positive("clearance", margin, "m")
         x0, x1, y0, y1 = (float(v) for v in box)
         if not (x0 < x1 and y0 < y1):
             raise ValueError(f"box must be (x_min, x_max, y_min, y_max) with x_min < x_max, y_min < y_max, got {box!r}")
         self.valid = valid
-        self.margin = float(margin)
+        self.margin = margin
         h = 0.25 * self.margin if resolution is None else float(resolution)
         h = max(h, max(x1 - x0, y1 - y0) / 2048.0)
         self.h = h

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_current_env import checks
 from baselines.optimal.grid import GridRoute
 from baselines.optimal.ground import ground_speed, segment_times
 
@@ -139,9 +140,7 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
     piece stays in water (its ends on the coast excepted within a few ``coast_step``)."""
     wall0 = _time.perf_counter()
     h = grid.spacing
-    ds = 0.25 * h if coast_step is None else float(coast_step)
-    if not (math.isfinite(ds) and ds > 0):
-        raise ValueError(f"coast_step must be a positive finite number [m], got {coast_step!r}")
+    ds = 0.25 * h if coast_step is None else checks.positive("coast_step", coast_step, "m")
     P = grid.path
     near = grid.near_land.copy()
     near[0] = near[-1] = False

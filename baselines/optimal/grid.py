@@ -39,6 +39,8 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from auv_current_env import checks
+from auv_current_env.io import short_repr
 from baselines.optimal.ground import ground_speed, segment_times
 
 __all__ = ["GridRoute", "grid_route", "stencil", "stencil_rho"]
@@ -46,9 +48,7 @@ __all__ = ["GridRoute", "grid_route", "stencil", "stencil_rho"]
 
 def stencil(max_offset: int) -> np.ndarray:
     """The neighbour offsets (a, b), max(|a|, |b|) <= ``max_offset``, gcd(|a|, |b|) = 1, sorted by angle."""
-    if int(max_offset) != max_offset or max_offset < 1:
-        raise ValueError(f"max_offset must be an integer >= 1, got {max_offset!r}")
-    m = int(max_offset)
+    m = checks.integer("max_offset", max_offset, at_least=1)
     offs = [(a, b) for a in range(-m, m + 1) for b in range(-m, m + 1)
             if (a, b) != (0, 0) and math.gcd(abs(a), abs(b)) == 1]
     offs.sort(key=lambda ab: math.atan2(ab[1], ab[0]))
@@ -114,13 +114,12 @@ class GridRoute:
 
 def _domain(start, goal, domain, pad):
     if domain is not None:
-        try:
-            b = tuple(float(v) for v in domain)
-        except (TypeError, ValueError):
-            raise ValueError(f"land_domain must be (x_min, x_max, y_min, y_max) in m, got {domain!r}") from None
-        if len(b) != 4 or not all(map(math.isfinite, b)) or not (b[0] < b[1] and b[2] < b[3]):
-            raise ValueError(f"land_domain must be (x_min, x_max, y_min, y_max) in m, finite, x_min < x_max and "
-                             f"y_min < y_max, got {domain!r}")
+        values = tuple(domain) if isinstance(domain, (list, tuple, np.ndarray)) else ()
+        if (len(values) != 4 or not all(checks.is_finite_real(v) for v in values)
+                or not (values[0] < values[1] and values[2] < values[3])):
+            raise ValueError(f"land_domain must be four finite numbers (x_min, x_max, y_min, y_max) in m with "
+                             f"x_min < x_max and y_min < y_max, got {short_repr(domain)}")
+        b = tuple(float(v) for v in values)
         for name, p in (("start", start), ("goal", goal)):
             if not (b[0] <= p[0] <= b[1] and b[2] <= p[1] <= b[3]):
                 raise ValueError(f"land_domain {b} must contain the {name} {tuple(p)}")
@@ -138,8 +137,7 @@ def grid_route(field, start, goal, speed: float, valid: Callable, *, t0: float =
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     dist = float(np.hypot(*(goal - start)))
-    if int(nodes) != nodes or nodes < 16:
-        raise ValueError(f"land_grid must be an integer >= 16 (grid nodes along the longer side), got {nodes!r}")
+    nodes = checks.integer("nodes", nodes, at_least=16)
     offsets = stencil(max_offset)
     x0, x1, y0, y1 = _domain(start, goal, domain, 0.5 * dist)
     h = max(x1 - x0, y1 - y0) / (nodes - 1)

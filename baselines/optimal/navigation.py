@@ -10,7 +10,7 @@ import numpy as np
 from auv_current_env import checks
 from baselines.guidance import pn_heading, tracking_heading
 from baselines.optimal.dynamics import make_dynamics
-from baselines.optimal.options import STALL_FRACTION, WorkLimitError, check_field, positive
+from baselines.optimal.options import STALL_FRACTION, WorkLimitError, check_field
 
 __all__ = ["pn_arrival_time", "tracking_arrival_time", "GRADIENT_STEP"]
 
@@ -19,7 +19,7 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
                        max_steps, max_distance, compiled):
     check_field(field_)
     goal = checks.point("goal", goal)
-    speed = positive("speed", speed, "m/s")
+    speed = checks.positive("speed", speed, "m/s")
     dyn = make_dynamics(field_, speed, compiled)
     current = dyn.velocity
     t0 = checks.finite("t0", t0)
@@ -30,10 +30,10 @@ def _reference_arrival(field_, start, goal, speed, law: str, *, t0, dt, max_time
         raise ValueError(f"start must be a finite (x, y) pair or an (N, 2) array in m, got shape {starts.shape}")
     dist0 = np.hypot(*(goal - starts).T)
     scale = float(max(np.max(dist0), 1e-9))
-    dt = scale / (50.0 * speed) if dt is None else positive("dt", dt, "s")
-    max_time = 10.0 * scale / speed if max_time is None else positive("max_time", max_time, "s")
-    tol = 1e-6 * scale + 1e-9 if tol is None else positive("tol", tol, "m")
-    max_distance = 10.0 * scale if max_distance is None else positive("max_distance", max_distance, "m")
+    dt = scale / (50.0 * speed) if dt is None else checks.positive("dt", dt, "s")
+    max_time = 10.0 * scale / speed if max_time is None else checks.positive("max_time", max_time, "s")
+    tol = 1e-6 * scale + 1e-9 if tol is None else checks.positive("tol", tol, "m")
+    max_distance = 10.0 * scale if max_distance is None else checks.positive("max_distance", max_distance, "m")
     line_start = starts
 
     def heading_velocity(x, y, u, v, idx):

@@ -11,7 +11,7 @@ import numpy as np
 from auv_current_env import checks
 from baselines.guidance import wrap_2pi
 from baselines.optimal.dynamics import Dynamics, make_dynamics
-from baselines.optimal.options import check_field, positive
+from baselines.optimal.options import check_field
 from baselines.optimal.solution import Candidate, OptimalSolution
 
 __all__ = ["integrate", "newton", "polish", "polish_rtol", "sampled_path", "refine_extremal", "GRIDDED_RTOL",
@@ -134,7 +134,7 @@ RTOL_FLOOR = 1e-13
 def polish_rtol(dyn: Dynamics, rtol, smooth_default: float) -> float:
     if rtol is None:
         return smooth_default if dyn.smooth else GRIDDED_RTOL
-    return positive("rtol", rtol, "-")
+    return checks.positive("rtol", rtol)
 
 
 
@@ -152,14 +152,14 @@ def refine_extremal(field, start, goal, speed: float, initial_heading: float, ti
     check_field(field)
     start = checks.point("start", start)
     goal = checks.point("goal", goal)
-    speed = positive("speed", speed, "m/s")
+    speed = checks.positive("speed", speed, "m/s")
     t0 = checks.finite("t0", t0)
     initial_heading = checks.finite("initial_heading", initial_heading)
-    time_guess = positive("time_guess", time_guess, "s")
+    time_guess = checks.positive("time_guess", time_guess, "s")
     dist = float(np.hypot(*(goal - start)))
     if dist == 0.0:
         raise ValueError("start and goal must differ")
-    hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else positive("hit_tol", hit_tol, "m")
+    hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if hit_tol is None else checks.positive("hit_tol", hit_tol, "m")
     wall0 = _time.perf_counter()
     dyn = make_dynamics(field, speed, compiled)
     rtol = polish_rtol(dyn, rtol, 1e-9)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import functools
 import math
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,8 +23,7 @@ from baselines.optimal.options import (
     SolverOptions,
     WorkLimitError,
     check_field,
-    options_from_keywords,
-    positive,
+    solver_options,
 )
 from baselines.optimal.polish import integrate, polish, polish_rtol, sampled_path
 from baselines.optimal.solution import Candidate, OptimalSolution, no_path
@@ -41,7 +40,7 @@ LONG_HORIZON = 100.0
 def reference_horizon(field_, start, goal, speed, t0, horizon, margin, factor, dist, pn_dt, compiled):
     refs: dict[str, float] = {}
     if horizon is not None:
-        user = positive("horizon", horizon, "s")
+        user = checks.positive("horizon", horizon, "s")
         if user <= LONG_HORIZON * dist / speed:
             return user, "user", refs
         # far beyond the crossing's scale the sweep's steps (horizon / sweep_steps) step over the goal: a
@@ -63,128 +62,33 @@ def reference_horizon(field_, start, goal, speed, t0, horizon, margin, factor, d
     return factor * dist / speed, "distance", refs
 
 
-def solve_min_time(
-    field,
-    start: Sequence[float],
-    goal: Sequence[float],
-    speed: float,
-    *,
-    method: str = "extremals",
-    horizon: float | None = None,
-    heading_step: float = np.deg2rad(0.5),
-    t0: float = 0.0,
-    valid: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-    hit_tol: float | None = None,
-    sweep_dt: float | None = None,
-    sweep_steps: int = 64,
-    max_turn_per_step: float = 0.45,
-    refine_rounds: int = 4,
-    separation_tol: float | None = None,
-    max_candidates: int = 32,
-    newton_iter: int = 12,
-    rtol: float | None = None,
-    samples: int = 501,
-    horizon_margin: float = 0.05,
-    horizon_factor: float = 4.0,
-    reference_dt: float | None = None,
-    compiled: bool | None = None,
-    land_grid: int = 241,
-    land_domain: Sequence[float] | None = None,
-    coast_step: float | None = None,
-    options: SolverOptions | None = None,
-) -> OptimalSolution:
+def solve_min_time(field, start: Sequence[float], goal: Sequence[float], speed: float,
+                   options: SolverOptions | None = None, **overrides) -> OptimalSolution:
     """Minimum-time path from ``start`` to ``goal`` at constant ``speed`` through ``field`` (see
     :mod:`baselines.optimal`).
 
     Parameters
     ----------
-    field : a current field (``velocity(x, y, t)`` and ``gradient(x, y, t)``), steady or time-varying.
-    start, goal : (x, y) [m], finite and distinct.
-    speed : the vehicle's advance speed U0 [m/s], positive.
-    method : "extremals" (sweep, refine, Newton polish; verified hits) or "aren" (the paper's fixed sweep).
-    horizon : integration horizon [s]. Default (None): the reference-navigation rule --
-        the arrival time of kinematic pure pursuit (:func:`pn_arrival_time`) in the same field, times
-        ``1 + horizon_margin``, since t* <= t_PN by optimality (paper Sec. III-B); if pursuit never arrives,
-        the arrival time of kinematic straight-line tracking (also an upper bound on t*); if neither arrives,
-        ``horizon_factor * |goal - start| / speed`` -- a heuristic, not a bound: "unreachable" then means
-        "not reachable within that horizon". A given horizon above ``LONG_HORIZON`` (100) |goal - start| / speed
-        is replaced by a reference navigation's bound when that is shorter (the sweep's steps, horizon /
-        ``sweep_steps``, would step over the goal). A sweep of more than ``MAX_SWEEP_STEPS`` steps, or a
-        reference navigation whose step stalls next to a singularity of the field, raises
-        :class:`WorkLimitError` (a ValueError). Legs shorter than ``MIN_LEG`` (1e-6 m, or 1e-9 of the
+    field : a current field (``velocity(x, y, t)`` and ``gradient(x, y, t)``), steady or time-varying. A current
+        that is NaN or infinite is land (the package's rule, as in the env): when a probe of the region finds
+        one, the land stages run with the water where the current at ``t0`` is finite; a start or goal in a
+        non-finite current, or a field non-finite at every probe point, is a ValueError.
+    start, goal : (x, y) [m], finite and distinct. Legs shorter than :data:`MIN_LEG` (1e-6 m, or 1e-9 of the
         coordinates' magnitude) are the straight line at the local current, in closed form (horizon source
         "leg").
-    Non-finite currents: a current that is NaN or infinite is land (the package's rule, as in the env): when a
-        probe of the region finds one, the land stages run with the water where the current at ``t0`` is
-        finite; a start or goal in a non-finite current, or a field non-finite at every probe point, is a
-        ValueError.
-    heading_step : initial sweep resolution [rad] over [0, 2 pi) (the paper's 0.5 deg).
-    t0 : departure time [s] (matters in time-varying fields; the path's ``t`` is elapsed time). Refused (ValueError
-        naming the limit) beyond ``|t0| <= 0.01 hit_tol / (eps speed) - horizon`` (2.9e10 s at the defaults),
-        where the float spacing of time, times the speed, is no longer well below the hit tolerance.
-    valid : optional ``valid(x, y) -> bool array`` (False = land); default: the water of the field's own land
-        mask (a :class:`~auv_current_env.currents.GriddedField` with ``land``, e.g. an ocean product's NaN
-        cells), or no land. Extremals whose path enters land before the goal are discarded; start and goal
-        must be valid. With land the solve has two more stages (:mod:`~baselines.optimal.grid`,
-        :mod:`~baselines.optimal.coast`, ``docs/land.md``): the grid stage (Dijkstra on ``land_grid`` nodes
-        along the longer side of ``land_domain``, 80 directions)
-        gives a route in water whose flown time is the default horizon (times ``1 + horizon_margin``) and
-        the certificate's ``bound``, and on a steady field a relaxed ``lower_bound``; after the extremal
-        search, the coast-hugging route (free extremals and coast chords ``coast_step`` apart, default a
-        quarter of the grid cell) is polished within the grid route's class when no free hit is in water,
-        the grid route is faster than the best one, or it runs along a coast. The fastest is returned:
-        "optimal" when it is no slower than the grid route, else "feasible"; "blocked" only when the grid
-        finds no route either. ``diagnostics["land"]``: ``bound``, ``lower_bound``, ``gap`` (time / lower
-        bound - 1), ``route`` ("free", "coast" or "grid"), the grid's and the coast stage's sizes and times.
-    land_grid, land_domain, coast_step : the land stages' grid nodes along the longer side (default 241), box
-        (x_min, x_max, y_min, y_max) [m] (default: start and goal's bounding box padded by half their
-        distance) and coast vertex spacing [m]; unused without land.
-    hit_tol : the largest miss [m] that counts as a hit; default 1e-3 m, but at least 1e-6 |goal - start| (long
-        crossings) and at most 1e-3 |goal - start| (short ones).
-    sweep_dt : RK4 step [s] of the sweep; default ``horizon / sweep_steps``, and the sweep is run again (up
-        to 3 times) with a proportionally smaller step while some heading turns more than
-        ``max_turn_per_step`` rad (> 0; inf: never again) in one step before its closest approach (RK4 stays
-        accurate enough to locate the extremals; the polish does not depend on this step).
-    refine_rounds, separation_tol : adaptive refinement: up to ``refine_rounds`` times, seven headings are
-        inserted between neighbours near which no hit was found yet and which either (a) lie on opposite
-        sides of the goal (the signed miss changes sign, so on a continuous branch a hit lies between them,
-        however close the two closest approaches are) or (b) are a polished local minimum next to a guess
-        that never closes in on the goal, with closest-approach points more than ``separation_tol`` apart
-        (default 0.02 |goal - start|); the new local minima are polished in turn. Gaps below
-        heading_step / 100 are not split further. If no hit is found although the reference navigation
-        arrived (so a path exists), the whole search is repeated with a four times finer sweep, at most
-        twice (``diagnostics["sweep_retries"]``); "unreachable" is returned only after that.
-    max_candidates : at most this many local minima of the miss (the least misses first) are polished.
-    newton_iter : Newton iterations per candidate.
-    rtol : relative tolerance of the DOP853 polish and path integration. Default (None): 1e-10, or
-        :data:`GRIDDED_RTOL` (1e-12) when the field has a :class:`~auv_current_env.currents.GriddedField` term.
-        There the bicubic spline's third derivative jumps at every cell boundary; DOP853's error estimate
-        misses most of the error of the steps that cross one, so at 1e-10 the computed end point carries an
-        error that changes with the step sequence, i.e. with psi0 and T: noise of the order of Newton's
-        tolerance (0.01 ``hit_tol``), which then stalls and loses extremals. At 1e-12 that noise is well below
-        the tolerance (measured in ``docs/benchmarks-solver.md``), and stalled candidates are retried tighter.
-    samples : points of the returned path.
-    reference_dt : RK4 step [s] of the reference navigation (default |goal - start| / (50 speed)).
-    options : a :class:`~baselines.optimal.SolverOptions` holding every setting above (from ``method`` on) at
-        once, instead of the keywords (which must then be left at their defaults); the keywords build one.
-    compiled : where the sweep and the polish run. None (default): on the compiled kernels
-        (:mod:`baselines.optimal.kernels`: the field's own scalar kernel, the RK4 sweep and scipy's DOP853
-        algorithm compiled) when the field has one (:func:`auv_current_env.currents.kernel_components`) and
-        ``AUV_CURRENT_ENV_NUMPY`` is not set, else on numpy (any field, e.g. a FunctionField). True: compiled
-        (ValueError if the field has no kernel). False: numpy. The two agree to the integration's accuracy
-        (the same steps to rounding on smooth fields); ``diagnostics["compiled"]`` says which ran.
+    speed : the vehicle's advance speed U0 [m/s], positive.
+    options : the solver's settings, a :class:`~baselines.optimal.SolverOptions` (each setting is documented
+        there); default ``SolverOptions()``.
+    **overrides : settings of :class:`~baselines.optimal.SolverOptions` by name (``valid=``, ``horizon=``, ...),
+        replacing those of ``options``; an unknown name is a TypeError (and a ValueError) suggesting the closest
+        setting.
     """
     wall0 = _time.perf_counter()
     check_field(field)
     start = checks.point("start", start)
     goal = checks.point("goal", goal)
-    speed = positive("speed", speed, "m/s")
-    options = options_from_keywords(options, dict(
-        method=method, horizon=horizon, heading_step=heading_step, t0=t0, valid=valid, hit_tol=hit_tol,
-        sweep_dt=sweep_dt, sweep_steps=sweep_steps, max_turn_per_step=max_turn_per_step, refine_rounds=refine_rounds,
-        separation_tol=separation_tol, max_candidates=max_candidates, newton_iter=newton_iter, rtol=rtol,
-        samples=samples, horizon_margin=horizon_margin, horizon_factor=horizon_factor, reference_dt=reference_dt,
-        compiled=compiled, land_grid=land_grid, land_domain=land_domain, coast_step=coast_step))
+    speed = checks.positive("speed", speed, "m/s")
+    options = solver_options(options, overrides, "solve_min_time()")
     return MinTimeSolve(field, start, goal, speed, options, wall0).run()
 
 

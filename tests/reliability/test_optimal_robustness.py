@@ -30,13 +30,13 @@ from .common import ROOT, STILL, STRONG_FIELDS, bad_input_tests
 
 BAD_INPUT = [
     ("solver-speed-zero", lambda: solve_min_time(STILL, (0, 0), (100, 0), 0.0),
-     r"speed must be a positive finite number \[m/s\], got 0\.0"),
+     r"speed must be a finite number > 0 m/s, got 0\.0"),
     ("solver-speed-negative", lambda: solve_min_time(STILL, (0, 0), (100, 0), -1.0),
-     r"speed must be a positive finite number \[m/s\], got -1\.0"),
+     r"speed must be a finite number > 0 m/s, got -1\.0"),
     ("pn-arrival-speed-negative", lambda: pn_arrival_time(STILL, (0, 0), (100, 0), -1.0),
-     r"speed must be a positive finite number \[m/s\], got -1\.0"),
+     r"speed must be a finite number > 0 m/s, got -1\.0"),
     ("uniform-analytic-speed-zero", lambda: uniform_analytic((0, 0), (0, 0), (1, 0), 0.0),
-     r"speed must be a positive finite number \[m/s\], got 0\.0"),
+     r"speed must be a finite number > 0 m/s, got 0\.0"),
     ("solver-start-equals-goal", lambda: solve_min_time(STILL, (5, 5), (5, 5), U0), r"start and goal must differ"),
     ("refine-start-equals-goal", lambda: refine_extremal(STILL, (5, 5), (5, 5), U0, 0.0, 10.0),
      r"start and goal must differ"),
