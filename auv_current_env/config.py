@@ -17,14 +17,15 @@ from typing import Any
 import numpy as np
 
 from auv_current_env.autopilot import PIDGains
-from auv_current_env.checks import finite, non_negative, positive
+from auv_current_env.checks import finite, integer, non_negative, positive
 from auv_current_env.io import short_repr, unexpected_keyword_error, unknown_name_error
-from auv_current_env.scenarios import Scenario, ScenarioFactory
-from auv_current_env.simulation import ACTION_MODES, current_at
+from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
+from auv_current_env.simulation import ACTION_MODES, current_at, leaving_penalty
 from auv_current_env.vehicle import RK4_REAL_LIMIT, R2D4Params, cruise_state
 
-__all__ = ["EnvConfig", "REWARD_MODES", "RENDER_MODES", "initial_condition", "reject_unknown_options",
-           "check_scenario", "real_array", "check_reset_options", "action_value",
+__all__ = ["EnvConfig", "REWARD_MODES", "RENDER_MODES", "env_config", "reward_unit", "first_condition",
+           "initial_condition", "reject_unknown_options", "check_scenario", "real_array", "check_reset_options",
+           "action_value",
            "MAX_SUBSTEPS_PER_STEP", "MAX_STEPS_PER_EPISODE", "REWARD_TIME_SCALE_RANGE", "MAX_SHAPING",
            "MAX_STEP_REWARD", "START_DRAWS"]
 
@@ -78,12 +79,16 @@ def action_value(action) -> float:
     return min(max(a, -1.0), 1.0)
 
 
-def check_reset_options(options) -> dict[str, Any]:
-    """A copy of reset's ``options`` as a dict; ValueError unless it is None or a mapping with string keys."""
+def check_reset_options(options, allowed: tuple[str, ...]) -> dict[str, Any]:
+    """A copy of reset's ``options`` as a dict; ValueError unless it is None or a mapping whose keys are names in
+    ``allowed``."""
     if options is None:
         return {}
     if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
         raise ValueError(f"options must be None or a dict of named reset options, got {short_repr(options)}")
+    unknown = [key for key in options if key not in allowed]
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {sorted(unknown)} (allowed: {', '.join(map(repr, allowed))})")
     return dict(options)
 
 
@@ -135,10 +140,7 @@ class EnvConfig:
             raise ValueError(f"reward must be one of {REWARD_MODES}, got {self.reward!r}")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}")
-        if isinstance(self.current_patch, bool) or not isinstance(self.current_patch, (int, np.integer)) \
-                or not 0 <= self.current_patch <= 15:
-            raise ValueError(f"current_patch must be an integer k in [0, 15] (k x k samples), "
-                             f"got {self.current_patch!r}")
+        set_("current_patch", integer("current_patch", self.current_patch, at_least=0, at_most=15))
         set_("patch_spacing", positive("patch_spacing", self.patch_spacing, "m"))
         set_("reward_time_scale", positive("reward_time_scale", self.reward_time_scale, "s"))
         low, high = REWARD_TIME_SCALE_RANGE
@@ -177,6 +179,23 @@ class EnvConfig:
         return cls(**kwargs)
 
 
+def env_config(config: EnvConfig | None, kwargs: Mapping[str, Any], caller: str) -> EnvConfig:
+    """An env's configuration: ``config``, or the :class:`EnvConfig` of the keyword options ``kwargs``
+    (:func:`reject_unknown_options` names ``caller``); ValueError when both are given."""
+    if config is not None and kwargs:
+        raise ValueError("pass either config or keyword options, not both")
+    reject_unknown_options(kwargs, caller)
+    return config if config is not None else EnvConfig(**kwargs)
+
+
+def reward_unit(config: EnvConfig) -> float:
+    """The reward's unit: 1 for ``reward="time"`` (dimensionless per ``reward_time_scale`` seconds), the
+    propulsive energy of ``reward_time_scale`` seconds in kJ for ``reward="energy"``."""
+    if config.reward == "energy":
+        return config.vehicle.propulsive_power * config.reward_time_scale / 1e3
+    return 1.0
+
+
 def reject_unknown_options(kwargs: Mapping[str, Any], caller: str) -> None:
     """Raise :class:`~auv_current_env.io.UnexpectedKeywordError` (a ``TypeError`` and a ``ValueError``) for the
     first name in ``kwargs`` that is not a field of :class:`EnvConfig`, in Python's wording ("``caller`` got an
@@ -205,8 +224,8 @@ def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
     * a finite current at the start and the goal (a non-finite current is land);
     * a current gradient there that an RK4 step resolves, ``||grad V|| physics_dt <= 2.785`` (the current the
       vehicle meets changes at that rate, and the gradient enters its accelerations, vehicle.rhs);
-    * a bound on the step reward's magnitude, ``((time_limit + control_period) / tau + 1 + w D / (U0 tau))`` times
-      the energy unit, at most :data:`MAX_STEP_REWARD` (``D`` the domain diagonal).
+    * a bound on the step reward's magnitude, the leaving penalty of ``time_limit + control_period`` plus
+      ``w D / (U0 tau)``, times :func:`reward_unit`, at most :data:`MAX_STEP_REWARD` (``D`` the domain diagonal).
     """
     time_limit = config.time_limit if config.time_limit is not None else scenario.time_limit
     if time_limit > MAX_STEPS_PER_EPISODE * config.control_period:
@@ -239,15 +258,25 @@ def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
     params: R2D4Params = config.vehicle  # type: ignore[assignment]
     tau = config.reward_time_scale
     diagonal = math.hypot(scenario.bounds[1] - scenario.bounds[0], scenario.bounds[3] - scenario.bounds[2])
-    unit = params.propulsive_power * tau / 1e3 if config.reward == "energy" else 1.0
-    bound = unit * ((time_limit + config.control_period) / tau + 1.0
-                    + config.shaping * diagonal / (params.design_speed * tau))
+    bound = reward_unit(config) * (leaving_penalty(time_limit + config.control_period, tau)
+                                   + config.shaping * diagonal / (params.design_speed * tau))
     if not bound <= MAX_STEP_REWARD:
         raise ValueError(f"a step reward could reach {bound:.4g}, beyond {MAX_STEP_REWARD:g}: ((time_limit + "
                          f"control_period) / reward_time_scale + 1 + shaping x domain diagonal / (design_speed x "
                          f"reward_time_scale)) with time_limit={time_limit:g} s, reward_time_scale={tau:g} s, "
                          f"shaping={config.shaping:g}, diagonal={diagonal:.4g} m: raise reward_time_scale, lower "
                          f"shaping or use a smaller domain")
+
+
+def first_condition(config: EnvConfig) -> tuple[ScenarioFactory, Scenario, np.ndarray]:
+    """The scenario factory of ``config``, and the scenario and vehicle state an env holds from its construction
+    to its first reset: the fixed scenario (a random factory's draw from seed 0), checked by
+    :func:`check_scenario`, with the vehicle at its start cruising along its initial heading."""
+    factory = get_factory(config.scenario)
+    scenario = (factory(np.random.default_rng(0), **config.scenario_options) if factory.randomized
+                else factory(**config.scenario_options))
+    check_scenario(scenario, config)
+    return factory, scenario, cruise_state(*scenario.start, scenario.initial_heading, config.vehicle)
 
 
 def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvConfig, params: R2D4Params,

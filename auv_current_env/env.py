@@ -9,7 +9,6 @@ its checks are :mod:`auv_current_env.config`.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -23,30 +22,71 @@ from auv_current_env.config import (
     EnvConfig,
     action_value,
     check_reset_options,
-    check_scenario,
+    env_config,
+    first_condition,
     initial_condition,
-    reject_unknown_options,
 )
-from auv_current_env.engine import Engine, EpisodeBatch
-from auv_current_env.layout import REASON_NAMES, REASON_NUMERICAL, SIM_CURRENT, SIM_DIST_AFTER, SIM_TIME
-from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
-from auv_current_env.simulation import REWARD_LIMIT, observation_size
-from auv_current_env.vehicle import DELTA, PSI, STATE_SIZE, R2D4Params, X, Y, cruise_state
+from auv_current_env.engine import Engine, EpisodeBatch, warn_numerical_failure
+from auv_current_env.layout import (
+    REASON_GOAL,
+    REASON_NAMES,
+    REASON_NUMERICAL,
+    SIM_CURRENT,
+    SIM_DIST_AFTER,
+    SIM_TIME,
+    reason_names,
+)
+from auv_current_env.scenarios import Scenario, ScenarioFactory
+from auv_current_env.simulation import observation_bounds
+from auv_current_env.vehicle import DELTA, PSI, STATE_SIZE, R2D4Params, X, Y
 
-__all__ = ["AUVCurrentEnv", "observation_bounds"]
+__all__ = ["AUVCurrentEnv", "env_spaces", "step_info"]
+
+#: The reset options of the single env.
+RESET_OPTIONS = ("start_heading",)
 
 
-def observation_bounds(patch_size: int) -> tuple[np.ndarray, np.ndarray]:
-    """The observation space's bounds (float32) with a ``patch_size`` x ``patch_size`` current patch."""
-    n = observation_size(patch_size)
-    high = np.full(n, 10.0, dtype=np.float32)
-    low = -high
-    low[0], high[0] = 0.0, 2.0                  # distance / diagonal
-    low[1:5], high[1:5] = -1.0, 1.0             # sines and cosines
-    low[10], high[10] = -1.0, 1.0               # deflection
-    low[11], high[11] = 0.0, 1.0                # time fraction
-    low[12:14], high[12:14] = -1.0, 1.0         # position in domain
-    return low, high
+def env_spaces(config: EnvConfig) -> tuple[spaces.Box, spaces.Box]:
+    """The single env's observation and action spaces (float32) under ``config``: the observation bounded by
+    :func:`~auv_current_env.simulation.observation_bounds`, the action in [-1, 1]."""
+    low, high = observation_bounds(config.current_patch)
+    return spaces.Box(low, high, dtype=np.float32), spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+
+def step_info(sim, params: R2D4Params, reasons) -> dict[str, Any]:
+    """The ``info`` of a step (or a reset), read from the engine's simulation rows (columns in
+    :mod:`auv_current_env.layout`) and the reason codes: the one layout of the single and the vector env.
+
+    ``sim`` is one row as a list of Python floats with ``reasons`` one code (the single env: a Python scalar per
+    key, ``current`` and ``position`` arrays of shape (2,), ``reason`` a ``str``), or an ``(n, SIM_SIZE)`` array
+    with ``reasons`` an array of codes (the vector env: an array per key, views of ``sim``; ``reason`` an object
+    array of ``str``). ``energy_kj`` is the propulsive energy of ``params`` over the elapsed time.
+    """
+    if isinstance(sim, list):
+        column = sim.__getitem__
+
+        def pair(k):
+            return np.array((sim[k], sim[k + 1]))
+        reason = REASON_NAMES[reasons]
+    else:
+        def column(k):
+            return sim[:, k]
+
+        def pair(k):
+            return sim[:, k:k + 2]
+        reason = reason_names(reasons)
+    time = column(SIM_TIME)
+    return {
+        "elapsed_time": time,
+        "energy_kj": params.propulsive_power / 1e3 * time,
+        "distance_to_goal": column(SIM_DIST_AFTER),
+        "deflection": column(DELTA),
+        "current": pair(SIM_CURRENT),
+        "position": pair(X),
+        "heading": column(PSI),
+        "is_success": reasons == REASON_GOAL,
+        "reason": reason,
+    }
 
 
 class AUVCurrentEnv(gym.Env):
@@ -178,31 +218,22 @@ class AUVCurrentEnv(gym.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_SPEEDUP / EnvConfig.control_period}
 
     def __init__(self, config: EnvConfig | None = None, **kwargs):
-        if config is not None and kwargs:
-            raise ValueError("pass either config or keyword options, not both")
-        reject_unknown_options(kwargs, "AUVCurrentEnv.__init__()")
-        self.config = config if config is not None else EnvConfig(**kwargs)
+        self.config = env_config(config, kwargs, "AUVCurrentEnv.__init__()")
         cfg = self.config
         self.metadata = {**type(self).metadata, "render_fps": self.RENDER_SPEEDUP / cfg.control_period}
         self.render_mode = cfg.render_mode
-        self._factory: ScenarioFactory = get_factory(cfg.scenario)
         self.params: R2D4Params = cfg.vehicle  # type: ignore[assignment]
         self.gains: PIDGains = cfg.autopilot  # type: ignore[assignment]
         # A fixed scenario is built once (and validated now); a random one is drawn at each reset.
-        self.scenario: Scenario = (self._factory(np.random.default_rng(0), **cfg.scenario_options)
-                                   if self._factory.randomized else self._factory(**cfg.scenario_options))
-        check_scenario(self.scenario, cfg)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        low, high = observation_bounds(cfg.current_patch)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._obs_low, self._obs_high = low.astype(np.float64), high.astype(np.float64)
-        self._power_kw = self.params.propulsive_power / 1e3
-        self._unit = self._reward_unit()
+        self._factory: ScenarioFactory
+        self.scenario: Scenario
+        self._factory, self.scenario, state = first_condition(cfg)
+        self.observation_space, self.action_space = env_spaces(cfg)
         # The episode runs on an n = 1 batch (compiled engine where the field has a kernel, else numpy); until the
         # first reset the vehicle sits at the start of the scenario.
-        self._batch = EpisodeBatch(1, cfg, self._obs_low, self._obs_high, self._unit, single=True)
+        self._batch = EpisodeBatch(1, cfg, single=True)
         self._batch.load(0, self.scenario)
-        self._batch.start(0, cruise_state(*self.scenario.start, self.scenario.initial_heading, self.params))
+        self._batch.start(0, state)
         self._time_limit = self.time_limit
         self._done = False
         self._trajectory: list[tuple[float, float, float]] = []
@@ -248,35 +279,16 @@ class AUVCurrentEnv(gym.Env):
         """Recorded ``(t, x, y)`` rows since reset (recorded only when the env renders: ``render_mode`` set)."""
         return np.asarray(self._trajectory, dtype=float).reshape(-1, 3)
 
-    def _reward_unit(self) -> float:
-        # "time": dimensionless per tau seconds; "energy": kJ (P tau / 1000 per unit of the time reward).
-        if self.config.reward == "energy":
-            return self.params.propulsive_power * self.config.reward_time_scale / 1e3
-        return 1.0
-
-    def _info(self, reason: str) -> dict[str, Any]:
-        sim = self._batch.sim[0].tolist()  # the engine's row as Python floats, at once (a step reads it per key)
-        time = sim[SIM_TIME]
-        return {
-            "elapsed_time": time,
-            "energy_kj": self._power_kw * time,
-            "distance_to_goal": sim[SIM_DIST_AFTER],
-            "deflection": sim[DELTA],
-            "current": np.array((sim[SIM_CURRENT], sim[SIM_CURRENT + 1])),
-            "position": np.array((sim[X], sim[Y])),
-            "heading": sim[PSI],
-            "is_success": reason == "goal",
-            "reason": reason,
-        }
+    def _info(self, reason: int) -> dict[str, Any]:
+        # the engine's row as Python floats, at once (the info reads it per key)
+        return step_info(self._batch.sim[0].tolist(), self.params, reason)
 
     # -- Gymnasium API ------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         seed = checks.seed("seed", seed)
-        options = check_reset_options(options)
+        options = check_reset_options(options, RESET_OPTIONS)
         super().reset(seed=seed)
-        start_heading = options.pop("start_heading", None)
-        if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading')")
+        start_heading = options.get("start_heading")
         self.scenario, state = initial_condition(self._factory, self.scenario.nominal, self.config, self.params,
                                                  self.np_random, start_heading)
         self._time_limit = self.time_limit
@@ -291,7 +303,7 @@ class AUVCurrentEnv(gym.Env):
             self._renderer.reset(self)
         if self.render_mode == "human":
             self.render()
-        return obs[0], self._info("")
+        return obs[0], self._info(0)
 
     def step(self, action):
         if self._done:
@@ -300,17 +312,14 @@ class AUVCurrentEnv(gym.Env):
         obs, reward, terminated, truncated, reasons = self._batch.step(self._action_buffer)
         reason = int(reasons[0])
         if reason == REASON_NUMERICAL:
-            warnings.warn(f"{type(self).__name__}: the episode ended with reason 'numerical_error' at t = "
-                          f"{self._time:g} s (the integration gave a non-finite state, or a step reward beyond "
-                          f"{REWARD_LIMIT:g}, in a finite current); the vehicle stopped at its last finite state",
-                          RuntimeWarning, stacklevel=2)
+            warn_numerical_failure(f"{type(self).__name__}: the episode at t = {self._time:g} s", stacklevel=2)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
         self._done = terminated or truncated
         if self.render_mode is not None:
             self._trajectory.append((self._time, float(self._state[X]), float(self._state[Y])))
         if self.render_mode == "human":
             self.render()
-        return obs[0], float(reward[0]), terminated, truncated, self._info(REASON_NAMES[reason])
+        return obs[0], float(reward[0]), terminated, truncated, self._info(reason)
 
     def render(self):
         if self.render_mode is None:

@@ -40,7 +40,8 @@ from auv_current_env.layout import (
 from auv_current_env.vehicle import DELTA, PSI, ModelConstants, R, U, V, X, Y, rhs, rk4_step
 
 __all__ = ["ACTION_MODES", "StepResult", "action_to_command", "command_from_action", "advance", "observe",
-           "observation_terms", "observation_size", "OBS_NAMES", "YAW_RATE_SCALE", "step_reward", "step_outcome",
+           "observation_terms", "observation_size", "observation_bounds", "OBSERVATION", "OBS_NAMES",
+           "PATCH_BOUND", "YAW_RATE_SCALE", "step_reward", "leaving_penalty", "step_outcome",
            "current_at", "current_finite_over_step", "body_frame", "patch_offsets", "initial_autopilot_state",
            "REWARD_LIMIT"]
 
@@ -49,22 +50,28 @@ ACTION_MODES = ("deflection", "heading", "heading-los")
 # Observation scales: the yaw rate of a full-deflection steady turn is about 0.058 rad/s.
 YAW_RATE_SCALE = 0.06  # rad/s
 
-OBS_NAMES = (
-    "goal_distance",        # distance to goal / domain diagonal
-    "goal_bearing_sin",     # sin of the goal's bearing in the body frame
-    "goal_bearing_cos",
-    "heading_sin",          # sin psi
-    "heading_cos",
-    "surge",                # u_r / U0
-    "sway",                 # v_r / U0
-    "yaw_rate",             # r / 0.06 rad/s
-    "current_surge",        # current at the vehicle in the body frame / U0
-    "current_sway",
-    "deflection",           # delta / max deflection
-    "time_fraction",        # elapsed time / time limit
-    "position_x",           # position within the domain, -1 .. 1
-    "position_y",
+#: The observation's entries in order, each ``(name, low, high)``: what it is (comments) and the bounds the envs
+#: clip it to and declare in their observation space. The current patch follows, each entry in
+#: ``[-PATCH_BOUND, PATCH_BOUND]``.
+OBSERVATION = (
+    ("goal_distance", 0.0, 2.0),        # distance to goal / domain diagonal
+    ("goal_bearing_sin", -1.0, 1.0),    # sin of the goal's bearing in the body frame
+    ("goal_bearing_cos", -1.0, 1.0),
+    ("heading_sin", -1.0, 1.0),         # sin psi
+    ("heading_cos", -1.0, 1.0),
+    ("surge", -10.0, 10.0),             # u_r / U0
+    ("sway", -10.0, 10.0),              # v_r / U0
+    ("yaw_rate", -10.0, 10.0),          # r / 0.06 rad/s
+    ("current_surge", -10.0, 10.0),     # current at the vehicle in the body frame / U0
+    ("current_sway", -10.0, 10.0),
+    ("deflection", -1.0, 1.0),          # delta / max deflection
+    ("time_fraction", 0.0, 1.0),        # elapsed time / time limit
+    ("position_x", -1.0, 1.0),          # position within the domain, -1 .. 1
+    ("position_y", -1.0, 1.0),
 )
+OBS_NAMES = tuple(name for name, _, _ in OBSERVATION)
+#: Bound of each current-patch entry, (forward, port) / U0.
+PATCH_BOUND = 10.0
 
 
 #: A step reward beyond this magnitude (or NaN) is a numerical failure; the envs' configuration checks keep
@@ -75,6 +82,15 @@ REWARD_LIMIT = 1e30
 def observation_size(patch_size: int) -> int:
     """Length of the observation vector with a ``patch_size`` x ``patch_size`` current patch (0 = none)."""
     return len(OBS_NAMES) + 2 * patch_size * patch_size
+
+
+def observation_bounds(patch_size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The observation space's bounds (float32) with a ``patch_size`` x ``patch_size`` current patch: those of
+    :data:`OBSERVATION`, then :data:`PATCH_BOUND` for each patch entry."""
+    patch = 2 * patch_size * patch_size
+    low = np.array([lo for _, lo, _ in OBSERVATION] + [-PATCH_BOUND] * patch, dtype=np.float32)
+    high = np.array([hi for _, _, hi in OBSERVATION] + [PATCH_BOUND] * patch, dtype=np.float32)
+    return low, high
 
 
 @dataclass
@@ -278,8 +294,8 @@ def observation_terms(x, y, psi, u, v, r, delta, t, goal_x, goal_y, xmin, xmax, 
 
 
 def observe(state: np.ndarray, t, goal: np.ndarray, field: CurrentField, bounds: np.ndarray,
-            time_limit, speed_scale: float, max_deflection: float, patch_size: int = 0,
-            patch_spacing: float = 50.0) -> np.ndarray:
+            time_limit, speed_scale: float, max_deflection: float, patch_size: int,
+            patch_spacing: float) -> np.ndarray:
     """Observation vector(s) (float64; the env casts to float32). Layout in :data:`OBS_NAMES`, then the patch.
 
     The patch holds ``patch_size**2`` current samples on a body-aligned grid centred on the vehicle
@@ -316,9 +332,14 @@ def step_reward(elapsed, distance_before, distance_after, arrived, left, time_li
     potential_before = -distance_before / (design_speed * time_scale)
     potential_after = (1.0 - arrived) * (-distance_after / (design_speed * time_scale))  # Phi = 0 at the goal
     reward = -elapsed / time_scale + shaping * (potential_after - potential_before)
-    reward = reward - left * (time_limit / time_scale + 1.0)
+    reward = reward - left * leaving_penalty(time_limit, time_scale)
     return reward * unit
 
+
+def leaving_penalty(time_limit, time_scale):
+    """What ending without arriving (leaving the domain, land, a numerical failure) costs, in units of the time
+    reward: ``time_limit / tau + 1``, more than any arrival within the time limit. Elementwise (compiled too)."""
+    return time_limit / time_scale + 1.0
 
 
 def step_outcome(flags, landed, time, time_limit, elapsed, distance_before, distance_after, time_scale, shaping,

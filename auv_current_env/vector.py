@@ -32,7 +32,6 @@ the numpy engine (:func:`auv_current_env.simulation.advance` over the envs that 
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -44,28 +43,21 @@ from auv_current_env import checks
 from auv_current_env.config import (
     EnvConfig,
     check_reset_options,
+    env_config,
+    first_condition,
     initial_condition,
     real_array,
-    reject_unknown_options,
 )
-from auv_current_env.engine import Engine, EpisodeBatch
-from auv_current_env.env import AUVCurrentEnv
-from auv_current_env.layout import (
-    REASON_GOAL,
-    REASON_NUMERICAL,
-    SIM_CURRENT,
-    SIM_DIST_AFTER,
-    SIM_TIME,
-    reason_names,
-)
-from auv_current_env.simulation import REWARD_LIMIT
-from auv_current_env.vehicle import DELTA, PSI, STATE_SIZE, X, Y
+from auv_current_env.engine import Engine, EpisodeBatch, warn_numerical_failure
+from auv_current_env.env import RESET_OPTIONS, env_spaces, step_info
+from auv_current_env.layout import REASON_NUMERICAL, SIM_TIME
+from auv_current_env.vehicle import STATE_SIZE
 
 __all__ = ["AUVCurrentVectorEnv"]
 
 _AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-_INFO_KEYS = ("elapsed_time", "energy_kj", "distance_to_goal", "deflection", "current", "position", "heading",
-              "is_success", "reason")
+#: The vector env's reset options: the single env's and the sub-envs to reset.
+_RESET_OPTIONS = RESET_OPTIONS + ("reset_mask",)
 
 
 class AUVCurrentVectorEnv(VectorEnv):
@@ -85,41 +77,36 @@ class AUVCurrentVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *, parallel: bool | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        num_envs = checks.integer("num_envs", num_envs, at_least=1)
         mode = next((m for m in _AUTORESET_MODES if autoreset_mode in (m, m.value)), None)
         if mode is None:
             raise ValueError(f"autoreset_mode must be gymnasium.vector.AutoresetMode.NEXT_STEP or SAME_STEP (or "
                              f"their values {[m.value for m in _AUTORESET_MODES]}), got {autoreset_mode!r}")
-        reject_unknown_options(kwargs, "AUVCurrentVectorEnv.__init__()")
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self._same_step = mode is AutoresetMode.SAME_STEP
-        template = AUVCurrentEnv(config, **kwargs)
-        self.config = template.config
+        self.config = env_config(config, kwargs, "AUVCurrentVectorEnv.__init__()")
+        self._factory, first_scenario, first_state = first_condition(self.config)
         if self.config.render_mode is not None:
             raise ValueError("AUVCurrentVectorEnv does not render; use render_mode=None (or a single env to watch)")
-        self._template = template
-        self.num_envs = int(num_envs)
-        self.single_observation_space = template.observation_space
-        self.single_action_space = template.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.num_envs = n = num_envs
+        self.single_observation_space, self.single_action_space = env_spaces(self.config)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
         self.render_mode = None
-        self.params, self.gains = template.params, template.gains
-        self._factory = template._factory
-        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
-        n = self.num_envs
-        self._power_kw = template._power_kw
-        self._batch = EpisodeBatch(n, self.config, template._obs_low, template._obs_high, template._unit,
-                                   parallel=parallel)
+        self.params, self.gains = self.config.vehicle, self.config.autopilot
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._batch = EpisodeBatch(n, self.config, parallel=parallel)
         self._autoreset = np.zeros(n, dtype=bool)
         self._obs_size = self.single_observation_space.shape[0]
         self._all = np.ones(n, dtype=bool)
         self._running = np.zeros(n, dtype=np.int64)  # reason codes of sub-envs that have not ended
-        # Until the first reset every sub-env sits at the start of the template's scenario.
+        # Until the first reset every sub-env sits at the start of the first scenario.
         self._last_obs = np.empty((n, self._obs_size), np.float32)
-        self._reset_envs(self._all, [None] * n, None, self._last_obs, draw=False)
+        for i in range(n):
+            self._batch.load(i, first_scenario)
+            self._batch.start(i, first_state)
+        self._batch.observe(self._all, self._last_obs)
 
     # -- what the batch holds -----------------------------------------------------------------------------------
     @property
@@ -150,24 +137,13 @@ class AUVCurrentVectorEnv(VectorEnv):
         return self._batch.sim[:, SIM_TIME].copy()
 
     # -- resets -------------------------------------------------------------------------------------------------
-    def _reset_envs(self, mask, seeds, options, obs, draw: bool = True) -> None:
-        start_heading = None
-        if options:
-            options = dict(options)
-            start_heading = options.pop("start_heading", None)
-            if options:
-                raise ValueError(f"unknown reset option(s) {sorted(options)} (allowed: 'start_heading', "
-                                 "'reset_mask')")
+    def _reset_envs(self, mask, seeds, start_heading, obs) -> None:
         batch = self._batch
         for i in np.flatnonzero(mask):
-            if draw and (seeds[i] is not None or self._rngs[i] is None):
+            if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            if draw:
-                scenario, state = initial_condition(self._factory, batch.scenarios[i].nominal, self.config, self.params,
-                                                    self._rngs[i], start_heading)
-            else:
-                scenario = self._template.scenario
-                state = self._template.state
+            scenario, state = initial_condition(self._factory, batch.scenarios[i].nominal, self.config, self.params,
+                                                self._rngs[i], start_heading)
             batch.load(int(i), scenario)
             batch.start(int(i), state)
         batch.observe(mask, obs)
@@ -185,8 +161,8 @@ class AUVCurrentVectorEnv(VectorEnv):
         else:
             raise ValueError(f"seed must be None, a non-negative integer or a list of num_envs={n} of them (or "
                              f"None), got {seed!r}")
-        options = check_reset_options(options)
-        mask = options.pop("reset_mask", None)
+        options = check_reset_options(options, _RESET_OPTIONS)
+        mask = options.get("reset_mask")
         obs = np.empty((n, self._obs_size), dtype=np.float32)
         if mask is None:
             mask = self._all
@@ -197,7 +173,7 @@ class AUVCurrentVectorEnv(VectorEnv):
                 raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) with a True entry")
             self._autoreset[mask] = False
             obs[:] = self._last_obs
-        self._reset_envs(mask, seeds, options, obs)
+        self._reset_envs(mask, seeds, options.get("start_heading"), obs)
         self._last_obs = obs
         reasons = np.zeros(n, dtype=np.int64)
         return obs.copy(), self._infos(reasons)
@@ -220,10 +196,8 @@ class AUVCurrentVectorEnv(VectorEnv):
         """:meth:`EpisodeBatch.step` of every sub-env not in ``skip``, and the numerical-failure warning."""
         obs, reward, terminated, truncated, reasons = self._batch.step(actions, skip)
         if reasons.max() == REASON_NUMERICAL:  # the largest code
-            warnings.warn(f"{type(self).__name__}: sub-env(s) {np.flatnonzero(reasons == REASON_NUMERICAL).tolist()} "
-                          f"ended with reason 'numerical_error' (the integration gave a non-finite state, or a step "
-                          f"reward beyond {REWARD_LIMIT:g}, in a finite current); each stopped at its last finite "
-                          f"state", RuntimeWarning, stacklevel=3)
+            warn_numerical_failure(f"{type(self).__name__}: sub-env(s) "
+                                   f"{np.flatnonzero(reasons == REASON_NUMERICAL).tolist()}", stacklevel=3)
         return obs, reward, terminated, truncated, reasons
 
     def step(self, actions):
@@ -239,27 +213,22 @@ class AUVCurrentVectorEnv(VectorEnv):
         return obs.copy(), reward, terminated, truncated, self._infos(reasons)
 
     def _step_same_step(self, a: np.ndarray):
-        """``AutoresetMode.SAME_STEP``: step every sub-env, then reset those that ended, as ``SyncVectorEnv`` does."""
-        obs, reward, terminated, truncated, reasons = self._advance(a, None)
+        """``AutoresetMode.SAME_STEP``: :meth:`step_and_reset` with ``SyncVectorEnv``'s infos."""
+        obs, reward, terminated, truncated, _, final_obs, ending = self._step_and_reset(a, infos=True)
+        if not final_obs:
+            return obs.copy(), reward, terminated, truncated, _masked(ending)
         done = terminated | truncated
-        if not done.any():
-            self._last_obs = obs
-            return obs.copy(), reward, terminated, truncated, self._infos(reasons)
-        final_obs = np.full(self.num_envs, None, dtype=object)
-        for i in np.flatnonzero(done):
-            final_obs[i] = obs[i].copy()
-        ending = self._infos(reasons)
+        final = np.full(self.num_envs, None, dtype=object)
+        for i, value in final_obs.items():
+            final[i] = value
         final_info: dict[str, Any] = {}
-        for key in _INFO_KEYS:
+        for key, value in ending.items():
             # SyncVectorEnv's layout: the ending sub-envs' values, zeros (None for objects) elsewhere, masked.
-            value = ending[key]
             kept = np.full(value.shape, None, dtype=object) if value.dtype == object else np.zeros_like(value)
             kept[done] = value[done]
             final_info[key], final_info["_" + key] = kept, done
-        self._reset_envs(done, [None] * self.num_envs, None, obs)
-        self._last_obs = obs
         info = self._infos(self._running)
-        info.update(final_obs=final_obs, _final_obs=done, final_info=final_info, _final_info=done)
+        info.update(final_obs=final, _final_obs=done, final_info=final_info, _final_info=done)
         return obs.copy(), reward, terminated, truncated, info
 
     def step_and_reset(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -273,7 +242,14 @@ class AUVCurrentVectorEnv(VectorEnv):
         ended, by index. For adapters whose own autoreset is same-step (stable-baselines3's ``VecEnv``), where a
         full ``info`` per step would cost more than the physics.
         """
-        obs, reward, terminated, truncated, reasons = self._advance(self._actions(actions), None)
+        return self._step_and_reset(self._actions(actions), infos=False)[:6]
+
+    def _step_and_reset(self, a: np.ndarray, infos: bool):
+        """:meth:`step_and_reset` of the checked actions ``a``, and with ``infos`` the ending step's
+        :func:`~auv_current_env.env.step_info` (read before the resets, without masks; else None) as a seventh
+        entry."""
+        obs, reward, terminated, truncated, reasons = self._advance(a, None)
+        ending = step_info(self._batch.sim.copy(), self.params, reasons) if infos else None
         done = terminated | truncated
         final_obs: dict[int, np.ndarray] = {}
         if done.any():
@@ -281,30 +257,17 @@ class AUVCurrentVectorEnv(VectorEnv):
             self._reset_envs(done, [None] * self.num_envs, None, obs)
             self._autoreset[done] = False
         self._last_obs = obs
-        return obs, reward, terminated, truncated, reasons, final_obs
+        return obs, reward, terminated, truncated, reasons, final_obs, ending
 
     def _infos(self, reasons: np.ndarray) -> dict[str, Any]:
-        sim = self._batch.sim.copy()  # one snapshot; the entries are views of it, not of the live state
-        time = sim[:, SIM_TIME]
-        mask = np.ones(self.num_envs, dtype=bool)
-        info = {
-            "elapsed_time": time,
-            "energy_kj": self._power_kw * time,
-            "distance_to_goal": sim[:, SIM_DIST_AFTER],
-            "deflection": sim[:, DELTA],
-            "current": sim[:, SIM_CURRENT:SIM_CURRENT + 2],
-            "position": sim[:, X:Y + 1],
-            "heading": sim[:, PSI],
-            "is_success": reasons == REASON_GOAL,
-            "reason": reason_names(reasons),
-        }
-        for key in _INFO_KEYS:
-            info["_" + key] = mask
-        return info
+        """:func:`~auv_current_env.env.step_info` of every sub-env, each key with its ``_key`` mask (all True)."""
+        # one snapshot of the simulation rows; the entries are views of it, not of the live state
+        return _masked(step_info(self._batch.sim.copy(), self.params, reasons))
 
-    def close_extras(self, **kwargs) -> None:
-        # A constructor that raised (a bad option) leaves no template, and Gymnasium versions whose
-        # VectorEnv.__del__ calls close() would then raise from the garbage collector.
-        template = self.__dict__.get("_template")
-        if template is not None:
-            template.close()
+
+def _masked(info: dict[str, Any]) -> dict[str, Any]:
+    """``info`` (of every sub-env) with ``SyncVectorEnv``'s ``_key`` mask of each key, all True."""
+    mask = np.ones(len(info["reason"]), dtype=bool)
+    for key in list(info):
+        info["_" + key] = mask
+    return info

@@ -26,6 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from auv_current_env.autopilot import PIDGains  # noqa: E402
 from auv_current_env.compiled import control  # noqa: E402
+from auv_current_env.config import EnvConfig  # noqa: E402
+from auv_current_env.engine import EngineSpec  # noqa: E402
 from auv_current_env.engine.compiled import CompiledEngine  # noqa: E402
 from auv_current_env.layout import SIM_TIME  # noqa: E402
 from auv_current_env.scenarios import make_scenario  # noqa: E402
@@ -66,9 +68,7 @@ def step_cost(n: int, engine: str, budget: float = 1.0) -> float:
             advance(state, integral, reference, command, "deflection", s.field, np.zeros(n), 1.0, 0.1, c, gains,
                     s.goal, 5.0, s.bounds)
         return _median_time(run, 5 if n > 1 else 30, budget)
-    low, high = np.full(14, -10.0), np.full(14, 10.0)
-    eng = CompiledEngine(n, action_mode="deflection", physics_dt=0.1, goal_radius=5.0, params=params, gains=gains,
-                         obs_low=low, obs_high=high)
+    eng = CompiledEngine(n, EngineSpec.from_config(EnvConfig(vehicle=params, autopilot=gains)))
     eng.kernel = control.step_batch_parallel if engine == "parallel" else control.step_batch
     for i in range(n):
         eng.load(i, s.field, s.goal, s.bounds, s.time_limit)

@@ -269,8 +269,7 @@ def test_vector_env_with_a_bad_option_raises_cleanly_and_leaves_no_unraisable_er
 
 
 def test_a_vector_env_whose_constructor_raised_closes_quietly():
-    # What VectorEnv.__del__ does in the Gymnasium versions that have one (close() -> close_extras()); before,
-    # AttributeError: 'AUVCurrentVectorEnv' object has no attribute '_template'.
+    # What VectorEnv.__del__ does in the Gymnasium versions that have one (close() -> close_extras()).
     half_built = AUVCurrentVectorEnv.__new__(AUVCurrentVectorEnv)
     with pytest.raises(ValueError, match="unknown AUVCurrentEnv option 'goal_radus'"):
         half_built.__init__(num_envs=2, goal_radus=3.0)

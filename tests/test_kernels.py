@@ -14,7 +14,9 @@ from hypothesis import strategies as st
 from auv_current_env import currents as cur
 from auv_current_env.autopilot import PIDGains, pid_command, wrap_angle
 from auv_current_env.compiled import control, fields, support
+from auv_current_env.config import EnvConfig
 from auv_current_env.currents import kernel_components
+from auv_current_env.engine import EngineSpec
 from auv_current_env.engine.compiled import CompiledEngine
 from auv_current_env.scenarios import make_scenario
 from auv_current_env.simulation import ACTION_MODES, action_to_command, advance, initial_autopilot_state, observe
@@ -167,12 +169,11 @@ def test_compiled_action_scaling_is_the_numpy_one(mode):
 ])
 def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mode, patch):
     s = make_scenario(scenario)
-    params, gains = R2D4Params(), PIDGains()
+    spec = EngineSpec.from_config(EnvConfig(action_mode=mode, current_patch=patch))
+    params, gains, dt, low, high = spec.params, spec.gains, spec.physics_dt, spec.obs_low, spec.obs_high
     n = 6
     rng = np.random.default_rng(1)
-    low, high = np.full(14 + 2 * patch**2, -10.0), np.full(14 + 2 * patch**2, 10.0)
-    engine = CompiledEngine(n, action_mode=mode, physics_dt=0.1, goal_radius=5.0, params=params, gains=gains,
-                           obs_low=low, obs_high=high, patch_size=patch, patch_spacing=50.0)
+    engine = CompiledEngine(n, spec)
     starts = s.start + rng.normal(0.0, 30.0, (n, 2))
     # one vehicle starts next to the goal, so arrival with its interpolated time is exercised
     goal_dir = (s.start - s.goal) / np.linalg.norm(s.start - s.goal)
@@ -190,8 +191,8 @@ def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mo
         actions = rng.uniform(-1, 1, n)
         n_sub = 10 if step % 5 else 7   # partial steps too
         command = action_to_command(actions, mode, state, s.goal, params.max_deflection)
-        result = advance(state, integral, reference, command, mode, s.field, t, n_sub * 0.1, 0.1,
-                         params.constants(), gains, s.goal, 5.0, s.bounds)
+        result = advance(state, integral, reference, command, mode, s.field, t, n_sub * dt, dt,
+                         params.constants(), gains, s.goal, spec.goal_radius, s.bounds)
         flags = engine.step(actions, np.full(n, n_sub), obs)
         sim = engine.sim
         np.testing.assert_allclose(sim[:, :7], result.state, rtol=1e-11, atol=1e-11)
@@ -203,7 +204,7 @@ def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mo
         state, integral, reference = result.state, result.integral, result.reference
         t = t + result.elapsed
         expected_obs = np.clip(observe(state, t, s.goal, s.field, s.bounds, s.time_limit, params.design_speed,
-                                       params.max_deflection, patch, 50.0), low, high).astype(np.float32)
+                                       params.max_deflection, patch, spec.patch_spacing), low, high).astype(np.float32)
         np.testing.assert_allclose(obs, expected_obs, rtol=1e-5, atol=1e-6)
         # a finished vehicle is not stepped again
         done = result.arrived | result.left_domain
@@ -212,8 +213,7 @@ def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mo
             state, integral, reference, t = state[keep], integral[keep], reference[keep], t[keep]
             sim_keep = engine.sim[keep].copy()
             n = int(keep.sum())
-            engine = CompiledEngine(n, action_mode=mode, physics_dt=0.1, goal_radius=5.0, params=params,
-                                   gains=gains, obs_low=low, obs_high=high, patch_size=patch, patch_spacing=50.0)
+            engine = CompiledEngine(n, spec)
             for i in range(n):
                 engine.load(i, s.field, s.goal, s.bounds, s.time_limit)
             engine.sim[:] = sim_keep
@@ -226,9 +226,7 @@ def test_control_step_kernel_matches_simulation_advance_and_observe(scenario, mo
 def test_more_crossflow_strips_run_the_array_kernel():
     params = R2D4Params(crossflow_nodes=12)
     s = make_scenario("vortex-pair-3")
-    low, high = np.full(14, -10.0), np.full(14, 10.0)
-    engine = CompiledEngine(1, action_mode="deflection", physics_dt=0.1, goal_radius=5.0, params=params,
-                           gains=PIDGains(), obs_low=low, obs_high=high)
+    engine = CompiledEngine(1, EngineSpec.from_config(EnvConfig(vehicle=params)))
     assert engine.kernel is control.step_batch_wide
     state = cruise_state(*s.start, s.initial_heading, params)
     engine.load(0, s.field, s.goal, s.bounds, s.time_limit)

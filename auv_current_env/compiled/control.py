@@ -74,7 +74,8 @@ pid_command = compile_with(autopilot.pid_command, np=scalar_numpy, wrap_angle=wr
 command_from_action = compile_with(simulation.command_from_action, np=scalar_numpy, wrap_angle=wrap_angle)
 body_frame = njit(**INLINE)(simulation.body_frame)
 observation_terms = compile_with(simulation.observation_terms, body_frame=body_frame)
-step_outcome = compile_with(simulation.step_outcome, step_reward=njit(**INLINE)(simulation.step_reward))
+step_reward = compile_with(simulation.step_reward, leaving_penalty=njit(**INLINE)(simulation.leaving_penalty))
+step_outcome = compile_with(simulation.step_outcome, step_reward=step_reward)
 
 #: What ``pid_command`` reads of its gains (attribute names of :class:`~auv_current_env.autopilot.PIDGains`).
 Gains = namedtuple("Gains", "kp ki kd setpoint_weight max_deflection")
@@ -368,12 +369,11 @@ def step_batch_wide_parallel(actions, substeps, sim, geo, cfg, kinds, params, co
 
 
 @njit(**JIT)
-def outcome_batch(flags, landed, skip, sim, time_limit, time_scale, shaping, design_speed, unit, reward, terminated,
+def outcome_batch(flags, landed, skip, sim, geo, time_scale, shaping, design_speed, unit, reward, terminated,
                   truncated, reasons):
-    """:func:`auv_current_env.simulation.step_outcome` of every vehicle after :func:`step_batch`; the vehicles in
-    ``skip`` (reset this step) get reward 0, not terminated or truncated, reason 0."""
-    flags, landed, skip, sim, time_limit = borrow(flags), borrow(landed), borrow(skip), borrow(sim), \
-        borrow(time_limit)
+    """:func:`auv_current_env.simulation.step_outcome` of every vehicle after :func:`step_batch` (its time limit
+    from ``geo``); the vehicles in ``skip`` (reset this step) get reward 0, not terminated or truncated, reason 0."""
+    flags, landed, skip, sim, geo = borrow(flags), borrow(landed), borrow(skip), borrow(sim), borrow(geo)
     reward, terminated, truncated, reasons = borrow(reward), borrow(terminated), borrow(truncated), \
         borrow(reasons)
     for i in range(flags.shape[0]):
@@ -381,7 +381,7 @@ def outcome_batch(flags, landed, skip, sim, time_limit, time_scale, shaping, des
             reward[i], terminated[i], truncated[i], reasons[i] = 0.0, False, False, 0
             continue
         s = sim[i]
-        r, te, tr, why = step_outcome(flags[i], landed[i], s[SIM_TIME], time_limit[i], s[SIM_ELAPSED],
+        r, te, tr, why = step_outcome(flags[i], landed[i], s[SIM_TIME], geo[i, GEO_TIME_LIMIT], s[SIM_ELAPSED],
                                       s[SIM_DIST_BEFORE], s[SIM_DIST_AFTER], time_scale, shaping, design_speed,
                                       unit)
         reward[i], terminated[i], truncated[i], reasons[i] = r, te != 0.0, tr != 0.0, int(why)

@@ -2,7 +2,8 @@
 
 An engine holds ``n`` slots, each a vehicle with its own current field, goal, bounds and time limit, and one
 simulation array ``sim`` of shape ``(n, layout.SIM_SIZE)`` (columns in :mod:`auv_current_env.layout`) that
-it reads and writes in place. Two engines implement it, the numpy one
+it reads and writes in place; it is built from an :class:`EngineSpec` (``Engine(n, spec)``), the same for every
+slot. Two engines implement it, the numpy one
 (:class:`~auv_current_env.engine.numpy_engine.NumpyEngine`, any field) and the compiled one
 (:class:`~auv_current_env.engine.compiled.CompiledEngine`, fields with a kernel); both give the same physics to
 rounding, each the same bits for one vehicle as for a batch. The envs do not call an engine directly but through
@@ -12,11 +13,58 @@ rounding, each the same bits for one vehicle as for a batch. The envs do not cal
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Engine"]
+from auv_current_env.autopilot import PIDGains
+from auv_current_env.config import EnvConfig, reward_unit
+from auv_current_env.layout import SIM_ELAPSED, SIM_INTEGRAL, SIM_REFERENCE, SIM_TIME
+from auv_current_env.simulation import initial_autopilot_state, observation_bounds
+from auv_current_env.vehicle import STATE_SIZE, R2D4Params
+
+__all__ = ["Engine", "EngineSpec", "start_slot"]
+
+
+@dataclass(frozen=True, eq=False)
+class EngineSpec:
+    """What an engine is built from, the same for all its slots: the control step, the vehicle, the observation
+    and the reward of one :class:`~auv_current_env.config.EnvConfig` (:meth:`from_config`)."""
+
+    action_mode: str         # EnvConfig.action_mode
+    physics_dt: float        # s, RK4 substep
+    goal_radius: float       # m
+    params: R2D4Params
+    gains: PIDGains
+    obs_low: np.ndarray      # float64 observation bounds, observations are clipped to them (read-only)
+    obs_high: np.ndarray
+    patch_size: int          # k of the k x k current patch (0 = none)
+    patch_spacing: float     # m between patch samples
+    time_scale: float        # s, the reward's tau (EnvConfig.reward_time_scale)
+    shaping: float           # weight of the potential-based shaping
+    reward_unit: float       # config.reward_unit: 1, or kJ per unit of the time reward
+
+    @classmethod
+    def from_config(cls, config: EnvConfig) -> EngineSpec:
+        """The spec of the envs of ``config``; the observation bounds are
+        :func:`~auv_current_env.simulation.observation_bounds`' as float64."""
+        low, high = (bound.astype(np.float64) for bound in observation_bounds(config.current_patch))
+        low.flags.writeable = high.flags.writeable = False
+        return cls(action_mode=config.action_mode, physics_dt=config.physics_dt, goal_radius=config.goal_radius,
+                   params=config.vehicle, gains=config.autopilot, obs_low=low, obs_high=high,
+                   patch_size=config.current_patch, patch_spacing=config.patch_spacing,
+                   time_scale=config.reward_time_scale, shaping=config.shaping, reward_unit=reward_unit(config))
+
+
+def start_slot(sim: np.ndarray, i: int, state: np.ndarray) -> None:
+    """:meth:`Engine.start` on a simulation array: row ``i`` at ``state`` at time 0, with the autopilot's initial
+    state (:func:`~auv_current_env.simulation.initial_autopilot_state`)."""
+    s = sim[i]
+    s[:STATE_SIZE] = state
+    s[SIM_INTEGRAL], s[SIM_REFERENCE] = initial_autopilot_state()
+    s[SIM_TIME] = 0.0
+    s[SIM_ELAPSED] = 0.0
 
 
 @runtime_checkable
@@ -46,10 +94,10 @@ class Engine(Protocol):
         """Observations (and the current at the vehicle, the goal distance in ``sim``) of the slots in ``mask``."""
         ...
 
-    def outcome(self, landed: np.ndarray, skip: np.ndarray, time_limit: np.ndarray, time_scale: float,
-                shaping: float, design_speed: float, unit: float, out: tuple | None = None):
+    def outcome(self, landed: np.ndarray, skip: np.ndarray, out: tuple | None = None):
         """Reward, terminated, truncated and reason code (``layout.REASON_*``) of every slot after :meth:`step`,
-        by :func:`auv_current_env.simulation.step_outcome`; ``landed`` 0.0 / 1.0 (on a land mask), slots in
+        by :func:`auv_current_env.simulation.step_outcome` with the spec's reward constants and each slot's time
+        limit; ``landed`` 0.0 / 1.0 (on a land mask), slots in
         ``skip`` get reward 0, neither flag, reason 0. Written into ``out`` (float64, bool, bool, int64 arrays
         of length ``n``) and returned if given, else returned in new arrays."""
         ...

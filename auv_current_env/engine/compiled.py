@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from auv_current_env import autopilot, simulation, vehicle
+from auv_current_env import simulation
 from auv_current_env.compiled.control import (
     PARALLEL_THRESHOLD,
     QUAD_TUPLE,
@@ -21,18 +21,8 @@ from auv_current_env.compiled.control import (
     step_batch_wide_parallel,
 )
 from auv_current_env.compiled.fields import FieldTable
-from auv_current_env.layout import (
-    GEO_BOUNDS,
-    GEO_GOAL,
-    GEO_SIZE,
-    GEO_TIME_LIMIT,
-    SIM_ELAPSED,
-    SIM_INTEGRAL,
-    SIM_REFERENCE,
-    SIM_SIZE,
-    SIM_TIME,
-)
-from auv_current_env.vehicle import STATE_SIZE
+from auv_current_env.engine.base import EngineSpec, start_slot
+from auv_current_env.layout import GEO_BOUNDS, GEO_GOAL, GEO_SIZE, GEO_TIME_LIMIT, SIM_SIZE
 
 __all__ = ["CompiledEngine"]
 
@@ -47,23 +37,22 @@ class CompiledEngine:
     vehicles), for up to :data:`~auv_current_env.compiled.control.QUAD_TUPLE` cross-flow strips or more.
     """
 
-    def __init__(self, n: int, *, action_mode: str, physics_dt: float, goal_radius: float,
-                 params: vehicle.R2D4Params, gains: autopilot.PIDGains, obs_low: np.ndarray, obs_high: np.ndarray,
-                 patch_size: int = 0, patch_spacing: float = 50.0, parallel: bool | None = None):
+    def __init__(self, n: int, spec: EngineSpec, *, parallel: bool | None = None):
         self.n = n
+        self.spec = spec
         self.sim = np.zeros((n, SIM_SIZE))
         self.geo = np.zeros((n, GEO_SIZE))
-        self.cfg = pack_config(action_mode, physics_dt, goal_radius, params, gains)
+        self.cfg = pack_config(spec.action_mode, spec.physics_dt, spec.goal_radius, spec.params, spec.gains)
         self.fields = FieldTable(n)
-        if patch_size:
-            self.patch = np.ascontiguousarray(np.stack(simulation.patch_offsets(patch_size, patch_spacing)))
+        if spec.patch_size:
+            self.patch = np.ascontiguousarray(np.stack(simulation.patch_offsets(spec.patch_size, spec.patch_spacing)))
         else:
             self.patch = np.zeros((2, 0))
-        self.obs_bounds = np.ascontiguousarray(np.stack([obs_low, obs_high]).astype(float))
+        self.obs_bounds = np.ascontiguousarray(np.stack([spec.obs_low, spec.obs_high]).astype(float))
         self.flags = np.zeros(n, dtype=np.int8)
         # One core unless asked: on a busy machine the parallel region waits for descheduled threads.
         parallel = bool(parallel) and n >= PARALLEL_THRESHOLD
-        if params.crossflow_nodes <= QUAD_TUPLE:
+        if spec.params.crossflow_nodes <= QUAD_TUPLE:
             self.kernel = step_batch_parallel if parallel else step_batch
         else:
             self.kernel = step_batch_wide_parallel if parallel else step_batch_wide
@@ -89,27 +78,23 @@ class CompiledEngine:
 
     def start(self, i: int, state: np.ndarray) -> None:
         """Put vehicle ``i`` at ``state`` with a fresh autopilot at time 0."""
-        s = self.sim[i]
-        s[:STATE_SIZE] = state
-        s[SIM_INTEGRAL] = 0.0
-        s[SIM_REFERENCE] = np.nan
-        s[SIM_TIME] = 0.0
-        s[SIM_ELAPSED] = 0.0
+        start_slot(self.sim, i, state)
 
     def step(self, actions: np.ndarray, substeps: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Advance every vehicle with ``substeps[i] > 0`` by one control step; observations into ``obs``."""
         self.kernel(actions, substeps, *self._arrays, obs, self.flags)
         return self.flags
 
-    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit, out=None):
+    def outcome(self, landed, skip, out=None):
         """Reward, terminated, truncated and reason code of the last step (``simulation.step_outcome``), into
         ``out`` if given, else into new arrays."""
         if out is None:
             n = self.n
             out = (np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool), np.empty(n, dtype=np.int64))
         reward, terminated, truncated, reasons = out
-        outcome_batch(self.flags, landed, skip, self.sim, time_limit, time_scale, shaping, design_speed, unit,
-                      reward, terminated, truncated, reasons)
+        spec = self.spec
+        outcome_batch(self.flags, landed, skip, self.sim, self.geo, spec.time_scale, spec.shaping,
+                      spec.params.design_speed, spec.reward_unit, reward, terminated, truncated, reasons)
         return out
 
     def observe(self, mask: np.ndarray, obs: np.ndarray) -> None:

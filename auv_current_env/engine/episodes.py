@@ -14,25 +14,35 @@ load starts a new episode of the only slot, so the single env picks its engine a
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from auv_current_env.compiled import kernels_enabled
 from auv_current_env.config import EnvConfig
 from auv_current_env.currents import kernel_components
-from auv_current_env.engine.base import Engine
+from auv_current_env.engine.base import Engine, EngineSpec
 from auv_current_env.engine.numpy_engine import NumpyEngine
 from auv_current_env.layout import REASON_NUMERICAL, SIM_TIME
 from auv_current_env.scenarios import Scenario
-from auv_current_env.simulation import REWARD_LIMIT
+from auv_current_env.simulation import REWARD_LIMIT, leaving_penalty
 
-__all__ = ["EpisodeBatch"]
+__all__ = ["EpisodeBatch", "warn_numerical_failure"]
+
+
+def warn_numerical_failure(who: str, stacklevel: int) -> None:
+    """The ``RuntimeWarning`` of episodes that ended with reason ``"numerical_error"``; ``who`` names them (the
+    env and what ended, e.g. ``"AUVCurrentVectorEnv: sub-env(s) [3]"``), ``stacklevel`` counts from the caller."""
+    warnings.warn(f"{who} ended with reason 'numerical_error' (the integration gave a non-finite state, or a step "
+                  f"reward beyond {REWARD_LIMIT:g}, in a finite current) and stopped at the last finite state",
+                  RuntimeWarning, stacklevel=stacklevel + 1)
 
 
 class EpisodeBatch:
     """``n`` episodes of one :class:`~auv_current_env.config.EnvConfig`, stepped together on one engine.
 
-    ``obs_low`` / ``obs_high`` are the observation bounds (float64), ``unit`` the reward's unit (1, or kJ per
-    unit of the time reward), ``parallel`` the compiled engine's all-cores switch.
+    Its engines are built from :meth:`EngineSpec.from_config` of ``config`` (:attr:`spec`); ``parallel`` is the
+    compiled engine's all-cores switch.
 
     ``single=True`` (the single env's batch, ``n = 1``): :meth:`step` (without ``skip``) returns reward,
     terminated, truncated and reasons in arrays the batch owns, overwritten by the next step, so the caller must
@@ -40,20 +50,14 @@ class EpisodeBatch:
     step either way.
     """
 
-    def __init__(self, n: int, config: EnvConfig, obs_low: np.ndarray, obs_high: np.ndarray, unit: float,
-                 parallel: bool | None = None, single: bool = False):
+    def __init__(self, n: int, config: EnvConfig, parallel: bool | None = None, single: bool = False):
         if single and n != 1:
             raise ValueError(f"single=True is the single env's batch and needs n = 1, got n = {n}")
         self.n = n
         self.config = config
-        self.params, self.gains = config.vehicle, config.autopilot
-        self.unit = unit
+        self.spec = EngineSpec.from_config(config)
         self.parallel = parallel
-        self.obs_size = obs_low.shape[0]
-        self._spec = {"action_mode": config.action_mode, "physics_dt": config.physics_dt,
-                      "goal_radius": config.goal_radius, "params": self.params, "gains": self.gains,
-                      "obs_low": obs_low, "obs_high": obs_high, "patch_size": config.current_patch,
-                      "patch_spacing": config.patch_spacing}
+        self.obs_size = self.spec.obs_low.shape[0]
         self.scenarios: list[Scenario | None] = [None] * n
         self.time_limit = np.ones(n)
         self.land: list = [None] * n
@@ -73,7 +77,7 @@ class EpisodeBatch:
     # -- the engines ----------------------------------------------------------------------------------------------
     def _numpy(self) -> NumpyEngine:
         if self.numpy_engine is None:
-            self.numpy_engine = NumpyEngine(self.n, **self._spec)
+            self.numpy_engine = NumpyEngine(self.n, self.spec)
         return self.numpy_engine
 
     def _compiled(self, field) -> Engine | None:
@@ -83,7 +87,7 @@ class EpisodeBatch:
                 return None
             from auv_current_env.engine.compiled import CompiledEngine  # imports numba: only when it runs
 
-            self.compiled_engine = CompiledEngine(self.n, parallel=self.parallel, **self._spec)
+            self.compiled_engine = CompiledEngine(self.n, self.spec, parallel=self.parallel)
         return self.compiled_engine
 
     @property
@@ -165,13 +169,12 @@ class EpisodeBatch:
         obs = np.empty((self.n, self.obs_size), dtype=np.float32)
         flags = engine.step(actions, substeps, obs)
         landed = self._landed(flags, skip_mask) if self._any_land else self._no_land
-        reward, terminated, truncated, reasons = engine.outcome(landed, skip_mask, self.time_limit,
-                                                                cfg.reward_time_scale, cfg.shaping,
-                                                                self.params.design_speed, self.unit, out)
+        reward, terminated, truncated, reasons = engine.outcome(landed, skip_mask, out)
         largest = abs(reward[0]) if self.n == 1 else np.max(np.abs(reward))
         if not largest <= REWARD_LIMIT:  # NaN too: a numerical failure
             bad = ~(np.abs(reward) <= REWARD_LIMIT)
-            reward[bad] = -(self.time_limit[bad] / cfg.reward_time_scale + 1.0) * self.unit  # the leaving penalty
+            spec = self.spec
+            reward[bad] = -leaving_penalty(self.time_limit[bad], spec.time_scale) * spec.reward_unit
             terminated[bad], truncated[bad], reasons[bad] = True, False, REASON_NUMERICAL
         return obs, reward, terminated, truncated, reasons
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from auv_current_env.autopilot import PIDGains
+from auv_current_env.engine.base import EngineSpec, start_slot
 from auv_current_env.layout import (
     FLAG_FAILED,
     FLAG_LAND,
@@ -29,11 +29,10 @@ from auv_current_env.simulation import (
     action_to_command,
     advance,
     current_at,
-    initial_autopilot_state,
     observe,
     step_outcome,
 )
-from auv_current_env.vehicle import STATE_SIZE, R2D4Params
+from auv_current_env.vehicle import STATE_SIZE
 
 __all__ = ["NumpyEngine"]
 
@@ -41,31 +40,23 @@ __all__ = ["NumpyEngine"]
 class NumpyEngine:
     """The :class:`~auv_current_env.engine.base.Engine` of ``n`` vehicles on the numpy path."""
 
-    def __init__(self, n: int, *, action_mode: str, physics_dt: float, goal_radius: float, params: R2D4Params,
-                 gains: PIDGains, obs_low: np.ndarray, obs_high: np.ndarray, patch_size: int = 0,
-                 patch_spacing: float = 50.0):
+    def __init__(self, n: int, spec: EngineSpec):
         self.n = n
+        self.spec = spec
         self.sim = np.zeros((n, SIM_SIZE))
         self.fields: list = [None] * n
         self.goal = np.zeros((n, 2))
         self.bounds = np.zeros((n, 4))
         self.time_limit = np.ones(n)
         self.flags = np.zeros(n, dtype=np.int8)
-        self.mode, self.physics_dt, self.goal_radius = action_mode, physics_dt, goal_radius
-        self.params, self.gains, self.constants = params, gains, params.constants()
-        self.obs_low, self.obs_high = obs_low, obs_high
-        self.patch_size, self.patch_spacing = patch_size, patch_spacing
+        self.constants = spec.params.constants()
 
     def load(self, i: int, field, goal, bounds, time_limit: float) -> bool:
         self.fields[i], self.goal[i], self.bounds[i], self.time_limit[i] = field, goal, bounds, time_limit
         return True
 
     def start(self, i: int, state: np.ndarray) -> None:
-        s = self.sim[i]
-        s[:STATE_SIZE] = state
-        s[SIM_INTEGRAL], s[SIM_REFERENCE] = initial_autopilot_state()
-        s[SIM_TIME] = 0.0
-        s[SIM_ELAPSED] = 0.0
+        start_slot(self.sim, i, state)
 
     def _groups(self, mask) -> list[np.ndarray]:
         groups: dict[int, list[int]] = {}
@@ -79,14 +70,15 @@ class NumpyEngine:
 
     def _observe(self, mask, obs) -> np.ndarray:
         """:meth:`observe`; returns where the current at the vehicle was finite."""
-        p = self.params
+        spec = self.spec
+        p = spec.params
         water = np.ones(self.n, dtype=bool)
         for idx in self._groups(mask):
             field = self.fields[idx[0]]
             state, t = self.sim[idx, :STATE_SIZE], self.sim[idx, SIM_TIME]
             o = observe(state, t, self.goal[idx], field, self.bounds[idx], self.time_limit[idx], p.design_speed,
-                        p.max_deflection, self.patch_size, self.patch_spacing)
-            obs[idx] = np.clip(o, self.obs_low, self.obs_high).astype(np.float32)
+                        p.max_deflection, spec.patch_size, spec.patch_spacing)
+            obs[idx] = np.clip(o, spec.obs_low, spec.obs_high).astype(np.float32)
             uc, vc, water[idx] = current_at(field, state[:, 0], state[:, 1], t)
             self.sim[idx, SIM_CURRENT], self.sim[idx, SIM_CURRENT + 1] = uc, vc
             self.sim[idx, SIM_DIST_AFTER] = self._distances(idx, state)
@@ -96,7 +88,8 @@ class NumpyEngine:
         self._observe(mask, obs)
 
     def step(self, actions: np.ndarray, substeps: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        dt = self.physics_dt
+        spec = self.spec
+        dt, mode = spec.physics_dt, spec.action_mode
         self.flags[:] = 0
         active = substeps > 0
         for idx in self._groups(active):
@@ -105,10 +98,10 @@ class NumpyEngine:
                 s = self.sim[sub]
                 state, t = s[:, :STATE_SIZE], s[:, SIM_TIME]
                 goal = self.goal[sub]
-                command = action_to_command(actions[sub], self.mode, state, goal, self.params.max_deflection)
+                command = action_to_command(actions[sub], mode, state, goal, spec.params.max_deflection)
                 self.sim[sub, SIM_DIST_BEFORE] = self._distances(sub, state)
-                r = advance(state, s[:, SIM_INTEGRAL], s[:, SIM_REFERENCE], command, self.mode, self.fields[sub[0]],
-                            t, int(n_sub) * dt, dt, self.constants, self.gains, goal, self.goal_radius,
+                r = advance(state, s[:, SIM_INTEGRAL], s[:, SIM_REFERENCE], command, mode, self.fields[sub[0]],
+                            t, int(n_sub) * dt, dt, self.constants, spec.gains, goal, spec.goal_radius,
                             self.bounds[sub])
                 self.sim[sub, :STATE_SIZE] = r.state
                 self.sim[sub, SIM_INTEGRAL], self.sim[sub, SIM_REFERENCE] = r.integral, r.reference
@@ -121,11 +114,11 @@ class NumpyEngine:
         self.flags[active & ~water & (self.flags == 0)] = FLAG_LAND  # a non-finite current at the vehicle is land
         return self.flags
 
-    def outcome(self, landed, skip, time_limit, time_scale, shaping, design_speed, unit, out=None):
-        sim = self.sim
+    def outcome(self, landed, skip, out=None):
+        sim, spec = self.sim, self.spec
         reward, terminated, truncated, reasons = step_outcome(
-            self.flags, landed, sim[:, SIM_TIME], time_limit, sim[:, SIM_ELAPSED], sim[:, SIM_DIST_BEFORE],
-            sim[:, SIM_DIST_AFTER], time_scale, shaping, design_speed, unit)
+            self.flags, landed, sim[:, SIM_TIME], self.time_limit, sim[:, SIM_ELAPSED], sim[:, SIM_DIST_BEFORE],
+            sim[:, SIM_DIST_AFTER], spec.time_scale, spec.shaping, spec.params.design_speed, spec.reward_unit)
         terminated, truncated, reasons = terminated != 0.0, truncated != 0.0, reasons.astype(np.int64)
         reward = np.asarray(reward, dtype=float)
         if skip.any():

@@ -66,7 +66,7 @@ BAD_INPUT = [
     ("env-physics-dt-not-divisor", lambda: AUVCurrentEnv(control_period=1.0, physics_dt=0.3),
      r"control_period \(1 s\) must be a whole multiple of physics_dt \(0\.3 s\)"),
     ("env-current-patch-float", lambda: AUVCurrentEnv(current_patch=2.0),
-     r"current_patch must be an integer k in \[0, 15\] \(k x k samples\), got 2\.0"),
+     r"current_patch must be an integer >= 0 and <= 15, got 2\.0"),
     ("env-action-mode", lambda: AUVCurrentEnv(action_mode="throttle"),
      r"action_mode must be one of \('deflection', 'heading', 'heading-los'\), got 'throttle'"),
     ("vector-num-envs-zero", lambda: AUVCurrentVectorEnv(0), r"num_envs must be a positive integer, got 0"),
