@@ -19,7 +19,8 @@ The rules:
    not remove it). An edge goes to the most specific module an import names (``from a.b import c`` with a
    module ``a/b/c.py`` is an edge to ``a.b.c``, else to ``a.b``); the parent packages that Python initialises on
    the way are not edges, so a package ``__init__`` that re-exports its submodules is no cycle, while a
-   submodule that imports from its own package's ``__init__`` is one.
+   submodule that imports from its own package's ``__init__`` is one. The function-level imports that close a
+   cycle on purpose are named, each with its reason, in :data:`DEFERRED_COUPLINGS`; each must still close one.
 
 The checker itself is tested on small synthetic packages with planted violations (below), so a pass here means
 "no violation", not "nothing checked".
@@ -229,6 +230,15 @@ def _cycle_text(cycle: list[str], imports: list[Import], root: Path) -> str:
 
 
 # -- the project ------------------------------------------------------------------------------------------------
+#: Function-level imports (importer, target) that close an import cycle on purpose, with the reason. They are left
+#: out of the function-level cycle check only; at module level they would still be cycles.
+DEFERRED_COUPLINGS = {
+    ("auv_current_env.currents.gridded", "auv_current_env.currents.ocean.loader"):
+        "GriddedField.from_netcdf / from_xarray are the ocean loader's entry points as the class's own methods; "
+        "the loader builds GriddedFields, and gridded needs xarray and the loader only when a file is loaded",
+}
+
+
 @pytest.fixture(scope="module")
 def project_imports() -> list[Import]:
     imports = all_imports(ROOT, LAYERS)
@@ -252,10 +262,24 @@ def test_no_import_cycle_at_module_level(project_imports):
                                                                    for c in cycles)
 
 
+def _without_deferred_couplings(imports: list[Import]) -> list[Import]:
+    return [i for i in imports if i.module_level or (i.importer, i.target) not in DEFERRED_COUPLINGS]
+
+
 def test_no_import_cycle_through_function_level_imports(project_imports):
-    cycles = import_cycles(project_imports, module_level_only=False)
+    imports = _without_deferred_couplings(project_imports)
+    cycles = import_cycles(imports, module_level_only=False)
     assert not cycles, "import cycles (function-level imports included):\n" + "\n".join(
-        _cycle_text(c, project_imports, ROOT) for c in cycles)
+        _cycle_text(c, imports, ROOT) for c in cycles)
+
+
+def test_each_deferred_coupling_is_a_function_level_import_that_closes_a_cycle(project_imports):
+    kept = _without_deferred_couplings(project_imports)
+    for importer, target in DEFERRED_COUPLINGS:
+        found = [i for i in project_imports if (i.importer, i.target) == (importer, target)]
+        assert found and not any(i.module_level for i in found), (importer, target)
+        cycles = import_cycles(kept + found, module_level_only=False)
+        assert any(importer in c and target in c for c in cycles), (importer, target)
 
 
 # -- the checker, on planted violations -------------------------------------------------------------------------

@@ -9,13 +9,12 @@ import pytest
 xr = pytest.importorskip("xarray")
 
 from auv_current_env.currents import GriddedField  # noqa: E402
-from auv_current_env.currents.ocean import (  # noqa: E402
-    field_from_netcdf,
-    field_from_xarray,
+from auv_current_env.currents.ocean.cf import velocity_scale  # noqa: E402
+from auv_current_env.currents.ocean.loader import field_from_netcdf, field_from_xarray  # noqa: E402
+from auv_current_env.currents.ocean.projection import (  # noqa: E402
     haversine,
     lonlat_to_xy,
     projection_error_bound,
-    velocity_scale,
     xy_to_lonlat,
 )
 
@@ -558,7 +557,7 @@ def test_depth_below_the_deepest_level_is_rejected():
     assert field_from_xarray(ds, depth=14.0).metadata["depth"] == pytest.approx(9.573, abs=1e-5)
     with pytest.raises(ValueError, match=r"depth 500.0 m lies below the deepest level 9.573 m"):
         field_from_xarray(ds, depth=500.0)
-    with pytest.raises(ValueError, match=r"depth must be a finite number of metres below the surface \(>= 0\)"):
+    with pytest.raises(ValueError, match=r"depth must be a finite number >= 0 m below the surface, got "):
         field_from_xarray(ds, depth=-10.0)
 
 
@@ -572,7 +571,7 @@ def test_depth_below_the_deepest_level_is_rejected():
     ({"time_window": ("soon", "later")}, r"time_window \('soon', 'later'\) cannot cut the time axis"),
     ({"time_origin": 12}, r"time_origin must be a date-time .* got 12"),
     ({"velocity_units": 1.0}, r"velocity_units: velocity units must be a string such as 'm s-1', got 1.0"),
-    ({"depth": True}, r"depth must be a finite number of metres"),
+    ({"depth": True}, r"depth must be a finite number >= 0 m below the surface, got True"),
 ])
 def test_bad_loader_options_are_value_errors_naming_the_option(options, message):
     with pytest.raises(ValueError, match=message):
@@ -626,10 +625,10 @@ def test_readme_shows_the_shipped_scenario_file_verbatim():
     assert "(lon_min, lon_max, lat_min, lat_max)" in readme_section()
 
 
-def test_from_netcdf_help_states_every_parameter():
+def test_the_loaders_help_states_every_parameter():
     import inspect
 
-    doc = inspect.getdoc(GriddedField.from_netcdf)
+    doc = inspect.getdoc(field_from_netcdf)
     keywords = [p for p in inspect.signature(field_from_xarray).parameters if p != "ds"]
     for name in ["path", *keywords]:
         assert re.search(rf"^{name}(, \w+)*:$|^\w+, {name}:$", doc, flags=re.MULTILINE), name

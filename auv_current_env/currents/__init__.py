@@ -26,13 +26,12 @@ Fields provided, one module a concern:
 * :mod:`~auv_current_env.currents.function`: :class:`FunctionField`, wrapping a user's own callables;
 * :mod:`~auv_current_env.currents.gridded`: :class:`GriddedField`, a bicubic-spline interpolant of gridded data;
 * :mod:`~auv_current_env.currents.ocean`: ocean-model products (NetCDF / xarray) as a :class:`GriddedField`
-  (``GriddedField.from_netcdf``); it imports the gridded module, never the reverse.
+  (``GriddedField.from_netcdf``), a package by concern (CF conventions, cuts, projection, the loader).
 
 The numpy methods are the reference; every field with a compiled kernel is checked against them in
 ``tests/test_kernels.py``.
 """
 
-from auv_current_env.currents import ocean
 from auv_current_env.currents.analytic import (
     M2_PERIOD,
     DoubleGyre,
@@ -88,7 +87,7 @@ __all__ = [
     "KernelComponent",
     "kernel_components",
     # the kernel codes, broadcasting, the grid's outside
-    # modes, the core-profile series and the ocean loader module
+    # modes and the core-profile series
     "KERNEL_UNIFORM",
     "KERNEL_LINEAR",
     "KERNEL_VORTICAL",
@@ -102,5 +101,4 @@ __all__ = [
     "PHI_SERIES",
     "DPHI_SERIES",
     "SERIES_BELOW",
-    "ocean",
 ]

@@ -6,10 +6,10 @@ The spline is stored as nodal values and derivatives and evaluated cell by cell 
 Hermite basis); the numpy methods here are the reference and ``tests/test_kernels.py`` checks the kernel
 against them.
 
-Loading ocean-model files is :mod:`auv_current_env.currents.ocean`'s concern: that module imports this one (never
-the reverse) and attaches :meth:`GriddedField.from_netcdf` and :meth:`GriddedField.from_xarray` to the class, so
-the loaders are found where users look for them while this module needs neither xarray nor the loader's code.
-Importing :mod:`auv_current_env.currents` (which any import of this module does first) attaches them.
+Loading ocean-model files is :mod:`auv_current_env.currents.ocean`'s concern. :meth:`GriddedField.from_netcdf`
+and :meth:`GriddedField.from_xarray` call its loader, imported inside them: the loader imports this module to build
+the field, and this module needs neither xarray nor the loader until a file is loaded (the one coupling
+``tests/test_layering.py`` allows by name).
 """
 
 from __future__ import annotations
@@ -157,8 +157,8 @@ class GriddedField(Field):
     In time the field is linear between slices (the gradient too); it is continuous in t but its time
     derivative jumps at the slice times.
 
-    :meth:`from_netcdf` and :meth:`from_xarray` (ocean-model products) are defined by
-    :mod:`auv_current_env.currents.ocean` and attached to this class; :meth:`from_field` samples any field.
+    :meth:`from_netcdf` and :meth:`from_xarray` load ocean-model products (:mod:`auv_current_env.currents.ocean`);
+    :meth:`from_field` samples any field.
     """
 
     def __init__(self, x, y, u, v, t=None, outside: str = "hold", land=None):
@@ -216,6 +216,24 @@ class GriddedField(Field):
         iy = np.clip(np.searchsorted(self.y, y), 1, self.y.size - 1)
         iy = np.where(np.abs(y - self.y[iy - 1]) <= np.abs(self.y[iy] - y), iy - 1, iy)
         return inside & self.land[iy, ix]
+
+    @classmethod
+    def from_netcdf(cls, path, **options) -> GriddedField:
+        """The currents of an ocean-model NetCDF file (Copernicus Marine, HYCOM, any CF file) in local metres:
+        :func:`auv_current_env.currents.ocean.loader.field_from_netcdf`, which states every keyword (variables,
+        units, depth, region, time, origin, outside) and the land mask and metadata of the field. Needs the
+        ``ocean`` extra (xarray, netCDF4)."""
+        from auv_current_env.currents.ocean.loader import field_from_netcdf
+
+        return field_from_netcdf(path, **options)
+
+    @classmethod
+    def from_xarray(cls, dataset, **options) -> GriddedField:
+        """The currents of an xarray Dataset: :func:`auv_current_env.currents.ocean.loader.field_from_xarray`,
+        with the keywords of :meth:`from_netcdf`."""
+        from auv_current_env.currents.ocean.loader import field_from_xarray
+
+        return field_from_xarray(dataset, **options)
 
     @classmethod
     def from_field(cls, field: CurrentField, x, y, t=None, outside: str = "hold") -> GriddedField:

@@ -90,9 +90,9 @@ def field_from_config(cfg: Mapping, base_dir: str | os.PathLike | None = None) -
 
     Types: ``uniform``, ``linear``, ``shear``, ``vortical-source``, ``rankine-vortex``, ``double-gyre``,
     ``tidal``, ``gridded`` (inline arrays), ``netcdf`` (an ocean-model file, options of
-    :func:`auv_current_env.currents.ocean.field_from_netcdf`; a relative ``path`` is taken relative to ``base_dir``, the
-    YAML file's folder) and ``sum``. Lengths in metres, speeds in m/s, times in seconds, the tidal phase in
-    radians.
+    :func:`auv_current_env.currents.ocean.loader.field_from_netcdf`; a relative ``path`` is taken relative to
+    ``base_dir``, the YAML file's folder) and ``sum``. Lengths in metres, speeds in m/s, times in seconds, the
+    tidal phase in radians.
     """
     if not isinstance(cfg, Mapping) or "type" not in cfg:
         raise ValueError(f"a field must be a mapping with a 'type' key, got {short_repr(cfg)}")

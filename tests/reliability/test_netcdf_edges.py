@@ -12,7 +12,8 @@ import pytest
 
 xr = pytest.importorskip("xarray")
 
-from auv_current_env.currents.ocean import EARTH_RADIUS, field_from_netcdf, field_from_xarray  # noqa: E402
+from auv_current_env.currents.ocean.loader import field_from_netcdf, field_from_xarray  # noqa: E402
+from auv_current_env.currents.ocean.projection import EARTH_RADIUS  # noqa: E402
 
 LON = np.linspace(5.0, 5.06, 7)
 LAT = np.linspace(43.0, 43.04, 5)
@@ -90,7 +91,7 @@ def test_origin_near_the_data_is_accepted_with_the_closed_form_projection():
 @pytest.mark.parametrize("depth", [True, False, "5", [5.0], float("nan")])
 def test_depth_of_the_wrong_type_is_a_value_error_also_without_a_depth_axis(depth):
     # Before: a file without a depth axis ignored it; with one, True went on to pandas' TypeError.
-    with pytest.raises(ValueError, match=r"depth must be a finite number of metres below the surface \(>= 0\)"):
+    with pytest.raises(ValueError, match=r"depth must be a finite number >= 0 m below the surface, got "):
         field_from_xarray(one_d(), depth=depth)
 
 
