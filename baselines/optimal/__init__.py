@@ -19,7 +19,7 @@ fastest of them that reaches the goal. :func:`solve_min_time` finds it.
 
 Method "extremals" (default)
     1. Horizon: the arrival time of a reference navigation in the same field bounds the optimum,
-       t* <= t_ref (the AREN argument, paper Sec. III-B). See :func:`solve_min_time` for the rule.
+       t* <= t_ref (the AREN argument, paper Sec. III-B). See :class:`SolverOptions` ``horizon``.
     2. Sweep: all initial headings at the paper's 0.5 deg resolution are integrated at once (one fixed-step
        RK4 on arrays of shape (N,)), and for each the closest approach to the goal within the horizon is found
        to sub-step accuracy (cubic Hermite interpolation of the RK4 steps, which uses the derivatives already
@@ -42,9 +42,9 @@ route on a grid (its flown time is the horizon and the certificate's upper ``bou
 ``lower_bound``), the extremal search above runs as it is, then the coast-hugging route of
 :mod:`~baselines.optimal.coast` (free extremals joined by coast-following arcs) is polished within the grid route's
 class when no free hit stays in water, or the grid route is faster than the best one, or it runs along a coast;
-the fastest of them is returned with its certificate in ``diagnostics["land"]`` (see :func:`solve_min_time` and
-``docs/land.md``). Without land nothing
-of this runs: every open-water result is the same to the bit.
+the fastest of them is returned with its certificate in ``diagnostics["land"]`` (see :class:`SolverOptions`
+``valid`` and ``docs/land.md``). Without land nothing of this runs: every open-water result is the same to the
+bit.
 
 Method "aren"
     The paper's own procedure, for comparison: the same sweep at a fixed resolution, no refinement, no
@@ -68,11 +68,13 @@ The package, one concern a module: :mod:`~baselines.optimal.options` (:class:`So
 work), :mod:`~baselines.optimal.solution` (the result types), :mod:`~baselines.optimal.dynamics` ((2.1) + (2.21)
 on numpy and on :mod:`~baselines.optimal.kernels`), :mod:`~baselines.optimal.navigation` (the reference
 navigations), :mod:`~baselines.optimal.sweep`, :mod:`~baselines.optimal.polish` (Newton, and
-:func:`refine_extremal`), :mod:`~baselines.optimal.water` (land and non-finite currents in the solve),
-:mod:`~baselines.optimal.ground` (the ground speed along a direction, segment times), :mod:`~baselines.optimal.grid`
-and :mod:`~baselines.optimal.coast` (the land stages), :mod:`~baselines.optimal.clearance` (water at a clearance
-from land, for the policies' plans), :mod:`~baselines.optimal.solve` (:func:`solve_min_time`, the orchestration)
-and :mod:`~baselines.optimal.analytic` (the closed forms).
+:func:`refine_extremal`), :mod:`~baselines.optimal.resolved` (what a solve fixes before its steps),
+:mod:`~baselines.optimal.solve` (:func:`solve_min_time`, the orchestration), :mod:`~baselines.optimal.land_mask`
+(the field's land, non-finite currents as land), :mod:`~baselines.optimal.grid` and
+:mod:`~baselines.optimal.coast` (the land stages), :mod:`~baselines.optimal.land_stage` (the answer with land and
+its certificate), :mod:`~baselines.optimal.ground` (the ground speed along a direction, segment times),
+:mod:`~baselines.optimal.clearance` (water at a clearance from land, for the policies' plans) and
+:mod:`~baselines.optimal.analytic` (the closed forms).
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from auv_current_env import checks
 from baselines.optimal.grid import GridRoute
 from baselines.optimal.ground import ground_speed, segment_times
 
-__all__ = ["CoastRoute", "coast_route", "trace_coast", "taut"]
+__all__ = ["CoastRoute", "CoastChain", "FreePiece", "CoastPiece", "coast_route", "trace_coast", "taut"]
 
 
 def _bisect(valid, pw, pl, iters=60):
@@ -120,13 +120,52 @@ def taut(chain: np.ndarray, side: float) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class CoastRoute:
-    """Result of :func:`coast_route`: ``time`` [s]; ``pieces``, each ``("free", record)`` (the shooting's
-    record: dict with ``T``, ``psi0``, ``psif``, ``sample(n) -> (t, x, y, psi)``) or ``("coast", points,
-    times)`` (the chord vertices and the elapsed time along them); ``contacts`` the coast contacts kept."""
+class FreePiece:
+    """A free extremal from ``a`` to ``b`` (the answer of the shooting): its ``time`` [s], initial and final
+    headings [rad], ``miss`` [m], and its path ``x``, ``y``, ``psi`` at the normalised times ``s`` in [0, 1]."""
 
     time: float
-    pieces: tuple
+    initial_heading: float
+    final_heading: float
+    miss: float
+    a: np.ndarray
+    b: np.ndarray
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    psi: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CoastPiece:
+    """Coast chords flown with the sliding heading: the chord vertices ``points`` (n, 2) [m] and the elapsed
+    ``times`` [s] at each."""
+
+    points: np.ndarray
+    times: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CoastChain:
+    """The coast traced near one contact of the grid route (its vertices ``run``, first and last), pulled taut:
+    the chain's vertices ``points`` (n, 2) [m], each chord's flown time ``chord_times`` [s] (at the grid route's
+    time at the contact), and the vertices nearest the contact's first and last grid vertex, ``entry`` <=
+    ``exit``, where the descent starts."""
+
+    run: tuple[int, int]
+    points: np.ndarray
+    chord_times: np.ndarray
+    entry: int
+    exit: int
+
+
+@dataclass(frozen=True, eq=False)
+class CoastRoute:
+    """Result of :func:`coast_route`: ``time`` [s]; ``pieces`` from start to goal, each a :class:`FreePiece` or
+    a :class:`CoastPiece`; ``contacts`` the coast contacts kept."""
+
+    time: float
+    pieces: tuple[FreePiece | CoastPiece, ...]
     contacts: int
     diagnostics: dict
 
@@ -135,9 +174,9 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
                 coast_step: float | None = None, water_check: Callable | None = None) -> CoastRoute | None:
     """The local stage (module doc) within the grid route's class; None when no route in water is found.
 
-    ``shoot(a, b, psi_guess, T_guess, t_start)`` -> record (see :class:`CoastRoute`) or None: the free
-    extremal from ``a`` to ``b``. ``water_check(record, a_on_coast, b_on_coast)`` -> bool: whether a free
-    piece stays in water (its ends on the coast excepted within a few ``coast_step``)."""
+    ``shoot(a, b, psi_guess, T_guess, t_start)`` -> :class:`FreePiece` or None: the free extremal from ``a``
+    to ``b``. ``water_check(piece, a_on_coast, b_on_coast)`` -> bool: whether a free piece stays in water (its
+    ends on the coast excepted within a few ``coast_step``)."""
     wall0 = _time.perf_counter()
     h = grid.spacing
     ds = 0.25 * h if coast_step is None else checks.positive("coast_step", coast_step, "m")
@@ -156,7 +195,7 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
         else:
             k += 1
     steady = bool(getattr(field, "steady", False))
-    chains = []
+    chains: list[CoastChain] = []
     for (a, b) in runs:
         pa = P[max(a - 2, 0)]
         direction = P[min(a + 1, len(P) - 1)] - P[max(a - 1, 0)]
@@ -180,18 +219,11 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
         chain = taut(chain, side)
         if len(chain) < 2:
             continue
-        chains.append({"run": (a, b), "pts": chain, "side": side})
-    # chord times along every chain (at the grid's time there on a time-varying field)
-    for c in chains:
-        a = c["run"][0]
-        tt = t0 + float(grid.times[a])
-        c["chord"] = segment_times(field, c["pts"], speed, tt)
-        c["cum"] = np.concatenate([[0.0], np.cumsum(c["chord"])])
-        a_, b_ = c["run"]
-        c["i"] = int(np.argmin(np.hypot(*(c["pts"] - P[a_]).T)))
-        c["j"] = int(np.argmin(np.hypot(*(c["pts"] - P[b_]).T)))
-        if c["j"] < c["i"]:
-            c["i"], c["j"] = c["j"], c["i"]
+        # chord times along the chain (at the grid's time there on a time-varying field)
+        chord_times = segment_times(field, chain, speed, t0 + float(grid.times[a]))
+        entry = int(np.argmin(np.hypot(*(chain - P[a]).T)))
+        exit_ = int(np.argmin(np.hypot(*(chain - P[b]).T)))
+        chains.append(CoastChain((a, b), chain, chord_times, min(entry, exit_), max(entry, exit_)))
     cache: dict = {}
 
     def grid_guess(a, b):
@@ -205,64 +237,59 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
         g = ground_speed(cu, cv, ux, uy, speed)
         return ang, L / (g if np.isfinite(g) and g > 0 else speed)
 
-    def free(key, a, b, a_coast, b_coast, t_start):
+    def free(key, a, b, a_coast, b_coast, t_start) -> FreePiece | None:
         if key in cache:
             return cache[key]
         psi, T = grid_guess(a, b)
-        rec = shoot(a, b, psi, T, t_start)
-        if rec is not None and water_check is not None and not water_check(rec, a_coast, b_coast):
-            rec = None
-        cache[key] = rec
-        return rec
-
-    def t_of(rec):
-        return math.inf if rec is None else rec["T"]
+        piece = shoot(a, b, psi, T, t_start)
+        if piece is not None and water_check is not None and not water_check(piece, a_coast, b_coast):
+            piece = None
+        cache[key] = piece
+        return piece
 
     start, goal = P[0], P[-1]
-    for n, c in enumerate(chains):
-        c["id"] = n
-
-    reached = [0]  # pieces a failed walk got through before its first infeasible free piece
+    reached = 0  # pieces a failed walk got through before its first infeasible free piece
 
     def walk(state, order, exact):
-        """The route through the (entry, exit) vertices ``state[id]`` of the chains ``order``: its time and,
+        """The route through the (entry, exit) vertices ``state[n]`` of the chains ``order``: its time and,
         when ``exact`` (a time-varying field: each free piece shot at its exact start time), its pieces."""
+        nonlocal reached
         tsum = 0.0
-        pieces = []
+        pieces: list[FreePiece | CoastPiece] = []
         prev, prev_key, prev_coast = start, ("S",), False
         for n in order:
-            c = chains[n]
+            chain = chains[n]
             i, j = state[n]
             if i > j:
                 return math.inf, None
-            q = c["pts"][i]
             key = (prev_key, (n, i)) if not exact else ("exact", prev_key, (n, i), tsum)
-            rec = free(key, prev, q, prev_coast, True, t0 + tsum)
-            if rec is None:
-                reached[0] = len(pieces)
+            piece = free(key, prev, chain.points[i], prev_coast, True, t0 + tsum)
+            if piece is None:
+                reached = len(pieces)
                 return math.inf, None
-            pieces.append(("free", rec))
-            tsum += rec["T"]
+            pieces.append(piece)
+            tsum += piece.time
             exact_chords = exact and not steady
-            ch = segment_times(field, c["pts"][i:j + 1], speed, t0 + tsum) if exact_chords else c["chord"][i:j]
-            times = tsum + np.concatenate([[0.0], np.cumsum(ch)])
+            chords = (segment_times(field, chain.points[i:j + 1], speed, t0 + tsum) if exact_chords
+                      else chain.chord_times[i:j])
+            times = tsum + np.concatenate([[0.0], np.cumsum(chords)])
             if j > i:
-                pieces.append(("coast", c["pts"][i:j + 1], times))
+                pieces.append(CoastPiece(chain.points[i:j + 1], times))
             tsum = float(times[-1])
-            prev, prev_key, prev_coast = c["pts"][j], (n, j, "x"), True
+            prev, prev_key, prev_coast = chain.points[j], (n, j, "x"), True
         key = (prev_key, ("G",)) if not exact else ("exact", prev_key, ("G",), tsum)
-        rec = free(key, prev, goal, prev_coast, False, t0 + tsum)
-        if rec is None:
-            reached[0] = len(pieces)
+        piece = free(key, prev, goal, prev_coast, False, t0 + tsum)
+        if piece is None:
+            reached = len(pieces)
             return math.inf, None
-        pieces.append(("free", rec))
-        return tsum + rec["T"], pieces
+        pieces.append(piece)
+        return tsum + piece.time, pieces
 
     def total(state, order):
         return walk(state, order, False)[0]
 
-    state = {c["id"]: [c["i"], c["j"]] for c in chains}
-    order = [c["id"] for c in chains]
+    state = {n: [chain.entry, chain.exit] for n, chain in enumerate(chains)}
+    order = list(range(len(chains)))
     best = total(state, order)
     evaluations = 0
 
@@ -274,7 +301,7 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
     for _sweep in range(6):
         improved = False
         for n in order:
-            hi = len(chains[n]["pts"]) - 1
+            hi = len(chains[n].points) - 1
             for e in (0, 1):
                 # an infeasible start (a free piece cuts the coast): move away from the contact until feasible,
                 # or at least until the walk gets past this end's piece (a later piece may cut a coast too: the
@@ -283,12 +310,12 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
                     direction = -1 if e == 0 else 1
                     step = 1
                     total(state, order)
-                    got = reached[0]
+                    got = reached
                     while 0 <= state[n][e] + direction * step <= hi:
                         trial = trial_of(n, e, state[n][e] + direction * step)
                         v = total(trial, order)
                         evaluations += 1
-                        if math.isfinite(v) or reached[0] > got:
+                        if math.isfinite(v) or reached > got:
                             state, best = trial, v
                             break
                         step *= 2

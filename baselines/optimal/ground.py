@@ -1,7 +1,7 @@
 """A straight segment flown at full speed holding its ground track: the ground speed along a unit direction d in
-a current c, ``g = c.d + sqrt(U0^2 - (c x d)^2)`` (:func:`ground_speed`), the heading that holds it
-(:func:`sliding_heading`), and the time of a polyline flown that way (:func:`segment_times`: the edges of the
-grid stage, the coast chords of the coast route, a very short leg)."""
+a current c, ``g = c.d + sqrt(U0^2 - (c x d)^2)`` (:func:`ground_speed`, the one place this formula is written),
+the heading that holds it (:func:`sliding_heading`), and the time of a polyline flown that way
+(:func:`segment_times`: the edges of the grid stage, the coast chords of the coast route)."""
 
 from __future__ import annotations
 
@@ -25,12 +25,11 @@ def ground_speed(cu, cv, dx, dy, speed):
     return np.where((disc > 0) & (g > 0), g, np.nan)
 
 
-
-def sliding_heading(cu, cv, ux, uy, speed):
-    """The heading [rad] that keeps the ground velocity along the unit vector (ux, uy) at full speed."""
-    cross = cu * uy - cv * ux
-    along = cu * ux + cv * uy
-    g = along + math.sqrt(max(speed * speed - cross * cross, 0.0))
+def sliding_heading(cu, cv, ux, uy, speed) -> float:
+    """The heading [rad] that keeps the ground velocity along the unit vector (ux, uy) at full ``speed`` in the
+    current (cu, cv) (scalars): the direction of g (ux, uy) - c, with g the :func:`ground_speed`; NaN where the
+    vehicle cannot hold that direction."""
+    g = float(ground_speed(cu, cv, ux, uy, speed))
     return math.atan2(g * uy - cv, g * ux - cu)
 
 

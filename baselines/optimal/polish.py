@@ -125,7 +125,7 @@ def polish(dyn, start, goal, psi0, T, t0, rtol, atol_pos, hit_tol, dist, max_ite
 
 
 
-#: The polish's default rtol on a field with a gridded term (see :func:`~baselines.optimal.solve_min_time`).
+#: The polish's default rtol on a field with a gridded term (see :class:`~baselines.optimal.SolverOptions` ``rtol``).
 GRIDDED_RTOL = 1e-12
 #: The tightest rtol a stalled candidate is retried at (scipy's DOP853 accepts down to 100 machine epsilons).
 RTOL_FLOOR = 1e-13
@@ -147,7 +147,7 @@ def refine_extremal(field, start, goal, speed: float, initial_heading: float, ti
     guess (e.g. the previous plan's heading and remaining time). Returns a solution with status ``"local"`` -- a
     verified hit, but not compared against other extremals, so not certified as the fastest -- or None when Newton does
     not converge within ``2 * time_guess``. ``rtol`` defaults to 1e-9, or :data:`GRIDDED_RTOL` on a field with a gridded
-    term (see :func:`~baselines.optimal.solve_min_time`); ``compiled`` as there.
+    term (see :class:`~baselines.optimal.SolverOptions` ``rtol``); ``compiled`` as there.
     """
     check_field(field)
     start = checks.point("start", start)
@@ -172,12 +172,11 @@ def refine_extremal(field, start, goal, speed: float, initial_heading: float, ti
     psi0, T = float(psi_c[0]), float(T_c[0])
     s_, x, y, p = sampled_path(sol, row, samples)
     cand = Candidate(T, float(wrap_2pi(psi0)), float(wrap_2pi(p[-1])), float(miss))
-    return OptimalSolution(time=T, initial_heading=float(wrap_2pi(psi0)), final_heading=float(wrap_2pi(p[-1])),
-                           status="local", miss=float(miss), t=s_ * T, x=x, y=y, psi=p, candidates=(cand,),
-                           rejected=(), horizon=2.0 * time_guess, horizon_source="user", reference_times={},
-                           method="extremals", start=tuple(start), goal=tuple(goal), speed=speed, t0=t0,
-                           diagnostics={"newton_iterations": iters, "compiled": dyn.compiled,
-                                        "wall_s": _time.perf_counter() - wall0})
+    return OptimalSolution.from_path("local", T, psi0, p[-1], miss, (s_ * T, x, y, p), candidates=(cand,),
+                                     horizon=2.0 * time_guess, horizon_source="user", reference_times={},
+                                     method="extremals", start=tuple(start), goal=tuple(goal), speed=speed, t0=t0,
+                                     diagnostics={"newton_iterations": iters, "compiled": dyn.compiled,
+                                                  "wall_s": _time.perf_counter() - wall0})
 
 
 def sampled_path(sol, row: int, samples: int):

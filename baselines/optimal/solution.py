@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from auv_current_env.io import json_ready
+from baselines.guidance import wrap_2pi
 
 __all__ = ["Candidate", "OptimalSolution", "AnalyticSolution", "no_path"]
 
@@ -99,6 +100,18 @@ class OptimalSolution:
     t0: float = 0.0
     diagnostics: dict = field(default_factory=dict)
 
+    @classmethod
+    def from_path(cls, status: str, time: float, initial_heading: float, final_heading: float, miss: float, path,
+                  *, candidates=(), rejected=(), **context) -> OptimalSolution:
+        """The result of a solve: ``path`` the sampled ``(t, x, y, psi)`` or None (no path; ``time`` inf, headings
+        and miss NaN), the headings [rad] wrapped to [0, 2 pi), ``context`` the other fields (``horizon``,
+        ``horizon_source``, ``reference_times``, ``method``, ``start``, ``goal``, ``speed``, ``t0``,
+        ``diagnostics``)."""
+        t, x, y, psi = (None, None, None, None) if path is None else path
+        return cls(time=float(time), initial_heading=float(wrap_2pi(initial_heading)),
+                   final_heading=float(wrap_2pi(final_heading)), status=status, miss=float(miss), t=t, x=x, y=y,
+                   psi=psi, candidates=tuple(candidates), rejected=tuple(rejected), **context)
+
     @property
     def has_path(self) -> bool:
         return self.t is not None
@@ -146,11 +159,6 @@ class OptimalSolution:
         return "\n".join(lines)
 
 
-# --------------------------------------------------------------------------------------------------------------
-# the sweep: every heading at once, fixed-step RK4, closest approach by Hermite interpolation
-
-
-
 @dataclass(frozen=True, eq=False)
 class AnalyticSolution:
     """A closed-form extremal: arrival ``time`` [s], headings [rad] in [0, 2 pi), and the sampled path."""
@@ -170,9 +178,6 @@ class AnalyticSolution:
 
 
 def no_path(status: str, *, candidates=(), rejected=(), **context) -> OptimalSolution:
-    """A result without a path (``time = inf``, headings and miss NaN): ``context`` holds the other fields
-    (``horizon``, ``horizon_source``, ``reference_times``, ``method``, ``start``, ``goal``, ``speed``, ``t0``,
-    ``diagnostics``)."""
-    return OptimalSolution(time=np.inf, initial_heading=np.nan, final_heading=np.nan, status=status, miss=np.nan,
-                           t=None, x=None, y=None, psi=None, candidates=tuple(candidates), rejected=tuple(rejected),
-                           **context)
+    """A result without a path (:meth:`OptimalSolution.from_path` with ``path`` None)."""
+    return OptimalSolution.from_path(status, np.inf, np.nan, np.nan, np.nan, None, candidates=candidates,
+                                     rejected=rejected, **context)

@@ -1,6 +1,7 @@
-"""The solve: :func:`solve_min_time` checks the problem and runs its steps in order (horizon, sweep, search with
-refinement and polish, verification, the land stages), each step a method of :class:`MinTimeSolve` on the
-state they share."""
+"""The solve: :func:`solve_min_time` checks the problem and runs its steps in order (the settings resolved for
+the problem with the horizon, sweep, search with refinement and polish, verification, the land stage), each step
+a method of :class:`MinTimeSolve` on the :class:`~baselines.optimal.resolved.Resolved` record they share; and
+the closed-form answer of a very short leg (:func:`short_leg`)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,14 @@ import functools
 import math
 import time as _time
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
 from auv_current_env import checks
 from baselines.guidance import wrap_2pi
 from baselines.optimal.dynamics import make_dynamics
+from baselines.optimal.ground import ground_speed
+from baselines.optimal.land_mask import LandFilled, field_water, finite_water, probe_non_finite
 from baselines.optimal.navigation import pn_arrival_time, tracking_arrival_time
 from baselines.optimal.options import (
     MAX_SWEEP_STEPS,
@@ -25,12 +27,13 @@ from baselines.optimal.options import (
     check_field,
     solver_options,
 )
-from baselines.optimal.polish import integrate, polish, polish_rtol, sampled_path
+from baselines.optimal.polish import integrate, polish, polish_rtol
+from baselines.optimal.resolved import Resolved
 from baselines.optimal.solution import Candidate, OptimalSolution, no_path
 from baselines.optimal.sweep import Sweep, cyclic_gap, initial_guesses, sweep_headings
-from baselines.optimal.water import LandFilled, field_water, finite_water, land_answer, probe_non_finite, short_leg
 
-__all__ = ["solve_min_time", "MinTimeSolve", "reference_horizon", "check_time_resolution", "LONG_HORIZON", "MIN_LEG"]
+__all__ = ["solve_min_time", "MinTimeSolve", "reference_horizon", "check_time_resolution", "short_leg", "LONG_HORIZON",
+           "MIN_LEG"]
 
 
 #: A user horizon above this many |goal - start| / speed is replaced by a reference navigation's bound when shorter.
@@ -93,8 +96,9 @@ def solve_min_time(field, start: Sequence[float], goal: Sequence[float], speed: 
 
 
 class MinTimeSolve:
-    """One solve of :func:`solve_min_time` in progress: the problem, the settings resolved for it, and what its
-    steps share (dynamics, horizon, reference times, diagnostics). :meth:`run` runs the steps."""
+    """One solve of :func:`solve_min_time`: the problem and its settings. :meth:`run` checks the problem,
+    :meth:`resolve` fixes what the steps read (a :class:`~baselines.optimal.resolved.Resolved`), and each step is a
+    method that takes it."""
 
     def __init__(self, field, start: np.ndarray, goal: np.ndarray, speed: float, options: SolverOptions,
                  wall0: float) -> None:
@@ -103,25 +107,18 @@ class MinTimeSolve:
         self.goal = goal
         self.speed = speed
         self.options = options
-        self.t0 = options.t0
         self.wall0 = wall0
-        self.valid = None
-        self.grid = None
-        self.diag: dict[str, Any] = {}
 
     def run(self) -> OptimalSolution:
-        o = self.options
-        field, start, goal, speed, t0 = self.field, self.start, self.goal, self.speed, self.t0
+        options, field, start, goal, speed, t0 = (self.options, self.field, self.start, self.goal, self.speed,
+                                                  self.options.t0)
         dist = float(np.hypot(*(goal - start)))
         if dist == 0.0:
             raise ValueError("start and goal must differ (the minimum time is trivially 0)")
-        self.dist = dist
-        hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if o.hit_tol is None else o.hit_tol
-        self.hit_tol = hit_tol
+        hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if options.hit_tol is None else options.hit_tol
         reach = 10.0 * dist / speed  # the reference navigations' longest flight
-        check_time_resolution(t0, reach if o.horizon is None else min(o.horizon, reach), speed, hit_tol)
-        self.separation_tol = 0.02 * dist if o.separation_tol is None else o.separation_tol
-        valid = o.valid
+        check_time_resolution(t0, reach if options.horizon is None else min(options.horizon, reach), speed, hit_tol)
+        valid = options.valid
         if valid is None:
             valid = field_water(field)
         probe = probe_non_finite(field, start, goal, t0, dist)
@@ -131,209 +128,200 @@ class MinTimeSolve:
             # (as a gridded field's land nodes are), so a free piece that ends on such a coast stays finite
             valid = functools.partial(finite_water, field, t0, valid)
             field = LandFilled(field, *probe)
-            self.field = field
-        self.valid = valid
         if valid is not None:
             for name, pt in (("start", start), ("goal", goal)):
                 if not bool(np.all(valid(np.array([pt[0]]), np.array([pt[1]])))):
                     raise ValueError(f"{name} {tuple(pt)} is not in valid water (valid(x, y) is False there)")
         if dist <= max(MIN_LEG, 1e-9 * float(np.max(np.abs(np.concatenate([start, goal]))))):
-            return short_leg(field, start, goal, speed, t0, o.method, valid, self.wall0)
+            return short_leg(field, start, goal, speed, t0, options.method, self.wall0)
 
-        self.dyn = make_dynamics(field, speed, o.compiled)
-        self.rtol = polish_rtol(self.dyn, o.rtol, 1e-10)
-        land_mode = valid is not None and o.method == "extremals"
-        self.find_horizon(land_mode)
-        self.diag = {"reference_s": _time.perf_counter() - self.wall0, "compiled": self.dyn.compiled,
-                     "rtol": self.rtol}
-        if self.H / self.dt > MAX_SWEEP_STEPS:
-            raise WorkLimitError(f"the sweep would take {self.H / self.dt:.3g} RK4 steps (horizon {self.H:.6g} s / "
-                                 f"sweep_dt {self.dt:.6g} s), more than MAX_SWEEP_STEPS = {MAX_SWEEP_STEPS}: give a "
-                                 f"larger sweep_dt or a shorter horizon")
-        sw, n_steps = self.initial_sweep(o.heading_step)
-        self.atol_pos = self.rtol * max(dist, 1.0)
-        if o.method == "aren":
-            return self.aren(sw)
-        hits = self.search(sw, n_steps, o.heading_step / 100.0)
-        step, retries = o.heading_step, 0
-        arrived = any(np.isfinite(t_ref) for t_ref in self.refs.values())
-        while not hits and retries < 2 and self.grid is None and arrived:
+        land_mode = valid is not None and options.method == "extremals"
+        resolved = self.resolve(field, valid, dist, hit_tol, land_mode)
+        sweep, n_steps = self.initial_sweep(resolved, options.heading_step)
+        if options.method == "aren":
+            return self.aren(resolved, sweep)
+        hits = self.search(resolved, sweep, n_steps, options.heading_step / 100.0)
+        step, retries = options.heading_step, 0
+        arrived = any(np.isfinite(t_ref) for t_ref in resolved.reference_times.values())
+        while not hits and retries < 2 and resolved.grid is None and arrived:
             # A reference navigation arrived, so a path exists and "unreachable" would be false: the sweep was too
             # coarse for the bundle of extremals that reaches the goal. Sweep again four times finer.
             step, retries = step / 4.0, retries + 1
-            sw, n_steps = self.initial_sweep(step)
-            hits = self.search(sw, n_steps, step / 100.0)
-        self.diag.update(sweep_retries=retries, heading_step=step)
+            sweep, n_steps = self.initial_sweep(resolved, step)
+            hits = self.search(resolved, sweep, n_steps, step / 100.0)
+        resolved.diagnostics.update(sweep_retries=retries, heading_step=step)
         if not hits and not land_mode:
-            return self.finish("unreachable", np.nan, np.inf, None, 0, np.nan, [], [])
-        cands, rejected = self.verify(hits)
+            return resolved.finish("unreachable", np.nan, np.inf, None, 0, np.nan, [], [])
+        cands, rejected = self.verify(resolved, hits)
         if land_mode:
-            return land_answer(self, cands, rejected)
-        if not cands:
-            return self.finish("blocked" if rejected else "unreachable", np.nan, np.inf, None, 0, np.nan, [],
-                               [c for c, _, _ in rejected])
-        best, sol_b, row_b = cands[0]
-        # the returned path is the fastest hit's own trajectory in that accurate integration
-        return self.finish("optimal", best.initial_heading, best.time, sol_b, row_b, best.miss,
-                           [c for c, _, _ in cands], [c for c, _, _ in rejected])
+            from baselines.optimal.land_stage import LandStage
 
-    def find_horizon(self, land_mode: bool) -> None:
-        """The horizon ``H`` [s], where it came from and the reference times; the sweep's step ``dt``. With land
-        the grid route (:func:`~baselines.optimal.grid.grid_route`, kept as ``grid``) is found first: its time is the
-        horizon (a route in water, so a bound; pursuit ignores land)."""
-        o = self.options
-        field, start, goal, speed, t0, dist = self.field, self.start, self.goal, self.speed, self.t0, self.dist
+            return LandStage(resolved).answer(cands, rejected)
+        if not cands:
+            return resolved.finish("blocked" if rejected else "unreachable", np.nan, np.inf, None, 0, np.nan, [],
+                                   [c for c, _, _ in rejected])
+        best, sol_best, row_best = cands[0]
+        # the returned path is the fastest hit's own trajectory in that accurate integration
+        return resolved.finish("optimal", best.initial_heading, best.time, sol_best, row_best, best.miss,
+                               [c for c, _, _ in cands], [c for c, _, _ in rejected])
+
+    def resolve(self, field, valid, dist: float, hit_tol: float, land_mode: bool) -> Resolved:
+        """Everything the steps read, fixed for this problem: ``field`` as flown and its water ``valid``, the
+        tolerances, the dynamics, the horizon [s] (with where it came from and the reference times) and the
+        sweep's step. With land the grid route (:func:`~baselines.optimal.grid.grid_route`) is found first: its
+        time is the horizon (a route in water, so a bound; pursuit ignores land)."""
+        options, start, goal, speed, t0 = self.options, self.start, self.goal, self.speed, self.options.t0
+        dynamics = make_dynamics(field, speed, options.compiled)
+        rtol = polish_rtol(dynamics, options.rtol, 1e-10)
+        grid = None
         if land_mode:
             from baselines.optimal.grid import grid_route
 
-            self.grid = grid_route(field, start, goal, speed, self.valid, t0=t0, domain=o.land_domain,
-                                   nodes=o.land_grid)
-        long_user = o.horizon is not None and o.horizon > LONG_HORIZON * dist / speed
-        if land_mode and (o.horizon is None or long_user) and self.grid is not None:
-            H, source, refs = self.grid.time * (1.0 + o.horizon_margin), "grid", {"grid": self.grid.time}
+            grid = grid_route(field, start, goal, speed, valid, t0=t0, domain=options.land_domain,
+                              nodes=options.land_grid)
+        long_user = options.horizon is not None and options.horizon > LONG_HORIZON * dist / speed
+        if land_mode and (options.horizon is None or long_user) and grid is not None:
+            horizon, source, refs = grid.time * (1.0 + options.horizon_margin), "grid", {"grid": grid.time}
         else:
-            H, source, refs = reference_horizon(field, start, goal, speed, t0, o.horizon, o.horizon_margin,
-                                                o.horizon_factor, dist, o.reference_dt, self.dyn.compiled)
-        check_time_resolution(t0, H, speed, self.hit_tol)
-        self.H, self.source, self.refs = H, source, refs
-        self.dt = H / o.sweep_steps if o.sweep_dt is None else o.sweep_dt
+            horizon, source, refs = reference_horizon(field, start, goal, speed, t0, options.horizon,
+                                                      options.horizon_margin, options.horizon_factor, dist,
+                                                      options.reference_dt, dynamics.compiled)
+        check_time_resolution(t0, horizon, speed, hit_tol)
+        sweep_dt = horizon / options.sweep_steps if options.sweep_dt is None else options.sweep_dt
+        diagnostics = {"reference_s": _time.perf_counter() - self.wall0, "compiled": dynamics.compiled,
+                       "rtol": rtol}
+        if horizon / sweep_dt > MAX_SWEEP_STEPS:
+            raise WorkLimitError(f"the sweep would take {horizon / sweep_dt:.3g} RK4 steps (horizon {horizon:.6g} s / "
+                                 f"sweep_dt {sweep_dt:.6g} s), more than MAX_SWEEP_STEPS = {MAX_SWEEP_STEPS}: give a "
+                                 f"larger sweep_dt or a shorter horizon")
+        separation_tol = 0.02 * dist if options.separation_tol is None else options.separation_tol
+        return Resolved(options=options, field=field, valid=valid, start=start, goal=goal, speed=speed, dist=dist,
+                        hit_tol=hit_tol, separation_tol=separation_tol, dynamics=dynamics, rtol=rtol,
+                        atol_pos=rtol * max(dist, 1.0), grid=grid, horizon=horizon, horizon_source=source,
+                        reference_times=refs, sweep_dt=sweep_dt, wall0=self.wall0, diagnostics=diagnostics)
 
-    def run_sweep(self, psi, dt_) -> tuple[Sweep, int]:
-        """Every heading of ``psi`` swept to the horizon in whole steps of at most ``dt_``."""
-        n_steps = max(1, int(math.ceil(self.H / dt_)))
-        return sweep_headings(self.dyn, self.start - self.goal, psi, self.t0, self.H / n_steps, n_steps, self.valid,
-                              self.goal), n_steps
+    @staticmethod
+    def run_sweep(r: Resolved, psi, max_dt) -> tuple[Sweep, int]:
+        """Every heading of ``psi`` swept to the horizon in whole steps of at most ``max_dt``."""
+        n_steps = max(1, int(math.ceil(r.horizon / max_dt)))
+        return sweep_headings(r.dynamics, r.start - r.goal, psi, r.t0, r.horizon / n_steps, n_steps, r.valid,
+                              r.goal), n_steps
 
-    def initial_sweep(self, step) -> tuple[Sweep, int]:
+    def initial_sweep(self, r: Resolved, step) -> tuple[Sweep, int]:
         """The sweep of [0, 2 pi) at ``step``, swept again with a shorter time step while some heading turns more
         than ``max_turn_per_step`` in one (unless ``sweep_dt`` was given)."""
-        o, H = self.options, self.H
+        options, horizon = self.options, r.horizon
         psi_grid = np.arange(0.0, TWO_PI - 1e-12, step)
-        dt_ = self.dt
-        sw_, n_steps_ = self.run_sweep(psi_grid, dt_)
+        sweep_dt = r.sweep_dt
+        sweep, n_steps = self.run_sweep(r, psi_grid, sweep_dt)
         reruns = 0
-        while sw_.max_turn > o.max_turn_per_step and reruns < 3 and o.sweep_dt is None:
+        while sweep.max_turn > options.max_turn_per_step and reruns < 3 and options.sweep_dt is None:
             # the turn per step scales with the step: shrink it in proportion (with 20 % to spare)
-            dt_ = H / n_steps_ * max(0.8 * o.max_turn_per_step / sw_.max_turn, 0.1)
+            sweep_dt = horizon / n_steps * max(0.8 * options.max_turn_per_step / sweep.max_turn, 0.1)
             reruns += 1
-            sw_, n_steps_ = self.run_sweep(psi_grid, dt_)
-        self.diag.update(sweep_dt=H / n_steps_, sweep_steps=n_steps_, sweep_reruns=reruns,
-                         max_turn_per_step=sw_.max_turn)
-        return sw_, n_steps_
+            sweep, n_steps = self.run_sweep(r, psi_grid, sweep_dt)
+        r.diagnostics.update(sweep_dt=horizon / n_steps, sweep_steps=n_steps, sweep_reruns=reruns,
+                             max_turn_per_step=sweep.max_turn)
+        return sweep, n_steps
 
-    def context(self) -> dict:
-        """The fields every result of this solve shares (horizon, reference times, problem, diagnostics)."""
-        return {"horizon": self.H, "horizon_source": self.source, "reference_times": self.refs,
-                "method": self.options.method, "start": tuple(self.start), "goal": tuple(self.goal),
-                "speed": self.speed, "t0": self.t0, "diagnostics": self.diag}
-
-    def finish(self, status, psi0, T, sol, row, miss, cands, rejected) -> OptimalSolution:
-        """Build the result; ``sol`` is a dense DOP853 solution in normalised time, ``row`` the trajectory."""
-        if sol is None:
-            self.diag["wall_s"] = _time.perf_counter() - self.wall0
-            return no_path(status, candidates=cands, rejected=rejected, **self.context())
-        s, x, y, p = sampled_path(sol, row, self.options.samples)
-        self.diag["wall_s"] = _time.perf_counter() - self.wall0
-        return OptimalSolution(time=float(T), initial_heading=float(wrap_2pi(psi0)),
-                               final_heading=float(wrap_2pi(p[-1])), status=status, miss=float(miss), t=s * T, x=x,
-                               y=y, psi=p, candidates=tuple(cands), rejected=tuple(rejected), **self.context())
-
-    def aren(self, sw: Sweep) -> OptimalSolution:
+    @staticmethod
+    def aren(r: Resolved, sweep: Sweep) -> OptimalSolution:
         """The paper's procedure: least miss on the fixed sweep, its closest-approach time; no refinement."""
-        usable = np.flatnonzero(sw.tca > 0)
-        pick = int(usable[np.argmin(sw.miss[usable])]) if usable.size else int(np.argmin(sw.miss))
-        psi0, T = float(sw.psi0[pick]), float(sw.tca[pick])
-        self.diag.update(headings=int(sw.psi0.size))
+        usable = np.flatnonzero(sweep.tca > 0)
+        pick = int(usable[np.argmin(sweep.miss[usable])]) if usable.size else int(np.argmin(sweep.miss))
+        psi0, T = float(sweep.psi0[pick]), float(sweep.tca[pick])
+        r.diagnostics.update(headings=int(sweep.psi0.size))
         if T <= 0:
-            return self.finish("unreachable", psi0, T, None, 0, np.nan, [], [])
-        sol = integrate(self.dyn, self.start, [psi0], [T], self.t0, self.rtol, self.atol_pos, dense=True)
-        miss = float(np.hypot(sol.y[0, -1] - self.goal[0], sol.y[1, -1] - self.goal[1]))
-        return self.finish("aren", psi0, T, sol, 0, miss, [], [])
+            return r.finish("unreachable", psi0, T, None, 0, np.nan, [], [])
+        sol = integrate(r.dynamics, r.start, [psi0], [T], r.t0, r.rtol, r.atol_pos, dense=True)
+        miss = float(np.hypot(sol.y[0, -1] - r.goal[0], sol.y[1, -1] - r.goal[1]))
+        return r.finish("aren", psi0, T, sol, 0, miss, [], [])
 
-    def search(self, sw: Sweep, n_steps: int, min_gap: float) -> list:
+    def search(self, r: Resolved, sw: Sweep, n_steps: int, min_gap: float) -> list:
         """Polish every interior local minimum of the miss over psi0; then refine between neighbours where a
-        hit may hide (see :func:`solve_min_time`) and no converged hit lies within one gap of them; repeat on
-        the new minima. Returns the hits (psi0, T, (dense solution, row, miss))."""
-        o, H = self.options, self.H
+        hit may hide (see :class:`~baselines.optimal.SolverOptions` ``refine_rounds``) and no converged hit lies
+        within one gap of them; repeat on the new minima. Returns the hits (psi0, T, (dense solution, row,
+        miss))."""
+        options, horizon = self.options, r.horizon
         polished: set[float] = set()
         hits: list[tuple[float, float, tuple]] = []  # (psi0, T, (dense solution, row, miss))
         rounds = 0
         iters_total = 0
         n_minima = 0
-        for round_ in range(o.refine_rounds + 1):
+        for round_ in range(options.refine_rounds + 1):
             sw = sw.take(np.argsort(sw.psi0))
             n = sw.psi0.size
-            prv_i, nxt_i = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
+            prev_i, next_i = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
             miss = sw.miss
-            is_min = (miss <= miss[prv_i]) & (miss < miss[nxt_i]) & sw.interior
+            is_min = (miss <= miss[prev_i]) & (miss < miss[next_i]) & sw.interior
             mins = [j for j in np.flatnonzero(is_min) if float(sw.psi0[j]) not in polished]
-            mins = sorted(mins, key=lambda j: miss[j])[:o.max_candidates]
+            mins = sorted(mins, key=lambda j: miss[j])[:options.max_candidates]
             n_minima += len(mins)
             if mins:
-                g_psi, g_T = initial_guesses(sw, np.array(mins, dtype=int))
+                guess_psi, guess_T = initial_guesses(sw, np.array(mins, dtype=int))
                 polished.update(float(sw.psi0[j]) for j in mins)
-                psi_c, T_c, recs, iters = polish(self.dyn, self.start, self.goal, g_psi, g_T, self.t0, self.rtol,
-                                                 self.atol_pos, self.hit_tol, self.dist, o.newton_iter, 2.0 * H)
+                psi_conv, T_conv, records, iters = polish(r.dynamics, r.start, r.goal, guess_psi, guess_T, r.t0,
+                                                          r.rtol, r.atol_pos, r.hit_tol, r.dist, options.newton_iter,
+                                                          2.0 * horizon)
                 iters_total += iters
-                for pc, tc, rc in zip(psi_c, T_c, recs, strict=True):
-                    if tc <= H * (1 + 1e-9):
+                for pc, tc, rc in zip(psi_conv, T_conv, records, strict=True):
+                    if tc <= horizon * (1 + 1e-9):
                         hits.append((float(pc), float(tc), rc))
-            if round_ == o.refine_rounds:
+            if round_ == options.refine_rounds:
                 break
-            sep = np.hypot(sw.px[nxt_i] - sw.px, sw.py[nxt_i] - sw.py)
+            sep = np.hypot(sw.px[next_i] - sw.px, sw.py[next_i] - sw.py)
             gap = cyclic_gap(sw.psi0)
             sigma = sw.sigma
-            inner, inner_n = sw.interior, sw.interior[nxt_i]
+            inner, inner_next = sw.interior, sw.interior[next_i]
             # (a) the signed miss changes sign between two interior neighbours, and they lie far enough apart
             #     for the bundle between them to cross the goal: on a continuous branch there is a hit in between
-            a = inner & inner_n & (sigma * sigma[nxt_i] < 0) & (sep >= 0.5 * (miss + miss[nxt_i]))
+            sign_change = inner & inner_next & (sigma * sigma[next_i] < 0) & (sep >= 0.5 * (miss + miss[next_i]))
             # (b) a polished local minimum next to a guess that never closes in on the goal (the branch ends in
             #     the gap, the optimum may lie beyond the last sample of the branch)
             was_min = np.isin(sw.psi0, np.array(sorted(polished)))
-            b = (inner & ~inner_n & was_min) | (~inner & inner_n & was_min[nxt_i])
+            branch_end = (inner & ~inner_next & was_min) | (~inner & inner_next & was_min[next_i])
             # A sign change is refined however close its two closest-approach points lie: next to a fold of the
             # bundle (a small strong core beside the goal) the hit hides in a sliver of headings whose neighbours
             # miss by a metre on either side, and Newton from them fails.
-            crossing = (a | (b & (sep > self.separation_tol))) & (gap > min_gap)
+            crossing = (sign_change | (branch_end & (sep > r.separation_tol))) & (gap > min_gap)
             if hits and crossing.any():
-                hp = np.array([hh[0] for hh in hits])
-                rel = np.mod(hp[None, :] - sw.psi0[:, None] + gap[:, None], TWO_PI)  # hit within one gap each side
+                hit_psi = np.array([hit[0] for hit in hits])
+                rel = np.mod(hit_psi[None, :] - sw.psi0[:, None] + gap[:, None], TWO_PI)  # within one gap each side
                 crossing &= ~np.any(rel <= 3.0 * gap[:, None], axis=1)
             if not crossing.any():
                 break
             rounds += 1
             frac = np.arange(1, 8) / 8.0
             new = wrap_2pi((sw.psi0[crossing][:, None] + gap[crossing][:, None] * frac[None, :]).ravel())
-            add, _ = self.run_sweep(new, H / n_steps)
+            add, _ = self.run_sweep(r, new, horizon / n_steps)
             sw = Sweep.concat(sw, add)
-        self.diag.update(headings=int(sw.psi0.size), refine_rounds=rounds, local_minima=n_minima,
-                         newton_iterations=iters_total, hits=len(hits))
+        r.diagnostics.update(headings=int(sw.psi0.size), refine_rounds=rounds, local_minima=n_minima,
+                             newton_iterations=iters_total, hits=len(hits))
         return hits
 
-    def verify(self, hits: list) -> tuple[list, list]:
+    def verify(self, r: Resolved, hits: list) -> tuple[list, list]:
         """The hits de-duplicated (several minima may converge to one extremal), fastest first, each checked on
         its converged accurate dense integration (the miss, the land mask): ``(in water, on land)``, each a list
         of ``(Candidate, dense solution, row)``."""
-        hits.sort(key=lambda hh: hh[1])
-        uniq: list[tuple[float, float, tuple]] = []
-        for hh in hits:
-            if not any(abs(hh[1] - u[1]) <= 1e-6 * u[1] + 1e-9
-                       and abs(((hh[0] - u[0]) + np.pi) % TWO_PI - np.pi) <= 1e-6 for u in uniq):
-                uniq.append(hh)
+        hits.sort(key=lambda hit: hit[1])
+        distinct: list[tuple[float, float, tuple]] = []
+        for hit in hits:
+            if not any(abs(hit[1] - u[1]) <= 1e-6 * u[1] + 1e-9
+                       and abs(((hit[0] - u[0]) + np.pi) % TWO_PI - np.pi) <= 1e-6 for u in distinct):
+                distinct.append(hit)
         s_dense = np.linspace(0.0, 1.0, max(4 * self.options.samples, 2001))
         cands, rejected = [], []
-        for psi0_, T_, (sol_, row, miss_) in uniq:
-            if miss_ > self.hit_tol:  # pragma: no cover - Newton's own tolerance is 100 x tighter
+        for psi0, T, (sol, row, miss) in distinct:
+            if miss > r.hit_tol:  # pragma: no cover - Newton's own tolerance is 100 x tighter
                 continue
-            mm = sol_.y.shape[0] // 3
-            c = Candidate(T_, psi0_, float(wrap_2pi(sol_.y[2 * mm + row, -1])), miss_)
+            m = sol.y.shape[0] // 3
+            c = Candidate(T, psi0, float(wrap_2pi(sol.y[2 * m + row, -1])), miss)
             on_land = False
-            if self.valid is not None:
-                zs = sol_.sol(s_dense)
-                on_land = not bool(np.all(np.asarray(self.valid(zs[row], zs[mm + row]), dtype=bool)))
-            (rejected if on_land else cands).append((c, sol_, row))
+            if r.valid is not None:
+                zs = sol.sol(s_dense)
+                on_land = not bool(np.all(np.asarray(r.valid(zs[row], zs[m + row]), dtype=bool)))
+            (rejected if on_land else cands).append((c, sol, row))
         return cands, rejected
-
 
 
 #: Legs this short [m] (or below 1e-9 of the coordinates' magnitude) are flown straight (:func:`short_leg`).
@@ -350,3 +338,25 @@ def check_time_resolution(t0: float, horizon: float, speed: float, hit_tol: floa
                          f"the float spacing of time ({np.spacing(abs(t0) + horizon):.3g} s) times the speed "
                          f"({speed:g} m/s) exceeds {TIME_RESOLUTION:g} of hit_tol ({hit_tol:.3g} m); measure time "
                          f"from a nearer origin (a field's time axis can be shifted)")
+
+
+def short_leg(field_, start, goal, speed, t0, method, wall0) -> OptimalSolution:
+    """A leg shorter than :data:`MIN_LEG`: the straight line at the current of its middle, taken as uniform there
+    (where (2.21) gives a constant heading, (5.4)): time |goal - start| / g with g the
+    :func:`~baselines.optimal.ground.ground_speed` along the leg; "unreachable" when the vehicle cannot hold that
+    direction."""
+    d = goal - start
+    length = float(np.hypot(*d))
+    ux, uy = d / length
+    mid = 0.5 * (start + goal)
+    cu, cv = (float(np.ravel(a)[0]) for a in field_.velocity(np.array([mid[0]]), np.array([mid[1]]), t0))
+    g = ground_speed(cu, cv, ux, uy, speed)
+    context = dict(horizon_source="leg", reference_times={}, method=method, start=tuple(start), goal=tuple(goal),
+                   speed=speed, t0=t0, diagnostics={"short_leg": True, "wall_s": _time.perf_counter() - wall0})
+    if not g > 0:
+        return no_path("unreachable", horizon=0.0, **context)
+    T = length / g
+    psi = float(wrap_2pi(math.atan2(g * uy - cv, g * ux - cu)))
+    path = (np.array([0.0, T]), np.array([start[0], goal[0]]), np.array([start[1], goal[1]]), np.array([psi, psi]))
+    return OptimalSolution.from_path("optimal", T, psi, psi, 0.0, path, candidates=(Candidate(T, psi, psi, 0.0),),
+                                     horizon=T, **context)

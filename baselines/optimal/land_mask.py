@@ -1,0 +1,107 @@
+"""Where the solve's land is: the field's own land mask (:func:`field_water`), and non-finite currents read as
+land (:func:`probe_non_finite` finds them, :func:`finite_water` is the water they leave, :class:`LandFilled` the
+field flown across their coasts). Without land none of this runs but the probe.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from baselines.optimal.options import TWO_PI
+
+__all__ = ["probe_non_finite", "finite_water", "LandFilled", "field_water"]
+
+
+def probe_non_finite(field_, start, goal, t0, dist) -> bool:
+    """None when the current is finite everywhere on a probe of the solve's region at ``t0`` (a 65 x 65 raster
+    over start and goal's bounding box padded by half their distance, and rings round start and goal, radii
+    from 1e-4 to 0.3 of the distance, 48 directions), else the probe points in water and their currents.
+    ValueError when the start or the goal, or every probe point, lies in a non-finite current."""
+    pad = 0.5 * dist
+    xs = np.linspace(min(start[0], goal[0]) - pad, max(start[0], goal[0]) + pad, 65)
+    ys = np.linspace(min(start[1], goal[1]) - pad, max(start[1], goal[1]) + pad, 65)
+    X, Y = np.meshgrid(xs, ys)
+    rr = dist * np.geomspace(1e-4, 0.3, 16)[:, None]
+    th = np.linspace(0.0, TWO_PI, 48, endpoint=False)[None, :]
+    px = np.concatenate([X.ravel(), (start[0] + rr * np.cos(th)).ravel(), (goal[0] + rr * np.cos(th)).ravel(),
+                         start[:1], goal[:1]])
+    py = np.concatenate([Y.ravel(), (start[1] + rr * np.sin(th)).ravel(), (goal[1] + rr * np.sin(th)).ravel(),
+                         start[1:], goal[1:]])
+    with np.errstate(all="ignore"):
+        cu, cv = field_.velocity(px, py, t0)
+    ok = np.isfinite(np.asarray(cu, dtype=float)) & np.isfinite(np.asarray(cv, dtype=float))
+    ok = np.broadcast_to(ok, px.shape)
+    if not ok.any():
+        raise ValueError(f"the current is non-finite everywhere the solver probed ({px.size} points round start "
+                         f"and goal at t0 = {t0:g} s): a non-finite current is land, so there is no water")
+    for name, k in (("start", -2), ("goal", -1)):
+        if not ok[k]:
+            raise ValueError(f"{name} {tuple(float(v) for v in (start if k == -2 else goal))} lies in a non-finite "
+                             f"current ({float(np.ravel(cu)[k])!r}, {float(np.ravel(cv)[k])!r}) m/s: a non-finite "
+                             f"current is land")
+    if ok.all():
+        return None
+    return np.stack([px[ok], py[ok]], axis=-1), np.stack([np.ravel(cu)[ok], np.ravel(cv)[ok]], axis=-1)
+
+
+def finite_water(field_, t0, valid, x, y):
+    """Water: ``valid`` (if any) and a finite current at ``t0`` (a non-finite current is land)."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    with np.errstate(all="ignore"):
+        cu, cv = field_.velocity(x, y, t0)
+    ok = np.isfinite(np.asarray(cu, dtype=float)) & np.isfinite(np.asarray(cv, dtype=float))
+    ok = np.broadcast_to(ok, x.shape)
+    return ok & np.asarray(valid(x, y), dtype=bool) if valid is not None else ok.copy()
+
+
+class LandFilled:
+    """A field whose non-finite current (land, by the package's rule) reads as the current of the nearest probe
+    point in water (``points`` (n, 2), ``currents`` (n, 2)) and zero gradient: never flown (it is land), but
+    continuous with the water for the integrator's stages that overshoot a coast (a uniform current stays
+    uniform; a zero fill made DOP853 crawl across a 0.3 m/s jump at every coast vertex)."""
+
+    def __init__(self, field_, points, currents):
+        from scipy.spatial import cKDTree
+
+        self.field = field_
+        self.steady = bool(getattr(field_, "steady", False))
+        self._tree = cKDTree(points)
+        self._fill = np.asarray(currents, dtype=float)
+
+    def velocity(self, x, y, t):
+        with np.errstate(all="ignore"):
+            u, v = self.field.velocity(x, y, t)
+        x, y, u, v = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float),
+                                         np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+        bad = ~(np.isfinite(u) & np.isfinite(v))
+        if not bad.any():
+            return u, v
+        u, v = u.copy(), v.copy()
+        _, k = self._tree.query(np.stack([x[bad], y[bad]], axis=-1))
+        u[bad], v[bad] = self._fill[k, 0], self._fill[k, 1]
+        return u, v
+
+    def gradient(self, x, y, t):
+        with np.errstate(all="ignore"):
+            g = [np.asarray(a, dtype=float) for a in self.field.gradient(x, y, t)]
+            u, v = self.field.velocity(x, y, t)
+        bad = ~(np.isfinite(np.asarray(u, dtype=float)) & np.isfinite(np.asarray(v, dtype=float)))
+        for a in g:
+            bad = bad | ~np.isfinite(a)
+        return tuple(np.where(bad, 0.0, a) for a in g)
+
+
+def field_water(field_):
+    """``valid(x, y)`` from the land the field marks (a gridded field's NaN mask), or None."""
+    from auv_current_env.scenarios import land_check
+
+    land = land_check(field_)
+    if land is None:
+        return None
+    return functools.partial(_not_land, land)
+
+
+def _not_land(land, x, y):
+    return ~np.asarray(land(x, y), dtype=bool)
