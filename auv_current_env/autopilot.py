@@ -22,11 +22,11 @@ while the output is not saturated in the same direction), so it does not wind up
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from auv_current_env.checks import finite, non_negative, positive
 from auv_current_env.vehicle import R2D4Params
 
 __all__ = ["PIDGains", "nomoto_gains", "wrap_angle", "pid_command", "HeadingAutopilot"]
@@ -49,15 +49,10 @@ class PIDGains:
     max_deflection: float = R2D4Params.max_deflection  # rad, output saturation: the vehicle's limit (+-20 deg)
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd", "setpoint_weight", "max_deflection"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-                    or not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if self.max_deflection == 0:
-            raise ValueError("max_deflection must be > 0 rad, got 0")
-        if self.setpoint_weight > 1:
-            raise ValueError(f"setpoint_weight must be in [0, 1], got {self.setpoint_weight!r}")
+        for name in ("kp", "ki", "kd"):
+            non_negative(name, getattr(self, name))
+        finite("setpoint_weight", self.setpoint_weight, at_least=0, at_most=1)
+        positive("max_deflection", self.max_deflection, "rad")
         if self.ki > 0 and self.kp == 0:
             raise ValueError("kp must be > 0 when ki > 0 (the setpoint filter's time constant is kp / ki)")
 
@@ -74,8 +69,7 @@ def nomoto_gains(K: float = 0.19, T: float = 2.5, omega_n: float = 0.3, zeta: fl
     """
     for name, value in (("K", K), ("T", T), ("omega_n", omega_n), ("zeta", zeta),
                         ("slow_pole_ratio", slow_pole_ratio)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        positive(name, value)
     p = slow_pole_ratio * omega_n
     a2 = 2.0 * zeta * omega_n + p
     a1 = omega_n**2 + 2.0 * zeta * omega_n * p

@@ -152,7 +152,7 @@ class AUVCurrentVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        elif checks.is_integer(seed):
             seeds = [checks.seed("seed", seed) + i for i in range(n)]
         elif isinstance(seed, (list, tuple, np.ndarray)):
             seeds = [checks.seed(f"seed[{i}]", s) for i, s in enumerate(seed)]

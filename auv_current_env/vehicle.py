@@ -44,6 +44,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from auv_current_env.checks import finite, flag, integer, non_negative, positive
 from auv_current_env.currents import CurrentField
 
 __all__ = [
@@ -114,25 +115,17 @@ class R2D4Params:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name == "current_gradient_terms":
-                if not isinstance(value, (bool, np.bool_)):
-                    raise ValueError(f"current_gradient_terms must be True or False, got {value!r}")
-                continue
-            if f.name == "crossflow_nodes":
-                if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not 1 <= value <= 64:
-                    raise ValueError(f"crossflow_nodes must be an integer in [1, 64], got {value!r}")
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"{f.name} must be a real number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"{f.name} must be finite, got {value!r}")
-        for name in self._POSITIVE:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in self._NON_NEGATIVE:
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+            name, value = f.name, getattr(self, f.name)
+            if name == "current_gradient_terms":
+                flag(name, value)
+            elif name == "crossflow_nodes":
+                integer(name, value, at_least=1, at_most=64)
+            elif name in self._POSITIVE:
+                positive(name, value)
+            elif name in self._NON_NEGATIVE:
+                non_negative(name, value)
+            else:
+                finite(name, value)
         if self.surge_drag >= 0:
             raise ValueError(f"surge_drag (X_|u|u) must be < 0 (a drag), got {self.surge_drag!r}")
         if self.max_deflection > math.radians(90.0):

@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from auv_current_env.checks import positive
+from auv_current_env.checks import flag, positive
 from auv_current_env.currents.base import Field, broadcast
 
 __all__ = ["FunctionField"]
@@ -34,8 +34,7 @@ class FunctionField(Field):
         if gradient_fn is not None and not callable(gradient_fn):
             raise ValueError("gradient_fn must be None or callable as gradient_fn(x, y, t) -> "
                              f"(du/dx, du/dy, dv/dx, dv/dy), got {gradient_fn!r}")
-        if not isinstance(steady, (bool, np.bool_)):
-            raise ValueError(f"steady must be True or False, got {steady!r}")
+        flag("steady", steady)
         self.velocity_fn = velocity_fn
         self.gradient_fn = gradient_fn
         self.steady = bool(steady)

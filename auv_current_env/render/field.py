@@ -12,6 +12,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.patches import Patch
 
+from auv_current_env.checks import integer
 from auv_current_env.render.style import (
     STREAMLINE_COLOR,
     STREAMLINE_DENSITY,
@@ -32,8 +33,7 @@ def check_bounds(bounds) -> tuple[float, float, float, float]:
 
 def field_grid(bounds: tuple[float, float, float, float], resolution: int) -> tuple[np.ndarray, np.ndarray]:
     """Cell-centre sample coordinates [m]: ``resolution`` cells along the longer side, square-ish cells."""
-    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 4:
-        raise ValueError(f"resolution must be an integer >= 4 (samples along the longer side), got {resolution!r}")
+    integer("resolution", resolution, at_least=4)
     xmin, xmax, ymin, ymax = bounds
     span_x, span_y = xmax - xmin, ymax - ymin
     longer = max(span_x, span_y)

@@ -53,6 +53,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 from mpl_toolkits.axes_grid1 import make_axes_locatable
 
+from auv_current_env.checks import integer, positive
 from auv_current_env.render.field import (
     check_bounds,
     draw_field,
@@ -245,14 +246,9 @@ class EnvRenderer:
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         for name, value in (("width", width), ("height", height)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 16 <= value <= 10000:
-                raise ValueError(f"{name} must be an integer number of pixels in [16, 10000], got {value!r}")
-        if isinstance(dpi, bool) or not isinstance(dpi, (int, float, np.integer, np.floating)) \
-                or not (math.isfinite(dpi) and dpi > 0):
-            raise ValueError(f"dpi must be a positive number of dots per inch, got {dpi!r}")
-        interval = float(background_interval)
-        if not (math.isfinite(interval) and interval > 0.0):
-            raise ValueError(f"background_interval must be a positive number of seconds, got {background_interval!r}")
+            integer(name, value, at_least=16, at_most=10000)
+        positive("dpi", dpi, "dots per inch")
+        interval = positive("background_interval", background_interval, "s")
         field_grid((0.0, 1.0, 0.0, 1.0), resolution)  # validates resolution
         self.render_mode = render_mode
         self.width, self.height, self.dpi = int(width), int(height), float(dpi)

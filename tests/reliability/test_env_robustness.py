@@ -40,9 +40,9 @@ def _reset(options):
 
 BAD_INPUT = [
     # negative or zero speeds
-    ("vehicle-speed-zero", lambda: R2D4Params(design_speed=0.0), r"design_speed must be > 0, got 0\.0"),
+    ("vehicle-speed-zero", lambda: R2D4Params(design_speed=0.0), r"design_speed must be a finite number > 0, got 0\.0"),
     ("env-vehicle-speed-negative", lambda: AUVCurrentEnv(vehicle={"design_speed": -1.5}),
-     r"design_speed must be > 0, got -1\.5"),
+     r"design_speed must be a finite number > 0, got -1\.5"),
     ("env-action-nan", lambda: _env_step(np.array([math.nan], np.float32)), r"action must be finite, got"),
     ("env-action-two-values", lambda: _env_step(np.zeros(2)),
      r"action must hold exactly one value \(shape \(1,\)\), got shape \(2,\)"),
