@@ -20,45 +20,46 @@ import sys
 from pathlib import Path
 
 from auv_current_env.io import atomic_path, atomic_write_text
+from baselines.run_config import RunConfig
 
 __all__ = ["export_run", "main"]
 
 
 def export_run(run: str | Path, out: str | Path, drop: tuple[str, ...] = (), test_seed: int | None = None) -> Path:
     run, out = Path(run), Path(out)
-    config = json.loads((run / "config.json").read_text(encoding="utf-8"))
+    config = RunConfig.from_json(json.loads((run / "config.json").read_text(encoding="utf-8")),
+                                 str(run / "config.json"))
     if not (run / "best_model.zip").exists():
         raise ValueError(f"{str(run)!r} has no best_model.zip")
-    unknown = [k for k in drop if k not in config["env_kwargs"]]
+    unknown = [k for k in drop if k not in config.env_kwargs]
     if unknown:
-        raise ValueError(f"--drop {unknown}: not among the run's env_kwargs {sorted(config['env_kwargs'])}")
+        raise ValueError(f"--drop {unknown}: not among the run's env_kwargs {sorted(config.env_kwargs)}")
     out.mkdir(parents=True, exist_ok=True)
     for name in ("best_model.zip", "vecnormalize.pkl"):
         if (run / name).exists():
             with atomic_path(out / name) as tmp:
                 shutil.copyfile(run / name, tmp)
-    exported = dict(config)
-    exported["training_env_kwargs"] = dict(config["env_kwargs"])
-    exported["env_kwargs"] = {k: v for k, v in config["env_kwargs"].items() if k not in drop}
-    exported["exported_from"] = str(run)
-    if not config.get("randomized_scenario") and not config.get("scenario_fingerprint"):
+    changes = {"env_kwargs": {k: v for k, v in config.env_kwargs.items() if k not in drop},
+               "training_env_kwargs": dict(config.env_kwargs), "exported_from": str(run)}
+    if not config.randomized_scenario and not config.scenario_fingerprint:
         # Runs made before auv-train recorded it: the scenario as it is at export time.
         import gymnasium as gym
 
         import auv_current_env
         from baselines.reference import field_fingerprint
 
-        env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=config["scenario"])
-        exported["scenario_fingerprint"] = field_fingerprint(env.unwrapped.scenario)
+        env = gym.make(auv_current_env.GENERIC_ENV_ID, scenario=config.scenario)
+        changes["scenario_fingerprint"] = field_fingerprint(env.unwrapped.scenario)
         env.close()
     if test_seed is not None:
-        exported["test_seed"] = int(test_seed)
+        changes["test_seed"] = int(test_seed)
     log = run / "evaluations.json"
     if log.exists():
         rows = json.loads(log.read_text(encoding="utf-8"))["evaluations"]
         best = [r for r in rows if r.get("is_best")]
         if best:
-            exported["best_evaluation"] = best[-1]
+            changes["best_evaluation"] = best[-1]
+    exported = config.replace(**changes).to_json()
     atomic_write_text(out / "config.json", json.dumps(exported, indent=2, default=str) + "\n")
     return out
 

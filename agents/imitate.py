@@ -49,6 +49,7 @@ from auv_current_env import checks, io
 from baselines.benchmark import rank_key
 from baselines.guidance import tracking_heading, wrap_angle
 from baselines.optimal import solve_min_time
+from baselines.run_config import RunConfig
 
 TERMINAL_DISTANCE = 30.0   # m, pure pursuit inside it (as optimal-replan)
 #: torch threads: fixed, because a matrix product's sums are split by thread count, so fitted weights and even a
@@ -394,15 +395,15 @@ def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed:
     from stable_baselines3.common.vec_env import VecNormalize
     vn = VecNormalize(vec, norm_obs=True, norm_reward=False, clip_obs=norm.clip_obs, epsilon=norm.epsilon)
     vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = norm.mean, norm.var, norm.count
-    config = {"algo": "ppo", "method": "dagger", "env_id": task.env_id, "scenario": task.scenario,
-              "env_kwargs": env_kwargs, "hyperparameters": {"normalize": {"norm_obs": True, "norm_reward": False}},
-              "seed": seed, "randomized_scenario": task.randomized, "scenario_fingerprint": fingerprint,
-              "task": task.name}
+    config = RunConfig(algo="ppo", env_id=task.env_id, scenario=task.scenario, env_kwargs=env_kwargs,
+                       hyperparameters={"normalize": {"norm_obs": True, "norm_reward": False}}, seed=seed,
+                       randomized_scenario=task.randomized, scenario_fingerprint=fingerprint,
+                       extra={"method": "dagger", "task": task.name})
     names = ("best_model.zip", "vecnormalize.pkl", "config.json")
     with io.atomic_paths([folder / n for n in names]) as (model_tmp, norm_tmp, config_tmp):
         model.save(model_tmp)
         vn.save(str(norm_tmp))
-        config_tmp.write_text(json.dumps(io.json_ready(config), indent=1), encoding="utf-8")
+        config_tmp.write_text(json.dumps(io.json_ready(config.to_json()), indent=1), encoding="utf-8")
 
 
 if __name__ == "__main__":

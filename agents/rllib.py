@@ -60,7 +60,7 @@ def env_spec(env: str, env_kwargs: Mapping[str, Any] | None = None) -> tuple[str
 def _default_env_kwargs(env: str) -> dict[str, Any]:
     """The env options of ``agents/hyperparams/ppo.yml``'s entry for the env (the zoo's entry-or-default rule)."""
     from agents.config import load_hyperparams, select_entry
-    from agents.setup import HYPERPARAMS_DIR
+    from agents.run_setup import HYPERPARAMS_DIR
     from auv_current_env.ids import resolve_env
 
     env_id, _ = resolve_env(env)

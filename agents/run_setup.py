@@ -1,26 +1,26 @@
-"""The setup of an ``auv-train`` run, before any training: the command line (:func:`build_parser`), its
-resolution into a checked configuration (:func:`prepare`: env, hyperparameters, evaluation seeds, or the run
-folder and checkpoints to resume from) and the lock on the run folder (:class:`RunLock`). Nothing here trains;
-:func:`prepare` writes nothing. The training loop is :mod:`agents.train`.
+"""The setup of an ``auv-train`` run, before any training: the command line (:func:`build_parser`) and its
+resolution into a checked :class:`RunSetup` (:func:`prepare`: env, hyperparameters, evaluation seeds, or the run
+folder and checkpoints to resume from). Nothing here trains; :func:`prepare` writes nothing. The training loop is
+:mod:`agents.train`, the run folder and its lock :mod:`agents.run_folder`.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import errno
-import os
 import platform
 import subprocess
 import sys
-import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.config import EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS, int_at_least
-from agents.run_folder import LOCK_NAME, checkpoint_folders, checkpoint_problem
+from agents.config import ALGOS, EVAL_CALLBACK, PIPELINE_DEFAULTS, SAVE_FREQ_DEFAULTS, int_at_least
+from agents.run_folder import TrainingSetupError, checkpoint_folders, checkpoint_problem
+from baselines.model_policy import ModelPolicy
+from baselines.run_config import RunConfig
 
-__all__ = ["build_parser", "prepare", "RunLock", "TrainingSetupError", "make_env_kwargs", "HYPERPARAMS_DIR"]
+__all__ = ["build_parser", "prepare", "RunSetup", "make_env_kwargs", "HYPERPARAMS_DIR"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
@@ -28,13 +28,32 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 _RUN_FLAGS = {"eval_freq": "eval_freq", "eval_episodes": "eval_episodes", "eval_seed": "eval_seed",
               "save_freq": "checkpoint_freq", "keep_checkpoints": "keep_checkpoints"}
 
-# The keys of config.json a resume reads, and their types.
-_CONFIG_KEYS = {"algo": str, "env_id": str, "env_kwargs": dict, "hyperparameters": dict, "seed": int,
-                "timesteps": int, "n_envs": int, "eval_seeds": list}
+# The keys of config.json a resume reads (their JSON kinds are RunConfig's).
+_RESUMED_KEYS = ("algo", "env_id", "hyperparameters", "seed", "timesteps", "n_envs", "eval_seeds")
 
 
-class TrainingSetupError(ValueError):
-    """A bad command line, hyperparameter file, env option or run folder (reported before training starts)."""
+@dataclass(frozen=True)
+class RunSetup:
+    """A checked ``auv-train`` run, before training: what :func:`prepare` resolves and :func:`agents.train.run`
+    trains.
+
+    ``run`` is the run folder, ``config`` its configuration (a fresh run's, or the one a resume read, with a new
+    ``--timesteps``), ``args`` and ``argv`` the command line; ``checkpoints`` the intact checkpoints a resume may
+    start from, newest first (empty for a fresh run); ``init_policy`` the policy of ``--init`` (None without it).
+    """
+
+    run: Path
+    config: RunConfig
+    args: argparse.Namespace
+    argv: list[str]
+    checkpoints: tuple[Path, ...] = ()
+    init_policy: ModelPolicy | None = None
+
+    @property
+    def checkpoint(self) -> Path | None:
+        """The checkpoint a resume starts from (the newest intact one); None for a fresh run."""
+        return self.checkpoints[0] if self.checkpoints else None
+
 
 def _versions() -> dict[str, str]:
     import gymnasium
@@ -55,90 +74,6 @@ def _versions() -> dict[str, str]:
             out["git_commit"] = commit
     return out
 
-class RunLock:
-    """An exclusive lock on a run folder: ``fcntl.flock`` on ``RUN/auv-train.lock``, held until :meth:`release`.
-
-    The lock belongs to the open file, so the operating system drops it when the process ends, also on a crash
-    or SIGKILL: a stale lock file never blocks. The file holds the holder's pid, host and start time, quoted to a
-    second run that is refused. ``create``: make the folder (a new run); a folder this lock created and that still
-    holds only the lock file when it is released is removed again, so a refused start leaves nothing behind.
-    Without ``fcntl`` (Windows) the folder is not locked, with a warning.
-    """
-
-    def __init__(self, run: Path, flag: str, create: bool) -> None:
-        self.run, self.flag, self.create = Path(run), flag, create
-        self.path = self.run / LOCK_NAME
-        self.fd: int | None = None
-        self.created = False
-
-    def acquire(self) -> None:
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - not POSIX
-            fcntl = None
-        if self.create and not self.run.exists():
-            try:
-                self.run.mkdir(parents=True)
-                self.created = True
-            except OSError as exc:
-                raise TrainingSetupError(f"{self.flag}: cannot create the run folder {str(self.run)!r}: "
-                                         f"{exc.strerror or exc}") from None
-        for _ in range(10):
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
-            except OSError as exc:
-                self._remove_created()
-                raise TrainingSetupError(f"{self.flag}: cannot write in the run folder {str(self.run)!r}: "
-                                         f"{exc.strerror or exc} (a read-only folder or file system?)") from None
-            if fcntl is None:  # pragma: no cover - not POSIX
-                print(f"auv-train: warning: {str(self.run)!r} is not locked (no fcntl on this platform): do not "
-                      "start a second run on it", file=sys.stderr)
-                self.fd = fd
-                return
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                holder = os.read(fd, 200).decode("utf-8", "replace").strip() or "another process"
-                os.close(fd)
-                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise TrainingSetupError(f"{self.flag}: cannot lock {str(self.path)!r}: {exc.strerror}") from None
-                raise TrainingSetupError(f"{self.flag}: {str(self.run)!r} is in use by another auv-train run "
-                                         f"({holder}); wait for it to end or pick another folder") from None
-            # A holder that released and removed the file between our open and our lock: lock the new one.
-            try:
-                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        else:  # pragma: no cover - ten races in a row
-            raise TrainingSetupError(f"{self.flag}: could not lock {str(self.path)!r}")
-        self.fd = fd
-        try:
-            os.ftruncate(fd, 0)
-            os.write(fd, f"pid {os.getpid()} on {platform.node()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
-                     .encode())
-        except OSError as exc:
-            self.release()
-            raise TrainingSetupError(f"{self.flag}: cannot write in the run folder {str(self.run)!r}: "
-                                     f"{exc.strerror or exc}") from None
-
-    def _remove_created(self) -> None:
-        if self.created:
-            with contextlib.suppress(OSError):
-                self.path.unlink(missing_ok=True)
-                self.run.rmdir()
-            self.created = False
-
-    def release(self) -> None:
-        if self.fd is None:
-            return
-        if self.created and {p.name for p in self.run.iterdir()} <= {LOCK_NAME}:
-            self._remove_created()   # unlinked while still held, so no other run locks a file about to vanish
-        os.close(self.fd)
-        self.fd = None
-
 
 # -- the command line -----------------------------------------------------------------------------------------
 def _int_flag(name: str):
@@ -150,13 +85,14 @@ def _int_flag(name: str):
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
     return parse
 
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auv-train", description="Train a stable-baselines3 agent on an auv-current-env scenario.",
         epilog="Example: auv-train --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --seed 0 --out runs/vp3. "
                "The same hyperparameter files train with python -m rl_zoo3.train (see agents/config.py). "
                "--resume loads a checkpoint, which unpickles code: resume only run folders you trust.")
-    p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
+    p.add_argument("--algo", choices=ALGOS, help="algorithm")
     p.add_argument("--env", help="registered env id (e.g. auv_current_env/R2D4-VortexPair3-v0), built-in scenario "
                                  "name (vortex-pair-3) or YAML scenario file, as auv-eval --scenario takes")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE",
@@ -216,28 +152,36 @@ def _resolve_env(spec: str) -> tuple[str, dict[str, Any]]:
         raise TrainingSetupError(f"--env: {exc}") from exc
     return env_id, (dict(kwargs) if env_id == _generic_id() else {})
 
+
 def _failed_start(run: Path) -> bool:
     """A run folder that an interrupted start left: a config.json but no checkpoint folder (a kill before the
     first checkpoint; an evaluation may have written a best model already)."""
     return (run / "config.json").exists() and not checkpoint_folders(run)
+
 
 def _read_run_config(path: Path) -> dict[str, Any]:
     from auv_current_env.io import read_json
 
     return read_json(path, "run configuration", TrainingSetupError)
 
-def _check_run_config(config: dict[str, Any], path: Path) -> None:
-    """The keys a resume reads, of the types auv-train writes them (a hand-edited or damaged file fails here)."""
+
+def _resumed_config(data: dict[str, Any], path: Path) -> RunConfig:
+    """The run configuration a resume reads, with the keys it needs, of the kinds auv-train writes them (a
+    hand-edited or damaged file fails here)."""
     from auv_current_env.io import short_repr
 
-    for key, kind in _CONFIG_KEYS.items():
-        value = config.get(key)
-        if not isinstance(value, kind) or isinstance(value, bool):
-            raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: {key} must be a JSON "
-                                     f"{ {str: 'string', dict: 'object', int: 'integer', list: 'list'}[kind]}, got "
-                                     f"{short_repr(value)}; restore the file (every checkpoint holds a copy)")
-    if config["algo"] not in ("ppo", "sac", "td3"):
-        raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: algo {short_repr(config['algo'])}")
+    restore = "restore the file (every checkpoint holds a copy)"
+    try:
+        config = RunConfig.from_json(data, str(path))
+    except ValueError as exc:
+        raise TrainingSetupError(f"--resume: {exc}; {restore}") from None
+    missing = [key for key in _RESUMED_KEYS if getattr(config, key) is None]
+    if missing:
+        raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: it has no {', '.join(missing)}; {restore}")
+    if config.algo not in ALGOS:
+        raise TrainingSetupError(f"--resume: {str(path)!r} is damaged: algo {short_repr(config.algo)}")
+    return config
+
 
 def _resumable_checkpoints(run: Path) -> list[Path]:
     """The run's checkpoints to try, newest first: each damaged one newer than the first intact one is set aside
@@ -256,7 +200,8 @@ def _resumable_checkpoints(run: Path) -> list[Path]:
               f"{aside.name}, resuming from the previous one", file=sys.stderr, flush=True)
     return found
 
-def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
+
+def prepare(args: argparse.Namespace, argv: list[str]) -> RunSetup:
     """Validate the command line into a resolved setup (raises :class:`TrainingSetupError`). Writes nothing."""
     from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams
     from baselines.cli_support import parse_env_kwargs
@@ -266,12 +211,12 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         cfg_path = run / "config.json"
         if not cfg_path.exists():
             raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
-        config = _read_run_config(cfg_path)
-        if args.algo is not None and args.algo != config.get("algo"):
-            raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {config['algo']!r}; "
+        data = _read_run_config(cfg_path)
+        if args.algo is not None and args.algo != data.get("algo"):
+            raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {data['algo']!r}; "
                                      f"a resumed run keeps its configuration")
-        if args.env is not None and _resolve_env(args.env)[0] != config.get("env_id"):
-            raise TrainingSetupError(f"--env {args.env!r} differs from the run's {config['env_id']!r}; "
+        if args.env is not None and _resolve_env(args.env)[0] != data.get("env_id"):
+            raise TrainingSetupError(f"--env {args.env!r} differs from the run's {data['env_id']!r}; "
                                      f"a resumed run keeps its configuration")
         for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer", "init",
                      "critic_warmup"):
@@ -286,11 +231,10 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         if not checkpoints:
             raise TrainingSetupError(f"--resume: {str(run)!r} has no intact checkpoint to resume from (every one "
                                      "is damaged, see the warnings)")
-        _check_run_config(config, cfg_path)
+        config = _resumed_config(data, cfg_path)
         if args.timesteps:
-            config["timesteps"] = args.timesteps
-        return {"run": run, "config": config, "checkpoint": checkpoints[0], "checkpoints": checkpoints,
-                "args": args, "argv": argv}
+            config = config.replace(timesteps=args.timesteps)
+        return RunSetup(run, config, args, argv, checkpoints=tuple(checkpoints))
 
     for flag in ("algo", "env", "out"):
         if not getattr(args, flag):
@@ -369,19 +313,17 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
                 f"the block s * {TRAIN_SEEDS_PER_RUN} ..): pick --eval-seed >= {high} or a run seed whose block "
                 f"lies below it, so the evaluation fields of a random scenario stay disjoint from the training "
                 f"ones")
-    config = {
-        "algo": args.algo, "env_id": env_id, "scenario": scenario, "env_kwargs": env_kwargs,
-        "hyperparameters": hp, "hyperparams_file": str(hp_file), "seed": args.seed, "timesteps": timesteps,
-        "n_envs": n_envs, "randomized_scenario": randomized, "scenario_fingerprint": fingerprint,
-        "eval_seeds": eval_seeds,
-        "versions": _versions(), "status": "created",
-    }
-    if init is not None:
-        config["init"] = {"model": str(init.path), "critic_warmup": int(args.critic_warmup or 0)}
-    return {"run": run, "config": config, "checkpoint": None, "args": args, "argv": argv, "init_policy": init}
+    config = RunConfig(
+        algo=args.algo, env_id=env_id, scenario=scenario, env_kwargs=env_kwargs, hyperparameters=hp,
+        hyperparams_file=str(hp_file), seed=args.seed, timesteps=timesteps, n_envs=n_envs,
+        randomized_scenario=randomized, scenario_fingerprint=fingerprint, eval_seeds=eval_seeds,
+        versions=_versions(), status="created",
+        extra={} if init is None else {"init": {"model": str(init.path),
+                                                "critic_warmup": int(args.critic_warmup or 0)}})
+    return RunSetup(run, config, args, argv, init_policy=init)
 
 
-def _init_policy(args: argparse.Namespace, hp: dict[str, Any]):
+def _init_policy(args: argparse.Namespace, hp: dict[str, Any]) -> ModelPolicy | None:
     """The :class:`baselines.model_policy.ModelPolicy` of ``--init`` (None without it), checked against the run: the
     same algorithm; the run normalises observations exactly when the initial model did (``hp['normalize']`` is
     set to match, with the statistics held fixed, so no reward normalisation)."""
@@ -389,8 +331,6 @@ def _init_policy(args: argparse.Namespace, hp: dict[str, Any]):
         if args.critic_warmup:
             raise TrainingSetupError("--critic-warmup needs --init RUN (a fresh policy has nothing to hold)")
         return None
-    from baselines.model_policy import ModelPolicy
-
     try:
         init = ModelPolicy(args.init)
     except (ValueError, OSError) as exc:
@@ -407,15 +347,17 @@ def _init_policy(args: argparse.Namespace, hp: dict[str, Any]):
     hp["normalize"] = {"norm_obs": True, "norm_reward": False} if init.obs_rms is not None else False
     return init
 
+
 def _generic_id() -> str:
     import auv_current_env
 
     return auv_current_env.GENERIC_ENV_ID
 
-def make_env_kwargs(config: dict[str, Any]) -> dict[str, Any]:
+
+def make_env_kwargs(config: RunConfig) -> dict[str, Any]:
     """The keyword arguments of ``gymnasium.make`` for a run's env: its env_kwargs, with the scenario on the
     generic id."""
-    kwargs = dict(config["env_kwargs"])
-    if config["env_id"] == _generic_id():
-        kwargs["scenario"] = config["scenario"]
+    kwargs = dict(config.env_kwargs)
+    if config.env_id == _generic_id():
+        kwargs["scenario"] = config.scenario
     return kwargs

@@ -244,8 +244,8 @@ def _train_process(argv: list[str], conn) -> None:
     """The child process of a trial: ``auv-train`` with ``argv``, each evaluation sent to the parent, which
     answers once it has reported it (the run folder holds still meanwhile)."""
     _die_with_parent()
-    from agents.run_folder import latest_checkpoint
-    from agents.setup import TrainingSetupError, build_parser, prepare
+    from agents.run_folder import TrainingSetupError, latest_checkpoint
+    from agents.run_setup import build_parser, prepare
     from agents.train import run as train_run
 
     try:
@@ -253,18 +253,17 @@ def _train_process(argv: list[str], conn) -> None:
     except TrainingSetupError as exc:
         conn.send(("error", f"auv-train: {exc}"))
         return
-    start = latest_checkpoint(setup["run"]) if setup["checkpoint"] is not None else None
+    start = latest_checkpoint(setup.run) if setup.checkpoint is not None else None
     start_steps = int(start.name) if start is not None else 0
     # auv-train counts a resume in the state of the checkpoint it writes next
     resumes = 0 if start is None else int(json.loads((start / "state.json").read_text()).get("resumes", 0)) + 1
 
     def on_evaluation(row: dict[str, Any], checkpoint: Path) -> None:
         conn.send(("evaluation", {**row, "start_timesteps": start_steps, "checkpoint_steps": int(checkpoint.name),
-                                  "resumes": resumes, "budget_timesteps": int(setup["config"]["timesteps"])}))
+                                  "resumes": resumes, "budget_timesteps": int(setup.config.timesteps)}))
         conn.recv()
 
-    setup["on_evaluation"] = on_evaluation
-    status = train_run(setup)
+    status = train_run(setup, on_evaluation=on_evaluation)
     conn.send(("done", status))
 
 
@@ -385,7 +384,7 @@ def _param_space(args: argparse.Namespace) -> dict[str, Any]:
     from ray import tune
 
     from agents.config import HyperparameterError, resolve_hyperparams
-    from agents.setup import HYPERPARAMS_DIR
+    from agents.run_setup import HYPERPARAMS_DIR
 
     grid = dict(parse_values(item, "--grid") for item in args.grid or [])
     choice = dict(parse_values(item, "--choice") for item in args.choice or [])

@@ -12,30 +12,7 @@ scenario file (then the generic ``auv_current_env/R2D4-v0`` with ``scenario=...`
 takes them (:func:`auv_current_env.ids.resolve_env`). The hyperparameter file is rl-zoo3's layout
 (:mod:`agents.config`); the evaluation and checkpoint settings are flags, as in the zoo.
 
-Run folder (every file written atomically; a checkpoint folder appears whole or not at all; files that belong
-together -- the best model, its statistics and the evaluation log naming them -- are published together or not
-at all; nothing but the lock file is written until training has started, so a failed start leaves nothing that
-blocks a retry with the same ``--out``)::
-
-    RUN/auv-train.lock       held (``fcntl.flock``, exclusive) by the run for as long as it runs: a second
-                             auv-train on the same folder is refused with the holder's pid; the OS releases it
-                             when the process ends, however it ends. POSIX only: elsewhere the folder is not
-                             locked (with a warning)
-
-    RUN/config.json          algo, env id, scenario, env_kwargs, resolved hyperparameters, seed, timesteps,
-                             n_envs, evaluation seeds, versions, status
-    RUN/command.txt          the exact command line of every invocation (first line: the one that made it)
-    RUN/best_model.zip       best model by evaluation  } what ``ModelPolicy(RUN)`` / ``model:RUN`` loads
-    RUN/vecnormalize.pkl     its normalisation stats   } (when normalising)
-    RUN/final/final_model.zip, RUN/final/vecnormalize.pkl    the model at the end of training
-    RUN/checkpoints/<steps>/model.zip, vecnormalize.pkl, replay_buffer.pkl, config.json, state.json
-                             (state.json, written last, holds the size and SHA-256 of the others)
-    RUN/evaluations.csv, RUN/evaluations.json                 the evaluation log: one row per evaluation, with
-                             its ``segment`` (0, then 1 after the first resume, ...); rows of a continuation that
-                             a resume abandoned (later than the checkpoint resumed from) are kept, marked
-                             ``superseded``; the best row names the SHA-256 of best_model.zip and
-                             vecnormalize.pkl
-    RUN/tb/                  TensorBoard events (with --tensorboard)
+The run folder's layout is :mod:`agents.run_folder`'s.
 
 Ctrl-C (SIGINT) or SIGTERM saves a checkpoint and exits (status 130 / 143); ``--resume RUN`` continues from
 the newest intact checkpoint with the step count running on (and the replay buffer and normalisation statistics
@@ -47,7 +24,7 @@ folders of a killed run are removed when the folder is next used. A write that f
 folder) ends the run with one line naming the file and the newest intact checkpoint, status 1.
 
 This module is the command and the training loop (vector envs, checkpoints, signals); the command line and its
-resolution into a configuration are :mod:`agents.setup`, the run folder's files :mod:`agents.run_folder`.
+resolution into a configuration are :mod:`agents.run_setup`, the run folder's files :mod:`agents.run_folder`.
 """
 
 from __future__ import annotations
@@ -58,11 +35,14 @@ import errno
 import signal
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.run_folder import RunFolder, append_command, latest_checkpoint
-from agents.setup import RunLock, TrainingSetupError, build_parser, make_env_kwargs, prepare
+from agents.run_folder import RunFolder, RunLock, TrainingSetupError, append_command, latest_checkpoint
+from agents.run_setup import RunSetup, build_parser, make_env_kwargs, prepare
+from baselines.run_config import RunConfig
 
 __all__ = ["main", "run", "build_vec_env", "training_env_seed", "start_from"]
 
@@ -82,6 +62,7 @@ def _progress_bar_available() -> bool:
         return False
     return True
 
+
 def main(argv: list[str] | None = None) -> int:
     from baselines.cli_support import run_reporting_errors
 
@@ -89,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Bad input (TrainingSetupError is a ValueError), unreadable files and a failing disk: one line, no traceback.
     return run_reporting_errors("auv-train", _locked_main, args, argv)
+
 
 def _locked_main(args: argparse.Namespace, argv: list[str]) -> int:
     """Prepare and run with the run folder locked for the whole of it (a resume of a folder that is not there
@@ -135,6 +117,7 @@ def _signals_deferred():
                     raise KeyboardInterrupt
                 signal.raise_signal(signum)
 
+
 def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
     def make():
         import gymnasium as gym
@@ -148,6 +131,7 @@ def _env_factory(env_id: str, kwargs: dict[str, Any], in_subprocess: bool):
         return Monitor(gym.make(env_id, **kwargs), info_keywords=("is_success",))
     return make
 
+
 def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int):
     """The package's native batched env (:mod:`auv_current_env.vector`) as an SB3 VecEnv, or None."""
     try:
@@ -156,15 +140,16 @@ def _native_vec_env(env_id: str, kwargs: dict[str, Any], n_envs: int):
         return None
     return SB3VecEnv.make(env_id, num_envs=n_envs, **kwargs)
 
-def build_vec_env(config: dict[str, Any], kind: str):
+
+def build_vec_env(config: RunConfig, kind: str):
     """The run's training envs, not yet seeded: :func:`run` seeds them once, after the model is built or loaded
     (SB3 reseeds a model's envs when it builds one), by :func:`training_env_seed`."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    n = config["n_envs"]
+    n = config.n_envs
     kwargs = make_env_kwargs(config)
     if kind in ("auto", "native"):
-        venv = _native_vec_env(config["env_id"], kwargs, n)
+        venv = _native_vec_env(config.env_id, kwargs, n)
         if venv is not None:
             return VecMonitor(venv, info_keywords=("is_success",))
         if kind == "native":
@@ -172,8 +157,8 @@ def build_vec_env(config: dict[str, Any], kind: str):
                                      "available")
         kind = "subproc" if n > 1 else "dummy"
     if kind == "subproc":
-        return SubprocVecEnv([_env_factory(config["env_id"], kwargs, True) for _ in range(n)], start_method="fork")
-    return DummyVecEnv([_env_factory(config["env_id"], kwargs, False) for _ in range(n)])
+        return SubprocVecEnv([_env_factory(config.env_id, kwargs, True) for _ in range(n)], start_method="fork")
+    return DummyVecEnv([_env_factory(config.env_id, kwargs, False) for _ in range(n)])
 
 
 # -- resuming -------------------------------------------------------------------------------------------------
@@ -197,6 +182,7 @@ def _load_history(run_dir: Path, resumed_at: int, segment: int) -> list[dict[str
             row["superseded"] = segment
     return rows
 
+
 def _disk_error(exc: OSError, run_dir: Path) -> str:
     newest = latest_checkpoint(run_dir)
     where = f" to {exc.filename!r}" if getattr(exc, "filename", None) else ""
@@ -208,7 +194,7 @@ def _disk_error(exc: OSError, run_dir: Path) -> str:
 
 
 # -- training -------------------------------------------------------------------------------------------------
-def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: str | None, verbose: int):
+def _load_checkpoint(setup: RunSetup, algo_cls, hp: dict[str, Any], tb: str | None, verbose: int):
     """``(venv, model, checkpoint, state)`` from the newest checkpoint that loads; a checkpoint that does not
     (checked intact, yet unloadable) is reported and the previous one tried."""
     from stable_baselines3.common.vec_env import VecNormalize
@@ -216,19 +202,19 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
     from agents.config import normalize_kwargs
     from auv_current_env.io import read_json
 
-    config = setup["config"]
+    config = setup.config
     failures = []
-    for checkpoint in setup["checkpoints"]:
+    for checkpoint in setup.checkpoints:
         venv = None
         try:
             state = read_json(checkpoint / "state.json", "checkpoint state", TrainingSetupError)
             resumes = int(state.get("resumes", 0)) + 1
-            venv = build_vec_env(config, setup["args"].vec_env)
+            venv = build_vec_env(config, setup.args.vec_env)
             if normalize_kwargs(hp["normalize"]) is not None:
                 if not (checkpoint / "vecnormalize.pkl").exists():
                     raise TrainingSetupError("vecnormalize.pkl is missing")
                 venv = VecNormalize.load(str(checkpoint / "vecnormalize.pkl"), venv)
-                venv.training = "init" not in config   # a fine-tuning run holds its initial statistics
+                venv.training = "init" not in config.extra   # a fine-tuning run holds its initial statistics
             model = algo_cls.load(str(checkpoint / "model.zip"), env=venv, device="cpu", tensorboard_log=tb,
                                   verbose=verbose)
             if (checkpoint / "replay_buffer.pkl").exists():
@@ -242,7 +228,8 @@ def _load_checkpoint(setup: dict[str, Any], algo_cls, hp: dict[str, Any], tb: st
             continue
         state["resumes"] = resumes
         return venv, model, checkpoint, state
-    raise TrainingSetupError(f"--resume: no checkpoint of {str(setup['run'])!r} loads ({'; '.join(failures)[:800]})")
+    raise TrainingSetupError(f"--resume: no checkpoint of {str(setup.run)!r} loads ({'; '.join(failures)[:800]})")
+
 
 def training_env_seed(seed: int, resumes: int, n_envs: int) -> int:
     """The seed of training env 0 of run ``seed`` after ``resumes`` resumes (env ``i`` gets this + ``i``): the run's
@@ -277,26 +264,74 @@ def start_from(model, venv, init) -> None:
         venv.training = False
 
 
-def run(setup: dict[str, Any]) -> int:
-    import gymnasium as gym
+class _UnfitHyperparameters(Exception):
+    """The hyperparameters do not build a model of the run's algorithm."""
+
+
+@dataclass
+class _Training:
+    """What the steps of :func:`run` share: the run folder's writer, the training envs and the model, the state
+    of the checkpoint the run goes on from (``resumes``, ``wall_time_s``), the evaluation log so far, and the
+    clock of this segment (:meth:`wall_time`)."""
+
+    folder: RunFolder
+    venv: Any
+    model: Any
+    state: dict[str, Any]
+    history: list[dict[str, Any]]
+    segment_start: float = 0.0
+
+    def wall_time(self) -> float:
+        """Seconds of training over every segment of the run so far."""
+        return float(self.state.get("wall_time_s", 0.0)) + time.monotonic() - self.segment_start
+
+    def checkpoint(self) -> Path:
+        """Write a checkpoint of the model now. A Ctrl-C or SIGTERM arriving mid-write would raise inside torch's
+        zip writer and leave it unable to finish: the signals are held until the checkpoint is on disk."""
+        with _signals_deferred():
+            return self.folder.save_checkpoint(self.model, {"resumes": self.state["resumes"],
+                                                            "wall_time_s": round(self.wall_time(), 1)})
+
+
+def run(setup: RunSetup, *, on_evaluation: Callable[[dict[str, Any], Path], None] | None = None) -> int:
+    """Train the run ``setup`` describes, fresh or resumed, to its ``timesteps``; the exit status (0 done, 130 /
+    143 interrupted by SIGINT / SIGTERM with a checkpoint saved, 1 a failed write, 2 hyperparameters that do not
+    fit the algorithm). ``on_evaluation(row, checkpoint)``, when given, is called after every evaluation with a
+    checkpoint of that step written first, so the checkpoint resumes the run exactly there (a sweep's hook,
+    :mod:`agents.sweep`)."""
+    try:
+        training = _model_and_env(setup)
+    except _UnfitHyperparameters as exc:
+        print(f"auv-train: error: {exc}", file=sys.stderr)
+        return 2
+    callbacks, eval_cb = _callbacks(setup, training, on_evaluation)
+    remaining = int(setup.config.timesteps) - int(training.model.num_timesteps)
+    if remaining <= 0:
+        print(f"{setup.run}: already at {training.model.num_timesteps} of {setup.config.timesteps} steps; "
+              "nothing to do")
+        training.venv.close()
+        return 0
+    return _learn(setup, training, callbacks, eval_cb, remaining)
+
+
+def _model_and_env(setup: RunSetup) -> _Training:
+    """The training envs and the model: loaded from the newest checkpoint that loads (with the evaluation log)
+    on a resume, else built from the hyperparameters (and ``--init``'s policy); the envs seeded once, here."""
     import stable_baselines3 as sb3
-    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.callbacks import CriticWarmupCallback, PeriodicCallback, ReferenceEvalCallback, TrainingStartCallback
     from agents.config import build_algo_kwargs, normalize_kwargs
 
-    args, config, run_dir, checkpoint = setup["args"], setup["config"], setup["run"], setup["checkpoint"]
-    hp = config["hyperparameters"]
-    algo_cls = getattr(sb3, config["algo"].upper())
+    args, config, run_dir = setup.args, setup.config, setup.run
+    hp = config.hyperparameters
+    algo_cls = getattr(sb3, config.algo.upper())
     folder = RunFolder(run_dir, config)
     if run_dir.is_dir():
         folder.remove_leftovers()
     tb = str(run_dir / "tb") if args.tensorboard else None
-
     state: dict[str, Any] = {"resumes": 0, "wall_time_s": 0.0}
     history: list[dict[str, Any]] = []
-    if checkpoint is not None:
+    if setup.checkpoint is not None:
         venv, model, checkpoint, state = _load_checkpoint(setup, algo_cls, hp, tb, args.verbose)
         try:
             # All of it, also evaluations after the checkpoint: best_model.zip may come from one of them.
@@ -313,75 +348,79 @@ def run(setup: dict[str, Any]) -> int:
         if norm is not None:
             venv = VecNormalize(venv, **{"gamma": hp.get("gamma", 0.99), **norm})
             folder.vecnorm = venv
-        kwargs = build_algo_kwargs(hp, config["algo"], int(venv.action_space.shape[0]))
-        init = setup.get("init_policy")
+        kwargs = build_algo_kwargs(hp, config.algo, int(venv.action_space.shape[0]))
+        init = setup.init_policy
         if init is not None:
             kwargs["policy_kwargs"] = dict(init.model.policy_kwargs)   # the initial model's network
         try:
-            model = algo_cls(hp["policy"], venv, seed=config["seed"], verbose=args.verbose, device="cpu",
+            model = algo_cls(hp["policy"], venv, seed=config.seed, verbose=args.verbose, device="cpu",
                              tensorboard_log=tb, **kwargs)
         except (ValueError, TypeError, AssertionError) as exc:
             venv.close()
-            print(f"auv-train: error: the hyperparameters do not fit {config['algo']}: {exc}", file=sys.stderr)
-            return 2
+            raise _UnfitHyperparameters(f"the hyperparameters do not fit {config.algo}: {exc}") from None
         if init is not None:
             start_from(model, venv, init)
             print(f"initialised from {init.path}", flush=True)
     # Seeded once, here: SB3 seeds a model's envs seed + i when it builds one (runs 0 and 1 would share seven
     # of eight streams); each (re)start takes the next envs' worth of the run's block, never the evaluation seeds.
-    venv.seed(training_env_seed(config["seed"], state["resumes"], config["n_envs"]))
+    venv.seed(training_env_seed(config.seed, state["resumes"], config.n_envs))
+    return _Training(folder, venv, model, state, history)
 
-    def started() -> None:
-        # The run folder is written only now, so a failed start (a missing progress-bar package, a bad
-        # hyperparameter) leaves nothing that blocks a retry with the same --out.
-        run_dir.mkdir(parents=True, exist_ok=True)
-        if checkpoint is None:
-            aside = folder.set_aside_attempt()
-            if aside is not None:
-                print(f"auv-train: note: {run_dir} held an attempt stopped before its first checkpoint; its "
-                      f"files are in {aside}", file=sys.stderr, flush=True)
-        append_command(run_dir, setup["argv"], fresh=checkpoint is None)
-        config["status"] = "training"
-        folder.write_config()
+
+def _started(setup: RunSetup, training: _Training) -> None:
+    """Training has started: only now is the run folder written (a failed start -- a missing progress-bar
+    package, a bad hyperparameter -- leaves nothing that blocks a retry with the same --out)."""
+    run_dir, folder = setup.run, training.folder
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if setup.checkpoint is None:
+        aside = folder.set_aside_attempt()
+        if aside is not None:
+            print(f"auv-train: note: {run_dir} held an attempt stopped before its first checkpoint; its "
+                  f"files are in {aside}", file=sys.stderr, flush=True)
+    append_command(run_dir, setup.argv, fresh=setup.checkpoint is None)
+    folder.write_config(status="training")
+
+
+def _callbacks(setup: RunSetup, training: _Training, on_evaluation) -> tuple[list[Any], Any]:
+    """The run's callbacks (start, critic warm-up, periodic checkpoints, evaluation) and its evaluation callback
+    (None without evaluations); starts the segment's clock."""
+    import gymnasium as gym
+
+    from agents.callbacks import CriticWarmupCallback, PeriodicCallback, ReferenceEvalCallback, TrainingStartCallback
+
+    config, hp, state = setup.config, setup.config.hyperparameters, training.state
 
     def make_eval_env():
-        return gym.make(config["env_id"], **make_env_kwargs(config))
+        return gym.make(config.env_id, **make_env_kwargs(config))
 
     eval_cb = None
     if hp["eval_freq"] > 0:
-        eval_cb = ReferenceEvalCallback(make_eval_env, config["eval_seeds"], hp["eval_freq"], run_dir,
-                                        publish=folder.publish_evaluation, normalizer=folder.vecnorm,
-                                        history=history, wall_time_offset=float(state.get("wall_time_s", 0.0)),
+        eval_cb = ReferenceEvalCallback(make_eval_env, config.eval_seeds, hp["eval_freq"], setup.run,
+                                        publish=training.folder.publish_evaluation,
+                                        normalizer=training.folder.vecnorm, history=training.history,
+                                        wall_time_offset=float(state.get("wall_time_s", 0.0)),
                                         row_extra={"segment": state["resumes"]}, verbose=1)
-    t_start = time.monotonic()
-
-    def checkpoint_now(model_) -> Path:
-        wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
-        # A Ctrl-C or SIGTERM arriving mid-write would raise inside torch's zip writer and leave it unable to
-        # finish; hold the signals until the checkpoint is on disk, then they interrupt at a safe point.
-        with _signals_deferred():
-            return folder.save_checkpoint(model_, {"resumes": state["resumes"], "wall_time_s": round(wall, 1)})
-
-    # Hook of a sweep (agents.sweep): setup["on_evaluation"](row, checkpoint) after every evaluation, with a
-    # checkpoint of that step written first, so the reported checkpoint resumes the run exactly there.
-    on_evaluation = setup.get("on_evaluation")
-    if eval_cb is not None and on_evaluation is not None:
-        eval_cb.on_evaluation = lambda row: on_evaluation(row, checkpoint_now(model))
-
-    callbacks = [TrainingStartCallback(started)]
-    warmup = int(config.get("init", {}).get("critic_warmup", 0))
-    if warmup > int(model.num_timesteps):
+        if on_evaluation is not None:
+            eval_cb.on_evaluation = lambda row: on_evaluation(row, training.checkpoint())
+    training.segment_start = time.monotonic()
+    callbacks = [TrainingStartCallback(lambda: _started(setup, training))]
+    warmup = int(config.extra.get("init", {}).get("critic_warmup", 0))
+    if warmup > int(training.model.num_timesteps):
         callbacks.append(CriticWarmupCallback(warmup))
     if hp["checkpoint_freq"] > 0:
-        callbacks.append(PeriodicCallback(hp["checkpoint_freq"], checkpoint_now))
+        callbacks.append(PeriodicCallback(hp["checkpoint_freq"], lambda model: training.checkpoint()))
     if eval_cb is not None:
         callbacks.append(eval_cb)
-    remaining = int(config["timesteps"]) - int(model.num_timesteps)
-    if remaining <= 0:
-        print(f"{run_dir}: already at {model.num_timesteps} of {config['timesteps']} steps; nothing to do")
-        venv.close()
-        return 0
-    progress = not args.no_progress and _progress_bar_available()
+    return callbacks, eval_cb
+
+
+def _learn(setup: RunSetup, training: _Training, callbacks: list[Any], eval_cb, remaining: int) -> int:
+    """``model.learn`` for the ``remaining`` steps, then the final checkpoint, model, evaluation and status; a
+    checkpoint and status 130 / 143 on SIGINT / SIGTERM, status 1 on a failed write."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    run_dir, folder, model = setup.run, training.folder, training.model
+    progress = not setup.args.no_progress and _progress_bar_available()
 
     def on_term(signum, frame):
         raise _Terminated()
@@ -391,29 +430,26 @@ def run(setup: dict[str, Any]) -> int:
     try:
         try:
             model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
-                        reset_num_timesteps=checkpoint is None, progress_bar=progress, tb_log_name="tb")
+                        reset_num_timesteps=setup.checkpoint is None, progress_bar=progress, tb_log_name="tb")
         except KeyboardInterrupt as exc:
             # Ignore a second signal while the checkpoint is written.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            path = checkpoint_now(model)
+            path = training.checkpoint()
             status = 143 if isinstance(exc, _Terminated) else 130
-            config["status"] = f"interrupted at {model.num_timesteps} steps"
-            folder.write_config()
+            folder.write_config(status=f"interrupted at {model.num_timesteps} steps")
             print(f"\ninterrupted: checkpoint saved to {path}; continue with: auv-train --resume {run_dir}",
                   file=sys.stderr, flush=True)
         else:
-            checkpoint_now(model)
+            training.checkpoint()
             folder.save_final(model)
             if eval_cb is not None and eval_cb.last_evaluated != int(model.num_timesteps):
                 eval_cb.evaluate()   # the last step, unless an evaluation fell on it
             if not (run_dir / "best_model.zip").exists():
                 folder.save_best(model)
-            wall = float(state.get("wall_time_s", 0.0)) + time.monotonic() - t_start
-            config["status"] = "completed"
-            config["wall_time_s"] = round(wall, 1)
-            config["trained_timesteps"] = int(model.num_timesteps)
-            folder.write_config()
+            wall = training.wall_time()
+            folder.write_config(status="completed", wall_time_s=round(wall, 1),
+                                trained_timesteps=int(model.num_timesteps))
             print(f"done: {model.num_timesteps} steps in {wall:.0f} s; best model {run_dir / 'best_model.zip'}",
                   flush=True)
     except OSError as exc:
@@ -424,7 +460,7 @@ def run(setup: dict[str, Any]) -> int:
         signal.signal(signal.SIGTERM, previous)
         if eval_cb is not None:
             eval_cb.close()
-        venv.close()
+        training.venv.close()
     return status
 
 

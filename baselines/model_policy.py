@@ -18,6 +18,7 @@ import numpy as np
 
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
+from baselines.run_config import RunConfig
 from baselines.safe_pickle import check_model_pickles
 
 __all__ = ["SB3Policy", "ModelPolicy", "normalize_observation"]
@@ -99,7 +100,7 @@ class ModelPolicy(SB3Policy):
             raise ValueError(f"model file {str(path)!r} does not exist")
         self.path = path
         self.name = f"model:{path.parent.name}/{path.stem}" if path.parent.name else f"model:{path.stem}"
-        config: dict[str, Any] | None = None
+        config: RunConfig | None = None
         stats = path.parent / "vecnormalize.pkl"
         for folder in (path.parent, path.parent.parent):
             cfg_file = folder / "config.json"
@@ -108,9 +109,12 @@ class ModelPolicy(SB3Policy):
                 break
         if config is None and zoo_dir is not None:
             config = _read_zoo_config(zoo_dir)
+            cfg_file = zoo_dir / "config.yml"
             stats = zoo_dir / "vecnormalize.pkl"
-        self.config = config or {}
-        algo_name = str(self.config.get("algo", "")).upper()
+        #: the run configuration the model came with (the env options passed as ``env_kwargs`` without one)
+        self.config = config if config is not None else RunConfig(env_kwargs={})
+        self.config_file = str(cfg_file) if config is not None else None
+        algo_name = (self.config.algo or "").upper()
         # Before anything is unpickled: a pickle that imports or calls what no model needs is refused unrun.
         check_model_pickles(path, stats if stats.exists() else None)
         model, self.algo = _load_model(sb3, path, algo_name)
@@ -122,7 +126,7 @@ class ModelPolicy(SB3Policy):
                 f"the env's defaults would be silently wrong. Pass them: ModelPolicy(path, env_kwargs={{...}}) "
                 f"(env_kwargs={{}} if it was trained with the defaults), or write a config.json beside the model: "
                 f'{{"env_kwargs": {{"action_mode": "heading-los", "control_period": 10.0}}}}')
-        self.env_overrides = {**self.config.get("env_kwargs", {}), **(env_kwargs or {})}
+        self.env_overrides = {**self.config.env_kwargs, **(env_kwargs or {})}
         self.env_overrides.pop("scenario", None)   # the evaluated scenario is the evaluator's
         self.obs_rms = None
         if stats.exists():
@@ -136,7 +140,7 @@ class ModelPolicy(SB3Policy):
                 self.epsilon = vecnorm.epsilon
         elif _normalizes_obs(self.config):
             raise ValueError(f"model {str(path)!r} was trained on normalised observations "
-                             f"({self.config.get('config_file', 'config.json')} says normalize), but "
+                             f"({self.config_file} says normalize), but "
                              f"{str(stats)!r} with its statistics does not exist")
         self._warned_fingerprints: set[str] = set()
 
@@ -149,8 +153,8 @@ class ModelPolicy(SB3Policy):
         (``scenario_fingerprint``: field, geometry and limits by value); a different one gets a ``UserWarning``
         (once per scenario), as the model is then scored on a task it never saw. True when nothing was recorded
         (a random training scenario, an older run)."""
-        recorded = self.config.get("scenario_fingerprint")
-        if not recorded or self.config.get("randomized_scenario"):
+        recorded = self.config.scenario_fingerprint
+        if not recorded or self.config.randomized_scenario:
             return True
         from baselines.reference import field_fingerprint
 
@@ -166,10 +170,10 @@ class ModelPolicy(SB3Policy):
                 warnings.warn(f"{self.name}'s run records a scenario fingerprint of another form "
                               f"({str(recorded)[:12]}..., {len(str(recorded))} hex digits, not {len(current)}), "
                               f"so whether {scenario.name!r} is its training scenario "
-                              f"{self.config.get('scenario')!r} is not checked: record today's with "
+                              f"{self.config.scenario!r} is not checked: record today's with "
                               "baselines.reference.field_fingerprint in its config.json", UserWarning, stacklevel=3)
                 return True
-            warnings.warn(f"{self.name} was trained on scenario {self.config.get('scenario')!r} (fingerprint "
+            warnings.warn(f"{self.name} was trained on scenario {self.config.scenario!r} (fingerprint "
                           f"{str(recorded)[:12]}) and is scored on {scenario.name!r} (fingerprint {current[:12]}), "
                           "a different field or geometry: its score says how it generalises, not how it does on "
                           "its own task", UserWarning, stacklevel=3)
@@ -189,20 +193,13 @@ def normalize_observation(obs: np.ndarray, mean: np.ndarray, var: np.ndarray, ep
     return np.clip((obs - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)
 
 
-def _read_run_config(cfg_file: Path) -> dict[str, Any]:
-    """An auv-train ``config.json`` (it must hold the env options as ``env_kwargs``)."""
+def _read_run_config(cfg_file: Path) -> RunConfig:
+    """The :class:`~baselines.run_config.RunConfig` in an auv-train or imitation run's ``config.json``."""
     try:
-        config = json.loads(cfg_file.read_text(encoding="utf-8"))
+        data = json.loads(cfg_file.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ValueError(f"cannot read the model's run configuration {str(cfg_file)!r}: {exc}") from exc
-    if not isinstance(config, dict):
-        raise ValueError(f"the model's run configuration {str(cfg_file)!r} must hold a JSON object, "
-                         f"got {type(config).__name__}")
-    if not isinstance(config.get("env_kwargs"), dict):
-        raise ValueError(f"the model's run configuration {str(cfg_file)!r} has no env_kwargs (the env options the "
-                         f"model was trained with, a JSON object; {{}} for the env's defaults)")
-    config.setdefault("config_file", str(cfg_file))
-    return config
+    return RunConfig.from_json(data, str(cfg_file))
 
 
 def _zoo_params_dir(folder: Path) -> Path | None:
@@ -246,7 +243,7 @@ def _zoo_yaml(path: Path) -> Any:
         raise ValueError(f"cannot read the rl-zoo3 run file {str(path)!r}: {exc}") from exc
 
 
-def _read_zoo_config(zoo_dir: Path) -> dict[str, Any]:
+def _read_zoo_config(zoo_dir: Path) -> RunConfig:
     """Algorithm, env id, scenario and env options of an rl-zoo3 run, from ``<EnvId>/args.yml`` and ``config.yml``."""
     import gymnasium as gym
 
@@ -272,19 +269,17 @@ def _read_zoo_config(zoo_dir: Path) -> dict[str, Any]:
     except gym.error.Error as exc:
         raise ValueError(f"{str(zoo_dir / 'args.yml')!r}: env {env_id!r} is not registered: {exc}") from exc
     env_kwargs = {**registered, **options}
-    return {"algo": str(args.get("algo", "")), "env_id": env_id, "scenario": env_kwargs.pop("scenario", None),
-            "env_kwargs": env_kwargs, "hyperparameters": hp, "config_file": str(zoo_dir / "config.yml"),
-            "source": "rl-zoo3"}
+    return RunConfig(algo=str(args.get("algo", "")), env_id=env_id, scenario=env_kwargs.pop("scenario", None),
+                     env_kwargs=env_kwargs, hyperparameters=hp, extra={"source": "rl-zoo3"})
 
 
-def _normalizes_obs(config: dict[str, Any]) -> bool:
-    norm = (config.get("hyperparameters") or {}).get("normalize", False)
+def _normalizes_obs(config: RunConfig) -> bool:
+    norm = (config.hyperparameters or {}).get("normalize", False)
     if isinstance(norm, str):   # the zoo's "dict(norm_obs=..., ...)" form: read, never evaluated
         return "norm_obs=False" not in norm.replace(" ", "")
     if isinstance(norm, dict):
         return bool(norm.get("norm_obs", True))
     return bool(norm)
-
 
 
 def _load_model(sb3, path: Path, algo_name: str):

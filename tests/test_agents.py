@@ -24,7 +24,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams  # noqa: E402
 from agents.run_folder import latest_checkpoint  # noqa: E402
-from agents.setup import HYPERPARAMS_DIR  # noqa: E402
+from agents.run_setup import HYPERPARAMS_DIR  # noqa: E402
 from agents.train import main  # noqa: E402
 from baselines.evaluate import evaluate  # noqa: E402
 from baselines.model_policy import ModelPolicy  # noqa: E402
@@ -514,32 +514,32 @@ def test_a_folder_left_by_a_failed_start_is_started_afresh(tmp_path, scenario_fi
     ("{file}", GENERIC, "{file}"),
 ])
 def test_env_takes_an_id_a_scenario_name_or_a_scenario_file(tmp_path, scenario_file, env, env_id, scenario):
-    from agents.setup import build_parser, prepare
+    from agents.run_setup import build_parser, prepare
 
     argv = ["--algo", "ppo", "--env", env.replace("{file}", str(scenario_file)), "--out", str(tmp_path / "run")]
     setup = prepare(build_parser().parse_args(argv), argv)
-    config = setup["config"]
-    assert config["env_id"] == env_id and config["scenario"] == scenario.replace("{file}", str(scenario_file))
-    assert "scenario" not in config["env_kwargs"]
+    config = setup.config
+    assert config.env_id == env_id and config.scenario == scenario.replace("{file}", str(scenario_file))
+    assert "scenario" not in config.env_kwargs
     # The hyperparameters are those of the resolved id: the Shear id and the generic one both get `default`.
-    assert config["env_kwargs"] == {"action_mode": "heading-los", "control_period": 10.0}
+    assert config.env_kwargs == {"action_mode": "heading-los", "control_period": 10.0}
     assert not (tmp_path / "run").exists()   # preparing writes nothing
 
 
 def test_run_flags_override_the_callback_entry_and_the_defaults(tmp_path):
-    from agents.setup import build_parser, prepare
+    from agents.run_setup import build_parser, prepare
 
     base = ["--algo", "sac", "--env", "auv_current_env/R2D4-VortexPair3-v0", "--out", str(tmp_path / "run")]
-    hp = prepare(build_parser().parse_args(base), base)["config"]["hyperparameters"]
+    hp = prepare(build_parser().parse_args(base), base).config.hyperparameters
     assert (hp["eval_freq"], hp["eval_episodes"], hp["checkpoint_freq"], hp["save_replay_buffer"]) == (5000, 1, 5000,
                                                                                                        True)
     argv = [*base, "--eval-freq", "7", "--eval-episodes", "3", "--eval-seed", "5", "--save-freq", "11",
             "--keep-checkpoints", "4", "--no-replay-buffer"]
-    config = prepare(build_parser().parse_args(argv), argv)["config"]
-    hp = config["hyperparameters"]
+    config = prepare(build_parser().parse_args(argv), argv).config
+    hp = config.hyperparameters
     assert (hp["eval_freq"], hp["eval_episodes"], hp["eval_seed"], hp["checkpoint_freq"], hp["keep_checkpoints"],
             hp["save_replay_buffer"]) == (7, 3, 5, 11, 4, False)
-    assert config["eval_seeds"] == [5, 6, 7]
+    assert config.eval_seeds == [5, 6, 7]
 
 
 def test_eval_and_checkpoint_flags_as_in_the_zoo(tmp_path, scenario_file):

@@ -160,7 +160,7 @@ def test_a_resumed_run_seeds_its_envs_inside_its_own_block(tmp_path, monkeypatch
 
 
 def test_the_training_env_seeds_refuse_to_leave_the_run_s_block():
-    from agents.setup import TrainingSetupError
+    from agents.run_folder import TrainingSetupError
     from agents.train import training_env_seed
     from baselines.benchmark import TRAIN_SEEDS_PER_RUN
 

@@ -145,7 +145,7 @@ def test_evaluate_refuses_a_ray_address_that_is_not_a_string():
 
 def test_train_run_reports_each_evaluation_with_a_checkpoint_of_its_step(tmp_path, monkeypatch):
     """train.run's on_evaluation hook: every evaluation's row, with a checkpoint written at that step first."""
-    from agents.setup import build_parser, prepare
+    from agents.run_setup import build_parser, prepare
     from agents.train import run as train_run
 
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
@@ -155,9 +155,8 @@ def test_train_run_reports_each_evaluation_with_a_checkpoint_of_its_step(tmp_pat
             "--eval-freq", "64", "--eval-episodes", "1", "--no-progress"]
     setup = prepare(build_parser().parse_args(argv), argv)
     seen = []
-    setup["on_evaluation"] = lambda row, checkpoint: seen.append(
-        (row["timesteps"], checkpoint.name, json.loads((checkpoint / "state.json").read_text())["num_timesteps"]))
-    assert train_run(setup) == 0
+    assert train_run(setup, on_evaluation=lambda row, checkpoint: seen.append(
+        (row["timesteps"], checkpoint.name, json.loads((checkpoint / "state.json").read_text())["num_timesteps"]))) == 0
     logged = json.loads((tmp_path / "run" / "evaluations.json").read_text())["evaluations"]
     assert [t for t, _, _ in seen] == [row["timesteps"] for row in logged]
     assert sorted({t for t, _, _ in seen}) == [64, 128, 192]

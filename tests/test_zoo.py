@@ -21,7 +21,7 @@ pytest.importorskip("rl_zoo3")
 
 from agents.callbacks import MinTimeEvalCallback  # noqa: E402
 from agents.config import build_algo_kwargs, load_hyperparams, normalize_kwargs, resolve_hyperparams  # noqa: E402
-from agents.setup import HYPERPARAMS_DIR  # noqa: E402
+from agents.run_setup import HYPERPARAMS_DIR  # noqa: E402
 from baselines.evaluate import evaluate  # noqa: E402
 from baselines.model_policy import ModelPolicy  # noqa: E402
 from baselines.policies import make_policy  # noqa: E402
@@ -113,7 +113,7 @@ def test_auv_eval_scores_a_zoo_run_folder_with_its_env_options(zoo_run, capsys):
     assert policy.path.name == f"{VP3_FOLDER}.zip"   # the final model, whose statistics the zoo saved
     assert policy.algo == "PPO" and policy.obs_rms is not None
     assert policy.env_overrides == {"action_mode": "heading-los", "control_period": 30.0}
-    assert policy.config["scenario"] == "vortex-pair-3" and policy.config["env_id"] == VP3
+    assert policy.config.scenario == "vortex-pair-3" and policy.config.env_id == VP3
     [row] = evaluate("vortex-pair-3", [policy], episodes=1, progress=False).summary()
     # The same model, the same options and statistics as the callback's evaluation at the end of training: the
     # same deterministic episode (vortex-pair-3 is one fixed field, so the seed does not matter).
@@ -173,7 +173,7 @@ def test_zoo_env_options_come_from_config_yml_else_from_the_recorded_command_lin
                          "gym_packages": ("auv_current_env",)})
     policy = ModelPolicy(run)
     assert policy.env_overrides == {"control_period": 5.0, "action_mode": "heading"}   # the scenario is the evaluator's
-    assert policy.config["scenario"] == "uniform" and policy.obs_rms is None
+    assert policy.config.scenario == "uniform" and policy.obs_rms is None
     # The file's env_kwargs are what the zoo trained with (it replaces them by --env-kwargs when both are given,
     # and records the result in config.yml).
     run = _fake_zoo_run(tmp_path / "b", generic, {"env_kwargs": {"scenario": "uniform", "goal_radius": 8.0},

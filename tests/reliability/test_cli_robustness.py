@@ -113,7 +113,7 @@ def test_auv_eval_help_says_to_load_only_trusted_models(capsys):
 
 def test_auv_train_help_says_to_load_only_trusted_checkpoints():
     pytest.importorskip("stable_baselines3")
-    from agents.setup import build_parser
+    from agents.run_setup import build_parser
 
     text = " ".join(build_parser().format_help().split())
     assert "unpickles code: resume only run folders you trust" in text

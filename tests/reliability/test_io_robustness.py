@@ -52,7 +52,7 @@ def test_atomic_writes_get_the_usual_permissions(tmp_path):
 
 @pytest.mark.parametrize("module", ["baselines/evaluate.py", "baselines/paper.py", "baselines/cli.py",
                                     "auv_current_env/render/figures.py", "auv_current_env/render/frames.py",
-                                    "auv_current_env/render/field.py", "agents/train.py", "agents/setup.py",
+                                    "auv_current_env/render/field.py", "agents/train.py", "agents/run_setup.py",
                                     "agents/run_folder.py", "agents/callbacks.py", "agents/export.py"])
 def test_result_writers_go_through_the_atomic_helpers(module):
     """No plain writes of results: files are written by auv_current_env.io or render.figures.save_figure (whose own

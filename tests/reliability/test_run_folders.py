@@ -109,7 +109,7 @@ def test_a_second_run_on_the_same_out_is_refused_while_the_first_runs(tmp_path, 
 
 
 def test_lock_file_records_the_holder_and_a_refused_new_folder_is_removed(tmp_path, files, capsys):
-    from agents.setup import RunLock, TrainingSetupError
+    from agents.run_folder import RunLock, TrainingSetupError
 
     run = tmp_path / "new"
     lock = RunLock(run, "--out", create=True)
@@ -152,7 +152,7 @@ def test_a_truncated_newest_checkpoint_falls_back_to_the_previous_one(tmp_path, 
 @pytest.mark.parametrize(("target", "text", "status", "message"), [
     ("config.json", "{not json", 2, r"run configuration '.*config\.json' is not valid JSON"),
     ("config.json", '{"algo": "ppo", "env_id": "x", "timesteps": "many"}', 2,
-     r"config\.json' is damaged: env_kwargs must be a JSON object"),
+     r"run configuration '.*config\.json' has no env_kwargs \(the env options"),
     ("config.json", "[1, 2]", 2, r"run configuration '.*' must hold a JSON object, got list"),
     ("evaluations.json", '{"evaluations": [', 2, r"evaluation log '.*evaluations\.json' is not valid JSON"),
     ("evaluations.json", '{"evaluations": 5}', 2, r"evaluation log '.*' is damaged: 'evaluations' must be a list"),
