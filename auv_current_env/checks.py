@@ -29,7 +29,7 @@ import numpy as np
 from auv_current_env.io import short_repr
 
 __all__ = ["is_real", "is_finite_real", "is_integer", "holds_bool", "finite", "positive", "non_negative",
-           "integer", "flag", "point", "pair"]
+           "integer", "seed", "flag", "point", "pair"]
 
 _REALS = (int, float, np.integer, np.floating)
 _BOOLS = (bool, np.bool_)
