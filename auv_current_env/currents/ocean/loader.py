@@ -49,6 +49,55 @@ def _degrees(values: Any, count: int, name: str, layout: str) -> list[float]:
     return [float(n) for n in numbers]
 
 
+def _cut_region(sub, lon_name: str, lat_name: str, region: Sequence[float] | None):
+    """``sub`` cut to ``region`` ``(lon_min, lon_max, lat_min, lat_max)`` [deg] (``lon_max < lon_min`` crosses
+    the antimeridian), or with its longitudes unwrapped to one increasing run when ``region`` is None."""
+    if region is None:
+        return unwrap_longitude(sub, lon_name)
+    lo_min, lo_max, la_min, la_max = _degrees(region, 4, "region", "(lon_min, lon_max, lat_min, lat_max)")
+    if la_min >= la_max or lo_min == lo_max:
+        raise ValueError(f"region must have lat_min < lat_max and lon_min != lon_max (lon_max < lon_min "
+                         f"crosses the antimeridian), got {region!r}")
+    sub = cut_longitude(sub, lon_name, lo_min, lo_max)
+    lat_all = np.asarray(sub[lat_name].values, float)
+    sub = sub.sel({lat_name: slice(la_min, la_max)})
+    if sub.sizes[lat_name] < 2:
+        raise ValueError(f"region latitudes ({la_min:g}, {la_max:g}) hold {sub.sizes[lat_name]} grid row(s), "
+                         f"at least 2 are needed; the grid has {lat_all.size} latitude(s) from "
+                         f"{lat_all.min():g} to {lat_all.max():g}")
+    return sub
+
+
+def _projected_axes(lon: np.ndarray, lat: np.ndarray, origin: Sequence[float] | None):
+    """``(origin, x, y)``: the projection origin ``(lon0, lat0)`` [deg] (the grid's centre when None; its
+    longitude taken in the grid's convention) and the grid's axes in metres east and north of it."""
+    axis_increasing(lon, "longitude")
+    axis_increasing(lat, "latitude")
+    if origin is None:
+        origin = (0.5 * (lon[0] + lon[-1]), 0.5 * (lat[0] + lat[-1]))
+    lon0, lat0 = _degrees(origin, 2, "origin", "(lon0, lat0)")
+    lon0 += 360.0 * round((0.5 * (lon[0] + lon[-1]) - lon0) / 360.0)  # in the grid's convention
+    check_origin(lon0, lat0, lon, lat)
+    origin = (lon0, lat0)
+    x, _ = lonlat_to_xy(lon, np.full_like(lon, origin[1]), origin)
+    _, y = lonlat_to_xy(np.full_like(lat, origin[0]), lat, origin)
+    return origin, x, y
+
+
+def _velocity(xr, da, name: str, dims: list[str], factor: tuple[float, str]) -> np.ndarray:
+    """One velocity variable as float64 m/s in ``dims`` order: unpacked, fills and out-of-range values NaN,
+    scaled by its units' ``factor`` ``(to m/s, units as read)``; refused when faster than any ocean current."""
+    packing = packing_of(da)
+    if any(key in da.attrs for key in ("scale_factor", "add_offset", "_FillValue", "missing_value")):
+        da = xr.decode_cf(da.to_dataset(name=name), decode_times=False, decode_coords=False)[name]
+    values = masked_values(da.transpose(*dims), packing) * factor[0]
+    if (np.abs(values) > MAX_CURRENT_SPEED).any():
+        raise ValueError(f"velocity variable {name!r} holds {np.nanmax(np.abs(values)):g} m/s (from units "
+                         f"{factor[1]!r}), faster than any ocean current ({MAX_CURRENT_SPEED:g} m/s): "
+                         "wrong units (pass velocity_units=) or an undeclared fill value")
+    return values
+
+
 def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
                       origin: Sequence[float] | None = None, depth: float | None = None,
                       depth_method: str = "nearest", region: Sequence[float] | None = None,
@@ -76,20 +125,7 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     sub = ds[[u_name, v_name]]
     if sub[lat_name].size > 1 and float(sub[lat_name][0]) > float(sub[lat_name][-1]):
         sub = sub.isel({lat_name: slice(None, None, -1)})  # some products store latitude north to south
-    if region is not None:
-        lo_min, lo_max, la_min, la_max = _degrees(region, 4, "region", "(lon_min, lon_max, lat_min, lat_max)")
-        if la_min >= la_max or lo_min == lo_max:
-            raise ValueError(f"region must have lat_min < lat_max and lon_min != lon_max (lon_max < lon_min "
-                             f"crosses the antimeridian), got {region!r}")
-        sub = cut_longitude(sub, lon_name, lo_min, lo_max)
-        lat_all = np.asarray(sub[lat_name].values, float)
-        sub = sub.sel({lat_name: slice(la_min, la_max)})
-        if sub.sizes[lat_name] < 2:
-            raise ValueError(f"region latitudes ({la_min:g}, {la_max:g}) hold {sub.sizes[lat_name]} grid row(s), "
-                             f"at least 2 are needed; the grid has {lat_all.size} latitude(s) from "
-                             f"{lat_all.min():g} to {lat_all.max():g}")
-    else:
-        sub = unwrap_longitude(sub, lon_name)
+    sub = _cut_region(sub, lon_name, lat_name, region)
     if time_window is not None:
         if time_name is None or time_name not in sub.dims:
             raise ValueError("time_window given but the dataset has no time coordinate")
@@ -99,16 +135,7 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
         sub, depth_used = select_depth(sub, depth_name, depth, depth_method)
     lon = np.asarray(sub[lon_name].values, float)
     lat = np.asarray(sub[lat_name].values, float)
-    axis_increasing(lon, "longitude")
-    axis_increasing(lat, "latitude")
-    if origin is None:
-        origin = (0.5 * (lon[0] + lon[-1]), 0.5 * (lat[0] + lat[-1]))
-    lon0, lat0 = _degrees(origin, 2, "origin", "(lon0, lat0)")
-    lon0 += 360.0 * round((0.5 * (lon[0] + lon[-1]) - lon0) / 360.0)  # in the grid's convention
-    check_origin(lon0, lat0, lon, lat)
-    origin = (lon0, lat0)
-    x, _ = lonlat_to_xy(lon, np.full_like(lon, origin[1]), origin)
-    _, y = lonlat_to_xy(np.full_like(lat, origin[0]), lat, origin)
+    origin, x, y = _projected_axes(lon, lat, origin)
     t = None
     dims = [lat_name, lon_name]
     time_origin_used = None
@@ -121,20 +148,7 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     if extra:
         raise ValueError(f"{u_name} has dimensions {extra} besides time, depth, latitude and longitude; select "
                          "them first (e.g. ds.isel(...))")
-    components = []
-    for name in (u_name, v_name):
-        da = sub[name]
-        packing = packing_of(da)
-        if any(key in da.attrs for key in ("scale_factor", "add_offset", "_FillValue", "missing_value")):
-            da = xr.decode_cf(da.to_dataset(name=name), decode_times=False, decode_coords=False)[name]
-        values = masked_values(da.transpose(*dims), packing) * factors[name][0]
-        fast = np.abs(values) > MAX_CURRENT_SPEED
-        if fast.any():
-            raise ValueError(f"velocity variable {name!r} holds {np.nanmax(np.abs(values)):g} m/s (from units "
-                             f"{factors[name][1]!r}), faster than any ocean current ({MAX_CURRENT_SPEED:g} m/s): "
-                             "wrong units (pass velocity_units=) or an undeclared fill value")
-        components.append(values)
-    u, v = components
+    u, v = (_velocity(xr, sub[name], name, dims, factors[name]) for name in (u_name, v_name))
     if t is not None and t.size == 1:
         u, v, t = u[0], v[0], None
     nan = ~np.isfinite(u) | ~np.isfinite(v)
