@@ -178,180 +178,242 @@ def coast_route(field, grid: GridRoute, speed: float, valid: Callable, shoot: Ca
     to ``b``. ``water_check(piece, a_on_coast, b_on_coast)`` -> bool: whether a free piece stays in water (its
     ends on the coast excepted within a few ``coast_step``)."""
     wall0 = _time.perf_counter()
-    h = grid.spacing
-    ds = 0.25 * h if coast_step is None else checks.positive("coast_step", coast_step, "m")
-    P = grid.path
-    near = grid.near_land.copy()
+    ds = 0.25 * grid.spacing if coast_step is None else checks.positive("coast_step", coast_step, "m")
+    chains = []
+    for run in _contact_runs(grid.near_land):
+        chain = _coast_chain(field, grid, speed, valid, run, t0, ds)
+        if chain is not None:
+            chains.append(chain)
+    search = _CoastSearch(field, grid, speed, shoot, chains, t0=t0, water_check=water_check)
+    search.descend()
+    search.drop_contacts()
+    tsum, pieces = search.route()
+    if pieces is None:
+        return None
+    diag = {"contacts": len(search.order), "coast_step": ds, "free_solves": len(search.cache),
+            "evaluations": search.evaluations, "wall_s": _time.perf_counter() - wall0}
+    return CoastRoute(float(tsum), tuple(pieces), len(search.order), diag)
+
+
+def _contact_runs(near_land: np.ndarray) -> list[tuple[int, int]]:
+    """The coast contacts of a grid route: its runs (first, last) of consecutive inner vertices near land."""
+    near = near_land.copy()
     near[0] = near[-1] = False
     runs: list[tuple[int, int]] = []
     k = 1
-    while k < len(P) - 1:
+    while k < len(near) - 1:
         if near[k]:
             e = k
-            while e + 1 < len(P) - 1 and near[e + 1]:
+            while e + 1 < len(near) - 1 and near[e + 1]:
                 e += 1
             runs.append((k, e))
             k = e + 1
         else:
             k += 1
-    steady = bool(getattr(field, "steady", False))
-    chains: list[CoastChain] = []
-    for (a, b) in runs:
-        pa = P[max(a - 2, 0)]
-        direction = P[min(a + 1, len(P) - 1)] - P[max(a - 1, 0)]
-        # nearest land point to the run's first vertex: along rays from it
-        th = np.linspace(0.0, 2 * np.pi, 144, endpoint=False)
-        found = None
-        for rr in np.linspace(0.25, 3.0, 12) * h:
-            qx, qy = P[a][0] + rr * np.cos(th), P[a][1] + rr * np.sin(th)
-            w = np.asarray(valid(qx, qy), dtype=bool)
-            if not w.all():
-                found = np.array([qx[np.argmin(w)], qy[np.argmin(w)]])
-                break
-        if found is None:
-            continue
-        back = np.hypot(*(P[a] - pa))
-        seg = np.hypot(*np.diff(P[max(a - 2, 0):min(b + 3, len(P))], axis=0).T).sum()
-        # start the trace a little before the run: step back along the coast by tracing the other way
-        rev, _ = trace_coast(valid, P[a], found, -direction, ds, back + 2 * h)
-        fwd, side = trace_coast(valid, P[a], found, direction, ds, 1.5 * seg + 4 * h)
-        chain = np.concatenate([rev[::-1], fwd[1:]]) if len(rev) > 1 else fwd
-        chain = taut(chain, side)
-        if len(chain) < 2:
-            continue
-        # chord times along the chain (at the grid's time there on a time-varying field)
-        chord_times = segment_times(field, chain, speed, t0 + float(grid.times[a]))
-        entry = int(np.argmin(np.hypot(*(chain - P[a]).T)))
-        exit_ = int(np.argmin(np.hypot(*(chain - P[b]).T)))
-        chains.append(CoastChain((a, b), chain, chord_times, min(entry, exit_), max(entry, exit_)))
-    cache: dict = {}
+    return runs
 
-    def grid_guess(a, b):
-        """Heading and time guesses for the free piece a -> b from the straight segment."""
-        d = b - a
-        L = float(np.hypot(*d))
-        cu, cv = (float(np.asarray(v).ravel()[0]) for v in field.velocity(np.array([a[0]]), np.array([a[1]]), t0))
-        ux, uy = d / max(L, 1e-300)
-        cross = cu * uy - cv * ux
-        ang = math.atan2(uy, ux) - math.asin(max(-1.0, min(1.0, cross / speed)))
-        g = ground_speed(cu, cv, ux, uy, speed)
-        return ang, L / (g if np.isfinite(g) and g > 0 else speed)
 
-    def free(key, a, b, a_coast, b_coast, t_start) -> FreePiece | None:
-        if key in cache:
-            return cache[key]
-        psi, T = grid_guess(a, b)
-        piece = shoot(a, b, psi, T, t_start)
-        if piece is not None and water_check is not None and not water_check(piece, a_coast, b_coast):
+def _land_near(valid, p, h):
+    """The first land point on rays from ``p`` (144 directions, radii 0.25 to 3 cells ``h``), or None."""
+    th = np.linspace(0.0, 2 * np.pi, 144, endpoint=False)
+    for rr in np.linspace(0.25, 3.0, 12) * h:
+        qx, qy = p[0] + rr * np.cos(th), p[1] + rr * np.sin(th)
+        w = np.asarray(valid(qx, qy), dtype=bool)
+        if not w.all():
+            return np.array([qx[np.argmin(w)], qy[np.argmin(w)]])
+    return None
+
+
+def _coast_chain(field, grid: GridRoute, speed: float, valid, run: tuple[int, int], t0: float,
+                 ds: float) -> CoastChain | None:
+    """The coast traced near the contact ``run`` of the grid route, from a little before it to past its end,
+    pulled taut (:class:`CoastChain`); None when no land lies near its first vertex or the chain is a point."""
+    P, h = grid.path, grid.spacing
+    a, b = run
+    found = _land_near(valid, P[a], h)
+    if found is None:
+        return None
+    pa = P[max(a - 2, 0)]
+    direction = P[min(a + 1, len(P) - 1)] - P[max(a - 1, 0)]
+    back = np.hypot(*(P[a] - pa))
+    seg = np.hypot(*np.diff(P[max(a - 2, 0):min(b + 3, len(P))], axis=0).T).sum()
+    # start the trace a little before the run: step back along the coast by tracing the other way
+    rev, _ = trace_coast(valid, P[a], found, -direction, ds, back + 2 * h)
+    fwd, side = trace_coast(valid, P[a], found, direction, ds, 1.5 * seg + 4 * h)
+    chain = np.concatenate([rev[::-1], fwd[1:]]) if len(rev) > 1 else fwd
+    chain = taut(chain, side)
+    if len(chain) < 2:
+        return None
+    # chord times along the chain (at the grid's time there on a time-varying field)
+    chord_times = segment_times(field, chain, speed, t0 + float(grid.times[a]))
+    entry = int(np.argmin(np.hypot(*(chain - P[a]).T)))
+    exit_ = int(np.argmin(np.hypot(*(chain - P[b]).T)))
+    return CoastChain((a, b), chain, chord_times, min(entry, exit_), max(entry, exit_))
+
+
+def _straight_guess(field, t0: float, speed: float, a, b) -> tuple[float, float]:
+    """Heading and time guesses for the free piece a -> b from the straight segment."""
+    d = b - a
+    L = float(np.hypot(*d))
+    cu, cv = (float(np.asarray(v).ravel()[0]) for v in field.velocity(np.array([a[0]]), np.array([a[1]]), t0))
+    ux, uy = d / max(L, 1e-300)
+    cross = cu * uy - cv * ux
+    ang = math.atan2(uy, ux) - math.asin(max(-1.0, min(1.0, cross / speed)))
+    g = ground_speed(cu, cv, ux, uy, speed)
+    return ang, L / (g if np.isfinite(g) and g > 0 else speed)
+
+
+class _CoastSearch:
+    """The descent over the entry and exit vertices of the coast chains (module doc).
+
+    ``state[n]`` is the (entry, exit) vertex pair of chain ``n``, ``order`` the chains the route goes through,
+    ``best`` its time; ``cache`` holds every free piece shot (keyed by its ends, and its start time when
+    exact); ``reached`` how many pieces the last failed walk got through before its first infeasible free
+    piece; ``evaluations`` the walks the descent and the contact drop made.
+    """
+
+    def __init__(self, field, grid: GridRoute, speed: float, shoot: Callable, chains: list[CoastChain], *,
+                 t0: float, water_check: Callable | None):
+        self.field = field
+        self.speed = speed
+        self.shoot = shoot
+        self.water_check = water_check
+        self.t0 = t0
+        self.steady = bool(getattr(field, "steady", False))
+        self.chains = chains
+        self.start, self.goal = grid.path[0], grid.path[-1]
+        self.cache: dict = {}
+        self.reached = 0
+        self.evaluations = 0
+        self.state = {n: [chain.entry, chain.exit] for n, chain in enumerate(chains)}
+        self.order = list(range(len(chains)))
+        self.best = self.total(self.state, self.order)
+
+    def free(self, key, a, b, a_coast, b_coast, t_start) -> FreePiece | None:
+        """The free piece a -> b shot from ``t_start`` (once per ``key``), None when infeasible or not in water."""
+        if key in self.cache:
+            return self.cache[key]
+        psi, T = _straight_guess(self.field, self.t0, self.speed, a, b)
+        piece = self.shoot(a, b, psi, T, t_start)
+        if piece is not None and self.water_check is not None and not self.water_check(piece, a_coast, b_coast):
             piece = None
-        cache[key] = piece
+        self.cache[key] = piece
         return piece
 
-    start, goal = P[0], P[-1]
-    reached = 0  # pieces a failed walk got through before its first infeasible free piece
+    def _leg(self, prev_key, end_key, a, b, a_coast, b_coast, tsum, exact, done) -> FreePiece | None:
+        """The free piece from ``a`` (key ``prev_key``) to ``b`` (``end_key``) after ``tsum`` seconds; a failed
+        one records that the walk got through ``done`` pieces."""
+        key = (prev_key, end_key) if not exact else ("exact", prev_key, end_key, tsum)
+        piece = self.free(key, a, b, a_coast, b_coast, self.t0 + tsum)
+        if piece is None:
+            self.reached = done
+        return piece
 
-    def walk(state, order, exact):
+    def walk(self, state, order, exact):
         """The route through the (entry, exit) vertices ``state[n]`` of the chains ``order``: its time and,
         when ``exact`` (a time-varying field: each free piece shot at its exact start time), its pieces."""
-        nonlocal reached
         tsum = 0.0
         pieces: list[FreePiece | CoastPiece] = []
-        prev, prev_key, prev_coast = start, ("S",), False
+        prev, prev_key, prev_coast = self.start, ("S",), False
         for n in order:
-            chain = chains[n]
+            chain = self.chains[n]
             i, j = state[n]
             if i > j:
                 return math.inf, None
-            key = (prev_key, (n, i)) if not exact else ("exact", prev_key, (n, i), tsum)
-            piece = free(key, prev, chain.points[i], prev_coast, True, t0 + tsum)
+            piece = self._leg(prev_key, (n, i), prev, chain.points[i], prev_coast, True, tsum, exact, len(pieces))
             if piece is None:
-                reached = len(pieces)
                 return math.inf, None
             pieces.append(piece)
             tsum += piece.time
-            exact_chords = exact and not steady
-            chords = (segment_times(field, chain.points[i:j + 1], speed, t0 + tsum) if exact_chords
+            exact_chords = exact and not self.steady
+            chords = (segment_times(self.field, chain.points[i:j + 1], self.speed, self.t0 + tsum) if exact_chords
                       else chain.chord_times[i:j])
             times = tsum + np.concatenate([[0.0], np.cumsum(chords)])
             if j > i:
                 pieces.append(CoastPiece(chain.points[i:j + 1], times))
             tsum = float(times[-1])
             prev, prev_key, prev_coast = chain.points[j], (n, j, "x"), True
-        key = (prev_key, ("G",)) if not exact else ("exact", prev_key, ("G",), tsum)
-        piece = free(key, prev, goal, prev_coast, False, t0 + tsum)
+        piece = self._leg(prev_key, ("G",), prev, self.goal, prev_coast, False, tsum, exact, len(pieces))
         if piece is None:
-            reached = len(pieces)
             return math.inf, None
         pieces.append(piece)
         return tsum + piece.time, pieces
 
-    def total(state, order):
-        return walk(state, order, False)[0]
+    def total(self, state, order) -> float:
+        return self.walk(state, order, False)[0]
 
-    state = {n: [chain.entry, chain.exit] for n, chain in enumerate(chains)}
-    order = list(range(len(chains)))
-    best = total(state, order)
-    evaluations = 0
-
-    def trial_of(n, e, value):
-        trial = {k: list(v) for k, v in state.items()}
+    def _trial(self, n, e, value):
+        """``state`` with end ``e`` (0 entry, 1 exit) of chain ``n`` moved to vertex ``value``."""
+        trial = {k: list(v) for k, v in self.state.items()}
         trial[n][e] = value
         return trial
 
-    for _sweep in range(6):
+    def _feasible_start(self, n, e, hi):
+        """From an infeasible route (a free piece cuts the coast): end ``e`` of chain ``n`` moved away from the
+        contact by doubling steps until the route is feasible, or at least until the walk gets past this end's
+        piece (a later piece may cut a coast too: the other end is then moved in its turn)."""
+        direction = -1 if e == 0 else 1
+        step = 1
+        self.total(self.state, self.order)
+        got = self.reached
+        while 0 <= self.state[n][e] + direction * step <= hi:
+            trial = self._trial(n, e, self.state[n][e] + direction * step)
+            v = self.total(trial, self.order)
+            self.evaluations += 1
+            if math.isfinite(v) or self.reached > got:
+                self.state, self.best = trial, v
+                break
+            step *= 2
+
+    def _line_search(self, n, e, hi) -> bool:
+        """End ``e`` of chain ``n`` moved each way by doubling steps while the time falls (back to a single step
+        when it does not); whether it fell."""
         improved = False
-        for n in order:
-            hi = len(chains[n].points) - 1
-            for e in (0, 1):
-                # an infeasible start (a free piece cuts the coast): move away from the contact until feasible,
-                # or at least until the walk gets past this end's piece (a later piece may cut a coast too: the
-                # other end is then moved in its turn)
-                if not math.isfinite(best):
-                    direction = -1 if e == 0 else 1
+        for direction in (-1, 1):
+            step = 1
+            while True:
+                value = self.state[n][e] + direction * step
+                trial = self._trial(n, e, value)
+                if not (0 <= value <= hi) or trial[n][0] > trial[n][1]:
+                    if step == 1:
+                        break
                     step = 1
-                    total(state, order)
-                    got = reached
-                    while 0 <= state[n][e] + direction * step <= hi:
-                        trial = trial_of(n, e, state[n][e] + direction * step)
-                        v = total(trial, order)
-                        evaluations += 1
-                        if math.isfinite(v) or reached > got:
-                            state, best = trial, v
-                            break
-                        step *= 2
-                for direction in (-1, 1):
+                    continue
+                v = self.total(trial, self.order)
+                self.evaluations += 1
+                if v < self.best - 1e-12 * max(self.best, 1.0):
+                    self.state, self.best, improved = trial, v, True
+                    step *= 2
+                elif step == 1:
+                    break
+                else:
                     step = 1
-                    while True:
-                        value = state[n][e] + direction * step
-                        trial = trial_of(n, e, value)
-                        if not (0 <= value <= hi) or trial[n][0] > trial[n][1]:
-                            if step == 1:
-                                break
-                            step = 1
-                            continue
-                        v = total(trial, order)
-                        evaluations += 1
-                        if v < best - 1e-12 * max(best, 1.0):
-                            state, best, improved = trial, v, True
-                            step *= 2
-                        elif step == 1:
-                            break
-                        else:
-                            step = 1
-        if not improved:
-            break
-    # drop the contacts the route only passed near, when the route without them is faster and in water
-    for n in list(reversed(order)):
-        without = [m for m in order if m != n]
-        v = total(state, without)
-        evaluations += 1
-        if v < best:
-            order, best = without, v
-    if not math.isfinite(best):
-        return None
-    tsum, pieces = walk(state, order, not steady)
-    if pieces is None:
-        return None
-    diag = {"contacts": len(order), "coast_step": ds, "free_solves": len(cache), "evaluations": evaluations,
-            "wall_s": _time.perf_counter() - wall0}
-    return CoastRoute(float(tsum), tuple(pieces), len(order), diag)
+        return improved
+
+    def descend(self):
+        """Up to six sweeps over every chain's entry and exit, until one sweep improves nothing."""
+        for _sweep in range(6):
+            improved = False
+            for n in self.order:
+                hi = len(self.chains[n].points) - 1
+                for e in (0, 1):
+                    if not math.isfinite(self.best):
+                        self._feasible_start(n, e, hi)
+                    improved |= self._line_search(n, e, hi)
+            if not improved:
+                break
+
+    def drop_contacts(self):
+        """Drop the contacts the route only passed near, when the route without them is faster and in water."""
+        for n in list(reversed(self.order)):
+            without = [m for m in self.order if m != n]
+            v = self.total(self.state, without)
+            self.evaluations += 1
+            if v < self.best:
+                self.order, self.best = without, v
+
+    def route(self):
+        """The best route's time and pieces (exact on a time-varying field); (inf, None) when there is none."""
+        if not math.isfinite(self.best):
+            return math.inf, None
+        return self.walk(self.state, self.order, not self.steady)
