@@ -139,136 +139,193 @@ def grid_route(field, start, goal, speed: float, valid: Callable, *, t0: float =
     dist = float(np.hypot(*(goal - start)))
     nodes = checks.integer("nodes", nodes, at_least=16)
     offsets = stencil(max_offset)
-    x0, x1, y0, y1 = _domain(start, goal, domain, 0.5 * dist)
-    h = max(x1 - x0, y1 - y0) / (nodes - 1)
-    nx = int(math.ceil((x1 - x0) / h - 1e-9)) + 1
-    ny = int(math.ceil((y1 - y0) / h - 1e-9)) + 1
+    grid = _Grid(field, start, goal, speed, valid, t0, _domain(start, goal, domain, 0.5 * dist), nodes, offsets)
+    found = grid.search()
+    if found is None:
+        return None
+    pred, edges = found
+    pts = grid.route_vertices(pred)
+    seg = segment_times(field, pts, speed, t0)
+    times = np.concatenate([[0.0], np.cumsum(seg)])
+    lower = grid.lower_bound()
+    diag = {"nodes": int(grid.N), "edges": int(edges), "directions": int(len(offsets)), "passes": grid.passes,
+            "peak_current": grid.peak, "wall_s": _time.perf_counter() - wall0}
+    return GridRoute(float(times[-1]), lower, pts, times, grid.near_land(pts), grid.h, grid.rho, grid.domain,
+                     grid.touches_edge(pts), diag)
+
+
+class _Grid:
+    """The grid of :func:`grid_route` over one box: ``nx`` x ``ny`` nodes ``h`` apart from (x0, y0), numbered
+    ``j nx + i`` (``node_index``), start and goal the nodes ``iS`` and ``iG`` after them; the raster ``f``
+    times finer (its water, land dilated by one raster cell ``land_up``, eroded by one grid cell ``land_lo``,
+    the distance to land ``to_land`` [m]) and the current on it at ``t0`` (``cu``, ``cv``, its ``peak`` speed
+    and the stencil's ``rho``)."""
+
     f = 4
-    xf = x0 + np.arange(f * (nx - 1) + 1) * (h / f)
-    yf = y0 + np.arange(f * (ny - 1) + 1) * (h / f)
-    XF, YF = np.meshgrid(xf, yf)
-    water = np.asarray(valid(XF, YF), dtype=bool)
-    if water.shape != XF.shape:
-        water = np.broadcast_to(water, XF.shape).copy()
-    land = ~water
-    land_up = ndimage.binary_dilation(land) if land.any() else land
-    r = f  # erosion radius: one grid cell
-    disk = np.hypot(*np.mgrid[-r:r + 1, -r:r + 1]) <= r
-    land_lo = ndimage.binary_erosion(land, structure=disk, border_value=1) if land.any() else land
-    # distance to land [m] at raster points (for the coast contacts)
-    to_land = ndimage.distance_transform_edt(water) * (h / f) if land.any() else np.full(XF.shape, np.inf)
-    steady = bool(getattr(field, "steady", False))
-    cu, cv = (np.asarray(a, dtype=float) for a in field.velocity(XF, YF, t0))
-    peak = float(np.nanmax(np.hypot(cu, cv)))
-    rho = stencil_rho(offsets, peak / speed)
-    N = nx * ny
-    iS, iG = N, N + 1
 
-    def node_xy(k):
-        return np.stack([x0 + (k % nx) * h, y0 + (k // nx) * h], axis=-1)
+    def __init__(self, field, start, goal, speed, valid, t0, box, nodes, offsets):
+        self.field, self.start, self.goal, self.speed, self.valid, self.t0 = field, start, goal, speed, valid, t0
+        self.offsets = offsets
+        f = self.f
+        x0, x1, y0, y1 = box
+        h = max(x1 - x0, y1 - y0) / (nodes - 1)
+        nx = int(math.ceil((x1 - x0) / h - 1e-9)) + 1
+        ny = int(math.ceil((y1 - y0) / h - 1e-9)) + 1
+        self.x0, self.y0, self.h, self.nx, self.ny = x0, y0, h, nx, ny
+        self.domain = (x0, x0 + (nx - 1) * h, y0, y0 + (ny - 1) * h)
+        self.xf = x0 + np.arange(f * (nx - 1) + 1) * (h / f)
+        self.yf = y0 + np.arange(f * (ny - 1) + 1) * (h / f)
+        self.XF, self.YF = np.meshgrid(self.xf, self.yf)
+        water = np.asarray(valid(self.XF, self.YF), dtype=bool)
+        if water.shape != self.XF.shape:
+            water = np.broadcast_to(water, self.XF.shape).copy()
+        land = ~water
+        self.land_up = ndimage.binary_dilation(land) if land.any() else land
+        r = f  # erosion radius: one grid cell
+        disk = np.hypot(*np.mgrid[-r:r + 1, -r:r + 1]) <= r
+        self.land_lo = ndimage.binary_erosion(land, structure=disk, border_value=1) if land.any() else land
+        # distance to land [m] at raster points (for the coast contacts)
+        self.to_land = (ndimage.distance_transform_edt(water) * (h / f) if land.any()
+                        else np.full(self.XF.shape, np.inf))
+        self.steady = bool(getattr(field, "steady", False))
+        self.passes = 1 if self.steady else 2
+        self.cu, self.cv = (np.asarray(a, dtype=float) for a in field.velocity(self.XF, self.YF, t0))
+        self.peak = float(np.nanmax(np.hypot(self.cu, self.cv)))
+        self.rho = stencil_rho(offsets, self.peak / speed)
+        self.N = nx * ny
+        self.node_index = np.arange(self.N).reshape(ny, nx)
+        self.iS, self.iG = self.N, self.N + 1
 
-    def terminal_edges(p, outgoing, tt):
+    def node_xy(self, k):
+        return np.stack([self.x0 + (k % self.nx) * self.h, self.y0 + (k // self.nx) * self.h], axis=-1)
+
+    def terminal_edges(self, p, outgoing, tt):
         """Straight edges between ``p`` (start or goal) and the grid nodes within 2.5 cells, in water."""
+        x0, y0, h, nx, ny = self.x0, self.y0, self.h, self.nx, self.ny
         i = np.arange(max(0, int((p[0] - x0) / h) - 3), min(nx, int((p[0] - x0) / h) + 5))
         j = np.arange(max(0, int((p[1] - y0) / h) - 3), min(ny, int((p[1] - y0) / h) + 5))
         I, J = np.meshgrid(i, j)
         k = (J * nx + I).ravel()
-        q = node_xy(k)
+        q = self.node_xy(k)
         near = np.hypot(q[:, 0] - p[0], q[:, 1] - p[1]) <= 2.5 * h
         k, q = k[near], q[near]
         s = np.linspace(0.0, 1.0, 33)[:, None]
         a, b = (p[None, :], q) if outgoing else (q, p[None, :])
         X = a[:, 0][None, :] + s * (b[:, 0] - a[:, 0])[None, :]
         Y = a[:, 1][None, :] + s * (b[:, 1] - a[:, 1])[None, :]
-        ok = np.all(np.asarray(valid(X, Y), dtype=bool), axis=0)
+        ok = np.all(np.asarray(self.valid(X, Y), dtype=bool), axis=0)
         k, a, b = k[ok], a[ok] if a.shape[0] > 1 else a, b[ok] if b.shape[0] > 1 else b
-        times = np.array([segment_times(field, np.array([a[min(m, a.shape[0] - 1)], b[min(m, b.shape[0] - 1)]]),
-                                        speed, tt)[0] for m in range(k.size)])
+        times = np.array([segment_times(self.field, np.array([a[min(m, a.shape[0] - 1)], b[min(m, b.shape[0] - 1)]]),
+                                        self.speed, tt)[0] for m in range(k.size)])
         fin = np.isfinite(times) & (times > 0)
         return k[fin], times[fin]
 
-    def build(tf, land_mask, optimistic):
+    def offset_edges(self, tf, land_mask, optimistic, a, b):
+        """The edges of the stencil offset (a, b) between nodes in water that do not cross ``land_mask``: their
+        sources, destinations and costs (Simpson's ds / g on the current ``tf``, or, ``optimistic``, the length
+        at the fastest ground speed sampled), or None when no node has that neighbour."""
+        f, nx, ny, h = self.f, self.nx, self.ny, self.h
+        m = max(abs(a), abs(b))
+        i_lo, i_hi = max(0, -a), nx - max(0, a)
+        j_lo, j_hi = max(0, -b), ny - max(0, b)
+        if i_lo >= i_hi or j_lo >= j_hi:
+            return None
+        sl = (slice(j_lo, j_hi), slice(i_lo, i_hi))
+        ok = ~land_mask[::f, ::f][sl]
+        fj0, fi0 = f * j_lo, f * i_lo
+        nj, ni = j_hi - j_lo, i_hi - i_lo
+        for q in range(1, f * m + 1):
+            da, db = int(round(q * a / m)), int(round(q * b / m))
+            ok &= ~land_mask[fj0 + db: fj0 + db + f * (nj - 1) + 1: f, fi0 + da: fi0 + da + f * (ni - 1) + 1: f]
+        L = h * math.hypot(a, b)
+        dx, dy = a / math.hypot(a, b), b / math.hypot(a, b)
+        gs = []
+        for q in range(5):
+            jj = slice(fj0 + q * b, fj0 + q * b + f * (nj - 1) + 1, f)
+            ii = slice(fi0 + q * a, fi0 + q * a + f * (ni - 1) + 1, f)
+            gs.append(ground_speed(tf[0][jj, ii], tf[1][jj, ii], dx, dy, self.speed))
+        gs = np.stack(gs)
+        if optimistic:
+            with np.errstate(all="ignore"):
+                gmax = np.nanmax(np.where(np.isfinite(gs), gs, -np.inf), axis=0)
+            cost = np.where(gmax > 0, L / np.where(gmax > 0, gmax, 1.0), np.inf)
+        else:
+            cost = L / 12.0 * (1 / gs[0] + 4 / gs[1] + 2 / gs[2] + 4 / gs[3] + 1 / gs[4])
+        ok &= np.isfinite(cost) & (cost > 0)
+        src = self.node_index[sl][ok]
+        return src, src + b * nx + a, cost[ok]
+
+    def graph(self, tf, land_mask, optimistic):
+        """The sparse graph of every stencil edge (:meth:`offset_edges`) and the start's and goal's edges."""
         rows, cols, data = [], [], []
-        gi, gj = np.meshgrid(np.arange(nx), np.arange(ny))
-        node_water = ~land_mask[::f, ::f]
-        for a, b in offsets:
-            m = max(abs(a), abs(b))
-            i_lo, i_hi = max(0, -a), nx - max(0, a)
-            j_lo, j_hi = max(0, -b), ny - max(0, b)
-            if i_lo >= i_hi or j_lo >= j_hi:
-                continue
-            sl = (slice(j_lo, j_hi), slice(i_lo, i_hi))
-            ok = node_water[sl].copy()
-            fj0, fi0 = f * j_lo, f * i_lo
-            nj, ni = j_hi - j_lo, i_hi - i_lo
-            for q in range(1, f * m + 1):
-                da, db = int(round(q * a / m)), int(round(q * b / m))
-                ok &= ~land_mask[fj0 + db: fj0 + db + f * (nj - 1) + 1: f, fi0 + da: fi0 + da + f * (ni - 1) + 1: f]
-            L = h * math.hypot(a, b)
-            dx, dy = a / math.hypot(a, b), b / math.hypot(a, b)
-            gs = []
-            for q in range(5):
-                jj = slice(fj0 + q * b, fj0 + q * b + f * (nj - 1) + 1, f)
-                ii = slice(fi0 + q * a, fi0 + q * a + f * (ni - 1) + 1, f)
-                gs.append(ground_speed(tf[0][jj, ii], tf[1][jj, ii], dx, dy, speed))
-            gs = np.stack(gs)
-            if optimistic:
-                with np.errstate(all="ignore"):
-                    gmax = np.nanmax(np.where(np.isfinite(gs), gs, -np.inf), axis=0)
-                cost = np.where(gmax > 0, L / np.where(gmax > 0, gmax, 1.0), np.inf)
-            else:
-                cost = L / 12.0 * (1 / gs[0] + 4 / gs[1] + 2 / gs[2] + 4 / gs[3] + 1 / gs[4])
-            ok &= np.isfinite(cost) & (cost > 0)
-            src = (gj[sl] * nx + gi[sl])[ok]
-            rows.append(src)
-            cols.append(src + b * nx + a)
-            data.append(cost[ok])
-        ks, ts = terminal_edges(start, True, t0)
-        kg, tg = terminal_edges(goal, False, t0)
+        for a, b in self.offsets:
+            edges = self.offset_edges(tf, land_mask, optimistic, a, b)
+            if edges is not None:
+                rows.append(edges[0])
+                cols.append(edges[1])
+                data.append(edges[2])
+        iS, iG = self.iS, self.iG
+        ks, ts = self.terminal_edges(self.start, True, self.t0)
+        kg, tg = self.terminal_edges(self.goal, False, self.t0)
         rows += [np.full(ks.size, iS), kg]
         cols += [ks, np.full(kg.size, iG)]
         data += [ts, tg]
-        if np.hypot(*(goal - start)) <= 2.5 * h:
+        if np.hypot(*(self.goal - self.start)) <= 2.5 * self.h:
             rows.append(np.array([iS]))
             cols.append(np.array([iG]))
-            data.append(segment_times(field, np.array([start, goal]), speed, t0))
-        return csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(N + 2, N + 2))
+            data.append(segment_times(self.field, np.array([self.start, self.goal]), self.speed, self.t0))
+        n = self.N + 2
+        return csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
 
-    passes = 1 if steady else 2
-    tf = (cu, cv)
-    edges = 0
-    for _ in range(passes):
-        G = build(tf, land_up, False)
-        edges = G.nnz
-        dist_s, pred = dijkstra(G, directed=True, indices=iS, return_predecessors=True)
-        if not np.isfinite(dist_s[iG]):
-            return None
-        if not steady:
-            # the current at each raster point at the time the first pass reached its nearest node
-            tau = dist_s[:N].reshape(ny, nx)
-            tau = np.where(np.isfinite(tau), tau, np.nanmax(np.where(np.isfinite(tau), tau, np.nan)))
-            tfine = ndimage.zoom(tau, f, order=1, grid_mode=False)[:yf.size, :xf.size]
-            tfine = np.pad(tfine, ((0, yf.size - tfine.shape[0]), (0, xf.size - tfine.shape[1])), mode="edge")
-            tf = tuple(np.asarray(a, dtype=float) for a in field.velocity(XF, YF, t0 + tfine))
-    seq = [iG]
-    while seq[-1] != iS:
-        seq.append(int(pred[seq[-1]]))
-    seq = seq[::-1]
-    pts = np.array([start] + [node_xy(np.array(k)) for k in seq[1:-1]] + [goal])
-    seg = segment_times(field, pts, speed, t0)
-    times = np.concatenate([[0.0], np.cumsum(seg)])
-    T = float(times[-1])
-    lower = math.nan
-    if steady and math.isfinite(rho):
-        Glo = build(tf, land_lo, True)
-        d_lo = dijkstra(Glo, directed=True, indices=iS)[iG]
-        lower = float(d_lo / rho) if np.isfinite(d_lo) else math.nan
-    vi = np.clip(np.rint((pts[:, 0] - x0) / (h / f)).astype(int), 0, xf.size - 1)
-    vj = np.clip(np.rint((pts[:, 1] - y0) / (h / f)).astype(int), 0, yf.size - 1)
-    near = to_land[vj, vi] <= 1.5 * h
-    inner = pts[1:-1]
-    edge = bool(inner.size and np.any((inner[:, 0] <= x0 + 0.5 * h) | (inner[:, 0] >= x0 + (nx - 1.5) * h)
-                                      | (inner[:, 1] <= y0 + 0.5 * h) | (inner[:, 1] >= y0 + (ny - 1.5) * h)))
-    diag = {"nodes": int(N), "edges": int(edges), "directions": int(len(offsets)), "passes": passes,
-            "peak_current": peak, "wall_s": _time.perf_counter() - wall0}
-    return GridRoute(T, lower, pts, times, near, h, rho, (x0, x0 + (nx - 1) * h, y0, y0 + (ny - 1) * h), edge, diag)
+    def search(self):
+        """Dijkstra from the start on the graph of land dilated by a raster cell, in :attr:`passes` passes (the
+        second on a time-varying field with the current when the first pass arrived): the predecessors and the
+        number of edges, or None when the goal is not reached."""
+        tf = (self.cu, self.cv)
+        edges = 0
+        for _ in range(self.passes):
+            G = self.graph(tf, self.land_up, False)
+            edges = G.nnz
+            dist_s, pred = dijkstra(G, directed=True, indices=self.iS, return_predecessors=True)
+            if not np.isfinite(dist_s[self.iG]):
+                return None
+            if not self.steady:
+                tf = self._current_on_arrival(dist_s)
+        return pred, edges
+
+    def _current_on_arrival(self, dist_s):
+        """The current at each raster point at the time the pass reached its nearest node."""
+        f, xf, yf = self.f, self.xf, self.yf
+        tau = dist_s[:self.N].reshape(self.ny, self.nx)
+        tau = np.where(np.isfinite(tau), tau, np.nanmax(np.where(np.isfinite(tau), tau, np.nan)))
+        tfine = ndimage.zoom(tau, f, order=1, grid_mode=False)[:yf.size, :xf.size]
+        tfine = np.pad(tfine, ((0, yf.size - tfine.shape[0]), (0, xf.size - tfine.shape[1])), mode="edge")
+        return tuple(np.asarray(a, dtype=float) for a in self.field.velocity(self.XF, self.YF, self.t0 + tfine))
+
+    def route_vertices(self, pred):
+        """The route's vertices (n, 2) [m]: start, the nodes of the predecessor chain, goal."""
+        seq = [self.iG]
+        while seq[-1] != self.iS:
+            seq.append(int(pred[seq[-1]]))
+        seq = seq[::-1]
+        return np.array([self.start] + [self.node_xy(np.array(k)) for k in seq[1:-1]] + [self.goal])
+
+    def lower_bound(self) -> float:
+        """The relaxed estimate from below (module doc); NaN on a time-varying field or where rho is inf."""
+        if not (self.steady and math.isfinite(self.rho)):
+            return math.nan
+        d_lo = dijkstra(self.graph((self.cu, self.cv), self.land_lo, True), directed=True, indices=self.iS)[self.iG]
+        return float(d_lo / self.rho) if np.isfinite(d_lo) else math.nan
+
+    def near_land(self, pts) -> np.ndarray:
+        """Whether each vertex lies within 1.5 cells of land (at its nearest raster point)."""
+        vi = np.clip(np.rint((pts[:, 0] - self.x0) / (self.h / self.f)).astype(int), 0, self.xf.size - 1)
+        vj = np.clip(np.rint((pts[:, 1] - self.y0) / (self.h / self.f)).astype(int), 0, self.yf.size - 1)
+        return self.to_land[vj, vi] <= 1.5 * self.h
+
+    def touches_edge(self, pts) -> bool:
+        """Whether an inner vertex lies within half a cell of the box's edge."""
+        x0, y0, h, nx, ny = self.x0, self.y0, self.h, self.nx, self.ny
+        inner = pts[1:-1]
+        return bool(inner.size and np.any((inner[:, 0] <= x0 + 0.5 * h) | (inner[:, 0] >= x0 + (nx - 1.5) * h)
+                                          | (inner[:, 1] <= y0 + 0.5 * h) | (inner[:, 1] >= y0 + (ny - 1.5) * h)))
