@@ -23,7 +23,7 @@ ids) before making it -- a plain id fails there with ``NamespaceNotFound``; and 
 hyperparameter files' entry (``agents/hyperparams/ppo.yml``: the action mode and control period) are the default
 ``env_kwargs``.
 
-:class:`~baselines.rllib_policy.RLlibPolicy` (``rllib:PATH`` in ``auv-eval --policies``; re-exported here) loads
+:class:`~baselines.rllib_policy.RLlibPolicy` (``rllib:PATH`` in ``auv-eval --policies``) loads
 the RL module of a checkpoint that :func:`save_checkpoint` wrote (an algorithm checkpoint with
 ``auv_current_env.json`` beside it naming the env options it was trained with) and flies its deterministic
 action; it lives in :mod:`baselines.rllib_policy`, beside the other policies, so that the evaluator does not
@@ -39,9 +39,9 @@ from pathlib import Path
 from typing import Any
 
 from auv_current_env import checks
-from baselines.rllib_policy import ENV_FILE, MODULE_PREFIX, RLlibPolicy
+from baselines.rllib_policy import ENV_FILE, MODULE_PREFIX
 
-__all__ = ["build_config", "env_spec", "save_checkpoint", "RLlibPolicy", "ENV_FILE", "MODULE_PREFIX"]
+__all__ = ["build_config", "env_spec", "save_checkpoint"]
 
 
 def env_spec(env: str, env_kwargs: Mapping[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
@@ -99,7 +99,8 @@ def build_config(env: str, *, env_kwargs: Mapping[str, Any] | None = None, num_e
 
 
 def save_checkpoint(algo, path: str | os.PathLike) -> Path:
-    """``algo.save_to_path(path)`` plus ``auv_current_env.json`` (the env id and options) for :class:`RLlibPolicy`."""
+    """``algo.save_to_path(path)`` plus ``auv_current_env.json`` (the env id and options) for
+    :class:`~baselines.rllib_policy.RLlibPolicy`."""
     from auv_current_env.io import atomic_write_text
 
     path = Path(path).resolve()

@@ -43,7 +43,7 @@ CLI_BAD = [
     ("env-kwargs-typo", ["evaluate", "--scenario", "uniform", "--policies", "pn", "--env-kwargs", "goal_radus=3"],
      2, r"unknown AUVCurrentEnv option 'goal_radus'; did you mean 'goal_radius'"),
     ("env-kwargs-value", ["evaluate", "--scenario", "uniform", "--policies", "pn", "--env-kwargs",
-                          "vehicle={'design_speed': 0}"], 2, r"design_speed must be > 0, got 0"),
+                          "vehicle={'design_speed': 0}"], 2, r"design_speed must be a finite number > 0, got 0"),
     ("env-kwargs-no-equals", ["evaluate", "--scenario", "uniform", "--env-kwargs", "goal_radius"], 2,
      r"--env-kwargs entries must look like key=value, got 'goal_radius'"),
 ]
