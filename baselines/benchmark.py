@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -19,8 +21,15 @@ from typing import Any
 import numpy as np
 
 from auv_current_env import checks, io
+from auv_current_env.layout import REASON_GOAL, REASON_NAMES
 from baselines.reachability import solver_reachable
-from baselines.reproducibility import FLOAT64_POLICY, RowComparison, compare_rows
+from baselines.reproducibility import (
+    CROSS_MACHINE_RTOL,
+    FLOAT64_POLICY,
+    RowComparison,
+    compare_rows,
+    relative_deviation,
+)
 
 GENERIC_ENV_ID = "auv_current_env/R2D4-v0"
 TRAIN_SEEDS_PER_RUN = 100_000   # training run s draws its fields from seeds [s * 100 000, (s + 1) * 100 000)
@@ -211,42 +220,185 @@ def score_rows(evaluation, policy: str) -> list[dict[str, Any]]:
     return rows
 
 
-def write_scores(folder, task: Task, label: str, policy: str, rows, meta: Mapping[str, Any] | None = None):
-    """Write one run's test scores to ``folder/<label>.json`` atomically; ``label`` is ``<method>`` for a fixed
-    policy, ``<method>-s<seed>`` for one training seed of a learned method."""
+#: The fixed policies a task's table always holds; a score file of one is labelled with its name.
+FIXED_POLICIES = ("pn", "tracking", "optimal", "optimal-replan")
+
+#: A learned run's label: ``<method>-s<seed>``, the method letters, digits, ``_`` and ``-`` (starting with a letter or
+#: a digit), the seed a non-negative integer without leading zeros; ``<label>.json`` is its score file.
+_LEARNED_LABEL = re.compile(r"(?P<method>[A-Za-z0-9][A-Za-z0-9_-]*)-s(?P<seed>0|[1-9][0-9]*)", re.ASCII)
+_LABEL_RULE = ("<method>-s<seed> (e.g. dagger-s0): a method of letters, digits, '_' and '-' that is not a fixed "
+               f"policy ({', '.join(FIXED_POLICIES)}) and a seed without leading zeros; the score file is "
+               "<label>.json in the scores folder")
+
+
+def check_label(label, *, learned: bool | None = None) -> tuple[str, int | None]:
+    """``(method, seed)`` of a score-file label: a fixed policy's name (seed None; not when ``learned`` is True) or
+    a learned run's ``<method>-s<seed>`` (not when ``learned`` is False) whose method is no fixed policy. Anything
+    else -- a path (``../x-s0``), a fixed policy's name with a seed (``pn-s0``, whose rows the table would merge
+    into PN's) -- is a ``ValueError`` naming the label and the rule."""
+    what = "model label" if learned else "score file label"
+    if learned is not True and label in FIXED_POLICIES:
+        return label, None
+    match = _LEARNED_LABEL.fullmatch(label) if isinstance(label, str) else None
+    if match is None or learned is False:
+        allowed = _LABEL_RULE if learned else f"one of {', '.join(FIXED_POLICIES)}, or {_LABEL_RULE}"
+        raise ValueError(f"{what} {io.short_repr(label)} is not allowed: it must be {allowed}")
+    method = match["method"]
+    if method in FIXED_POLICIES:
+        raise ValueError(f"{what} {io.short_repr(label)} names the fixed policy {method!r} as its method (the table "
+                         f"would count its rows as {method}'s runs): it must be {_LABEL_RULE}")
+    return method, int(match["seed"])
+
+
+def _check_target(path, task: Task, meta: Mapping[str, Any] | None) -> None:
+    """Refuse to write a score file at ``path`` when its folder is a file, or when a file there holds another
+    task's scores or another model's (it would be lost); a file of the same task and run is flown again."""
     from pathlib import Path
 
+    path = Path(path)
+    if path.parent.exists() and not path.parent.is_dir():
+        raise ValueError(f"the scores folder {str(path.parent)!r} is a file, not a folder")
+    if not path.exists() and not path.is_symlink():
+        return
+    try:
+        old = io.read_json(path, "benchmark score file")
+    except ValueError as exc:
+        raise ValueError(f"{exc}; it is not replaced by a new score file: remove it or write elsewhere") from None
+    model = (meta or {}).get("model")
+    same_model = (old.get("model") is None and model is None) or (isinstance(old.get("model"), str) and model
+                                                                   and Path(old["model"]).resolve()
+                                                                   == Path(model).resolve())
+    if old.get("task") != task.name or not same_model:
+        held = f"task {io.short_repr(old.get('task'))}" + (f", model {old['model']!r}" if old.get("model") else "")
+        raise ValueError(f"score file {str(path)!r} holds the scores of {held}; writing task {task.name!r}"
+                         + (f", model {model!r}" if model else "") + " there would lose them: pick another scores "
+                         "folder or label, or remove the file")
+
+
+def write_scores(folder, task: Task, label: str, policy: str, rows, meta: Mapping[str, Any] | None = None):
+    """Write one run's test scores to ``folder/<label>.json`` atomically; ``label`` is ``<method>`` for a fixed
+    policy, ``<method>-s<seed>`` for one training seed of a learned method (:func:`check_label`). A file there of
+    another task or another model is not replaced (``ValueError``); the path."""
+    from pathlib import Path
+
+    check_label(label)
     path = Path(folder) / f"{label}.json"
+    _check_target(path, task, meta)
     data = {"task": task.name, "label": label, "policy": policy, "test": list(task.test),
             **dict(meta or {}), "rows": list(rows)}
     io.atomic_write_text(path, json.dumps(io.json_ready(data), indent=1) + "\n")
     return path
 
 
-def _method(label: str) -> tuple[str, int | None]:
-    head, sep, tail = label.rpartition("-s")
-    return (head, int(tail)) if sep and tail.isdigit() else (label, None)
+def _real(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_row(row, index: int, first_seed: int) -> str | None:
+    """What is wrong with score row ``index`` of a file whose first test seed is ``first_seed``, or None."""
+    if not isinstance(row, dict):
+        return f"must be a JSON object of {', '.join(SCORE_KEYS)}, got {io.short_repr(row)}"
+    missing = [k for k in SCORE_KEYS if k not in row]
+    extra = [k for k in row if k not in SCORE_KEYS]
+    if missing or extra:
+        return (f"has {'no ' + ', '.join(missing) if missing else ''}{'; ' if missing and extra else ''}"
+                f"{'unknown key(s) ' + ', '.join(map(io.short_repr, extra)) if extra else ''} "
+                f"(a row holds exactly {', '.join(SCORE_KEYS)})")
+    seed, success, reason = row["seed"], row["success"], row["reason"]
+    if not checks.is_integer(seed) or seed != first_seed + index:
+        return f"seed must be {first_seed + index} (the test seeds in order from the first), got {io.short_repr(seed)}"
+    if not isinstance(success, bool):
+        return f"success must be true or false, got {io.short_repr(success)}"
+    ended = [r for r in REASON_NAMES if r]
+    if reason not in ended:
+        return f"reason must be one of {', '.join(ended)}, got {io.short_repr(reason)}"
+    if success != (reason == REASON_NAMES[REASON_GOAL]):
+        return f"success {str(success).lower()} does not match reason {reason!r} (success is reason goal)"
+    t_star = math.inf if row["t_star"] == "inf" else row["t_star"]
+    for key, value, rule in (("time", row["time"], "a finite number of seconds > 0"),
+                             ("t_star", t_star, "a number of seconds > 0 (\"inf\": unreachable)"),
+                             ("energy_kj", row["energy_kj"], "a finite number of kJ >= 0"),
+                             ("final_miss", row["final_miss"], "a finite number of metres >= 0")):
+        ok = _real(value) and (value > 0 if key in ("time", "t_star") else value >= 0) and (
+            math.isfinite(value) or key == "t_star")
+        if not ok:
+            return f"{key} must be {rule}, got {io.short_repr(value)}"
+    ratio = row["t_ratio"]
+    if not success:
+        return None if ratio is None else f"t_ratio must be null for a failure (no t/t*), got {io.short_repr(ratio)}"
+    if not (_real(ratio) and math.isfinite(ratio) and ratio > 0):
+        return f"t_ratio must be a finite number > 0 for a success, got {io.short_repr(ratio)}"
+    if not math.isfinite(t_star) or relative_deviation(ratio, row["time"] / t_star) > CROSS_MACHINE_RTOL:
+        return (f"t_ratio {ratio!r} is not time / t_star = {row['time']!r} / {row['t_star']!r} (within "
+                f"{CROSS_MACHINE_RTOL:g} relative)")
+    return None
+
+
+def check_score_file(data, path, task: Task) -> dict[str, Any]:
+    """``data`` (the parsed score file ``path``) if it is a valid score file of ``task``, else a ``ValueError``
+    naming the file and its first bad key or row: a JSON object with ``task`` (this task's name), ``label`` (the
+    file's name without ``.json``, :func:`check_label`), ``policy`` (a string; a fixed policy's own name),
+    ``test`` (the task's test range) and ``rows`` (the first 1 to all test seeds in order, each row
+    exactly :data:`SCORE_KEYS`: ``success`` a bool that is ``reason == "goal"``, ``reason`` an ended episode's
+    reason of :data:`auv_current_env.layout.REASON_NAMES`, ``time`` > 0 finite, ``t_star`` > 0 (``"inf"`` when
+    unreachable), ``energy_kj`` and ``final_miss`` >= 0 finite, ``t_ratio`` null for a failure and, for a success,
+    finite > 0 and ``time / t_star`` within :data:`~baselines.reproducibility.CROSS_MACHINE_RTOL`). Other
+    top-level keys (``model``, ``note``) are the run's notes."""
+    from pathlib import Path
+
+    where = f"score file {str(path)!r}"
+    for key in ("task", "label", "policy", "test", "rows"):
+        if key not in data:
+            raise ValueError(f"{where} has no {key!r} (a score file holds task, label, policy, test and rows)")
+    if data["task"] != task.name:
+        raise ValueError(f"{where} holds scores of task {io.short_repr(data['task'])}, not {task.name!r}: a scores "
+                         "folder holds the files of one task")
+    label = data["label"]
+    if label != Path(path).stem:
+        raise ValueError(f"{where}: label {io.short_repr(label)} must be the file's name, {Path(path).stem!r}")
+    try:
+        method, seed = check_label(label)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if not isinstance(data["policy"], str) or (seed is None and data["policy"] != label):
+        raise ValueError(f"{where}: policy must be " + (f"{label!r} (the fixed policy's name)" if seed is None else
+                                                         "the flown policy's name (a string)")
+                         + f", got {io.short_repr(data['policy'])}")
+    if data["test"] != list(task.test):
+        raise ValueError(f"{where}: test must be the task's test range {list(task.test)}, got "
+                         f"{io.short_repr(data['test'])}")
+    rows = data["rows"]
+    n = len(task.test_seeds)
+    if not isinstance(rows, list) or not 1 <= len(rows) <= n:
+        raise ValueError(f"{where}: rows must be a list of 1 to {n} score rows (one per test seed), got "
+                         f"{io.short_repr(rows) if not isinstance(rows, list) else f'{len(rows)} rows'}")
+    for i, row in enumerate(rows):
+        problem = _check_row(row, i, task.test[0])
+        if problem is not None:
+            seed_note = f" (seed {row['seed']})" if isinstance(row, dict) and checks.is_integer(row.get("seed")) else ""
+            raise ValueError(io.one_line(f"{where}: rows[{i}]{seed_note} {problem}", 600))
+    return data
 
 
 def read_scores(folder, task: Task) -> dict[str, list[dict[str, Any]]]:
-    """The score files of ``task`` in ``folder``, grouped by method: ``{method: [file data, ...]}`` (one entry per
-    training seed for a learned method), every file checked to cover the same test seeds."""
+    """The score files of ``task`` in ``folder`` (every ``*.json`` there), grouped by method: ``{method: [file data,
+    ...]}`` (one entry per training seed for a learned method). Each file is read as a bounded regular file
+    (:func:`auv_current_env.io.read_json`) and checked by :func:`check_score_file` -- a file of another task is
+    an error, not left out -- and all of them must cover the same test seeds."""
     from pathlib import Path
 
     files = sorted(Path(folder).glob("*.json"))
     methods: dict[str, list[dict[str, Any]]] = {}
     seeds = None
     for path in files:
-        data = io.read_json(path, "benchmark score file")
-        if data.get("task") != task.name or "rows" not in data:
-            continue
-        these = [int(r["seed"]) for r in data["rows"]]
+        data = check_score_file(io.read_json(path, "benchmark score file"), path, task)
+        these = [r["seed"] for r in data["rows"]]
         if seeds is None:
             seeds = these
         elif these != seeds:
-            raise ValueError(f"{path}: scores test seeds {these[:3]}..., the other files of {folder} "
-                             f"{seeds[:3]}... (every run of a table must fly the same test fields)")
-        methods.setdefault(_method(data["label"])[0], []).append(data)
+            raise ValueError(f"{path}: scores test seeds {these[:3]}... ({len(these)}), the other files of {folder} "
+                             f"{seeds[:3]}... ({len(seeds)}) (every run of a table must fly the same test fields)")
+        methods.setdefault(check_label(data["label"])[0], []).append(data)
     if not methods:
         raise ValueError(f"no score files of task {task.name!r} in {str(folder)!r}")
     return methods
@@ -294,31 +446,53 @@ def table(folder, task: Task, *, reps: int = BOOTSTRAP_REPS) -> str:
 # Running a task, and its figures
 # ---------------------------------------------------------------------------------------------------------------
 
-FIXED_POLICIES = ("pn", "tracking", "optimal", "optimal-replan")
-
-
 def run(task: Task, out, *, policies=FIXED_POLICIES, models: Mapping[str, str] | None = None,
         fields: int | None = None, progress: bool | None = None, ray_address: str | None = None) -> list:
     """Fly the fixed ``policies`` and the learned ``models`` (``{label: run folder}``, labels
-    ``<method>-s<seed>``) on ``task``'s test split and write one score file per run into ``out``; the paths.
+    ``<method>-s<seed>``, :func:`check_label`) on ``task``'s test split and write one score file per run into
+    ``out``; the paths.
 
     Every run flies the same test seeds with the task's env options (a model adds the options it was trained
-    with, e.g. its observation), so the rows of one test seed are the same field for every policy.
+    with, e.g. its observation), so the rows of one test seed are the same field for every policy. Before
+    anything is flown: every label is checked, every model loaded, every target file checked
+    (:func:`write_scores` would not replace it: another task's or model's), and a model whose run records
+    another training scenario or task than ``task``'s gets a ``UserWarning``.
     """
+    from pathlib import Path
+
     from baselines.model_policy import ModelPolicy
     from baselines.policies import make_policy
 
-    written = []
-    runs = [(name, make_policy(name), {}) for name in policies]
+    runs = []
+    for name in policies:
+        check_label(name, learned=False)
+        runs.append((name, make_policy(name), {}))
     for label, folder in (models or {}).items():
-        if _method(label)[1] is None:
-            raise ValueError(f"model label {label!r} must end in -s<seed> (e.g. dagger-s0): the table groups a "
-                             "learned method's training seeds")
-        runs.append((label, ModelPolicy(folder), {"model": str(folder)}))
+        check_label(label, learned=True)
+        policy = ModelPolicy(folder)
+        _warn_if_trained_elsewhere(label, folder, policy.config, task)
+        runs.append((label, policy, {"model": str(folder)}))
+    for label, _, meta in runs:
+        _check_target(Path(out) / f"{label}.json", task, meta)
+    written = []
     for label, policy, meta in runs:
         ev = fly(task, [policy], fields=fields, progress=progress, ray_address=ray_address)
         written.append(write_scores(out, task, label, policy.name, score_rows(ev, policy.name), meta))
     return written
+
+
+def _warn_if_trained_elsewhere(label: str, folder, config, task: Task) -> None:
+    """A ``UserWarning`` when the run configuration ``config`` of model ``label`` records a training scenario other
+    than ``task``'s, or a benchmark task other than ``task`` (what ``ModelPolicy.check_scenario`` warns for a fixed
+    scenario, for the random ones too); nothing when neither is recorded."""
+    trained_task = config.extra.get("task") if isinstance(config.extra.get("task"), str) else None
+    if (config.scenario is None or config.scenario == task.scenario) and trained_task in (None, task.name):
+        return
+    what = (f"task {trained_task!r}" + (f" (scenario {config.scenario!r})" if config.scenario else "")
+            if trained_task else f"scenario {config.scenario!r}")
+    warnings.warn(f"{label}: model {str(folder)!r} was trained on {what} and is scored on task {task.name!r} "
+                  f"(scenario {task.scenario!r}): its scores say how it generalises, not how it does on its own task",
+                  UserWarning, stacklevel=3)
 
 
 def plot_distribution(folder, task: Task, path) -> None:
@@ -426,20 +600,41 @@ def add_arguments(parser) -> None:
     parser.add_argument("--figures", default=None, metavar="DIR", help="also draw the t/t* distribution there")
 
 
+def _models(items: list[str]) -> dict[str, str]:
+    """``--model LABEL=RUN`` items as ``{label: run}``: each LABEL a learned run's (:func:`check_label`), once."""
+    models: dict[str, str] = {}
+    for item in items:
+        label, sep, run_dir = item.partition("=")
+        if not sep or not run_dir:
+            raise ValueError(f"--model takes LABEL=RUN (e.g. dagger-s0=runs/re-dagger-s0), got {io.short_repr(item)}")
+        check_label(label, learned=True)
+        if label in models:
+            raise ValueError(f"--model gives label {label!r} twice ({models[label]!r} and {run_dir!r}): each run "
+                             "needs a label of its own (its score file is <label>.json)")
+        models[label] = run_dir
+    return models
+
+
 def command(args) -> int:
-    """``auv-eval benchmark``: the task's table from its score files; ``--fly`` writes them, ``--check``
-    re-flies the fixed policies and compares."""
+    """``auv-eval benchmark``: the task's table from its score files; ``--fly`` writes them (``--fields`` and
+    ``--model`` only with it), ``--check`` re-flies the fixed policies and compares."""
     from pathlib import Path
 
     task = task_by_name(args.task)
     folder = Path(args.scores) if args.scores else shipped_scores(task)
+    if not args.fly:
+        for flag, given in (("--fields", args.fields is not None), ("--model", bool(args.model))):
+            if given:
+                raise ValueError(f"{flag} is used only with --fly (it says what to fly): add --fly, or leave "
+                                 f"{flag} out to print the table of the score files")
+    models = _models(args.model)
+    if args.fields is not None:
+        checks.integer("--fields", args.fields, at_least=1, at_most=len(task.test_seeds))
+    if args.fly or args.check is not None:
+        from baselines.warmup import compile_kernels
+
+        compile_kernels()
     if args.fly:
-        models = {}
-        for item in args.model:
-            label, sep, run_dir = item.partition("=")
-            if not sep or not run_dir:
-                raise ValueError(f"--model takes LABEL=RUN (e.g. dagger-s0=runs/re-dagger-s0), got {item!r}")
-            models[label] = run_dir
         for path in run(task, folder, models=models, fields=args.fields):
             print(f"wrote {path}")
     if args.check is not None:

@@ -38,11 +38,8 @@ def _policies(text: str) -> list[str]:
 
 def cmd_benchmark(args) -> int:
     from baselines import benchmark
-    from baselines.warmup import compile_kernels
 
-    if args.fly or args.check is not None:
-        compile_kernels()
-    return benchmark.command(args)
+    return benchmark.command(args)   # it checks its options, then compiles the kernels if it flies
 
 
 def cmd_scenarios(args) -> int:

@@ -108,7 +108,7 @@ def test_score_files_of_other_test_fields_are_refused(tmp_path):
     task = bm.TASKS["random-eddies"]
     bm.write_scores(tmp_path, task, "pn", "pn", _rows(task.test_seeds[:4], [1.1] * 4))
     bm.write_scores(tmp_path, task, "tracking", "tracking", _rows(task.test_seeds[1:5], [1.1] * 4))
-    with pytest.raises(ValueError, match="same test fields"):
+    with pytest.raises(ValueError, match=r"tracking\.json'\: rows\[0\] \(seed 2000001\) seed must be 2000000"):
         bm.read_scores(tmp_path, task)
     with pytest.raises(ValueError, match="no score files"):
         bm.read_scores(tmp_path / "empty", task)
