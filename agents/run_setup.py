@@ -203,43 +203,95 @@ def _resumable_checkpoints(run: Path) -> list[Path]:
 
 def prepare(args: argparse.Namespace, argv: list[str]) -> RunSetup:
     """Validate the command line into a resolved setup (raises :class:`TrainingSetupError`). Writes nothing."""
-    from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams
-    from baselines.cli_support import parse_env_kwargs
+    return _prepare_resume(args, argv) if args.resume else _prepare_fresh(args, argv)
 
-    if args.resume:
-        run = Path(args.resume)
-        cfg_path = run / "config.json"
-        if not cfg_path.exists():
-            raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
-        data = _read_run_config(cfg_path)
-        if args.algo is not None and args.algo != data.get("algo"):
-            raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {data['algo']!r}; "
-                                     f"a resumed run keeps its configuration")
-        if args.env is not None and _resolve_env(args.env)[0] != data.get("env_id"):
-            raise TrainingSetupError(f"--env {args.env!r} differs from the run's {data['env_id']!r}; "
-                                     f"a resumed run keeps its configuration")
-        for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer", "init",
-                     "critic_warmup"):
-            if getattr(args, flag) not in (None, False, []):
-                raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
-                                         f"(the run keeps its configuration; start a new run instead)")
-        if _failed_start(run):
-            raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from; it stopped "
-                                     "before its first checkpoint: start it again with the same command and --out "
-                                     "(a folder without a checkpoint is started afresh)")
-        checkpoints = _resumable_checkpoints(run)
-        if not checkpoints:
-            raise TrainingSetupError(f"--resume: {str(run)!r} has no intact checkpoint to resume from (every one "
-                                     "is damaged, see the warnings)")
-        config = _resumed_config(data, cfg_path)
-        if args.timesteps:
-            config = config.replace(timesteps=args.timesteps)
-        return RunSetup(run, config, args, argv, checkpoints=tuple(checkpoints))
 
+def _prepare_resume(args: argparse.Namespace, argv: list[str]) -> RunSetup:
+    """The setup of ``--resume RUN``: the run's configuration (a new ``--timesteps`` laid over it) and its intact
+    checkpoints."""
+    run = Path(args.resume)
+    cfg_path = run / "config.json"
+    if not cfg_path.exists():
+        raise TrainingSetupError(f"--resume: {str(run)!r} is not a run folder (no config.json)")
+    data = _read_run_config(cfg_path)
+    _check_resume_options(args, data)
+    if _failed_start(run):
+        raise TrainingSetupError(f"--resume: {str(run)!r} has no complete checkpoint to resume from; it stopped "
+                                 "before its first checkpoint: start it again with the same command and --out "
+                                 "(a folder without a checkpoint is started afresh)")
+    checkpoints = _resumable_checkpoints(run)
+    if not checkpoints:
+        raise TrainingSetupError(f"--resume: {str(run)!r} has no intact checkpoint to resume from (every one "
+                                 "is damaged, see the warnings)")
+    config = _resumed_config(data, cfg_path)
+    if args.timesteps:
+        config = config.replace(timesteps=args.timesteps)
+    return RunSetup(run, config, args, argv, checkpoints=tuple(checkpoints))
+
+
+def _check_resume_options(args: argparse.Namespace, data: dict[str, Any]) -> None:
+    """A resumed run keeps its configuration: ``--algo`` and ``--env`` may only repeat the run's, and no flag that
+    sets a fresh run's configuration is given."""
+    if args.algo is not None and args.algo != data.get("algo"):
+        raise TrainingSetupError(f"--algo {args.algo!r} differs from the run's {data['algo']!r}; "
+                                 f"a resumed run keeps its configuration")
+    if args.env is not None and _resolve_env(args.env)[0] != data.get("env_id"):
+        raise TrainingSetupError(f"--env {args.env!r} differs from the run's {data['env_id']!r}; "
+                                 f"a resumed run keeps its configuration")
+    for flag in ("hyperparams", "env_kwargs", "n_envs", "out", *_RUN_FLAGS, "no_replay_buffer", "init",
+                 "critic_warmup"):
+        if getattr(args, flag) not in (None, False, []):
+            raise TrainingSetupError(f"--{flag.replace('_', '-')} cannot be combined with --resume "
+                                     f"(the run keeps its configuration; start a new run instead)")
+
+
+@dataclass(frozen=True)
+class _Probe:
+    """What one env built from a fresh run's options tells: its scenario's name, whether the scenario is random,
+    a fixed scenario's field fingerprint (None for a random one) and the observation and action spaces."""
+
+    scenario: str
+    randomized: bool
+    fingerprint: str | None
+    spaces: tuple[Any, Any]
+
+
+def _prepare_fresh(args: argparse.Namespace, argv: list[str]) -> RunSetup:
+    """The setup of a new run: its env options, hyperparameters, ``--init`` policy and evaluation seeds, checked
+    in that order, and its configuration."""
     for flag in ("algo", "env", "out"):
         if not getattr(args, flag):
             raise TrainingSetupError(f"--{flag} is required (unless --resume RUN)")
     env_id, env_from_spec = _resolve_env(args.env)
+    env_kwargs_cli = _command_line_env_kwargs(args, env_from_spec)
+    hp_file, hp = _hyperparameters(args, env_id)
+    init = _init_policy(args, hp)
+    env_kwargs = {**hp.pop("env_kwargs"), **(init.env_overrides if init is not None else {}), **env_kwargs_cli}
+    if "scenario" in env_kwargs and env_id != _generic_id():
+        raise TrainingSetupError(f"--env {args.env} fixes its scenario; pass scenario=... only with "
+                                 f"--env {_generic_id()} (or give the scenario as --env)")
+    env_kwargs.update(env_from_spec)
+    _apply_run_flags(args, hp)
+    timesteps = args.timesteps or hp["n_timesteps"]
+    if timesteps is None:
+        raise TrainingSetupError(f"--timesteps: {hp_file} gives no n_timesteps for {env_id}; pass -n/--timesteps")
+    probe = _probe_env(env_id, env_kwargs)
+    if init is not None:
+        _check_init_spaces(init, probe.spaces)
+    # ModelPolicy lays env_kwargs over the scenario it is evaluated on: the scenario is kept apart.
+    env_kwargs.pop("scenario", None)
+    run = Path(args.out)
+    if (run / "config.json").exists() and not _failed_start(run):
+        raise TrainingSetupError(f"--out: {str(run)!r} already holds a run; pick a new folder or --resume it")
+    eval_seeds = _eval_seeds(hp, args.seed, probe.randomized)
+    config = _fresh_config(args, env_id, env_kwargs, hp, hp_file, timesteps, probe, eval_seeds, init)
+    return RunSetup(run, config, args, argv, init_policy=init)
+
+
+def _command_line_env_kwargs(args: argparse.Namespace, env_from_spec: dict[str, Any]) -> dict[str, Any]:
+    """``--env-kwargs`` parsed; a scenario named both by ``--env`` and there is refused."""
+    from baselines.cli_support import parse_env_kwargs
+
     try:
         env_kwargs_cli = parse_env_kwargs(args.env_kwargs)
     except ValueError as exc:
@@ -247,29 +299,36 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> RunSetup:
     if env_from_spec and "scenario" in env_kwargs_cli:
         raise TrainingSetupError(f"--env {args.env} names the scenario; do not pass scenario=... in --env-kwargs "
                                  f"as well")
+    return env_kwargs_cli
+
+
+def _hyperparameters(args: argparse.Namespace, env_id: str) -> tuple[Path, dict[str, Any]]:
+    """The hyperparameter file (``--hyperparams``, else the algorithm's shipped one) and its checked entry for
+    ``env_id``."""
+    from agents.config import HyperparameterError, load_hyperparams, resolve_hyperparams
+
     hp_file = Path(args.hyperparams) if args.hyperparams else HYPERPARAMS_DIR / f"{args.algo}.yml"
     try:
         table = load_hyperparams(hp_file)
         hp = resolve_hyperparams(table, env_id, args.algo, source=str(hp_file))
     except HyperparameterError as exc:
         raise TrainingSetupError(str(exc)) from exc
-    init = _init_policy(args, hp)
-    env_kwargs = {**hp.pop("env_kwargs"), **(init.env_overrides if init is not None else {}), **env_kwargs_cli}
-    if "scenario" in env_kwargs and env_id != _generic_id():
-        raise TrainingSetupError(f"--env {args.env} fixes its scenario; pass scenario=... only with "
-                                 f"--env {_generic_id()} (or give the scenario as --env)")
-    env_kwargs.update(env_from_spec)
+    return hp_file, hp
+
+
+def _apply_run_flags(args: argparse.Namespace, hp: dict[str, Any]) -> None:
+    """The evaluation, checkpoint and ``--n-envs`` flags given on the command line, laid over ``hp``."""
     for flag, key in _RUN_FLAGS.items():
         if getattr(args, flag) is not None:
             hp[key] = getattr(args, flag)
     if args.no_replay_buffer:
         hp["save_replay_buffer"] = False
-    n_envs = args.n_envs or hp["n_envs"]
-    hp["n_envs"] = n_envs
-    timesteps = args.timesteps or hp["n_timesteps"]
-    if timesteps is None:
-        raise TrainingSetupError(f"--timesteps: {hp_file} gives no n_timesteps for {env_id}; pass -n/--timesteps")
-    # Build one env now so a bad env option fails here, with the env's own message.
+    hp["n_envs"] = args.n_envs or hp["n_envs"]
+
+
+def _probe_env(env_id: str, env_kwargs: dict[str, Any]) -> _Probe:
+    """Build one env now, so a bad env option fails here with the env's own message, and read the run's scenario
+    from it."""
     import gymnasium as gym
 
     from auv_current_env.scenarios import get_factory
@@ -286,41 +345,51 @@ def prepare(args: argparse.Namespace, argv: list[str]) -> RunSetup:
         probe.close()
     except (ValueError, TypeError) as exc:
         raise TrainingSetupError(f"--env-kwargs / env_kwargs: {exc}") from exc
-    if init is not None:
-        for what, ours, theirs in zip(("observation", "action"), spaces,
-                                      (init.model.observation_space, init.model.action_space), strict=True):
-            if ours.shape != theirs.shape:
-                raise TrainingSetupError(
-                    f"--init: the {what} space of {str(init.path)!r} has shape {theirs.shape}, this run's env "
-                    f"{ours.shape}: the env options that set it (current_patch, action_mode, ...) must be the "
-                    f"initial model's ({init.env_overrides})")
-    # ModelPolicy lays env_kwargs over the scenario it is evaluated on: the scenario is kept apart.
-    env_kwargs.pop("scenario", None)
-    run = Path(args.out)
-    if (run / "config.json").exists() and not _failed_start(run):
-        raise TrainingSetupError(f"--out: {str(run)!r} already holds a run; pick a new folder or --resume it")
-    evaluating = hp["eval_freq"] > 0
-    eval_seeds = list(range(hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"])) if evaluating else []
-    if evaluating and randomized:
+    return _Probe(scenario, randomized, fingerprint, spaces)
+
+
+def _check_init_spaces(init: ModelPolicy, spaces: tuple[Any, Any]) -> None:
+    """The ``--init`` model's observation and action spaces have the shapes of this run's env's ``spaces``."""
+    for what, ours, theirs in zip(("observation", "action"), spaces,
+                                  (init.model.observation_space, init.model.action_space), strict=True):
+        if ours.shape != theirs.shape:
+            raise TrainingSetupError(
+                f"--init: the {what} space of {str(init.path)!r} has shape {theirs.shape}, this run's env "
+                f"{ours.shape}: the env options that set it (current_patch, action_mode, ...) must be the "
+                f"initial model's ({init.env_overrides})")
+
+
+def _eval_seeds(hp: dict[str, Any], seed: int, randomized: bool) -> list[int]:
+    """The evaluation episodes' seeds (none when ``eval_freq`` <= 0); on a random scenario they must lie outside
+    the training env seeds of run seed ``seed``."""
+    if hp["eval_freq"] <= 0:
+        return []
+    first, stop = hp["eval_seed"], hp["eval_seed"] + hp["eval_episodes"]
+    if randomized:
         from baselines.benchmark import TRAIN_SEEDS_PER_RUN, run_seed_block
 
-        block = run_seed_block(args.seed)
+        block = run_seed_block(seed)
         low, high = block.start, block.stop
-        if hp["eval_seed"] < high and hp["eval_seed"] + hp["eval_episodes"] > low:
+        if first < high and stop > low:
             raise TrainingSetupError(
-                f"--eval-seed: the evaluation seeds [{hp['eval_seed']}, {hp['eval_seed'] + hp['eval_episodes']}) "
-                f"overlap the training env seeds of --seed {args.seed}, [{low}, {high}) (run seed s trains on "
-                f"the block s * {TRAIN_SEEDS_PER_RUN} ..): pick --eval-seed >= {high} or a run seed whose block "
-                f"lies below it, so the evaluation fields of a random scenario stay disjoint from the training "
-                f"ones")
-    config = RunConfig(
-        algo=args.algo, env_id=env_id, scenario=scenario, env_kwargs=env_kwargs, hyperparameters=hp,
-        hyperparams_file=str(hp_file), seed=args.seed, timesteps=timesteps, n_envs=n_envs,
-        randomized_scenario=randomized, scenario_fingerprint=fingerprint, eval_seeds=eval_seeds,
+                f"--eval-seed: the evaluation seeds [{first}, {stop}) overlap the training env seeds of --seed "
+                f"{seed}, [{low}, {high}) (run seed s trains on the block s * {TRAIN_SEEDS_PER_RUN} ..): pick "
+                f"--eval-seed >= {high} or a run seed whose block lies below it, so the evaluation fields of a "
+                f"random scenario stay disjoint from the training ones")
+    return list(range(first, stop))
+
+
+def _fresh_config(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any], hp: dict[str, Any],
+                  hp_file: Path, timesteps: int, probe: _Probe, eval_seeds: list[int],
+                  init: ModelPolicy | None) -> RunConfig:
+    """A new run's configuration, as ``config.json`` records it (status ``created``)."""
+    return RunConfig(
+        algo=args.algo, env_id=env_id, scenario=probe.scenario, env_kwargs=env_kwargs, hyperparameters=hp,
+        hyperparams_file=str(hp_file), seed=args.seed, timesteps=timesteps, n_envs=hp["n_envs"],
+        randomized_scenario=probe.randomized, scenario_fingerprint=probe.fingerprint, eval_seeds=eval_seeds,
         versions=_versions(), status="created",
         extra={} if init is None else {"init": {"model": str(init.path),
                                                 "critic_warmup": int(args.critic_warmup or 0)}})
-    return RunSetup(run, config, args, argv, init_policy=init)
 
 
 def _init_policy(args: argparse.Namespace, hp: dict[str, Any]) -> ModelPolicy | None:
