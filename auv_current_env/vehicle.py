@@ -46,6 +46,7 @@ import numpy as np
 
 from auv_current_env.checks import finite, flag, integer, non_negative, positive
 from auv_current_env.currents import CurrentField
+from auv_current_env.runge_kutta import rk4
 
 __all__ = [
     "STATE_SIZE",
@@ -332,17 +333,14 @@ def derivative(state: np.ndarray, delta_cmd, field: CurrentField, t: float,
 
 def rk4_step(state: np.ndarray, delta_cmd, field: CurrentField, t: float, dt: float,
              params: R2D4Params | ModelConstants = R2D4Params()) -> np.ndarray:
-    """One classical fixed-step RK4 step of length ``dt`` [s], the command held over the step.
+    """One classical fixed-step RK4 step (:func:`auv_current_env.runge_kutta.rk4`) of length ``dt`` [s], the
+    command held over the step.
 
     Fixed steps on purpose: the actuator's saturation and rate limit are kinks an adaptive solver would
     chase; at 0.05-0.1 s RK4 is accurate to centimetres over minutes (the model is not stiff).
     """
     c = params if isinstance(params, ModelConstants) else params.constants()
-    k1 = derivative(state, delta_cmd, field, t, c)
-    k2 = derivative(state + 0.5 * dt * k1, delta_cmd, field, t + 0.5 * dt, c)
-    k3 = derivative(state + 0.5 * dt * k2, delta_cmd, field, t + 0.5 * dt, c)
-    k4 = derivative(state + dt * k3, delta_cmd, field, t + dt, c)
-    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return rk4(lambda s, y: derivative(y, delta_cmd, field, s, c), t, state, dt)
 
 
 def simulate(state: np.ndarray, delta_cmd, field: CurrentField, t: float, duration: float, dt: float,

@@ -1,7 +1,8 @@
 """The dynamics of the extremals, (2.1) + (2.21), in one field at one speed, on two back-ends.
 
 :class:`Dynamics` is the numpy path (any field): the right-hand side on arrays (:func:`zermelo_rhs`), the
-fixed-step RK4 of the sweep, and the accurate DOP853 integration of the polish (scipy's ``solve_ivp``).
+fixed-step RK4 of the sweep (:func:`auv_current_env.runge_kutta.rk4`), and the accurate DOP853 integration of
+the polish (scipy's ``solve_ivp``).
 :class:`CompiledDynamics` is the same on :mod:`baselines.optimal.kernels` for a field with a compiled kernel.
 :func:`make_dynamics` picks one.
 
@@ -18,6 +19,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from auv_current_env.compiled import kernels_enabled
+from auv_current_env.runge_kutta import rk4
 
 __all__ = ["zermelo_rhs", "Dynamics", "CompiledDynamics", "DenseSolution", "make_dynamics", "has_gridded_term"]
 
@@ -72,24 +74,17 @@ class Dynamics:
         P = np.empty_like(X)
         ox, oy = origin
 
-        def rhs(x, y, p, t):
-            return self.rhs(x + ox, y + oy, p, t)
+        def rhs(t, z):
+            return np.array(self.rhs(z[0] + ox, z[1] + oy, z[2], t))
 
-        x = np.full(n, start_rel[0])
-        y = np.full(n, start_rel[1])
-        p = np.asarray(psi0, dtype=float).copy()
-        k1 = rhs(x, y, p, t0)
+        z = np.array([np.full(n, start_rel[0]), np.full(n, start_rel[1]), np.asarray(psi0, dtype=float)])
+        k1 = rhs(t0, z)
         for i in range(n_steps):
-            X[i], Y[i], P[i], VX[i], VY[i] = x, y, p, k1[0], k1[1]
+            (X[i], Y[i], P[i]), VX[i], VY[i] = z, k1[0], k1[1]
             t = t0 + i * h
-            k2 = rhs(x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], p + 0.5 * h * k1[2], t + 0.5 * h)
-            k3 = rhs(x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], p + 0.5 * h * k2[2], t + 0.5 * h)
-            k4 = rhs(x + h * k3[0], y + h * k3[1], p + h * k3[2], t + h)
-            x = x + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            y = y + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            p = p + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            k1 = rhs(x, y, p, t + h)
-        X[n_steps], Y[n_steps], P[n_steps], VX[n_steps], VY[n_steps] = x, y, p, k1[0], k1[1]
+            z = rk4(rhs, t, z, h, k1)
+            k1 = rhs(t + h, z)
+        (X[n_steps], Y[n_steps], P[n_steps]), VX[n_steps], VY[n_steps] = z, k1[0], k1[1]
         return X, Y, P, VX, VY
 
     def integrate(self, start, psi0, T, t0, rtol, atol_pos, dense):

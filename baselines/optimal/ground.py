@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from auv_current_env.runge_kutta import rk4
+
 __all__ = ["ground_speed", "sliding_heading", "segment_times"]
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
@@ -65,12 +67,7 @@ def segment_times(field, points: np.ndarray, speed: float, t0: float = 0.0) -> n
             return 1.0 / g
 
         for i in range(n):
-            sv = i * h
-            k1 = rate(sv, tk)
-            k2 = rate(sv + 0.5 * h, tk + 0.5 * h * k1)
-            k3 = rate(sv + 0.5 * h, tk + 0.5 * h * k2)
-            k4 = rate(sv + h, tk + h * k3)
-            tk = tk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            tk = rk4(rate, i * h, tk, h)
         out[k] = tk - t if np.isfinite(tk) else np.inf
         t = tk
     return out

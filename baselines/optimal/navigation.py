@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from auv_current_env import checks
+from auv_current_env.runge_kutta import rk4
 from baselines.guidance import pn_heading, tracking_heading
 from baselines.optimal.dynamics import make_dynamics
 from baselines.optimal.options import STALL_FRACTION, WorkLimitError, check_field
@@ -107,12 +108,11 @@ class _Navigation:
                 f"without a core at the goal)? Give the source a core_radius or speed_limit")
         return np.maximum(h, 1e-12)
 
-    def rk4(self, idx, xa, ya, ta, u1, v1, h):
-        """One RK4 step of length ``h`` of the starts ``idx`` from (xa, ya) at ``ta``, velocity (u1, v1) there."""
-        u2, v2 = self.velocity(xa + 0.5 * h * u1, ya + 0.5 * h * v1, ta + 0.5 * h, idx)
-        u3, v3 = self.velocity(xa + 0.5 * h * u2, ya + 0.5 * h * v2, ta + 0.5 * h, idx)
-        u4, v4 = self.velocity(xa + h * u3, ya + h * v3, ta + h, idx)
-        return xa + h / 6.0 * (u1 + 2.0 * u2 + 2.0 * u3 + u4), ya + h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
+    def advance(self, idx, xa, ya, ta, u1, v1, h):
+        """One RK4 step (:func:`~auv_current_env.runge_kutta.rk4`) of length ``h`` of the starts ``idx`` from
+        (xa, ya) at ``ta``, velocity (u1, v1) there: the new positions (2, m)."""
+        return rk4(lambda t, z: np.array(self.velocity(z[0], z[1], t, idx)), ta, np.array([xa, ya]), h,
+                   np.array([u1, v1]))
 
     def arrival_times(self, max_steps):
         """The arrival time [s] of every start (inf where it does not arrive), after at most ``max_steps``
@@ -149,7 +149,7 @@ class _Navigation:
                 idx, xa, ya, ta, r, u1, v1 = idx[keep], xa[keep], ya[keep], ta[keep], r[keep], u1[keep], v1[keep]
                 gradient = gradient[keep]
             h = self.step_size(xa, ya, ta, r, gradient)
-            x[idx], y[idx] = self.rk4(idx, xa, ya, ta, u1, v1, h)
+            x[idx], y[idx] = self.advance(idx, xa, ya, ta, u1, v1, h)
             t[idx] = ta + h
         return out
 
