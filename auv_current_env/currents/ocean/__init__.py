@@ -22,13 +22,22 @@ Conventions:
 * **Coordinates**: ``longitude``/``lon``, ``latitude``/``lat`` (or by CF ``standard_name`` / ``axis``),
   ``depth`` (or ``z``, ``lev``, ``deptht``) and ``time``. A 2-D ``nav_lon(y, x)`` / ``nav_lat(y, x)`` (NEMO) is
   read when the grid is rectilinear; a curvilinear grid is a ``ValueError``: regrid it first.
+* **Longitude and latitude units** (CF 4.1, 4.2; :func:`~auv_current_env.currents.ocean.cf.degrees_sign`):
+  ``degrees_east`` / ``degrees_north`` in any CF spelling (``degree_E``, ``degreesN``, ..., case ignored) are
+  read as they are, as are axes without ``units``; ``degrees_west`` / ``degrees_south`` (and their spellings),
+  which CF does not list but which say which way the values count, are negated. Any other unit (plain
+  ``degrees``, which CF gives a rotated pole's axes, ``radians``, a swapped ``degrees_north`` on the longitude)
+  is a ``ValueError`` naming the coordinate and the attribute. Latitudes outside [-90, 90], longitudes beyond
+  +-360 and missing values in either are a ``ValueError``; an axis stored decreasing is reversed.
 * **Projection**: local equirectangular about ``origin = (lon0, lat0)`` (default: the centre of the cut
   region)::
 
       x = R cos(lat0) (lon - lon0),    y = R (lat - lat0),    R = 6 371 008.8 m (mean Earth radius)
 
-  A regular lon-lat grid stays a regular x-y grid. An ``origin`` within 1 deg of a pole, or farther from the
-  data than the data's own width or height, is a ``ValueError``. East-west distances at latitude ``lat`` are off by the
+  The longitude difference is taken modulo 360 into [-180, 180), so ``lon`` and ``lon0`` may be in either
+  convention. A regular lon-lat grid stays a regular x-y grid. An ``origin`` within 1 deg of a pole, farther
+  from the data than the data's own width or height, or 180 deg or more of longitude from part of the data, is a
+  ``ValueError``. East-west distances at latitude ``lat`` are off by the
   factor ``cos(lat) / cos(lat0)``; over a domain reaching ``dphi`` radians north or south of ``lat0`` the
   relative distance error is at most about ``|tan(lat0)| dphi + dphi^2`` (plus the 0.5 % of the spherical
   Earth itself), which :func:`~auv_current_env.currents.ocean.projection.projection_error_bound` returns and the
@@ -44,10 +53,17 @@ Conventions:
   ``add_offset`` / ``_FillValue``, as Copernicus ships them) on opening; a dataset opened undecoded
   (``mask_and_scale=False``) is decoded here. Values outside ``valid_min`` / ``valid_max`` / ``valid_range``
   (in packed units when the attribute has the packed integer type, as CF asks, else in data units), equal to an
-  undeclared fill (-9999, -999, -99999) or to the netCDF default fill are missing, i.e. land.
-* **Depth**: in metres below the surface. A depth axis with CF ``positive: up`` (heights, negative below the
-  surface; taken as such also when ``positive`` is absent and every level is <= 0) is turned into depths
-  first. The level nearest to ``depth`` (``depth_method="nearest"``; deeper than half a level spacing below
+  undeclared fill (-9999, -999, -99999) or to the netCDF default fill are missing, i.e. land. A bound that is not
+  a finite number, a ``valid_range`` that is not two, a minimum above the maximum, or ``valid_range`` and
+  ``valid_min`` / ``valid_max`` that disagree (CF allows one or the other) is a ``ValueError`` naming the variable
+  and the attribute (:func:`~auv_current_env.currents.ocean.cf.valid_bounds`).
+* **Depth**: in metres below the surface. The depth axis's CF ``units`` are converted to metres when they are
+  a length (``m``, ``meters``, ``km``, ``cm``, ``mm``, ``ft``, ...; absent: metres); any other unit (a pressure
+  such as ``dbar``, a model ``level``) is a ``ValueError``
+  (:func:`~auv_current_env.currents.ocean.cf.depth_scale`). A depth axis with CF ``positive: up`` (heights,
+  negative below the surface; taken as such also when ``positive`` is absent and every level is <= 0) is turned
+  into depths first; a level that is then above the surface (``positive`` contradicting the values) is a
+  ``ValueError``. The level nearest to ``depth`` (``depth_method="nearest"``; deeper than half a level spacing below
   the deepest level is a ``ValueError``) or linear interpolation between levels (``"linear"``, within the
   levels); the shallowest level when ``depth`` is None.
 * **Time**: seconds from ``time_origin`` (default: the first time kept), in the file's calendar: numpy

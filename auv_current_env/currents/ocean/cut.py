@@ -1,5 +1,6 @@
-"""Cutting an ocean dataset before loading: its longitude-latitude axes, depth level, longitude range (either
-convention, across the seams) and time window, and its times as seconds."""
+"""Cutting an ocean dataset before loading: its longitude-latitude axes (in degrees east and north), depth level
+(in metres below the surface), longitude range (either convention, across the seams) and time window, and its
+times as seconds."""
 
 from __future__ import annotations
 
@@ -10,14 +11,17 @@ from typing import Any
 import numpy as np
 
 from auv_current_env.checks import is_finite_real
-from auv_current_env.currents.ocean.cf import TIME_UNITS
+from auv_current_env.currents.ocean.cf import TIME_UNITS, degrees_sign, depth_scale
 
-__all__ = ["RECTILINEAR_TOLERANCE", "one_dimensional_axes", "axis_increasing", "select_depth", "cut_longitude",
-           "unwrap_longitude", "time_seconds", "cut_time"]
+__all__ = ["RECTILINEAR_TOLERANCE", "MAX_LONGITUDE", "one_dimensional_axes", "east_north", "axis_increasing",
+           "select_depth", "cut_longitude", "unwrap_longitude", "time_seconds", "cut_time"]
 
 #: Largest difference [deg] between the rows of a 2-D longitude (or the columns of a 2-D latitude) for the grid to
 #: count as rectilinear (about 1 cm on the Earth).
 RECTILINEAR_TOLERANCE = 1e-7
+#: Longitudes in a file must lie within +-this many degrees: -180..180 and 0..360 are the conventions, and
+#: a value beyond a whole turn either way is a fill value or a wrong unit more often than a longitude.
+MAX_LONGITUDE = 360.0
 
 def one_dimensional_axes(ds, lon_name: str, lat_name: str):
     """``ds`` with ``lon_name`` and ``lat_name`` as 1-D dimension coordinates.
@@ -61,6 +65,34 @@ def one_dimensional_axes(ds, lon_name: str, lat_name: str):
     return out.assign_coords({lon_name: (lon_name, lon_1d, attrs[0]), lat_name: (lat_name, lat_1d, attrs[1])})
 
 
+def east_north(sub, lon_name: str, lat_name: str):
+    """``sub`` (whose ``lon_name`` and ``lat_name`` are 1-D dimension coordinates) with both axes in degrees east
+    and north, increasing.
+
+    Each axis's CF ``units`` are read by :func:`~auv_current_env.currents.ocean.cf.degrees_sign`: degrees east /
+    north (any CF spelling, or absent) as they are, degrees west / south negated (the attribute then says
+    ``degrees_east`` / ``degrees_north``); other units are a ``ValueError``. The values must be finite, the
+    latitudes within [-90, 90] and the longitudes within [-:data:`MAX_LONGITUDE`, :data:`MAX_LONGITUDE`], else a
+    ``ValueError`` names the coordinate and the first value outside. An axis stored decreasing (north to south,
+    or east to west as a degrees-west file often is) is reversed.
+    """
+    for name, kind, limit, canonical in ((lon_name, "longitude", MAX_LONGITUDE, "degrees_east"),
+                                         (lat_name, "latitude", 90.0, "degrees_north")):
+        coord = sub[name]
+        sign = degrees_sign(coord.attrs.get("units"), name, kind)
+        values = np.asarray(coord.values, float)
+        bad = np.flatnonzero(~(np.abs(values) <= limit))
+        if bad.size:
+            raise ValueError(f"{kind} coordinate {name!r} holds {float(values[bad[0]])!r} (index {bad[0]}, {bad.size} "
+                             f"value(s) in all); allowed are finite {kind}s within [{-limit:g}, {limit:g}] deg")
+        if sign < 0:
+            sub = sub.assign_coords({name: (coord.dims, -values, {**coord.attrs, "units": canonical})})
+            values = -values
+        if values.size > 1 and np.all(np.diff(values) < 0):
+            sub = sub.isel({name: slice(None, None, -1)})
+    return sub
+
+
 def axis_increasing(values: np.ndarray, name: str) -> None:
     """ValueError unless ``values`` (the ``name`` axis, after cutting) is 1-D, strictly increasing, of 2 or more."""
     if values.ndim != 1 or values.size < 2 or not np.all(np.diff(values) > 0):
@@ -71,17 +103,32 @@ def axis_increasing(values: np.ndarray, name: str) -> None:
 # ---- depth, longitude and time axes ----------------------------------------------------------------------------
 
 def _depth_positive_down(sub, depth_name: str):
-    """``sub`` with its depth axis in metres below the surface, increasing (CF ``positive`` honoured)."""
-    levels = np.asarray(sub[depth_name].values, float)
-    positive = sub[depth_name].attrs.get("positive")
+    """``sub`` with its depth axis in metres below the surface, increasing.
+
+    The CF ``units`` (a length, converted by :func:`~auv_current_env.currents.ocean.cf.depth_scale`; absent:
+    metres) and ``positive`` (``up``: heights, negated; absent: ``up`` when every level is <= 0 and one is
+    below, else ``down``) are honoured. A level above the surface once both are applied is a ``ValueError``
+    naming the attributes: the axis's sign and its ``positive`` disagree.
+    """
+    coord = sub[depth_name]
+    units = coord.attrs.get("units")
+    scale = depth_scale(units, depth_name)
+    levels = np.asarray(coord.values, float)
+    positive = coord.attrs.get("positive")
     if positive is None:
         # CF requires `positive` on a height axis; levels that are all <= 0, one of them below, are heights.
         positive = "up" if levels.size and np.all(levels <= 0) and np.any(levels < 0) else "down"
     if not isinstance(positive, str) or positive.strip().lower() not in ("up", "down"):
         raise ValueError(f"depth coordinate {depth_name!r} has positive={positive!r}; CF allows 'up' or 'down'")
-    if positive.strip().lower() == "up":
-        sub = sub.assign_coords({depth_name: -sub[depth_name].astype(float)})
-        levels = -levels
+    factor = (-1.0 if positive.strip().lower() == "up" else 1.0) * scale
+    if factor != 1.0:
+        levels = factor * levels
+        sub = sub.assign_coords({depth_name: (coord.dims, levels, {**coord.attrs, "units": "m", "positive": "down"})})
+    if np.any(levels < 0):
+        raise ValueError(f"depth coordinate {depth_name!r} (units={units!r}, positive={positive!r}) puts "
+                         f"level(s) {', '.join(f'{d:g}' for d in np.sort(levels[levels < 0]))} m above the sea "
+                         "surface; CF positive='down' means depths (>= 0, growing downward), 'up' heights "
+                         "(<= 0 below the surface): fix the attribute")
     if levels.size > 1 and not np.all(np.diff(levels) > 0):
         sub = sub.sortby(depth_name)
     return sub

@@ -18,6 +18,7 @@ from auv_current_env.currents.ocean.cf import (
     LON_NAMES,
     MAX_CURRENT_SPEED,
     coordinate,
+    describe_valid,
     find_velocity_variables,
     masked_values,
     packing_of,
@@ -28,6 +29,7 @@ from auv_current_env.currents.ocean.cut import (
     axis_increasing,
     cut_longitude,
     cut_time,
+    east_north,
     one_dimensional_axes,
     select_depth,
     time_seconds,
@@ -122,9 +124,7 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
         finite("depth", depth, "m below the surface", at_least=0)
     factors = velocity_factors(ds, (u_name, v_name), velocity_units)
     ds = one_dimensional_axes(ds, lon_name, lat_name)
-    sub = ds[[u_name, v_name]]
-    if sub[lat_name].size > 1 and float(sub[lat_name][0]) > float(sub[lat_name][-1]):
-        sub = sub.isel({lat_name: slice(None, None, -1)})  # some products store latitude north to south
+    sub = east_north(ds[[u_name, v_name]], lon_name, lat_name)
     sub = _cut_region(sub, lon_name, lat_name, region)
     if time_window is not None:
         if time_name is None or time_name not in sub.dims:
@@ -154,7 +154,9 @@ def field_from_xarray(ds, *, u_var: str | None = None, v_var: str | None = None,
     nan = ~np.isfinite(u) | ~np.isfinite(v)
     land = nan if nan.ndim == 2 else np.any(nan, axis=0)
     if land.all():
-        raise ValueError("every grid cell is land (NaN) in the cut region")
+        stated = [text for text in (describe_valid(sub[name]) for name in (u_name, v_name)) if text]
+        raise ValueError("every grid cell is land (NaN, a fill value or outside the valid range) in the cut region"
+                         + (f" ({'; '.join(stated)})" if stated else ""))
     u = np.where(nan, 0.0, u)
     v = np.where(nan, 0.0, v)
     field = GriddedField(x, y, u, v, t=t, outside=outside, land=land if land.any() else None)
@@ -196,14 +198,16 @@ def field_from_netcdf(path: str | os.PathLike, **options):
         ``units`` is taken as m/s, with a ``UserWarning``. Speeds above 20 m/s after conversion are a
         ``ValueError`` (wrong units or an undeclared fill value).
     depth:
-        Depth [m] below the surface, >= 0. Default None: the shallowest level. A depth axis with CF
-        ``positive: up`` (heights, negative below the surface) is honoured, so ``depth=10`` is 10 m down.
+        Depth [m] below the surface, >= 0. Default None: the shallowest level. The depth axis's CF ``units``
+        (a length: m, km, cm, ...) are converted to metres and CF ``positive: up`` (heights, negative below the
+        surface) is honoured, so ``depth=10`` is 10 m down whatever the file's axis.
     depth_method:
         ``"nearest"`` (default): the level nearest to ``depth``; deeper than half a level spacing below the
         deepest level is a ``ValueError``. ``"linear"``: linear interpolation between the two levels around
         ``depth``, which must lie within the levels.
     region:
-        ``(lon_min, lon_max, lat_min, lat_max)`` [deg east, deg north], in that order, cut before loading;
+        ``(lon_min, lon_max, lat_min, lat_max)`` [deg east, deg north, also for a file in degrees west or
+        south], in that order, cut before loading;
         both ends included. Default None: the whole grid. Longitudes run eastward from ``lon_min`` to
         ``lon_max`` in -180..180 or 0..360, whichever the file uses; ``lon_max < lon_min`` crosses the
         antimeridian (``(179, -179, ...)``) or the 0/360 seam (``(359.9, 0.1, ...)``, same as
@@ -216,8 +220,9 @@ def field_from_netcdf(path: str | os.PathLike, **options):
         The date that is ``t = 0`` [s] of the field. Default None: the first time kept. Times are counted
         in the file's calendar (``standard``, ``noleap``, ``360_day``, ... through cftime).
     origin:
-        ``(lon0, lat0)`` [deg] of the local frame: ``x = R cos(lat0) (lon - lon0)``, ``y = R (lat - lat0)``
-        with R = 6 371 008.8 m. Default None: the centre of the region kept.
+        ``(lon0, lat0)`` [deg east, deg north] of the local frame: ``x = R cos(lat0) (lon - lon0)`` (the
+        difference taken modulo 360 into [-180, 180)), ``y = R (lat - lat0)`` with R = 6 371 008.8 m. Default
+        None: the centre of the region kept.
     outside:
         The field off the grid rectangle: ``"hold"`` (default, the edge value), ``"zero"``, ``"nan"`` or
         ``"raise"`` (see the class doc).
