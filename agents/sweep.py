@@ -267,11 +267,47 @@ def _train_process(argv: list[str], conn) -> None:
     conn.send(("done", status))
 
 
-def _snapshot(run: Path, folder: Path) -> Path:
-    """A copy of the run folder (without TensorBoard events) to hand to Tune as the checkpoint."""
+#: The file of a Tune checkpoint (a run-folder snapshot) that holds the evaluation row reported with it.
+REPORTED_FILE = "sweep-reported.json"
+
+
+def _snapshot(run: Path, folder: Path, reported: Mapping[str, Any] | None = None) -> Path:
+    """A copy of the run folder (without TensorBoard events) to hand to Tune as the checkpoint, with the row
+    ``reported`` with it in :data:`REPORTED_FILE` (so that a trial restored from it knows its last evaluation)."""
+    from auv_current_env.io import atomic_write_text, json_ready
+
     target = folder / "run"
-    shutil.copytree(run, target, ignore=shutil.ignore_patterns("tb", ".tmp-*"))
+    shutil.copytree(run, target, ignore=shutil.ignore_patterns("tb", ".tmp-*", REPORTED_FILE))
+    if reported is not None:
+        atomic_write_text(target / REPORTED_FILE, json.dumps(json_ready(dict(reported))) + "\n")
     return target
+
+
+def restored_evaluation(run: Path) -> dict[str, Any] | None:
+    """The last evaluation a trial reported before it was lost, read from the run folder restored from its Tune
+    checkpoint (:data:`REPORTED_FILE`); None for a fresh trial or a checkpoint without it.
+
+    The recovery of a node lost after a trial's last evaluation depends on it: the resumed ``auv-train`` then has
+    no evaluation left to run (at its budget it has nothing to train, or it trains the last steps after the last
+    evaluation step), and without this row the trial had nothing to report as final and failed on every retry."""
+    from auv_current_env.io import read_json
+
+    path = run / REPORTED_FILE
+    if not path.is_file():
+        return None
+    row = read_json(path, "the sweep's last reported evaluation")
+    return {**row, "final": False}
+
+
+def _final_row(status, exitcode, last: Mapping[str, Any] | None, run: Path) -> dict[str, Any]:
+    """The row a trial reports once its ``auv-train`` ended with ``status``: its last evaluation (this attempt's, or
+    the one restored with its checkpoint, :func:`restored_evaluation`) marked final; a ``RuntimeError`` when
+    training failed or no evaluation was ever reported."""
+    if status != 0:
+        raise RuntimeError(f"auv-train ended with status {status} (exit code {exitcode}); its run folder: {run}")
+    if last is None:
+        raise RuntimeError("auv-train finished without an evaluation (the sweep needs --eval-freq > 0)")
+    return {**last, "final": True}
 
 
 def _trial_argv(config: Mapping[str, Any], run: Path, hp_file: Path) -> list[str]:
@@ -331,7 +367,8 @@ def trial(config: dict[str, Any]) -> None:
     process = mp.Process(target=_train_process, args=(argv, child), daemon=True)
     process.start()
     child.close()
-    last: dict[str, Any] | None = None
+    restored = restored_evaluation(run) if checkpoint is not None else None
+    last: dict[str, Any] | None = None if restored is None else {**restored, **labels}
     status = None
     try:
         while True:
@@ -342,7 +379,8 @@ def trial(config: dict[str, Any]) -> None:
             if kind == "evaluation":
                 last = {**payload, **labels, "score": tune_score(payload), "final": False}
                 with tempfile.TemporaryDirectory() as tmp:
-                    tune.report(last, checkpoint=tune.Checkpoint.from_directory(str(_snapshot(run, Path(tmp)))))
+                    tune.report(last, checkpoint=tune.Checkpoint.from_directory(str(_snapshot(run, Path(tmp),
+                                                                                              last))))
                 parent.send("reported")
             elif kind == "error":
                 raise SweepError(payload)
@@ -353,25 +391,29 @@ def trial(config: dict[str, Any]) -> None:
         process.join(timeout=60)
         if process.is_alive():
             process.kill()
-    if status != 0:
-        raise RuntimeError(f"auv-train ended with status {status} (exit code {process.exitcode}); its run folder: "
-                           f"{run}")
-    if last is None:
-        raise RuntimeError("auv-train finished without an evaluation (the sweep needs --eval-freq > 0)")
+    done = _final_row(status, process.exitcode, last, run)
     # The run folder as it stands after training (status completed, final model), reported once more.
-    done = {**last, "final": True}
     with tempfile.TemporaryDirectory() as tmp:
-        tune.report(done, checkpoint=tune.Checkpoint.from_directory(str(_snapshot(run, Path(tmp)))))
+        tune.report(done, checkpoint=tune.Checkpoint.from_directory(str(_snapshot(run, Path(tmp), done))))
 
 
 # -- the sweep ---------------------------------------------------------------------------------------------------
 def _init_ray(address: str | None, num_cpus: int | None) -> None:
+    """Join the cluster at ``address`` (else ``RAY_ADDRESS``), checked and probed first
+    (:func:`baselines.distributed.check_ray_address`: a :class:`SweepError` in seconds where nothing answers), or
+    start a Ray here."""
+    from baselines.distributed import check_ray_address
+
+    try:
+        address = check_ray_address(address, "--address")
+    except ValueError as exc:
+        raise SweepError(str(exc)) from None
     import ray
 
     if ray.is_initialized():
         return
-    if address or os.environ.get("RAY_ADDRESS"):
-        ray.init(address=address or None, logging_level="WARNING")
+    if address is not None:
+        ray.init(address=address, logging_level="WARNING")
     else:
         ray.init(num_cpus=num_cpus, include_dashboard=False, logging_level="WARNING")
 

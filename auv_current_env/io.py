@@ -26,13 +26,16 @@ import numpy as np
 __all__ = ["atomic_path", "atomic_paths", "atomic_write_text", "atomic_write_bytes", "write_synced", "read_yaml",
            "read_json", "read_regular_file", "json_ready", "short_repr", "one_line", "did_you_mean",
            "unknown_name_error", "UnexpectedKeywordError", "unexpected_keyword_error", "MAX_YAML_BYTES",
-           "MAX_JSON_BYTES", "MAX_NESTING", "MAX_REPR"]
+           "MAX_JSON_BYTES", "MAX_MODEL_BYTES", "MAX_NESTING", "MAX_REPR"]
 
 #: Largest YAML file read [bytes]: the pure-Python parser is slow (its speed is on docs/benchmarks.md), and a
 #: field this large belongs in a NetCDF file.
 MAX_YAML_BYTES = 8 * 2**20
 #: Largest JSON file read [bytes] (room for a run's evaluation log of many thousands of evaluations).
 MAX_JSON_BYTES = 64 * 2**20
+#: Largest model file (a stable-baselines3 ``.zip``, its unpacked members together, or a ``vecnormalize.pkl``)
+#: read [bytes]: far above any network this package trains, far below what would exhaust memory.
+MAX_MODEL_BYTES = 512 * 2**20
 #: Deepest nesting of lists and mappings accepted in a YAML or JSON file.
 MAX_NESTING = 64
 #: Longest repr of a value quoted in an error message [characters].

@@ -63,8 +63,12 @@ def cmd_evaluate(args) -> int:
         # evaluate() flies --scenario; a scenario here would be dropped without a word.
         raise ValueError(f"--env-kwargs scenario={env_kwargs['scenario']} is not an env option here: give the "
                          "scenario with --scenario")
-    # Names, files and models are checked now, not after the compilation.
+    # Names, files, models and the Ray address are checked now, not after the compilation.
     resolve_env(args.scenario)
+    if args.ray is not None:
+        from baselines.distributed import check_ray_address
+
+        check_ray_address(args.ray, "--ray")
     policies = [make_policy(name) for name in _policies(args.policies)]
     compile_seconds = compile_kernels()
     t0 = time.perf_counter()

@@ -13,6 +13,8 @@ once (``ray.put``), so a ``model:PATH`` policy's network goes with it and the wo
 Ray is imported only here, and only when a campaign runs (the ``ray`` extra). ``address``: ``""`` or None
 uses ``RAY_ADDRESS`` when it is set, else starts a Ray on this machine for the campaign; any other value is
 the address of a running cluster (``ray start --head`` prints it; ``"auto"`` finds one on this machine).
+Before ``ray.init`` is given an address (or ``RAY_ADDRESS``), :func:`check_ray_address` checks its ``host:port``
+form and probes the port, so that an address nothing answers at fails in seconds (``ray.init`` waits ~120 s).
 """
 
 from __future__ import annotations
@@ -26,7 +28,10 @@ from baselines.optimal import OptimalSolution
 from baselines.policies import Policy
 from baselines.reference import reference_for
 
-__all__ = ["evaluate_on_ray", "solve_references", "ray_session"]
+__all__ = ["evaluate_on_ray", "solve_references", "ray_session", "check_ray_address", "RAY_PROBE_TIMEOUT"]
+
+#: Seconds :func:`check_ray_address` waits for the cluster's port to accept a TCP connection.
+RAY_PROBE_TIMEOUT = 3.0
 
 
 def _make_env(scenario, env_kwargs: Mapping[str, Any], overrides: Mapping[str, Any]):
@@ -56,6 +61,48 @@ def _episode(scenario, env_kwargs: Mapping[str, Any], policy: Policy, seed: int,
         env.close()
 
 
+def check_ray_address(address: str | None, what: str = "the Ray address") -> str | None:
+    """The address ``ray.init`` is to join: ``address``, else ``RAY_ADDRESS`` when ``address`` is None or ``""``
+    (None when neither is set: Ray is started here), checked first. ``"auto"`` and ``"local"`` are passed as they
+    are; anything else must be ``HOST:PORT`` (or ``ray://HOST:PORT``), the port an integer in [1, 65535], and the
+    port must accept a TCP connection within :data:`RAY_PROBE_TIMEOUT` seconds. Otherwise a ``ValueError`` naming
+    the address (and ``RAY_ADDRESS`` when it came from there) and what is allowed; ``what`` names the option in it
+    (e.g. ``"--ray"``)."""
+    import os
+    import socket
+
+    from auv_current_env.io import short_repr
+
+    if address is not None and not isinstance(address, str):
+        raise ValueError(f"{what} must be a Ray address string (or '' / None for the default), got "
+                         f"{short_repr(address)}")
+    source = what
+    if not address:
+        address = os.environ.get("RAY_ADDRESS") or None
+        source = "RAY_ADDRESS"
+        if address is None:
+            return None
+    if address in ("auto", "local"):
+        return address
+    shown = f"{source} {short_repr(address)}"
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port_text = rest.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host   # [::1]:6379
+    if not sep or not host or not port_text.isascii() or not port_text.isdigit():
+        raise ValueError(f"{shown} must be HOST:PORT (e.g. 127.0.0.1:6379, as ray start --head prints it), "
+                         "ray://HOST:PORT, or auto")
+    port = int(port_text)
+    if not 1 <= port <= 65535:
+        raise ValueError(f"{shown}: the port must be an integer in [1, 65535], got {port}")
+    try:
+        socket.create_connection((host, port), timeout=RAY_PROBE_TIMEOUT).close()
+    except OSError as exc:
+        reason = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or type(exc).__name__)
+        raise ValueError(f"{shown}: nothing accepts a connection at {host}:{port} within {RAY_PROBE_TIMEOUT:g} s "
+                         f"({reason}); start the cluster (ray start --head) or give the address it prints") from None
+    return address
+
+
 class ray_session:
     """Context manager: Ray connected for the block (``address`` as in the module docstring); a Ray that this
     process had already initialised is used as it is and left running, one started here is shut down."""
@@ -67,13 +114,12 @@ class ray_session:
         self.started = False
 
     def __enter__(self):
-        import os
-
         import ray
 
         if not ray.is_initialized():
-            if self.address or os.environ.get("RAY_ADDRESS"):
-                ray.init(address=self.address or None, logging_level="WARNING")
+            address = check_ray_address(self.address, "the Ray address")
+            if address is not None:
+                ray.init(address=address, logging_level="WARNING")
             else:
                 ray.init(include_dashboard=False, logging_level="WARNING")
             self.started = True

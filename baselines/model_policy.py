@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_current_env.io import MAX_MODEL_BYTES, MAX_YAML_BYTES, read_regular_file, short_repr
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
 from baselines.run_config import RunConfig
@@ -115,9 +116,14 @@ class ModelPolicy(SB3Policy):
         self.config = config if config is not None else RunConfig(env_kwargs={})
         self.config_file = str(cfg_file) if config is not None else None
         algo_name = (self.config.algo or "").upper()
+        # Read once, as bounded regular files (a FIFO, a device such as /dev/zero or a huge file is refused), and
+        # loaded from these bytes: what is checked is what is loaded.
+        model_bytes = read_regular_file(path, "model file", max_bytes=MAX_MODEL_BYTES)
+        stats_bytes = (read_regular_file(stats, "statistics file", max_bytes=MAX_MODEL_BYTES)
+                       if stats.exists() else None)
         # Before anything is unpickled: a pickle that imports or calls what no model needs is refused unrun.
-        check_model_pickles(path, stats if stats.exists() else None)
-        model, self.algo = _load_model(sb3, path, algo_name)
+        check_model_pickles(model_bytes, f"model file {str(path)!r}", stats_bytes, f"statistics file {str(stats)!r}")
+        model, self.algo = _load_model(sb3, path, model_bytes, algo_name)
         super().__init__(model, deterministic)
         if config is None and env_kwargs is None:
             raise ValueError(
@@ -129,20 +135,29 @@ class ModelPolicy(SB3Policy):
         self.env_overrides = {**self.config.env_kwargs, **(env_kwargs or {})}
         self.env_overrides.pop("scenario", None)   # the evaluated scenario is the evaluator's
         self.obs_rms = None
-        if stats.exists():
-            import pickle
-
-            with open(stats, "rb") as fh:
-                vecnorm = pickle.load(fh)  # noqa: S301 - same trust as the model itself (documented)
-            if getattr(vecnorm, "norm_obs", True):
-                self.obs_rms = vecnorm.obs_rms
-                self.clip_obs = vecnorm.clip_obs
-                self.epsilon = vecnorm.epsilon
+        if stats_bytes is not None:
+            self._read_statistics(stats, stats_bytes)
         elif _normalizes_obs(self.config):
             raise ValueError(f"model {str(path)!r} was trained on normalised observations "
                              f"({self.config_file} says normalize), but "
                              f"{str(stats)!r} with its statistics does not exist")
         self._warned_fingerprints: set[str] = set()
+
+    def _read_statistics(self, stats: Path, data: bytes) -> None:
+        """The observation statistics of the ``VecNormalize`` pickled in ``data`` (the bytes of ``stats``); a file
+        that is truncated or holds no such statistics is a ``ValueError`` naming it."""
+        import pickle
+
+        try:
+            vecnorm = pickle.loads(data)  # noqa: S301 - same trust as the model itself (documented)
+            if getattr(vecnorm, "norm_obs", True):
+                self.obs_rms = vecnorm.obs_rms
+                self.clip_obs = float(vecnorm.clip_obs)
+                self.epsilon = float(vecnorm.epsilon)
+                np.broadcast_shapes(np.shape(self.obs_rms.mean), np.shape(self.obs_rms.var))
+        except Exception as exc:  # noqa: BLE001 - whatever a damaged pickle raises, said in one line
+            raise ValueError(f"cannot read the observation statistics {str(stats)!r}: it is truncated or holds no "
+                             f"VecNormalize statistics ({type(exc).__name__}: {short_repr(str(exc))})") from None
 
     def reset_options(self, scenario: Scenario, params: R2D4Params) -> dict[str, Any]:
         self.check_scenario(scenario)
@@ -195,9 +210,10 @@ def normalize_observation(obs: np.ndarray, mean: np.ndarray, var: np.ndarray, ep
 
 def _read_run_config(cfg_file: Path) -> RunConfig:
     """The :class:`~baselines.run_config.RunConfig` in an auv-train or imitation run's ``config.json``."""
+    raw = read_regular_file(cfg_file, "the model's run configuration")   # its errors name the file
     try:
-        data = json.loads(cfg_file.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
+        data = json.loads(raw.decode("utf-8"))
+    except ValueError as exc:
         raise ValueError(f"cannot read the model's run configuration {str(cfg_file)!r}: {exc}") from exc
     return RunConfig.from_json(data, str(cfg_file))
 
@@ -233,13 +249,12 @@ def _zoo_yaml(path: Path) -> Any:
     Loader.add_constructor("tag:yaml.org,2002:python/tuple",
                            lambda loader, node: loader.construct_sequence(node, deep=True))
     try:
-        with open(path, encoding="utf-8") as fh:
-            loader = Loader(fh)  # a SafeLoader with two data-only constructors
-            try:
-                return loader.get_single_data()
-            finally:
-                loader.dispose()
-    except (OSError, yaml.YAMLError) as exc:
+        loader = Loader(read_regular_file(path, "rl-zoo3 run file", max_bytes=MAX_YAML_BYTES).decode("utf-8"))
+        try:   # a SafeLoader with two data-only constructors
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
+    except (ValueError, yaml.YAMLError) as exc:
         raise ValueError(f"cannot read the rl-zoo3 run file {str(path)!r}: {exc}") from exc
 
 
@@ -282,8 +297,10 @@ def _normalizes_obs(config: RunConfig) -> bool:
     return bool(norm)
 
 
-def _load_model(sb3, path: Path, algo_name: str):
-    """``(model, ALGO)``: the model loaded with its recorded algorithm (sb3, then sb3-contrib), else each known one."""
+def _load_model(sb3, path: Path, data: bytes, algo_name: str):
+    """``(model, ALGO)``: the model in ``data`` (the bytes of ``path``) loaded with its recorded algorithm (sb3, then
+    sb3-contrib), else each known one."""
+    import io
     algos = {name: getattr(sb3, name) for name in ("PPO", "SAC", "TD3", "A2C", "DDPG")}
     if algo_name and algo_name not in algos:
         try:
@@ -297,7 +314,7 @@ def _load_model(sb3, path: Path, algo_name: str):
     last_error: Exception | None = None
     for name in order:
         try:
-            return algos[name].load(str(path), device="cpu"), name
+            return algos[name].load(io.BytesIO(data), device="cpu"), name
         except Exception as exc:  # noqa: BLE001 - try the next algorithm class
             last_error = exc
     raise ValueError(f"cannot load {str(path)!r} as a stable-baselines3 model: {last_error} (its pickled parts "

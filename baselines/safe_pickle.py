@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import types
-from pathlib import Path
 from typing import Any
 
 __all__ = ["UnsafePickleError", "check_model_pickles"]
@@ -71,16 +70,23 @@ def _restricted_unpickler():
     return Restricted
 
 
-def check_model_pickles(path: Path, stats: Path | None = None) -> None:
-    """Unpickle the pickled parts of a model ``.zip`` (the ``:serialized:`` entries of its ``data``) and of its
-    ``vecnormalize.pkl`` with a restricted unpickler, which imports only numpy, gymnasium, torch, rl-zoo3,
-    stable-baselines3, collections and cloudpickle's function builders and calls only what it imported: a
-    payload (``os.system``, ``subprocess``, ``eval``, a class or function built inside the pickle and then
-    called) is an :class:`UnsafePickleError` before any of it has run. The ``.pth`` tensors are loaded by torch
-    with ``weights_only=True``. This narrows what a hostile file can do; it does not make loading untrusted
-    files safe."""
+def check_model_pickles(model: bytes, where: str, stats: bytes | None = None,
+                        stats_where: str = "statistics file") -> None:
+    """Unpickle the pickled parts of a model ``.zip`` (``model``, its bytes: the ``:serialized:`` entries of its
+    ``data``) and of its ``vecnormalize.pkl`` (``stats``, its bytes) with a restricted unpickler, which imports only
+    numpy, gymnasium, torch, rl-zoo3, stable-baselines3, collections and cloudpickle's function builders and calls
+    only what it imported: a payload (``os.system``, ``subprocess``, ``eval``, a class or function built inside the
+    pickle and then called) is an :class:`UnsafePickleError` before any of it has run. The ``.pth`` tensors are
+    loaded by torch with ``weights_only=True``. An archive whose members unpack to more than
+    :data:`auv_current_env.io.MAX_MODEL_BYTES` is a ``ValueError`` (the sizes its headers declare, which
+    ``zipfile`` holds every read to). ``where`` and ``stats_where`` name the files in messages (e.g. ``"model file
+    '…/best_model.zip'"``). This narrows what a hostile file can do; it does not make loading untrusted files
+    safe."""
     import base64
+    import io
     import zipfile
+
+    from auv_current_env.io import MAX_MODEL_BYTES
 
     restricted = _restricted_unpickler()
 
@@ -101,17 +107,25 @@ def check_model_pickles(path: Path, stats: Path | None = None) -> None:
                 scan(item, where, depth + 1)
 
     try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data")) if "data" in archive.namelist() else None
-    except (OSError, zipfile.BadZipFile, ValueError, KeyError):
-        data = None  # not a model archive: the load reports it
+        archive = zipfile.ZipFile(io.BytesIO(model))
+    except (zipfile.BadZipFile, OSError, EOFError):
+        archive = None  # not a model archive: the load reports it
+    data = None
+    if archive is not None:
+        with archive:
+            unpacked = sum(info.file_size for info in archive.infolist())
+            if unpacked > MAX_MODEL_BYTES:
+                raise ValueError(f"{where} unpacks to {unpacked} bytes; at most {MAX_MODEL_BYTES} are read")
+            try:
+                data = json.loads(archive.read("data"))
+            except (KeyError, ValueError, OSError, zipfile.BadZipFile, EOFError, RuntimeError, NotImplementedError):
+                data = None  # no readable "data": the load reports it
     if isinstance(data, dict):
-        scan(data, f"model file {str(path)!r}")
+        scan(data, where)
     if stats is not None:
         try:
-            restricted(stats.read_bytes(), f"statistics file {str(stats)!r}").load()
+            restricted(stats, stats_where).load()
         except UnsafePickleError:
             raise
-        except Exception:  # noqa: BLE001 - a damaged file: the real load below reports it
+        except Exception:  # noqa: BLE001 - a damaged file: the real load reports it
             pass
-
