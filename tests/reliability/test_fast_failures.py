@@ -247,9 +247,26 @@ def test_a_trial_restored_at_its_last_evaluation_reports_it_as_final(tmp_path, m
         def get_node_id(self):
             return "new-node"
 
+    class ChildEnd:
+        """The child's end of the pipe: the trial closes its copy after start(), as a parent does; the thread's
+        stays open (a real child holds a descriptor of its own)."""
+
+        def __init__(self, conn):
+            self.conn = conn
+
+        def send(self, value):
+            self.conn.send(value)
+
+        def close(self):
+            pass
+
     class Spawn:
-        Pipe = staticmethod(multiprocessing.Pipe)
         Process = _ThreadProcess
+
+        @staticmethod
+        def Pipe():  # noqa: N802 - multiprocessing's name
+            parent, child = multiprocessing.Pipe()
+            return parent, ChildEnd(child)
 
     def nothing_to_run(argv, conn):
         argvs.append(argv)
