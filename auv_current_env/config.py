@@ -22,6 +22,7 @@ from auv_current_env.io import short_repr, unexpected_keyword_error, unknown_nam
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import ACTION_MODES, current_at, leaving_penalty
 from auv_current_env.vehicle import RK4_REAL_LIMIT, R2D4Params, cruise_state
+from auv_current_env.water import water_check
 
 __all__ = ["EnvConfig", "REWARD_MODES", "RENDER_MODES", "env_config", "reward_unit", "first_condition",
            "initial_condition", "reject_unknown_options", "check_scenario", "real_array", "check_reset_options",
@@ -206,13 +207,13 @@ def reject_unknown_options(kwargs: Mapping[str, Any], caller: str) -> None:
             raise unexpected_keyword_error(caller, key, names, "AUVCurrentEnv option")
 
 
-def _in_water(scenario: Scenario, land, point: np.ndarray) -> bool:
-    """Strictly inside the bounds, off the land mask, and where the current is finite (a non-finite current is
-    land)."""
+def _in_water(scenario: Scenario, water, point: np.ndarray) -> bool:
+    """Strictly inside the bounds, in the ``water`` of the field's land mask (None: no mask), and where the
+    current is finite (a non-finite current is land)."""
     xmin, xmax, ymin, ymax = scenario.bounds
     if not (xmin < point[0] < xmax and ymin < point[1] < ymax):
         return False
-    if land is not None and bool(land(point[:1], point[1:2])[0]):
+    if water is not None and not bool(water(point[:1], point[1:2])[0]):
         return False
     return bool(current_at(scenario.field, point[:1], point[1:2], 0.0)[2][0])
 
@@ -297,10 +298,10 @@ def initial_condition(factory: ScenarioFactory, scenario: Scenario, config: EnvC
     heading = scenario.initial_heading if start_heading is None else finite("start_heading", start_heading)
     start = scenario.start.copy()
     if config.start_position_noise > 0:
-        land = scenario.land
+        water = water_check(scenario.field)
         for _ in range(START_DRAWS):
             start = scenario.start + rng.normal(0.0, config.start_position_noise, size=2)
-            if _in_water(scenario, land, start):
+            if _in_water(scenario, water, start):
                 break
         else:
             raise ValueError(f"start_position_noise={config.start_position_noise:g} m: no start in water inside the "

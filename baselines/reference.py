@@ -14,6 +14,7 @@ import hashlib
 import numpy as np
 
 from auv_current_env.scenarios import Scenario
+from auv_current_env.water import water_check
 from baselines.optimal import OptimalSolution, solve_min_time
 
 __all__ = ["field_fingerprint", "FINGERPRINT_RESOLUTION", "reference_for", "water_mask", "clearance_water", "plan_for",
@@ -21,11 +22,9 @@ __all__ = ["field_fingerprint", "FINGERPRINT_RESOLUTION", "reference_for", "wate
 
 
 def water_mask(scenario: Scenario):
-    """``valid(x, y)`` for the solver: True in water, or None when the scenario's field marks no land."""
-    land = scenario.land
-    if land is None:
-        return None
-    return lambda x, y: ~land(x, y)
+    """``valid(x, y)`` for the solver: True in water (:func:`auv_current_env.water.water_check` of the
+    scenario's field), or None when the field marks no land."""
+    return water_check(scenario.field)
 
 
 #: Resolution of the values :func:`field_fingerprint` hashes: velocities to 1e-9 m/s, gradients to 1e-12 1/s.

@@ -1,17 +1,15 @@
-"""Where the solve's land is: the field's own land mask (:func:`field_water`), and non-finite currents read as
-land (:func:`probe_non_finite` finds them, :func:`finite_water` is the water they leave, :class:`LandFilled` the
-field flown across their coasts). Without land none of this runs but the probe.
+"""Where the solve's land is, beside the field's own land mask (:func:`auv_current_env.water.water_check`):
+non-finite currents read as land (:func:`probe_non_finite` finds them, :func:`finite_water` is the water they
+leave, :class:`LandFilled` the field flown across their coasts). Without land none of this runs but the probe.
 """
 
 from __future__ import annotations
-
-import functools
 
 import numpy as np
 
 from baselines.optimal.options import TWO_PI
 
-__all__ = ["probe_non_finite", "finite_water", "LandFilled", "field_water"]
+__all__ = ["probe_non_finite", "finite_water", "LandFilled"]
 
 
 def probe_non_finite(field_, start, goal, t0, dist) -> bool:
@@ -92,16 +90,3 @@ class LandFilled:
             bad = bad | ~np.isfinite(a)
         return tuple(np.where(bad, 0.0, a) for a in g)
 
-
-def field_water(field_):
-    """``valid(x, y)`` from the land the field marks (a gridded field's NaN mask), or None."""
-    from auv_current_env.scenarios import land_check
-
-    land = land_check(field_)
-    if land is None:
-        return None
-    return functools.partial(_not_land, land)
-
-
-def _not_land(land, x, y):
-    return ~np.asarray(land(x, y), dtype=bool)

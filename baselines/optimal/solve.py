@@ -13,10 +13,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from auv_current_env import checks
+from auv_current_env.water import water_check
 from baselines.guidance import wrap_2pi
 from baselines.optimal.dynamics import make_dynamics
 from baselines.optimal.ground import ground_speed
-from baselines.optimal.land_mask import LandFilled, field_water, finite_water, probe_non_finite
+from baselines.optimal.land_mask import LandFilled, finite_water, probe_non_finite
 from baselines.optimal.navigation import pn_arrival_time, tracking_arrival_time
 from baselines.optimal.options import (
     MAX_SWEEP_STEPS,
@@ -120,7 +121,7 @@ class MinTimeSolve:
         check_time_resolution(t0, reach if options.horizon is None else min(options.horizon, reach), speed, hit_tol)
         valid = options.valid
         if valid is None:
-            valid = field_water(field)
+            valid = water_check(field)
         probe = probe_non_finite(field, start, goal, t0, dist)
         if probe is not None:
             # a non-finite current is land (the package's rule, as a gridded field's NaN cells are): the water is
