@@ -21,9 +21,10 @@ A run stopped at any point goes on from its last finished round when started aga
 the data set are in the folder, and the result is the same to the bit as a run that was never stopped.
 
 The policy is an SB3 ``PPO`` ``MlpPolicy`` whose action mean is fitted by mean-squared error (the deterministic
-action is that mean, clipped), so the result loads with ``model:RUN`` like any ``auv-train`` run and can be
-fine-tuned with PPO (``auv-train --init RUN``); observations are normalised with the data set's statistics,
-saved as ``vecnormalize.pkl``. The ``imitation`` package is not used: it pins gymnasium 0.29 and SB3 2.2.
+action is that mean, clipped); its network and the fit's step size and batch size are :data:`LEARNER`'s. The
+result loads with ``model:RUN`` like any ``auv-train`` run and can be fine-tuned with PPO (``auv-train --init
+RUN``); observations are normalised with the data set's statistics, saved as ``vecnormalize.pkl``. The
+``imitation`` package is not used: it pins gymnasium 0.29 and SB3 2.2.
 
 Usage::
 
@@ -37,6 +38,7 @@ import contextlib
 import json
 import math
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +63,30 @@ FIT_THREADS = 2
 #: the expert's mean t/t* on round 0's episodes above which a warning is printed (at vortex-pair-3's 30 s control
 #: period it is 1.8-1.9: holding each re-solved heading for 30 s it cannot home onto the 5 m goal circle)
 EXPERT_SLOW = 1.05
+
+
+@dataclass(frozen=True)
+class LearnerSettings:
+    """The learner's network and how every round fits it: ``pi`` and ``vf`` the hidden layers of the policy and
+    value networks (tanh activations), ``log_std_init`` the log standard deviation of the Gaussian policy (held:
+    only the mean is fitted), ``lr`` Adam's step size and ``batch_size`` the samples of one step."""
+
+    pi: tuple[int, ...] = (256, 256)
+    vf: tuple[int, ...] = (256, 256)
+    log_std_init: float = -2.0
+    lr: float = 1e-3
+    batch_size: int = 256
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        """The ``policy_kwargs`` of SB3's ``PPO`` for this network."""
+        import torch
+
+        return {"net_arch": {"pi": list(self.pi), "vf": list(self.vf)}, "activation_fn": torch.nn.Tanh,
+                "log_std_init": self.log_std_init}
+
+
+#: the settings every imitation run trains with (the shipped runs' settings)
+LEARNER = LearnerSettings()
 
 
 @contextlib.contextmanager
@@ -245,22 +271,72 @@ def _fly(job: tuple[str, dict[str, Any], int, str | None]) -> tuple[np.ndarray, 
     return obs, labels, bool(info["is_success"]), ratio
 
 
+@dataclass
+class _Run:
+    """An imitation run in progress: its options, the learner (``model``, built on the one-env ``vec``), the fixed
+    scenario's field fingerprint (None for a random one), the data set so far (one array per episode), the log and
+    the key (:func:`_key`) of the round kept as ``best_model.zip``."""
+
+    task: Any
+    out: Path
+    seed: int
+    epochs: int
+    validation: int
+    agent_kwargs: dict[str, Any]
+    env_kwargs: dict[str, Any]
+    control_period: float
+    model: Any
+    vec: Any
+    fingerprint: str | None
+    log: dict[str, Any]
+    data_obs: list[np.ndarray] = field(default_factory=list)
+    data_act: list[np.ndarray] = field(default_factory=list)
+    best_key: tuple[float, float] | None = None
+
+
 def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: int, epochs: int,
           agent_kwargs: dict[str, Any], workers: int = 1) -> dict[str, Any]:
     """DAgger on ``task``'s training seeds; writes the run folder ``out`` and returns its log. ``agent_kwargs``
     are the learner's observation and action options (the task's, or overridden), flown over the task's own env
-    options. ``workers`` processes fly and label the episodes (the result does not depend on their number)."""
-    env_kwargs = {**task.env_kwargs, **agent_kwargs}
+    options. ``workers`` processes fly and label the episodes (the result does not depend on their number). The
+    learner's network and fit are :data:`LEARNER`."""
     import multiprocessing
 
+    run = _build(task, seed=seed, out=out, fields=fields, validation=validation, epochs=epochs,
+                 agent_kwargs=agent_kwargs)
+    train_seeds = iter(task.train_seeds(seed))
+    first = _resume(run) if (out / LOG_NAME).exists() else 0
+    for _ in range(first * fields):
+        next(train_seeds)
+    if first > rounds:
+        print(f"{out}: all {rounds + 1} rounds done; nothing to do", flush=True)
+        return run.log
+    if first:   # the learner the next round flies: RUN/last may hold a stopped round's newer weights
+        _save(run, _Normaliser(np.concatenate(run.data_obs)), out / "last")
+        print(f"resuming {out} after round {first - 1} ({first} of {rounds + 1} rounds done)", flush=True)
+    pool = multiprocessing.get_context("spawn").Pool(workers) if workers > 1 else None
+    try:
+        for round_ in range(first, rounds + 1):
+            entry, norm = _round(run, round_, [next(train_seeds) for _ in range(fields)], pool)
+            _end_round(run, round_, entry, norm)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return run.log
+
+
+def _build(task, *, seed: int, out: Path, fields: int, validation: int, epochs: int,
+           agent_kwargs: dict[str, Any]) -> _Run:
+    """A new run in ``out`` (created): the learner seeded with ``seed``, its env checked for the expert's action
+    mode, and the fresh log."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from baselines.evaluate import evaluate
-    from baselines.model_policy import ModelPolicy
     from baselines.reference import field_fingerprint
 
+    env_kwargs = {**task.env_kwargs, **agent_kwargs}
     torch.manual_seed(seed)
     out.mkdir(parents=True, exist_ok=True)
     env = gym.make(task.env_id, **env_kwargs)
@@ -271,77 +347,68 @@ def train(task, *, seed: int, out: Path, fields: int, rounds: int, validation: i
     fingerprint = None if task.randomized else field_fingerprint(env.unwrapped.scenario.nominal)
     vec = DummyVecEnv([lambda: gym.make(task.env_id, **env_kwargs)])
     with torch_threads(FIT_THREADS):   # the orthogonal initialisation's QR depends on the thread count too
-        model = PPO("MlpPolicy", vec, seed=seed, device="cpu",
-                    policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]},
-                                   "activation_fn": torch.nn.Tanh, "log_std_init": -2.0})
-    train_seeds = iter(task.train_seeds(seed))
-    data_obs, data_act = [], []
-    log: dict[str, Any] = {"task": task.name, "seed": seed, "env_kwargs": agent_kwargs, "fields_per_round": fields,
-                           "epochs": epochs, "validation": validation, "rounds": []}
-    best_key = None
-    first = 0
-    if (out / LOG_NAME).exists():
-        log, first, best_key = _resume(out, log, model, data_obs, data_act)
-        for _ in range(first * fields):
-            next(train_seeds)
-        if first > rounds:
-            print(f"{out}: all {rounds + 1} rounds done; nothing to do", flush=True)
-            return log
-        if first:   # the learner the next round flies: RUN/last may hold a stopped round's newer weights
-            _save(model, _Normaliser(np.concatenate(data_obs)), vec, task, agent_kwargs, seed, fingerprint,
-                  out / "last")
-            print(f"resuming {out} after round {first - 1} ({first} of {rounds + 1} rounds done)", flush=True)
-    pool = multiprocessing.get_context("spawn").Pool(workers) if workers > 1 else None
-    try:
-        for round_ in range(first, rounds + 1):
-            started = time.perf_counter()
-            learner = None if round_ == 0 else str(out / "last")
-            jobs = [(task.env_id, env_kwargs, next(train_seeds), learner) for _ in range(fields)]
-            flown = pool.map(_fly, jobs, chunksize=1) if pool is not None else [_fly(j) for j in jobs]
-            returns, ratios = [], []
-            for o, a, ok, ratio in flown:
-                data_obs.append(o)
-                data_act.append(a)
-                returns.append(ok)
-                ratios.append(ratio)
-            observations, labels = np.concatenate(data_obs), np.concatenate(data_act)
-            with io.atomic_path(out / "dataset.npz") as tmp, open(tmp, "wb") as fh:
-                np.savez_compressed(fh, observations=observations, labels=labels)
-            norm = _Normaliser(observations)
-            loss = fit(model.policy, norm(observations), labels, epochs=epochs, batch_size=256, lr=1e-3,
-                       seed=seed + round_)
-            _save(model, norm, vec, task, agent_kwargs, seed, fingerprint, out / "last")
-            with torch_threads(FIT_THREADS):
-                ev = evaluate(task.scenario, [ModelPolicy(out / "last")], episodes=validation,
-                              seed=task.validation_seeds[0], env_kwargs=task.eval_options, progress=False)
-            row = ev.summary()[0]
-            entry = {"round": round_, "samples": int(labels.size), "loss": loss,
-                     "rollout_success": float(np.mean(returns)),
-                     "rollout_mean_t_ratio": float(np.nanmean(ratios)) if any(map(math.isfinite, ratios))
-                     else math.nan, "validation_success": row["success_rate"],
-                     "validation_mean_t_ratio": row["mean_t_ratio"], "seconds": time.perf_counter() - started}
-            log["rounds"].append(entry)
-            print(json.dumps(io.json_ready(entry)), flush=True)
-            if round_ == 0 and entry["rollout_mean_t_ratio"] > EXPERT_SLOW:
-                print(f"warning: the expert itself flies {entry['rollout_mean_t_ratio']:.3f} x t* on the training "
-                      f"fields with these env options (control period "
-                      f"{env.unwrapped.config.control_period:g} s): the learner cannot do better than its "
-                      "teacher; a shorter control period lets it home onto the goal", flush=True)
-            key = _key(entry)
-            if best_key is None or key > best_key:
-                best_key = key
-                _save(model, norm, vec, task, agent_kwargs, seed, fingerprint, out)
-                log["best_round"] = round_
-            # the round's end: the log and the weights to go on from, published together
-            with io.atomic_paths([out / RESUME_NAME, out / LOG_NAME]) as (weights_tmp, log_tmp):
-                model.save(weights_tmp)
-                entry["resume_sha256"] = file_sha256(weights_tmp)
-                log_tmp.write_text(json.dumps(io.json_ready(log), indent=1), encoding="utf-8")
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
-    return log
+        model = PPO("MlpPolicy", vec, seed=seed, device="cpu", policy_kwargs=LEARNER.policy_kwargs())
+    log = {"task": task.name, "seed": seed, "env_kwargs": agent_kwargs, "fields_per_round": fields,
+           "epochs": epochs, "validation": validation, "rounds": []}
+    return _Run(task, out, seed, epochs, validation, agent_kwargs, env_kwargs,
+                env.unwrapped.config.control_period, model, vec, fingerprint, log)
+
+
+def _round(run: _Run, round_: int, seeds: list[int], pool) -> tuple[dict[str, Any], _Normaliser]:
+    """Round ``round_`` on the training fields ``seeds``: fly them (the expert in round 0, else the learner in
+    ``RUN/last``) on ``pool`` (None: here), add the labelled states to the data set (saved as ``dataset.npz``),
+    fit the learner on all of it, save it to ``RUN/last`` and validate it. The round's log entry and the data
+    set's normaliser."""
+    from baselines.evaluate import evaluate
+    from baselines.model_policy import ModelPolicy
+
+    started = time.perf_counter()
+    learner = None if round_ == 0 else str(run.out / "last")
+    jobs = [(run.task.env_id, run.env_kwargs, s, learner) for s in seeds]
+    flown = pool.map(_fly, jobs, chunksize=1) if pool is not None else [_fly(j) for j in jobs]
+    successes, ratios = [], []
+    for o, a, ok, ratio in flown:
+        run.data_obs.append(o)
+        run.data_act.append(a)
+        successes.append(ok)
+        ratios.append(ratio)
+    observations, labels = np.concatenate(run.data_obs), np.concatenate(run.data_act)
+    with io.atomic_path(run.out / "dataset.npz") as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, observations=observations, labels=labels)
+    norm = _Normaliser(observations)
+    loss = fit(run.model.policy, norm(observations), labels, epochs=run.epochs, batch_size=LEARNER.batch_size,
+               lr=LEARNER.lr, seed=run.seed + round_)
+    _save(run, norm, run.out / "last")
+    with torch_threads(FIT_THREADS):
+        ev = evaluate(run.task.scenario, [ModelPolicy(run.out / "last")], episodes=run.validation,
+                      seed=run.task.validation_seeds[0], env_kwargs=run.task.eval_options, progress=False)
+    row = ev.summary()[0]
+    entry = {"round": round_, "samples": int(labels.size), "loss": loss,
+             "rollout_success": float(np.mean(successes)),
+             "rollout_mean_t_ratio": float(np.nanmean(ratios)) if any(map(math.isfinite, ratios)) else math.nan,
+             "validation_success": row["success_rate"], "validation_mean_t_ratio": row["mean_t_ratio"],
+             "seconds": time.perf_counter() - started}
+    return entry, norm
+
+
+def _end_round(run: _Run, round_: int, entry: dict[str, Any], norm: _Normaliser) -> None:
+    """Log round ``round_``'s ``entry`` (a warning when round 0's expert is slow), keep its learner as
+    ``best_model.zip`` when it ranks above the kept one, and publish the log with the weights to go on from."""
+    run.log["rounds"].append(entry)
+    print(json.dumps(io.json_ready(entry)), flush=True)
+    if round_ == 0 and entry["rollout_mean_t_ratio"] > EXPERT_SLOW:
+        print(f"warning: the expert itself flies {entry['rollout_mean_t_ratio']:.3f} x t* on the training "
+              f"fields with these env options (control period {run.control_period:g} s): the learner cannot do "
+              "better than its teacher; a shorter control period lets it home onto the goal", flush=True)
+    key = _key(entry)
+    if run.best_key is None or key > run.best_key:
+        run.best_key = key
+        _save(run, norm, run.out)
+        run.log["best_round"] = round_
+    with io.atomic_paths([run.out / RESUME_NAME, run.out / LOG_NAME]) as (weights_tmp, log_tmp):
+        run.model.save(weights_tmp)
+        entry["resume_sha256"] = file_sha256(weights_tmp)
+        log_tmp.write_text(json.dumps(io.json_ready(run.log), indent=1), encoding="utf-8")
 
 
 LOG_NAME = "imitation-log.json"
@@ -357,11 +424,13 @@ def _key(entry: dict[str, Any]) -> tuple[float, float]:
     return rank_key({"success_rate": entry["validation_success"], "mean_t_ratio": entry["validation_mean_t_ratio"]})
 
 
-def _resume(out: Path, fresh: dict[str, Any], model, data_obs: list, data_act: list):
-    """Go on from the last finished round of the run in ``out``: ``(log, next round, the kept round's key)``,
-    with ``model`` given that round's weights and the data set's first ``samples`` rows appended to ``data_obs``
-    / ``data_act`` (the data set only grows, and a kill mid-round may have saved the next round's). The same run
-    then follows to the bit as if it had not stopped. A folder of a run with other options is refused."""
+def _resume(run: _Run) -> int:
+    """Go on from the last finished round of the run in ``run.out``: the next round, with ``run``'s log and kept
+    key read from the folder, its model given that round's weights and the data set's first ``samples`` rows
+    appended to its data (the data set only grows, and a kill mid-round may have saved the next round's). The
+    same run then follows to the bit as if it had not stopped. A folder of a run with other options is
+    refused."""
+    out, fresh = run.out, run.log
     log = io.read_json(out / LOG_NAME, "imitation log")
     differ = [k for k in RESUMED_OPTIONS if io.json_ready(log.get(k)) != io.json_ready(fresh[k])]
     if differ:
@@ -370,38 +439,41 @@ def _resume(out: Path, fresh: dict[str, Any], model, data_obs: list, data_act: l
                          + "); pick a new folder, or the same options to resume it")
     rounds = log.get("rounds", [])
     if not rounds:
-        return fresh, 0, None
+        return 0
     weights, last = out / RESUME_NAME, rounds[-1]
     if not weights.is_file() or file_sha256(weights) != last.get("resume_sha256"):
         raise ValueError(f"out: {str(out)!r} cannot be resumed: {RESUME_NAME} is missing or is not the weights "
                          f"of round {last['round']} its log ends with; start it in a new folder")
-    model.set_parameters(str(weights), exact_match=True, device="cpu")
+    run.model.set_parameters(str(weights), exact_match=True, device="cpu")
     with np.load(out / "dataset.npz") as data:
         n = int(last["samples"])
         if data["labels"].shape[0] < n:
             raise ValueError(f"out: {str(out)!r} cannot be resumed: dataset.npz holds "
                              f"{data['labels'].shape[0]} samples, its log {n}")
-        data_obs.append(data["observations"][:n])
-        data_act.append(data["labels"][:n])
+        run.data_obs.append(data["observations"][:n])
+        run.data_act.append(data["labels"][:n])
     kept = [r for r in rounds if r["round"] == log.get("best_round")]
-    return log, len(rounds), _key(kept[0]) if kept else None
+    run.log, run.best_key = log, _key(kept[0]) if kept else None
+    return len(rounds)
 
 
-def _save(model, norm: _Normaliser, vec, task, env_kwargs: dict[str, Any], seed: int, fingerprint: str | None,
-          folder: Path) -> None:
-    """The model, its normalisation and its config, published together (``io.atomic_paths``): a run killed while
-    saving keeps the previous round's files whole. ``fingerprint`` (a fixed scenario's; None for a random one) is
-    recorded, so a model scored on a changed field or geometry is detected (``ModelPolicy.check_scenario``)."""
+def _save(run: _Run, norm: _Normaliser, folder: Path) -> None:
+    """The run's model in ``folder``, with its normalisation ``norm`` and its config, published together
+    (``io.atomic_paths``): a run killed while saving keeps the previous round's files whole. The fixed scenario's
+    fingerprint is recorded, so a model scored on a changed field or geometry is detected
+    (``ModelPolicy.check_scenario``)."""
     from stable_baselines3.common.vec_env import VecNormalize
-    vn = VecNormalize(vec, norm_obs=True, norm_reward=False, clip_obs=norm.clip_obs, epsilon=norm.epsilon)
+
+    task = run.task
+    vn = VecNormalize(run.vec, norm_obs=True, norm_reward=False, clip_obs=norm.clip_obs, epsilon=norm.epsilon)
     vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = norm.mean, norm.var, norm.count
-    config = RunConfig(algo="ppo", env_id=task.env_id, scenario=task.scenario, env_kwargs=env_kwargs,
-                       hyperparameters={"normalize": {"norm_obs": True, "norm_reward": False}}, seed=seed,
-                       randomized_scenario=task.randomized, scenario_fingerprint=fingerprint,
+    config = RunConfig(algo="ppo", env_id=task.env_id, scenario=task.scenario, env_kwargs=run.agent_kwargs,
+                       hyperparameters={"normalize": {"norm_obs": True, "norm_reward": False}}, seed=run.seed,
+                       randomized_scenario=task.randomized, scenario_fingerprint=run.fingerprint,
                        extra={"method": "dagger", "task": task.name})
     names = ("best_model.zip", "vecnormalize.pkl", "config.json")
     with io.atomic_paths([folder / n for n in names]) as (model_tmp, norm_tmp, config_tmp):
-        model.save(model_tmp)
+        run.model.save(model_tmp)
         vn.save(str(norm_tmp))
         config_tmp.write_text(json.dumps(io.json_ready(config.to_json()), indent=1), encoding="utf-8")
 
