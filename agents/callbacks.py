@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.config import PIPELINE_DEFAULTS
 from auv_current_env import checks
 from auv_current_env.io import atomic_write_text, json_ready
 from baselines.benchmark import rank_key
@@ -250,14 +251,18 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
     seeded ``eval_seed, eval_seed + 1, ...`` (held-out fields on a random scenario) and logs success, mean time
     and mean / worst t / t* against the minimum-time reference: to the console, and to the SB3 logger under
     ``min_time_eval/`` (TensorBoard with the zoo's ``--tensorboard-log``; a prefix of its own, beside the zoo's
-    ``eval/``). ``log_path``: a folder for ``evaluations.csv`` / ``evaluations.json`` (default: none).
+    ``eval/``). ``log_path``: a folder for ``evaluations.csv`` / ``evaluations.json`` (default: none). The
+    defaults of ``eval_freq``, ``eval_episodes`` and ``eval_seed`` are ``auv-train``'s
+    (:data:`agents.config.PIPELINE_DEFAULTS`).
 
     The evaluation env is ``gymnasium.make(id, **kwargs)`` with the id and keyword arguments of the training
     env's spec (so the env options of the file's ``env_kwargs`` apply), and observations are normalised with
     the training ``VecNormalize`` when there is one.
     """
 
-    def __init__(self, eval_freq: int = 10_000, eval_episodes: int = 5, eval_seed: int = 1_000_000,
+    def __init__(self, eval_freq: int = PIPELINE_DEFAULTS["eval_freq"],
+                 eval_episodes: int = PIPELINE_DEFAULTS["eval_episodes"],
+                 eval_seed: int = PIPELINE_DEFAULTS["eval_seed"],
                  log_path: str | None = None, deterministic: bool = True, verbose: int = 1) -> None:
         checks.integer("eval_episodes", eval_episodes, at_least=1)
         checks.integer("eval_seed", eval_seed, at_least=0)

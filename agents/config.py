@@ -47,6 +47,7 @@ import os
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from agents.run_folder import OFF_POLICY
 from auv_current_env.checks import is_finite_real, is_integer
 from auv_current_env.io import did_you_mean
 
@@ -72,7 +73,8 @@ _MOVED = {"eval_freq": "--eval-freq", "eval_episodes": "--eval-episodes", "eval_
 EVAL_CALLBACK = "agents.callbacks.MinTimeEvalCallback"
 _EVAL_CALLBACK_KEYS = ("eval_freq", "eval_episodes", "eval_seed", "log_path", "deterministic", "verbose")
 
-# The run's evaluation and checkpoint settings when neither the command line nor the callback entry gives them.
+# The run's evaluation and checkpoint settings when neither the command line nor the callback entry gives them
+# (the evaluation ones are MinTimeEvalCallback's defaults too).
 PIPELINE_DEFAULTS: dict[str, Any] = {
     "eval_freq": 10_000,
     "eval_episodes": 5,
@@ -403,8 +405,9 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
         elif key == "callback":
             _callback_settings(value, where)
         elif key == "noise_type":
-            if algo not in ("sac", "td3"):
-                raise HyperparameterError(f"{where}: noise_type is for the off-policy algorithms (sac, td3)")
+            if algo not in OFF_POLICY:
+                raise HyperparameterError(f"{where}: noise_type is for the off-policy algorithms "
+                                          f"({', '.join(OFF_POLICY)})")
             _check(where, key, value, value in _NOISE_TYPES, f"one of {', '.join(_NOISE_TYPES)}")
             if "noise_std" not in entry:
                 raise HyperparameterError(f"{where}: noise_type needs noise_std (the noise's standard deviation, "

@@ -2,9 +2,10 @@
 
 The expert is optimal guidance re-solved at every control step: from the vehicle's present position (and time)
 :func:`baselines.optimal.solve_min_time` gives the heading that starts the fastest path to the goal, which the
-env's ``heading-los`` action commands as ``(psi* - los) / pi``; within ``terminal_distance`` of the goal it flies
-the current-compensated line of sight (the heading whose ground track points at the goal), as
-``optimal-replan`` does: pure pursuit there misses the 5 m circle in a cross current and loops round the goal.
+env's ``heading-los`` action commands as ``(psi* - los) / pi``; within
+:data:`baselines.policies.TERMINAL_DISTANCE` of the goal it flies the current-compensated line of sight (the
+heading whose ground track points at the goal), as ``optimal-replan`` does: pure pursuit there misses the 5 m
+circle in a cross current and loops round the goal.
 Labelling a state costs one solve.
 
 Training (Ross et al., 2011, "A reduction of imitation learning ... to no-regret online learning"):
@@ -51,9 +52,9 @@ from auv_current_env import checks, io
 from baselines.benchmark import rank_key
 from baselines.guidance import tracking_heading, wrap_angle
 from baselines.optimal import solve_min_time
+from baselines.policies import TERMINAL_DISTANCE
 from baselines.run_config import RunConfig
 
-TERMINAL_DISTANCE = 30.0   # m, pure pursuit inside it (as optimal-replan)
 #: torch threads: fixed, because a matrix product's sums are split by thread count, so fitted weights and even a
 #: single observation's action differ in their last bits between thread counts (measured). The learner flies its
 #: training episodes on FLY_THREADS (one process per episode) and is fitted and validated on FIT_THREADS, so a
@@ -411,7 +412,10 @@ def _end_round(run: _Run, round_: int, entry: dict[str, Any], norm: _Normaliser)
         log_tmp.write_text(json.dumps(io.json_ready(run.log), indent=1), encoding="utf-8")
 
 
+#: the run's log: its options and one entry per finished round
 LOG_NAME = "imitation-log.json"
+#: the files of a saved learner, in ``RUN`` (the kept round's) and ``RUN/last`` (the latest round's)
+MODEL_FILES = ("best_model.zip", "vecnormalize.pkl", "config.json")
 #: the policy's weights after the last logged round (``RUN/last`` is rewritten mid-round, before the log)
 RESUME_NAME = "resume.zip"
 #: the options a resumed run must share with the run in its folder (``rounds`` may grow)
@@ -471,8 +475,7 @@ def _save(run: _Run, norm: _Normaliser, folder: Path) -> None:
                        hyperparameters={"normalize": {"norm_obs": True, "norm_reward": False}}, seed=run.seed,
                        randomized_scenario=task.randomized, scenario_fingerprint=run.fingerprint,
                        extra={"method": "dagger", "task": task.name})
-    names = ("best_model.zip", "vecnormalize.pkl", "config.json")
-    with io.atomic_paths([folder / n for n in names]) as (model_tmp, norm_tmp, config_tmp):
+    with io.atomic_paths([folder / n for n in MODEL_FILES]) as (model_tmp, norm_tmp, config_tmp):
         run.model.save(model_tmp)
         vn.save(str(norm_tmp))
         config_tmp.write_text(json.dumps(io.json_ready(config.to_json()), indent=1), encoding="utf-8")

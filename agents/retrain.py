@@ -93,7 +93,9 @@ def run_folder(out: Path, recipe: Recipe, seed: int) -> Path:
 
 def finished(folder: Path, recipe: Recipe) -> bool:
     """Whether ``folder`` holds a finished run of ``recipe``: its log has every round and a kept model."""
-    log_path = Path(folder) / "imitation-log.json"
+    from agents.imitate import LOG_NAME
+
+    log_path = Path(folder) / LOG_NAME
     if not log_path.is_file() or not (Path(folder) / "best_model.zip").is_file():
         return False
     log = io.read_json(log_path, "imitation log")
@@ -254,11 +256,13 @@ def learning_curves(recipe: Recipe, folders: Sequence[Path] | None = None) -> di
     """The validation curves of a recipe's runs (default: its shipped seeds) from their imitation logs, as
     :func:`baselines.benchmark.plot_learning_curves` takes them: ``{label: [(rounds, mean t/t*), ...]}``, one
     pair per seed; round 0 is behaviour cloning on the expert's episodes, round k the k-th DAgger round."""
+    from agents.imitate import LOG_NAME
+
     if folders is None:
         folders = [recipe.shipped_folder(s) for s in recipe.seeds]
     runs = []
     for folder in folders:
-        log = io.read_json(Path(folder) / "imitation-log.json", "imitation log")
+        log = io.read_json(Path(folder) / LOG_NAME, "imitation log")
         rounds = [e["round"] for e in log["rounds"]]
         ratio = [e["validation_mean_t_ratio"] if e["validation_mean_t_ratio"] is not None else float("nan")
                  for e in log["rounds"]]
@@ -269,11 +273,13 @@ def learning_curves(recipe: Recipe, folders: Sequence[Path] | None = None) -> di
 def copy_to_pretrained(folder: Path, recipe: Recipe, seed: int) -> Path:
     """Copy a finished run's shipped files (model, normaliser, config, imitation log) to its
     ``agents/pretrained`` folder; the destination."""
+    from agents.imitate import LOG_NAME, MODEL_FILES
+
     if not finished(folder, recipe):
         raise ValueError(f"{folder} is not a finished {recipe.task} {recipe.method} run")
     dest = recipe.shipped_folder(seed)
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("best_model.zip", "vecnormalize.pkl", "config.json", "imitation-log.json"):
+    for name in (*MODEL_FILES, LOG_NAME):
         shutil.copyfile(Path(folder) / name, dest / name)
     return dest
 

@@ -194,6 +194,8 @@ class OptimalPolicy(HeadingPolicy):
 
 #: A re-solve slower than finishing the present plan by more than this fraction is not adopted.
 REPLAN_SLOWER = 1e-3
+#: m: the distance to the goal within which optimal guidance flies the current-compensated line of sight.
+TERMINAL_DISTANCE = 30.0
 
 
 class OptimalReplanPolicy(HeadingPolicy):
@@ -210,7 +212,7 @@ class OptimalReplanPolicy(HeadingPolicy):
 
     name = "optimal-replan"
 
-    def __init__(self, replan_interval: float = 30.0, terminal_distance: float = 30.0,
+    def __init__(self, replan_interval: float = 30.0, terminal_distance: float = TERMINAL_DISTANCE,
                  clearance: float = PLAN_CLEARANCE, **solver_options) -> None:
         super().__init__()
         if not (checks.is_finite_real(replan_interval) and replan_interval > 0):
