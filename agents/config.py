@@ -325,13 +325,39 @@ def _check(where: str, key: str, value, ok: bool, expected: str) -> None:
         raise HyperparameterError(f"{where}: {key} must be {expected}, got {value!r}")
 
 
-_POSITIVE_INTS = {"n_steps", "batch_size", "n_epochs", "buffer_size", "policy_delay", "target_update_interval",
-                  "n_timesteps", "n_envs", "stats_window_size"}
-_NONNEG_INTS = {"learning_starts"}
-_UNIT_FLOATS = {"gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "tau": (0.0, 1.0)}
-_NONNEG_FLOATS = {"vf_coef", "target_policy_noise", "target_noise_clip"}
-_POSITIVE_FLOATS = {"max_grad_norm", "target_kl"}
-_BOOLS = {"normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage"}
+def _train_freq_ok(value) -> bool:
+    return (is_integer(value) and value > 0) or (
+        isinstance(value, (list, tuple)) and len(value) == 2 and is_integer(value[0]) and value[0] > 0
+        and value[1] in ("step", "episode"))
+
+
+# The keys whose value one rule checks: key -> (whether a value is valid, what a valid value is).
+_VALUE_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    **dict.fromkeys(("n_steps", "batch_size", "n_epochs", "buffer_size", "policy_delay", "target_update_interval",
+                     "n_timesteps", "n_envs", "stats_window_size"),
+                    (lambda v: is_integer(v) and v > 0, "a positive integer")),
+    "learning_starts": (lambda v: is_integer(v) and v >= 0, "a non-negative integer"),
+    **dict.fromkeys(("gamma", "gae_lambda", "tau"),
+                    (lambda v: is_finite_real(v) and 0.0 < v <= 1.0, "a number in (0, 1]")),
+    **dict.fromkeys(("vf_coef", "target_policy_noise", "target_noise_clip"),
+                    (lambda v: is_finite_real(v) and v >= 0, "a number >= 0")),
+    **dict.fromkeys(("max_grad_norm", "target_kl"),
+                    (lambda v: v is None or (is_finite_real(v) and v > 0), "a number > 0 or null")),
+    **dict.fromkeys(("normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage"),
+                    (lambda v: isinstance(v, bool), "true or false")),
+    "policy": (lambda v: v == "MlpPolicy", "'MlpPolicy' (observations are flat vectors)"),
+    "learning_rate": (lambda v: _schedule_ok(v, 0.0), "a number > 0 or 'lin_<number>' (linear decay)"),
+    # rl-zoo3 turns these into schedules and rejects null: leave clip_range_vf out for "no clipping".
+    **dict.fromkeys(("clip_range", "clip_range_vf"),
+                    (lambda v: _schedule_ok(v, 0.0), "a number > 0 or 'lin_<number>'")),
+    "target_entropy": (lambda v: v == "auto" or is_finite_real(v), "'auto' or a number"),
+    "sde_sample_freq": (lambda v: is_integer(v) and v >= -1, "an integer >= -1 (-1: one noise draw per rollout)"),
+    "gradient_steps": (lambda v: is_integer(v) and (v > 0 or v == -1), "a positive integer or -1"),
+    "train_freq": (_train_freq_ok, "a positive integer or [n, 'step' | 'episode']"),
+    "env_kwargs": (lambda v: v is None or isinstance(v, Mapping), "a mapping of env options"),
+    **dict.fromkeys(("rollout_buffer_kwargs", "replay_buffer_kwargs"),
+                    (lambda v: v is None or isinstance(v, Mapping), "a mapping or null")),
+}
 
 
 def _hint(name, valid) -> str:
@@ -343,81 +369,73 @@ def validate_hyperparams(entry: Mapping[str, Any], algo: str, where: str = "hype
     """Raise :class:`HyperparameterError` for an unknown key or a value of the wrong type or range."""
     keys = valid_keys(algo)
     for key, value in entry.items():
-        if key in _MOVED:
-            flag = _MOVED[key]
-            hint = (f" or in the callback entry ({EVAL_CALLBACK}: {{{key}: ...}})"
-                    if key in _EVAL_CALLBACK_KEYS else "")
-            raise HyperparameterError(f"{where}: {key} is not a hyperparameter (rl-zoo3 layout): give "
-                                      f"{flag} on the command line{hint}")
-        if key in _ZOO_ONLY:
-            raise HyperparameterError(f"{where}: {key} is an rl-zoo3 option auv-train does not run: train with "
-                                      f"python -m rl_zoo3.train, or drop it")
-        if key == "action_noise" and value is not None:
-            raise HyperparameterError(f"{where}: action_noise: give the zoo's noise_type (normal or "
-                                      f"ornstein-uhlenbeck) and noise_std instead, e.g. noise_type: normal, "
-                                      f"noise_std: 0.1")
-        if key not in keys:
-            raise HyperparameterError(f"{where}: unknown hyperparameter {key!r} for {algo}{_hint(key, keys)} "
-                                      f"(valid: {', '.join(sorted(keys))})")
-        if key in _POSITIVE_INTS:
-            _check(where, key, value, is_integer(value) and value > 0, "a positive integer")
-        elif key in _NONNEG_INTS:
-            _check(where, key, value, is_integer(value) and value >= 0, "a non-negative integer")
-        elif key in _UNIT_FLOATS:
-            _check(where, key, value, is_finite_real(value) and 0.0 < value <= 1.0, "a number in (0, 1]")
-        elif key in _NONNEG_FLOATS:
-            _check(where, key, value, is_finite_real(value) and value >= 0, "a number >= 0")
-        elif key in _POSITIVE_FLOATS:
-            _check(where, key, value, value is None or (is_finite_real(value) and value > 0), "a number > 0 or null")
-        elif key in _BOOLS:
-            _check(where, key, value, isinstance(value, bool), "true or false")
-        elif key == "policy":
-            _check(where, key, value, value == "MlpPolicy", "'MlpPolicy' (observations are flat vectors)")
-        elif key == "learning_rate":
-            _check(where, key, value, _schedule_ok(value, 0.0), "a number > 0 or 'lin_<number>' (linear decay)")
-        elif key in ("clip_range", "clip_range_vf"):
-            # rl-zoo3 turns these into schedules and rejects null: leave clip_range_vf out for "no clipping".
-            _check(where, key, value, _schedule_ok(value, 0.0), "a number > 0 or 'lin_<number>'")
-        elif key == "ent_coef":
-            ok = is_finite_real(value) and value >= 0
-            if algo == "sac" and isinstance(value, str):
-                ok = value == "auto" or (value.startswith("auto_") and _positive_float_text(value[5:]))
-            _check(where, key, value, ok, "a number >= 0" + (" or 'auto' / 'auto_<initial>'" if algo == "sac"
-                                                            else ""))
-        elif key == "target_entropy":
-            _check(where, key, value, value == "auto" or is_finite_real(value), "'auto' or a number")
-        elif key == "sde_sample_freq":
-            _check(where, key, value, is_integer(value) and value >= -1,
-                   "an integer >= -1 (-1: one noise draw per rollout)")
-        elif key == "gradient_steps":
-            _check(where, key, value, is_integer(value) and (value > 0 or value == -1), "a positive integer or -1")
-        elif key == "train_freq":
-            ok = (is_integer(value) and value > 0) or (
-                isinstance(value, (list, tuple)) and len(value) == 2 and is_integer(value[0]) and value[0] > 0
-                and value[1] in ("step", "episode"))
-            _check(where, key, value, ok, "a positive integer or [n, 'step' | 'episode']")
-        elif key == "normalize":
-            _validate_normalize(_normal_normalize(value, where), where)
-        elif key == "env_kwargs":
-            _check(where, key, value, value is None or isinstance(value, Mapping), "a mapping of env options")
-        elif key == "policy_kwargs":
-            _validate_policy_kwargs(_normal_policy_kwargs(value, where), where)
-        elif key == "callback":
-            _callback_settings(value, where)
-        elif key == "noise_type":
-            if algo not in OFF_POLICY:
-                raise HyperparameterError(f"{where}: noise_type is for the off-policy algorithms "
-                                          f"({', '.join(OFF_POLICY)})")
-            _check(where, key, value, value in _NOISE_TYPES, f"one of {', '.join(_NOISE_TYPES)}")
-            if "noise_std" not in entry:
-                raise HyperparameterError(f"{where}: noise_type needs noise_std (the noise's standard deviation, "
-                                          f"in normalised action units)")
-        elif key == "noise_std":
-            _check(where, key, value, is_finite_real(value) and value > 0, "a number > 0")
-            if "noise_type" not in entry:
-                raise HyperparameterError(f"{where}: noise_std needs noise_type ({', '.join(_NOISE_TYPES)})")
-        elif key in ("rollout_buffer_kwargs", "replay_buffer_kwargs"):
-            _check(where, key, value, value is None or isinstance(value, Mapping), "a mapping or null")
+        _validate_key(key, value, algo, keys, where)
+        _validate_value(entry, key, value, algo, where)
+
+
+def _validate_key(key: str, value, algo: str, keys: set[str], where: str) -> None:
+    """``key`` is one of ``algo``'s hyperparameters ``keys``; a run flag, an rl-zoo3 option auv-train does not
+    run, SB3's own ``action_noise`` and an unknown key are refused, each with its fix."""
+    if key in _MOVED:
+        flag = _MOVED[key]
+        hint = (f" or in the callback entry ({EVAL_CALLBACK}: {{{key}: ...}})"
+                if key in _EVAL_CALLBACK_KEYS else "")
+        raise HyperparameterError(f"{where}: {key} is not a hyperparameter (rl-zoo3 layout): give "
+                                  f"{flag} on the command line{hint}")
+    if key in _ZOO_ONLY:
+        raise HyperparameterError(f"{where}: {key} is an rl-zoo3 option auv-train does not run: train with "
+                                  f"python -m rl_zoo3.train, or drop it")
+    if key == "action_noise" and value is not None:
+        raise HyperparameterError(f"{where}: action_noise: give the zoo's noise_type (normal or "
+                                  f"ornstein-uhlenbeck) and noise_std instead, e.g. noise_type: normal, "
+                                  f"noise_std: 0.1")
+    if key not in keys:
+        raise HyperparameterError(f"{where}: unknown hyperparameter {key!r} for {algo}{_hint(key, keys)} "
+                                  f"(valid: {', '.join(sorted(keys))})")
+
+
+def _validate_value(entry: Mapping[str, Any], key: str, value, algo: str, where: str) -> None:
+    """``value`` is of the type and in the range ``key`` takes (:data:`_VALUE_RULES`, else the key's own check)."""
+    rule = _VALUE_RULES.get(key)
+    if rule is not None:
+        ok, expected = rule
+        _check(where, key, value, ok(value), expected)
+    elif key == "ent_coef":
+        _validate_ent_coef(value, algo, where)
+    elif key in ("noise_type", "noise_std"):
+        _validate_noise(entry, key, value, algo, where)
+    elif key == "normalize":
+        _validate_normalize(_normal_normalize(value, where), where)
+    elif key == "policy_kwargs":
+        _validate_policy_kwargs(_normal_policy_kwargs(value, where), where)
+    elif key == "callback":
+        _callback_settings(value, where)
+
+
+def _validate_ent_coef(value, algo: str, where: str) -> None:
+    """A number >= 0; for SAC also ``auto`` or ``auto_<initial>``."""
+    ok = is_finite_real(value) and value >= 0
+    if algo == "sac" and isinstance(value, str):
+        ok = value == "auto" or (value.startswith("auto_") and _positive_float_text(value[5:]))
+    _check(where, "ent_coef", value, ok, "a number >= 0" + (" or 'auto' / 'auto_<initial>'" if algo == "sac"
+                                                          else ""))
+
+
+def _validate_noise(entry: Mapping[str, Any], key: str, value, algo: str, where: str) -> None:
+    """The zoo's action noise: ``noise_type`` (off-policy algorithms only) and ``noise_std``, each given with the
+    other."""
+    if key == "noise_type":
+        if algo not in OFF_POLICY:
+            raise HyperparameterError(f"{where}: noise_type is for the off-policy algorithms "
+                                      f"({', '.join(OFF_POLICY)})")
+        _check(where, key, value, value in _NOISE_TYPES, f"one of {', '.join(_NOISE_TYPES)}")
+        if "noise_std" not in entry:
+            raise HyperparameterError(f"{where}: noise_type needs noise_std (the noise's standard deviation, "
+                                      f"in normalised action units)")
+    else:
+        _check(where, key, value, is_finite_real(value) and value > 0, "a number > 0")
+        if "noise_type" not in entry:
+            raise HyperparameterError(f"{where}: noise_std needs noise_type ({', '.join(_NOISE_TYPES)})")
 
 
 def _validate_normalize(value, where: str) -> None:
