@@ -111,28 +111,31 @@ def pack_config(action_mode: str, physics_dt: float, goal_radius: float, params:
 
 
 @njit(**INLINE)
-def _model_arrays(cfg):
-    """The model constants with the strips as arrays (any number of them)."""
+def _model(cfg, quad_x, quad_w):
+    """The model constants: the scalars at ``cfg[CFG_MODEL:CFG_QUAD_COUNT]`` in :class:`ModelConstants`' field
+    order (as :func:`pack_config` writes them; the one reader of their positions), and the strips given."""
     m = CFG_MODEL
-    nq = int(cfg[CFG_QUAD_COUNT])
-    q = CFG_QUAD_COUNT + 1
     return ModelConstants(cfg[m], cfg[m + 1], cfg[m + 2], cfg[m + 3], cfg[m + 4], cfg[m + 5], cfg[m + 6],
                           cfg[m + 7], cfg[m + 8], cfg[m + 9], cfg[m + 10], cfg[m + 11], cfg[m + 12], cfg[m + 13],
-                          cfg[m + 14], cfg[m + 15], cfg[m + 16], cfg[q:q + nq], cfg[q + nq:q + 2 * nq])
+                          cfg[m + 14], cfg[m + 15], cfg[m + 16], quad_x, quad_w)
+
+
+@njit(**INLINE)
+def _model_arrays(cfg):
+    """The model constants with the strips as arrays (any number of them)."""
+    nq = int(cfg[CFG_QUAD_COUNT])
+    q = CFG_QUAD_COUNT + 1
+    return _model(cfg, cfg[q:q + nq], cfg[q + nq:q + 2 * nq])
 
 
 @njit(**INLINE)
 def _model_tuples(cfg):
     """The model constants with :data:`QUAD_TUPLE` strips as tuples, which numba keeps in registers in the loop
     (``docs/benchmarks.md``: the cost of arrays instead)."""
-    m = CFG_MODEL
     q = CFG_QUAD_COUNT + 1
     w = q + QUAD_TUPLE
-    return ModelConstants(cfg[m], cfg[m + 1], cfg[m + 2], cfg[m + 3], cfg[m + 4], cfg[m + 5], cfg[m + 6],
-                          cfg[m + 7], cfg[m + 8], cfg[m + 9], cfg[m + 10], cfg[m + 11], cfg[m + 12], cfg[m + 13],
-                          cfg[m + 14], cfg[m + 15], cfg[m + 16],
-                          (cfg[q], cfg[q + 1], cfg[q + 2], cfg[q + 3], cfg[q + 4], cfg[q + 5], cfg[q + 6], cfg[q + 7]),
-                          (cfg[w], cfg[w + 1], cfg[w + 2], cfg[w + 3], cfg[w + 4], cfg[w + 5], cfg[w + 6], cfg[w + 7]))
+    return _model(cfg, (cfg[q], cfg[q + 1], cfg[q + 2], cfg[q + 3], cfg[q + 4], cfg[q + 5], cfg[q + 6], cfg[q + 7]),
+                  (cfg[w], cfg[w + 1], cfg[w + 2], cfg[w + 3], cfg[w + 4], cfg[w + 5], cfg[w + 6], cfg[w + 7]))
 
 
 @njit(**INLINE)
