@@ -211,6 +211,23 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
     ax.figure.colorbar(image, cax=colour_axes, label=SPEED_LABEL, extend=extend)
     tolerance = COINCIDE_FRACTION * max(view[1] - view[0], view[3] - view[2])
     groups = coinciding_paths(checked, tolerance) if len(checked) > 1 else []
+    _draw_paths(ax, checked, groups)
+    draw_start_goal(ax, start, goal, radius)
+    _paths_legend(ax, figure, land, groups, tolerance, wide)
+    origin = projection_origin(field)
+    if origin is not None:
+        east, north = origin_text(origin)
+        ax.annotate(f"local projection about ({east}, {north})", (0.0, 1.0), xycoords="axes fraction",
+                    xytext=(0, 3), textcoords="offset points", fontsize=7, ha="left", va="bottom")
+    if title:
+        ax.set_title(title)
+    return figure
+
+
+def _draw_paths(ax: Axes, paths: Mapping[str, tuple[np.ndarray, np.ndarray]], groups: list[list[str]]) -> None:
+    """Each path in its style; the paths of each group of ``groups`` (labels that coincide at the map's scale)
+    stacked, the first widest, each with a marker of its own (:func:`plot_paths`)."""
+    checked = paths
     stacked = {label: (position, len(group)) for group in groups for position, label in enumerate(group)}
     marker_of = {label: STACK_MARKERS[k % len(STACK_MARKERS)]
                  for k, label in enumerate(label for label in checked if label in stacked)}
@@ -230,7 +247,11 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
             options.update(linewidth=PATH_WIDTH, zorder=4,
                            path_effects=[patheffects.withStroke(linewidth=PATH_WIDTH + 1.6, foreground="black")])
         ax.plot(xs, ys, **options)
-    draw_start_goal(ax, start, goal, radius)
+
+
+def _paths_legend(ax: Axes, figure: Figure, land, groups: list[list[str]], tolerance: float, wide: bool) -> None:
+    """The legend of :func:`plot_paths`: every drawn path, the start and goal, land when shown, a title saying
+    which paths are stacked; under the map when the view is a strip (``wide``)."""
     handles, _ = ax.get_legend_handles_labels()
     if land is not None:
         handles.append(land)
@@ -245,14 +266,6 @@ def plot_paths(field, bounds, paths: Mapping[str, tuple[Sequence[float], Sequenc
                   **legend_options)
     else:
         ax.legend(handles=handles, loc="best", **legend_options)
-    origin = projection_origin(field)
-    if origin is not None:
-        east, north = origin_text(origin)
-        ax.annotate(f"local projection about ({east}, {north})", (0.0, 1.0), xycoords="axes fraction",
-                    xytext=(0, 3), textcoords="offset points", fontsize=7, ha="left", va="bottom")
-    if title:
-        ax.set_title(title)
-    return figure
 
 
 def plot_time_series(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], *, ylabel: str,

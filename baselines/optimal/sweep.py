@@ -68,13 +68,29 @@ def sweep_headings(dyn: Dynamics, start_rel, psi0, t0, dt, n_steps, valid, origi
 
 def _sweep_unguarded(dyn: Dynamics, start_rel, psi0, t0, dt, n_steps, valid, origin) -> Sweep:
     n = psi0.size
-    ox, oy = origin
     h = dt
     X, Y, P, VX, VY = dyn.sweep(start_rel, psi0, t0, h, n_steps, origin)
+    D2, last = _squared_distances_in_water(X, Y, valid, origin, n_steps)
+    k = np.argmin(D2, axis=0)
+    cols = np.arange(n)
+    tca, cx, cy, cvx, cvy, cpsi = _refined_closest_approach(X, Y, VX, VY, P, k, last, h, cols)
+    t_last = np.maximum(last, 0) * h
+    interior = (tca > 1e-9 * h) & (tca < t_last - 1e-9 * h) & (last > 0)
+    # the largest heading change per step up to the closest approach (step-size check)
+    dP = np.abs(np.diff(P, axis=0))
+    dP[~np.isfinite(dP)] = np.inf
+    dP = np.where(np.arange(n_steps)[:, None] < np.maximum(k, 1)[None, :], dP, 0.0)
+    return Sweep(np.asarray(psi0, dtype=float), np.hypot(cx, cy), tca, cx, cy, cvx, cvy, cpsi, interior,
+                 float(dP.max()) if dP.size else 0.0)
 
+
+def _squared_distances_in_water(X, Y, valid, origin, n_steps):
+    """``(D2, last)``: the squared distance to the goal of every sampled point (inf where non-finite or after the
+    path first leaves ``valid`` water) and each path's last grid index in water."""
+    ox, oy = origin
     D2 = X * X + Y * Y
     D2[~np.isfinite(D2)] = np.inf
-    last = np.full(n, n_steps)  # last grid index of valid water
+    last = np.full(X.shape[1], n_steps)  # last grid index of valid water
     if valid is not None:
         ok = np.asarray(valid(X + ox, Y + oy), dtype=bool)
         if ok.shape != X.shape:
@@ -83,9 +99,14 @@ def _sweep_unguarded(dyn: Dynamics, start_rel, psi0, t0, dt, n_steps, valid, ori
         first_bad = np.where(bad.any(axis=0), np.argmax(bad, axis=0), n_steps + 1)
         last = first_bad - 1
         D2 = np.where(np.arange(n_steps + 1)[:, None] <= last[None, :], D2, np.inf)
-    k = np.argmin(D2, axis=0)
-    cols = np.arange(n)
-    # refine on [k-1, k] and [k, k+1] (clipped to the valid range) by Hermite sampling + a parabola in d^2
+    return D2, last
+
+
+def _refined_closest_approach(X, Y, VX, VY, P, k, last, h, cols):
+    """The closest approach of each path between its grid points ``k - 1`` and ``k + 1`` (clipped to its water):
+    Hermite sampling of the two steps and a parabola in d^2, never worse than the best sample. Returns its time
+    ``tca`` [s from the sweep's start], position ``(cx, cy)`` and velocity ``(cvx, cvy)`` relative to the goal,
+    and heading ``cpsi``."""
     lo = np.maximum(k - 1, 0)
     hi = np.minimum(k + 1, np.maximum(last, 0))
     m = 16
@@ -126,14 +147,7 @@ def _sweep_unguarded(dyn: Dynamics, start_rel, psi0, t0, dt, n_steps, valid, ori
     tca = (ia1 + s1 * (ib1 - ia1)) * h
     tca = np.where(ia1 == ib1, k * h, tca)
     cpsi = P[ia1, cols] + s1 * (P[ib1, cols] - P[ia1, cols])
-    t_last = np.maximum(last, 0) * h
-    interior = (tca > 1e-9 * h) & (tca < t_last - 1e-9 * h) & (last > 0)
-    # the largest heading change per step up to the closest approach (step-size check)
-    dP = np.abs(np.diff(P, axis=0))
-    dP[~np.isfinite(dP)] = np.inf
-    dP = np.where(np.arange(n_steps)[:, None] < np.maximum(k, 1)[None, :], dP, 0.0)
-    return Sweep(np.asarray(psi0, dtype=float), np.hypot(cx, cy), tca, cx, cy, cvx, cvy, cpsi, interior,
-                  float(dP.max()) if dP.size else 0.0)
+    return tca, cx, cy, cvx, cvy, cpsi
 
 
 
