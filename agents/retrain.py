@@ -8,7 +8,7 @@
 
 For each seed it runs the task's recipe (:data:`RECIPES`: the method and the exact options the shipped models were
 trained with) into ``OUT/<task>-<method>-s<seed>``, then flies every trained seed on the task's test split into
-``OUT/scores/`` (one score file per seed, beside copies of the shipped score files of the fixed policies) and
+``OUT/scores/<task>/`` (one score file per seed, beside copies of the shipped score files of the fixed policies) and
 prints the task's table (:func:`baselines.benchmark.table`), the same table ``auv-eval benchmark --task T`` prints
 from the shipped files. A seed whose run folder already holds a finished run is not trained again, so an
 interrupted retrain goes on where it stopped (a seed interrupted mid-run goes on from its last finished round,
@@ -246,9 +246,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     progress = not args.no_progress
     folders = retrain(recipe, seeds, out, ray_address=args.ray_address, progress=progress)
-    print(score(recipe, dict(zip(seeds, folders, strict=True)), out / "scores", fields=args.test_fields,
-                progress=progress))
-    print(f"\nrun folders: {', '.join(str(f) for f in folders)}; score files: {out / 'scores'}")
+    scores = out / "scores" / recipe.task   # a folder per task: score files are named by method and seed only
+    print(score(recipe, dict(zip(seeds, folders, strict=True)), scores, fields=args.test_fields, progress=progress))
+    print(f"\nrun folders: {', '.join(str(f) for f in folders)}; score files: {scores}")
     return 0
 
 

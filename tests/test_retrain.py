@@ -54,7 +54,7 @@ def test_retrain_trains_every_seed_scores_it_and_resumes(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "| dagger | 2 | " in text and "| optimal | 1 | " in text
     assert "vortex-pair-3: 2 test fields" in text
-    scores = out / "scores"
+    scores = out / "scores" / "vortex-pair-3"
     for s in (0, 1):
         data = json.loads((scores / f"dagger-s{s}.json").read_text())
         assert [r["seed"] for r in data["rows"]] == [2_000_000, 2_000_001]
