@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import int_at_least
+from agents.config import ALGOS, int_at_least
 from auv_current_env import checks
 from baselines.benchmark import BOOTSTRAP_REPS, iqm, rank_key, stratified_bootstrap
 
@@ -334,31 +334,35 @@ def _trial_hyperparams(settings: Mapping[str, Any], overrides: Mapping[str, Any]
     return {env_id: {**entry, **overrides}}
 
 
+def _trial_run_folder(config: dict[str, Any], run: Path, checkpoint) -> list[str]:
+    """The trial's run folder made afresh (the Tune ``checkpoint`` restored into it, or a new hyperparameter
+    file beside it); the ``auv-train`` arguments that resume or start it."""
+    import yaml
+
+    run.parent.mkdir(parents=True, exist_ok=True)     # on another machine than the driver's it may not exist yet
+    if run.exists():
+        shutil.rmtree(run)
+    if checkpoint is not None:
+        checkpoint.to_directory(str(run))
+        return ["--resume", str(run), "--no-progress"]
+    hp_file = run.parent / "hyperparams.yml"
+    overrides = config["configs"][int(config["config_id"])]
+    hp_file.write_text(yaml.safe_dump(_trial_hyperparams(config["settings"], overrides), sort_keys=False),
+                       encoding="utf-8")
+    return _trial_argv(config, run, hp_file)
+
+
 def trial(config: dict[str, Any]) -> None:
     """The Tune trainable: one ``auv-train`` run (fresh, or resumed from the trial's last Tune checkpoint)."""
     import multiprocessing
 
     import ray
-    import yaml
     from ray import tune
 
     ctx = tune.get_context()
     run = Path(ctx.get_trial_dir()) / "run"
-    run.parent.mkdir(parents=True, exist_ok=True)     # on another machine than the driver's it may not exist yet
     checkpoint = tune.get_checkpoint()
-    if checkpoint is not None:
-        if run.exists():
-            shutil.rmtree(run)
-        checkpoint.to_directory(str(run))
-        argv = ["--resume", str(run), "--no-progress"]
-    else:
-        if run.exists():
-            shutil.rmtree(run)
-        hp_file = run.parent / "hyperparams.yml"
-        overrides = config["configs"][int(config["config_id"])]
-        hp_file.write_text(yaml.safe_dump(_trial_hyperparams(config["settings"], overrides), sort_keys=False),
-                           encoding="utf-8")
-        argv = _trial_argv(config, run, hp_file)
+    argv = _trial_run_folder(config, run, checkpoint)
     labels = {"config_id": int(config["config_id"]), "seed": int(config["seed"]),
               "node_id": ray.get_runtime_context().get_node_id(), "raylet_pid": os.getppid()}
     # spawn: the actor has gRPC threads, which a fork would copy in an unusable state.
@@ -503,7 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example: auv-sweep --algo ppo --env auv_current_env/R2D4-VortexPair3-v0 --seeds 0 1 2 "
                "--grid learning_rate=1e-4,3e-4 -n 100000 --eval-freq 10000 --storage /shared/sweeps --name vp3. "
                "Restoring unpickles code: restore only experiments you trust.")
-    p.add_argument("--algo", choices=("ppo", "sac", "td3"), help="algorithm")
+    p.add_argument("--algo", choices=ALGOS, help="algorithm")
     p.add_argument("--env", help="env id, scenario name or YAML scenario file, as auv-train --env takes")
     p.add_argument("--seeds", nargs="+", type=int_at_least("--seeds", 0), default=[0],
                    help="training seeds; every configuration is run with each (default: 0)")

@@ -158,7 +158,7 @@ def _rms(v):
 
 
 @njit(**JIT)
-def zermelo_dop853(kinds, params, count, blob, speed, x0, y0, psi0, T, t0, rtol, atol_pos, dense):
+def zermelo_dop853(kinds, params, count, blob, speed, x0, y0, psi0, T, t0, rtol, atol_pos, dense):  # noqa: PLR0915, C901 - numba: one flat loop, no calls it could inline
     """Integrate (2.1) + (2.21) from ``(x0, y0, psi0[j])`` over ``[t0, t0 + T[j]]`` for every ``j`` at once, in
     normalised time s in [0, 1] (one step sequence for all), by scipy's DOP853 algorithm.
 
