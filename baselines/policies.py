@@ -30,9 +30,10 @@ from auv_current_env.autopilot import pid_command, wrap_angle
 from auv_current_env.io import unknown_name_error
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
+from auv_current_env.water import water_check
 from baselines.guidance import intercept_heading, pn_heading, tracking_heading
 from baselines.optimal import OptimalSolution, refine_extremal, solve_min_time
-from baselines.reference import PLAN_CLEARANCE, clearance_water, plan_for, water_mask
+from baselines.reference import PLAN_CLEARANCE, clearance_water, plan_for
 
 __all__ = ["Policy", "HeadingPolicy", "PNPolicy", "TrackingPolicy", "OptimalPolicy", "OptimalReplanPolicy",
            "make_policy", "POLICY_NAMES"]
@@ -278,7 +279,7 @@ class OptimalReplanPolicy(HeadingPolicy):
         (clearance 0), or None in open water."""
         if self._water is not None:
             return self._water.from_start(position)
-        return water_mask(self.env.scenario)
+        return water_check(self.env.scenario.field)
 
     def _land_replan(self, x: float, y: float, goal, t: float) -> bool:
         """With land: a warm start from the present plan when it is no slower than the rest of the plan and

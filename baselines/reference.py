@@ -17,14 +17,8 @@ from auv_current_env.scenarios import Scenario
 from auv_current_env.water import water_check
 from baselines.optimal import OptimalSolution, solve_min_time
 
-__all__ = ["field_fingerprint", "FINGERPRINT_RESOLUTION", "reference_for", "water_mask", "clearance_water", "plan_for",
+__all__ = ["field_fingerprint", "FINGERPRINT_RESOLUTION", "reference_for", "clearance_water", "plan_for",
            "PLAN_CLEARANCE"]
-
-
-def water_mask(scenario: Scenario):
-    """``valid(x, y)`` for the solver: True in water (:func:`auv_current_env.water.water_check` of the
-    scenario's field), or None when the field marks no land."""
-    return water_check(scenario.field)
 
 
 #: Resolution of the values :func:`field_fingerprint` hashes: velocities to 1e-9 m/s, gradients to 1e-12 1/s.
@@ -87,7 +81,7 @@ def reference_for(scenario: Scenario, speed: float, **solver_options) -> Optimal
     """The minimum-time reference of a scenario at the vehicle's ``speed`` [m/s] (its ``design_speed``), cached
     by :func:`field_fingerprint`, speed and options."""
     key = f"{field_fingerprint(scenario)}:{speed!r}:{sorted(solver_options.items())!r}"
-    return _cached_solve(key, scenario, speed, lambda: water_mask(scenario), solver_options)
+    return _cached_solve(key, scenario, speed, lambda: water_check(scenario.field), solver_options)
 
 
 def _cached_solve(key: str, scenario: Scenario, speed: float, water, solver_options) -> OptimalSolution:
@@ -109,7 +103,7 @@ def clearance_water(scenario: Scenario, clearance: float):
     land."""
     from baselines.optimal.clearance import ClearanceWater
 
-    in_water = water_mask(scenario)
+    in_water = water_check(scenario.field)
     if in_water is None:
         return None
     key = f"{field_fingerprint(scenario)}:{clearance!r}"
