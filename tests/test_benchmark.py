@@ -142,12 +142,14 @@ def test_the_benchmark_check_prints_its_largest_deviation_and_fails_on_a_changed
     for path in bm.shipped_scores(task).glob("*.json"):
         (tmp_path / path.name).write_text(path.read_text())
     pn = json.loads((tmp_path / "pn.json").read_text())
-    pn["rows"][0]["time"] *= 1 + 1e-5
+    row = pn["rows"][0]
+    row["time"] *= 1 + 1e-5
+    row["t_ratio"] = row["time"] / row["t_star"]     # a consistent file, 1e-5 slower than the flight
     (tmp_path / "pn.json").write_text(json.dumps(pn))
     assert main(["benchmark", "--task", task.name, "--check", "1", "--scores", str(tmp_path)]) == 1
     out = capsys.readouterr().out
     assert "pn, seed 2000000: time 599.47" in out and "(deviation 1e-05 relative > 1e-06" in out
-    assert "differ from the score files (values outside the tolerance: 1)" in out
+    assert "differ from the score files (values outside the tolerance: 2)" in out   # time and t/t*
 
 
 def test_the_benchmark_command_prints_the_shipped_table(capsys):
