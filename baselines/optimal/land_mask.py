@@ -44,6 +44,30 @@ def probe_non_finite(field_, start, goal, t0, dist) -> bool:
     return np.stack([px[ok], py[ok]], axis=-1), np.stack([np.ravel(cu)[ok], np.ravel(cv)[ok]], axis=-1)
 
 
+class CheckedWater:
+    """A user's ``valid(x, y)`` held to its contract at every call: one boolean per point (an array of the
+    points' shape, True in water). A float result is refused rather than read as truth values (``bool(nan)`` is
+    True: a field's NaN-for-land values would read as water and a route cross the land), and so are None, a
+    scalar for an array of points and any other shape, each with a ``ValueError`` that names ``valid``."""
+
+    def __init__(self, valid):
+        self.valid = valid
+
+    def __call__(self, x, y) -> np.ndarray:
+        out = self.valid(x, y)
+        shape = np.broadcast_shapes(np.shape(x), np.shape(y))
+        arr = None if out is None else np.asarray(out)
+        if arr is None or arr.dtype != np.bool_:
+            kind = "None" if arr is None else f"{arr.dtype} values"
+            hint = (" (NaN is not 'land' to a truth test: return e.g. np.isfinite(values) or values > 0.5)"
+                    if arr is not None and arr.dtype.kind in "fc" else "")
+            raise ValueError(f"valid(x, y) must return a boolean array of the points' shape {shape} (True in "
+                             f"water), got {kind}{hint}")
+        if arr.shape != shape:
+            raise ValueError(f"valid(x, y) must return one boolean per point, shape {shape}, got shape {arr.shape}")
+        return arr
+
+
 def finite_water(field_, t0, valid, x, y):
     """Water: ``valid`` (if any) and a finite current at ``t0`` (a non-finite current is land)."""
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))

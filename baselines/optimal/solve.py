@@ -17,7 +17,7 @@ from auv_current_env.water import water_check
 from baselines.guidance import wrap_2pi
 from baselines.optimal.dynamics import make_dynamics
 from baselines.optimal.ground import ground_speed
-from baselines.optimal.land_mask import LandFilled, finite_water, probe_non_finite
+from baselines.optimal.land_mask import CheckedWater, LandFilled, finite_water, probe_non_finite
 from baselines.optimal.navigation import pn_arrival_time, tracking_arrival_time
 from baselines.optimal.options import (
     MAX_SWEEP_STEPS,
@@ -119,9 +119,7 @@ class MinTimeSolve:
         hit_tol = max(1e-6 * dist, min(1e-3, 1e-3 * dist)) if options.hit_tol is None else options.hit_tol
         reach = 10.0 * dist / speed  # the reference navigations' longest flight
         check_time_resolution(t0, reach if options.horizon is None else min(options.horizon, reach), speed, hit_tol)
-        valid = options.valid
-        if valid is None:
-            valid = water_check(field)
+        valid = water_check(field) if options.valid is None else CheckedWater(options.valid)
         probe = probe_non_finite(field, start, goal, t0, dist)
         if probe is not None:
             # a non-finite current is land (the package's rule, as a gridded field's NaN cells are): the water is
