@@ -90,6 +90,16 @@ def check_model_pickles(model: bytes, where: str, stats: bytes | None = None,
 
     restricted = _restricted_unpickler()
 
+    def check(blob: bytes, where: str) -> None:
+        """Unpickle ``blob`` under the restriction: an unsafe global raises; a damaged pickle is left for the
+        real load to report."""
+        try:
+            restricted(blob, where).load()
+        except UnsafePickleError:
+            raise
+        except Exception:  # noqa: BLE001 - a damaged entry or file: SB3 reports it when loading
+            pass
+
     def scan(value, where: str, depth: int = 0) -> None:
         if isinstance(value, dict) and depth < 8:
             if isinstance(value.get(":serialized:"), str):
@@ -97,12 +107,7 @@ def check_model_pickles(model: bytes, where: str, stats: bytes | None = None,
                     blob = base64.b64decode(value[":serialized:"])
                 except ValueError:
                     return  # SB3 skips what it cannot decode
-                try:
-                    restricted(blob, where).load()
-                except UnsafePickleError:
-                    raise
-                except Exception:  # noqa: BLE001 - a damaged entry: SB3 reports it when loading
-                    pass
+                check(blob, where)
             for item in value.values():
                 scan(item, where, depth + 1)
 
@@ -123,9 +128,4 @@ def check_model_pickles(model: bytes, where: str, stats: bytes | None = None,
     if isinstance(data, dict):
         scan(data, where)
     if stats is not None:
-        try:
-            restricted(stats, stats_where).load()
-        except UnsafePickleError:
-            raise
-        except Exception:  # noqa: BLE001 - a damaged file: the real load reports it
-            pass
+        check(stats, stats_where)
