@@ -36,6 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.config import PIPELINE_DEFAULTS
 from auv_current_env import checks
+from auv_current_env.config import evaluation_env_kwargs
 from auv_current_env.io import atomic_write_text, json_ready
 from baselines.benchmark import rank_key
 from baselines.model_policy import SB3Policy
@@ -67,7 +68,12 @@ class LivePolicy(SB3Policy):
 class ReferenceEvalCallback(BaseCallback):
     """Evaluate every ``eval_freq`` environment steps on ``seeds``; save the best model with ``save_best``.
 
-    ``make_env()`` builds the (single, unwrapped-by-VecEnv) evaluation env. ``log_path`` is the folder of
+    ``make_env()`` builds the (single, unwrapped-by-VecEnv) evaluation env; ``make_vector_env(n)``, when given,
+    a native vector env of ``n`` sub-envs with the same options
+    (:class:`auv_current_env.vector.AUVCurrentVectorEnv`), on which all seeds are flown side by side in one
+    batch (:func:`baselines.episodes.run_episodes_batch`: the same episodes, one kernel call and one batched
+    policy inference per control step; the network's rounding on a batch may differ from one row's in the last
+    bit). The references are solved once per seed and cached. ``log_path`` is the folder of
     ``evaluations.csv`` and ``evaluations.json`` (rewritten atomically at each evaluation; None: no files);
     ``history`` holds the rows of earlier evaluations of the same run (on resume). ``save_best(model)`` is called
     when an evaluation beats every earlier one by :func:`baselines.benchmark.rank_key`; ``on_evaluation(row)``, when
@@ -86,12 +92,14 @@ class ReferenceEvalCallback(BaseCallback):
                  verbose: int = 1, deterministic: bool = True, log_prefix: str = "eval",
                  on_evaluation: Callable[[dict[str, Any]], None] | None = None,
                  publish: Callable[[Any, Callable[[dict[str, str]], dict[str, str]]], Any] | None = None,
-                 row_extra: Mapping[str, Any] | None = None) -> None:
+                 row_extra: Mapping[str, Any] | None = None,
+                 make_vector_env: Callable[[int], Any] | None = None) -> None:
         super().__init__(verbose)
         checks.integer("eval_freq", eval_freq, at_least=1)  # environment steps
         if not seeds:
             raise ValueError("the evaluation needs at least one seed")
         self.make_env = make_env
+        self.make_vector_env = make_vector_env
         self.seeds = [int(s) for s in seeds]
         self.eval_freq = int(eval_freq)
         self.log_path = None if log_path is None else Path(log_path)
@@ -109,6 +117,7 @@ class ReferenceEvalCallback(BaseCallback):
         self._start = time.monotonic()
         self._next = None
         self._env: gym.Env | None = None
+        self._venv: Any = None
         self._references: dict[int, Any] = {}
 
     @property
@@ -136,16 +145,39 @@ class ReferenceEvalCallback(BaseCallback):
                 self._references[seed] = reference_for(base.scenario, base.params.design_speed)
         return self._references
 
-    def evaluate(self) -> dict[str, Any]:
-        """Run the evaluation now; log it, and save the model if it is the best so far. Returns the row."""
-        from baselines.episodes import run_episode, summarize
+    def _reference(self, seed: int, scenario) -> Any:
+        """The minimum-time reference of ``seed``'s ``scenario`` (solved once, then cached)."""
+        from baselines.reference import reference_for
 
+        if seed not in self._references:
+            self._references[seed] = reference_for(scenario, self._venv.params.design_speed)
+        return self._references[seed]
+
+    def _fly(self) -> list[Any]:
+        """The evaluation episodes: all seeds side by side on the vector env when there is one, else one after
+        another on the single env."""
+        from baselines.episodes import run_episode, run_episodes_batch
+
+        policy = LivePolicy(self.model, self.normalizer, self.deterministic)
+        if self.make_vector_env is not None:
+            if self._venv is None:
+                self._venv = self.make_vector_env(len(self.seeds))
+
+            def act(obs: np.ndarray) -> np.ndarray:
+                action, _ = self.model.predict(policy.normalize(obs), deterministic=self.deterministic)
+                return action
+
+            return run_episodes_batch(self._venv, act, self.seeds, policy.name, self._reference)
         if self._env is None:
             self._env = self.make_env()
-        env = self._env
-        refs = self.references(env)
-        policy = LivePolicy(self.model, self.normalizer, self.deterministic)
-        results = [run_episode(env, policy, seed, k, refs[seed]) for k, seed in enumerate(self.seeds)]
+        refs = self.references(self._env)
+        return [run_episode(self._env, policy, seed, k, refs[seed]) for k, seed in enumerate(self.seeds)]
+
+    def evaluate(self) -> dict[str, Any]:
+        """Run the evaluation now; log it, and save the model if it is the best so far. Returns the row."""
+        from baselines.episodes import summarize
+
+        results = self._fly()
         summary = summarize(results)[0]
         row = {
             "timesteps": int(self.model.num_timesteps),
@@ -217,9 +249,10 @@ class ReferenceEvalCallback(BaseCallback):
         pass
 
     def close(self) -> None:
-        if self._env is not None:
-            self._env.close()
-            self._env = None
+        for env in (self._env, self._venv):
+            if env is not None:
+                env.close()
+        self._env = self._venv = None
 
 
 class PeriodicCallback(BaseCallback):
@@ -256,8 +289,10 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
     (:data:`agents.config.PIPELINE_DEFAULTS`).
 
     The evaluation env is ``gymnasium.make(id, **kwargs)`` with the id and keyword arguments of the training
-    env's spec (so the env options of the file's ``env_kwargs`` apply), and observations are normalised with
-    the training ``VecNormalize`` when there is one.
+    env's spec (so the env options of the file's ``env_kwargs`` apply, but for the training-only ones,
+    :data:`auv_current_env.config.TRAINING_ONLY_OPTIONS`: it flies the reference physics), and observations are
+    normalised with the training ``VecNormalize`` when there is one. On this project's envs all episodes fly in
+    one batch on the native vector env.
     """
 
     def __init__(self, eval_freq: int = PIPELINE_DEFAULTS["eval_freq"],
@@ -277,13 +312,20 @@ class MinTimeEvalCallback(ReferenceEvalCallback):
         if spec is None:
             raise ValueError("MinTimeEvalCallback: the training env has no spec (it was not made by "
                              "gymnasium.make), so its id and env options are unknown")
-        self.env_id, self.env_kwargs = spec.id, dict(spec.kwargs)
+        self.env_id, self.env_kwargs = spec.id, evaluation_env_kwargs(spec.kwargs)
+        if str(spec.id).startswith("auv_current_env/"):
+            self.make_vector_env = self._make_eval_vector_env
         self.normalizer = self.model.get_vec_normalize_env()
 
     def _make_eval_env(self) -> gym.Env:
         import auv_current_env  # noqa: F401  (registers the ids)
 
         return gym.make(self.env_id, **self.env_kwargs)
+
+    def _make_eval_vector_env(self, n: int):
+        import auv_current_env  # noqa: F401  (registers the ids)
+
+        return gym.make_vec(self.env_id, num_envs=n, vectorization_mode="vector_entry_point", **self.env_kwargs)
 
     def _on_training_end(self) -> None:
         # rl-zoo3 calls its first callback's on_training_end once more after training: evaluate once per step count.

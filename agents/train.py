@@ -42,6 +42,7 @@ from typing import Any
 
 from agents.run_folder import RunFolder, RunLock, TrainingSetupError, append_command, latest_checkpoint
 from agents.run_setup import RunSetup, build_parser, make_env_kwargs, prepare
+from auv_current_env.config import evaluation_env_kwargs
 from baselines.run_config import RunConfig
 
 __all__ = ["main", "run", "build_vec_env", "training_env_seed", "start_from"]
@@ -391,7 +392,11 @@ def _callbacks(setup: RunSetup, training: _Training, on_evaluation) -> tuple[lis
     config, hp, state = setup.config, setup.config.hyperparameters, training.state
 
     def make_eval_env():
-        return gym.make(config.env_id, **make_env_kwargs(config))
+        return gym.make(config.env_id, **evaluation_env_kwargs(make_env_kwargs(config)))
+
+    def make_eval_vector_env(n: int):
+        return gym.make_vec(config.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                            **evaluation_env_kwargs(make_env_kwargs(config)))
 
     eval_cb = None
     if hp["eval_freq"] > 0:
@@ -399,7 +404,8 @@ def _callbacks(setup: RunSetup, training: _Training, on_evaluation) -> tuple[lis
                                         publish=training.folder.publish_evaluation,
                                         normalizer=training.folder.vecnorm, history=training.history,
                                         wall_time_offset=float(state.get("wall_time_s", 0.0)),
-                                        row_extra={"segment": state["resumes"]}, verbose=1)
+                                        row_extra={"segment": state["resumes"]}, verbose=1,
+                                        make_vector_env=make_eval_vector_env)
         if on_evaluation is not None:
             eval_cb.on_evaluation = lambda row: on_evaluation(row, training.checkpoint())
     training.segment_start = time.monotonic()

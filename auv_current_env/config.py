@@ -19,6 +19,7 @@ import numpy as np
 from auv_current_env.autopilot import PIDGains
 from auv_current_env.checks import finite, integer, non_negative, positive
 from auv_current_env.io import short_repr, unexpected_keyword_error, unknown_name_error
+from auv_current_env.runge_kutta import INTEGRATORS
 from auv_current_env.scenarios import Scenario, ScenarioFactory, get_factory
 from auv_current_env.simulation import ACTION_MODES, current_at, leaving_penalty
 from auv_current_env.vehicle import RK4_REAL_LIMIT, R2D4Params, cruise_state
@@ -28,7 +29,7 @@ __all__ = ["EnvConfig", "REWARD_MODES", "RENDER_MODES", "env_config", "reward_un
            "initial_condition", "reject_unknown_options", "check_scenario", "real_array", "check_reset_options",
            "action_value",
            "MAX_SUBSTEPS_PER_STEP", "MAX_STEPS_PER_EPISODE", "REWARD_TIME_SCALE_RANGE", "MAX_SHAPING",
-           "MAX_STEP_REWARD", "START_DRAWS"]
+           "MAX_STEP_REWARD", "START_DRAWS", "TRAINING_ONLY_OPTIONS", "evaluation_env_kwargs"]
 
 REWARD_MODES = ("time", "energy")
 RENDER_MODES = ("human", "rgb_array")
@@ -103,7 +104,8 @@ class EnvConfig:
     scenario: str | Scenario = "vortex-pair-3"   # built-in name, YAML path or Scenario object
     scenario_options: Mapping[str, Any] = field(default_factory=dict)  # e.g. {"difficulty": "hard"}
     control_period: float = 1.0       # s, one env step holds the action this long
-    physics_dt: float = 0.1           # s, fixed RK4 substep; control_period must be a multiple
+    physics_dt: float = 0.1           # s, substep and autopilot period; control_period must be a multiple
+    integrator: str = "rk4"           # "rk4" or "rk3-path" (runge_kutta.INTEGRATORS; the latter for training)
     goal_radius: float = 5.0          # m, reaching it ends the episode with success
     time_limit: float | None = None   # s, truncation; None = the scenario's
     action_mode: str = "deflection"   # "deflection", "heading" or "heading-los"
@@ -137,6 +139,8 @@ class EnvConfig:
             set_("time_limit", positive("time_limit", self.time_limit, "s"))
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
         if self.reward not in REWARD_MODES:
             raise ValueError(f"reward must be one of {REWARD_MODES}, got {self.reward!r}")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
@@ -218,6 +222,17 @@ def _in_water(scenario: Scenario, water, point: np.ndarray) -> bool:
     return bool(current_at(scenario.field, point[:1], point[1:2], 0.0)[2][0])
 
 
+#: Env options that change how the model is computed, not the model (within a documented tolerance,
+#: ``docs/benchmarks.md``): training may set them, while evaluations, benchmarks and a saved model's recorded
+#: options fly the defaults (:func:`evaluation_env_kwargs`).
+TRAINING_ONLY_OPTIONS = ("integrator",)
+
+
+def evaluation_env_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """``kwargs`` without the :data:`TRAINING_ONLY_OPTIONS`: the env options an evaluation flies."""
+    return {k: v for k, v in kwargs.items() if k not in TRAINING_ONLY_OPTIONS}
+
+
 def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
     """ValueError for a scenario that this configuration cannot run to a finite, finishing episode.
 
@@ -250,12 +265,15 @@ def check_scenario(scenario: Scenario, config: EnvConfig) -> None:
             raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is not finite "
                              f"({gradient.tolist()} 1/s); a non-finite current counts as land: put the {label} "
                              f"further from it")
-        norm = float(np.linalg.norm(gradient.reshape(2, 2), 2))
-        if not norm * config.physics_dt <= RK4_REAL_LIMIT:
-            raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is {norm:.4g} 1/s; an "
-                             f"RK4 step of physics_dt={config.physics_dt:g} s resolves at most "
-                             f"{RK4_REAL_LIMIT / config.physics_dt:.4g} 1/s "
-                             f"(||grad V|| physics_dt <= {RK4_REAL_LIMIT})")
+        # The spectral norm is at most the Frobenius norm (math.hypot, to an ulp): one within the limit by a margin
+        # far beyond rounding passes as the spectral norm would, without its SVD; the others take the SVD.
+        if math.hypot(*gradient.tolist()) * config.physics_dt > (1.0 - 1e-9) * RK4_REAL_LIMIT:
+            norm = float(np.linalg.norm(gradient.reshape(2, 2), 2))
+            if not norm * config.physics_dt <= RK4_REAL_LIMIT:
+                raise ValueError(f"the current's gradient at the {label} {tuple(point.tolist())} is {norm:.4g} 1/s; "
+                                 f"an RK4 step of physics_dt={config.physics_dt:g} s resolves at most "
+                                 f"{RK4_REAL_LIMIT / config.physics_dt:.4g} 1/s "
+                                 f"(||grad V|| physics_dt <= {RK4_REAL_LIMIT})")
     params: R2D4Params = config.vehicle  # type: ignore[assignment]
     tau = config.reward_time_scale
     diagonal = math.hypot(scenario.bounds[1] - scenario.bounds[0], scenario.bounds[3] - scenario.bounds[2])

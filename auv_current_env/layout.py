@@ -14,8 +14,9 @@ the vehicle). The envs' ``info`` is read from these columns.
 
 **Configuration vector** ``cfg``, shared by all vehicles of an engine: action mode (index into
 ``simulation.ACTION_MODES``), ``physics_dt``, goal radius, design speed, deflection limit, the five autopilot
-gains, then the model constants (:class:`~auv_current_env.vehicle.ModelConstants` in field order, all but the
-cross-flow strips), the strip count, the strip stations and the strip weights.
+gains, the integrator (index into ``runge_kutta.INTEGRATORS``), then the model constants
+(:class:`~auv_current_env.vehicle.ModelConstants` in field order, all but the cross-flow strips), the strip
+count, the strip stations and the strip weights.
 
 **Flags** (one per vehicle and control step, at most one set) say how the step ended; **reason codes** are
 what the envs report, as integers in the engines' arrays and as the strings of :data:`REASON_NAMES` in
@@ -32,7 +33,7 @@ __all__ = [
     "SIM_STATE", "SIM_INTEGRAL", "SIM_REFERENCE", "SIM_TIME", "SIM_ELAPSED", "SIM_DIST_BEFORE", "SIM_DIST_AFTER",
     "SIM_CURRENT", "SIM_SIZE",
     "GEO_GOAL", "GEO_BOUNDS", "GEO_TIME_LIMIT", "GEO_SIZE",
-    "CFG_MODE", "CFG_DT", "CFG_RADIUS", "CFG_SPEED", "CFG_MAX_DEFLECTION", "CFG_GAINS", "CFG_MODEL",
+    "CFG_MODE", "CFG_DT", "CFG_RADIUS", "CFG_SPEED", "CFG_MAX_DEFLECTION", "CFG_GAINS", "CFG_INTEGRATOR", "CFG_MODEL",
     "CFG_MODEL_SCALARS", "CFG_QUAD_COUNT",
     "FLAG_ARRIVED", "FLAG_LEFT", "FLAG_LAND", "FLAG_FAILED",
     "REASON_NONE", "REASON_GOAL", "REASON_LEFT", "REASON_TIME", "REASON_LAND", "REASON_NUMERICAL", "REASON_NAMES",
@@ -63,7 +64,8 @@ CFG_RADIUS = 2
 CFG_SPEED = 3
 CFG_MAX_DEFLECTION = 4
 CFG_GAINS = 5                                       # 5..9: kp, ki, kd, setpoint_weight, max_deflection
-CFG_MODEL = 10                                      # the model constants start here
+CFG_INTEGRATOR = 10                                 # index into runge_kutta.INTEGRATORS
+CFG_MODEL = 11                                      # the model constants start here
 CFG_MODEL_SCALARS = len(ModelConstants._fields) - 2  # all fields but the strips (quad_x, quad_w)
 CFG_QUAD_COUNT = CFG_MODEL + CFG_MODEL_SCALARS      # the strip count; stations and weights follow
 

@@ -2,11 +2,33 @@
 arithmetic: the vehicle's substep (:func:`auv_current_env.vehicle.rk4_step`) and the solver's fixed-step
 integrations (the sweep, the reference navigations, the segment times of :mod:`baselines.optimal`) take it.
 The compiled kernels (:mod:`auv_current_env.compiled.control`, :mod:`baselines.optimal.kernels`) are its
-scalar twins."""
+scalar twins.
+
+It also names the vehicle's integrators (:data:`INTEGRATORS`, the env option ``integrator``):
+
+* ``"rk4"`` (the default): one classical RK4 step per ``physics_dt`` substep, the current and its gradient
+  evaluated at each of the four stages;
+* ``"rk3-path"``: Kutta's third-order method per substep, with the current evaluated only every
+  :data:`PATH_SAMPLE_SUBSTEPS` substeps and, between those samples, extrapolated to second order along the
+  vehicle's path (the gradient plus its change per metre along the last sampled displacement). Compiled engine,
+  steady fields with a kernel and without land only (``docs/benchmarks.md``, "Training throughput": its error
+  against a tight reference, and why the autopilot's 0.1 s period is kept either way).
+"""
 
 from __future__ import annotations
 
-__all__ = ["rk4"]
+__all__ = ["INTEGRATORS", "PATH_SAMPLE_SUBSTEPS", "PATH_TOLERANCE_STEP", "PATH_TOLERANCE_EPISODE", "rk4"]
+
+#: The vehicle's integrators (``EnvConfig.integrator``); the kernels read the index.
+INTEGRATORS = ("rk4", "rk3-path")
+#: ``"rk3-path"`` samples the current at every this many ``physics_dt`` substeps (and once ahead of the vehicle
+#: at the start of every control step, for the first extrapolation).
+PATH_SAMPLE_SUBSTEPS = 2
+#: The documented accuracy of ``"rk3-path"`` against ``"rk4"`` (and of both against a tight reference), which
+#: ``benchmarks/integration_accuracy.py`` measures and the tests hold: the position after one 10 s control step
+#: [m], and over a whole closed-loop episode [m].
+PATH_TOLERANCE_STEP = 1e-3
+PATH_TOLERANCE_EPISODE = 0.1
 
 
 def rk4(fun, t, y, h, f=None):

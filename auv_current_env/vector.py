@@ -212,6 +212,28 @@ class AUVCurrentVectorEnv(VectorEnv):
         self._last_obs = obs
         return obs.copy(), reward, terminated, truncated, self._infos(reasons)
 
+    def step_active(self, actions, active) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """One step of the sub-envs in ``active`` (a bool array of shape ``(num_envs,)``) only, without autoreset.
+
+        The others stay as they are: their observation is the last one, reward 0, neither flag, and their
+        ``info`` describes where they stand (reason ``"none"``). For flying a fixed set of episodes to their ends
+        side by side (the batched evaluation, :func:`baselines.episodes.run_episodes_batch`), where a finished
+        sub-env must neither move nor start a new episode. ``actions`` as for :meth:`step` (entries of inactive
+        sub-envs are ignored). A sub-env that ended and is stepped again continues its ended episode, as the
+        single env would; call :meth:`reset` for new episodes.
+        """
+        a = self._actions(actions)
+        active = np.asarray(active)
+        if active.shape != (self.num_envs,) or active.dtype != np.bool_:
+            raise ValueError(f"active must be a bool array of shape ({self.num_envs},), got "
+                             f"{getattr(active, 'dtype', type(active))} of shape {np.shape(active)}")
+        skip = ~active
+        obs, reward, terminated, truncated, reasons = self._advance(a, skip if skip.any() else None)
+        obs[skip] = self._last_obs[skip]
+        self._autoreset[:] = False
+        self._last_obs = obs
+        return obs.copy(), reward, terminated, truncated, self._infos(reasons)
+
     def _step_same_step(self, a: np.ndarray):
         """``AutoresetMode.SAME_STEP``: :meth:`step_and_reset` with ``SyncVectorEnv``'s infos."""
         obs, reward, terminated, truncated, _, final_obs, ending = self._step_and_reset(a, infos=True)

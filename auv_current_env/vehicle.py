@@ -54,6 +54,7 @@ __all__ = [
     "R2D4Params",
     "ModelConstants",
     "rhs",
+    "rhs_trig",
     "derivative",
     "rk4_step",
     "simulate",
@@ -275,8 +276,13 @@ def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstant
     ``(ux, uy, vx, vy) = (du/dx, du/dy, dv/dx, dv/dy)`` at the vehicle. Returns the seven derivatives in state
     order. Only elementwise arithmetic: the same source serves numpy arrays and compiled scalar loops.
     """
-    cos_psi = np.cos(psi)
-    sin_psi = np.sin(psi)
+    return rhs_trig(np.cos(psi), np.sin(psi), np.cos(delta), np.sin(delta), u, v, r, delta, delta_cmd, uc, vc,
+                    ux, uy, vx, vy, c)
+
+
+def rhs_trig(cos_psi, sin_psi, cos_d, sin_d, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstants):
+    """:func:`rhs` given the cosine and sine of the heading and of the deflection (its arithmetic, the same bits):
+    for integrators that know them without evaluating them (``runge_kutta.INTEGRATORS``' ``"rk3-path"``)."""
     # Kinematics: water-relative velocity rotated to the inertial frame, plus the current.
     wx = cos_psi * u - sin_psi * v
     wy = sin_psi * u + cos_psi * v
@@ -298,8 +304,6 @@ def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c: ModelConstant
         cf_force = cf_force + strip
         cf_moment = cf_moment + xs * strip
 
-    cos_d = np.cos(delta)
-    sin_d = np.sin(delta)
     surge = c.coriolis_surge * v * r + c.x_uu * np.abs(u) * u + c.thrust * cos_d
     sway = -c.coriolis_sway * u * r + c.y_uv * u * v + fin_force + cf_force - c.thrust * sin_d
     yaw = ((c.n_uv - c.munk) * u * v + c.fin_x * fin_force + cf_moment

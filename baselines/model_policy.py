@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_current_env.config import evaluation_env_kwargs
 from auv_current_env.io import MAX_MODEL_BYTES, MAX_YAML_BYTES, read_regular_file, short_repr
 from auv_current_env.scenarios import Scenario
 from auv_current_env.vehicle import R2D4Params
@@ -132,7 +133,8 @@ class ModelPolicy(SB3Policy):
                 f"the env's defaults would be silently wrong. Pass them: ModelPolicy(path, env_kwargs={{...}}) "
                 f"(env_kwargs={{}} if it was trained with the defaults), or write a config.json beside the model: "
                 f'{{"env_kwargs": {{"action_mode": "heading-los", "control_period": 10.0}}}}')
-        self.env_overrides = {**self.config.env_kwargs, **(env_kwargs or {})}
+        # the model's training-only options (a faster integrator) are not flown: the evaluation's physics is the env's
+        self.env_overrides = {**evaluation_env_kwargs(self.config.env_kwargs), **(env_kwargs or {})}
         self.env_overrides.pop("scenario", None)   # the evaluated scenario is the evaluator's
         self.obs_rms = None
         if stats_bytes is not None:

@@ -45,10 +45,15 @@ SETTINGS = {
     "wide-big-batch": {"n_envs": 32, "parallel": True, "threads": 1, "ppo": {"n_steps": 128, "batch_size": 2048}},
     "wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
                                  "ppo": {"n_steps": 128, "batch_size": 2048}},
+    "rk3-path": {"n_envs": 8, "parallel": False, "threads": 1, "ppo": {}, "env": {"integrator": "rk3-path"}},
+    "rk3-path-wide-big-batch": {"n_envs": 32, "parallel": False, "threads": 1,
+                                "ppo": {"n_steps": 128, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
+    "rk3-path-wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
+                                "ppo": {"n_steps": 128, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
 }
 
 
-def _timed_env(n_envs: int, parallel: bool):
+def _timed_env(n_envs: int, parallel: bool, env_options: dict | None = None):
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNormalize
 
     from auv_current_env.vector import AUVCurrentVectorEnv
@@ -70,7 +75,7 @@ def _timed_env(n_envs: int, parallel: bool):
             return out
 
     scenario = ENV_KWARGS["scenario"]
-    options = {k: v for k, v in ENV_KWARGS.items() if k != "scenario"}
+    options = {**{k: v for k, v in ENV_KWARGS.items() if k != "scenario"}, **(env_options or {})}
     venv = SB3VecEnv(AUVCurrentVectorEnv(num_envs=n_envs, scenario=scenario, parallel=parallel, **options))
     timed = Timed(VecNormalize(VecMonitor(venv), norm_obs=True, norm_reward=False))
     timed.seed(0)
@@ -83,7 +88,7 @@ def measure(name: str, steps: int) -> dict:
 
     setting = SETTINGS[name]
     torch.set_num_threads(setting["threads"])
-    env, timer = _timed_env(setting["n_envs"], setting["parallel"])
+    env, timer = _timed_env(setting["n_envs"], setting["parallel"], setting.get("env"))
     timer.seconds = 0.0
     hp = {**PPO_TODAY, **setting["ppo"]}
     update = {"seconds": 0.0}

@@ -38,6 +38,7 @@ from auv_current_env.compiled.support import INLINE, JIT, borrow, compile_with, 
 from auv_current_env.layout import (
     CFG_DT,
     CFG_GAINS,
+    CFG_INTEGRATOR,
     CFG_MAX_DEFLECTION,
     CFG_MODE,
     CFG_MODEL,
@@ -58,6 +59,7 @@ from auv_current_env.layout import (
     SIM_REFERENCE,
     SIM_TIME,
 )
+from auv_current_env.runge_kutta import INTEGRATORS, PATH_SAMPLE_SUBSTEPS
 from auv_current_env.vehicle import ModelConstants
 
 __all__ = ["PARALLEL_THRESHOLD", "QUAD_TUPLE", "Gains", "pack_config", "step_batch", "step_batch_parallel",
@@ -68,7 +70,15 @@ __all__ = ["PARALLEL_THRESHOLD", "QUAD_TUPLE", "Gains", "pack_config", "step_bat
 # The project's sources, compiled
 # ---------------------------------------------------------------------------------------------------------------
 
-rhs = njit(**INLINE)(vehicle.rhs)
+rhs_trig = njit(**INLINE)(vehicle.rhs_trig)
+
+
+@njit(**INLINE)
+def rhs(psi, u, v, r, delta, delta_cmd, uc, vc, ux, uy, vx, vy, c):
+    """:func:`auv_current_env.vehicle.rhs` for scalars: its trigonometry, then
+    :func:`~auv_current_env.vehicle.rhs_trig`."""
+    return rhs_trig(math.cos(psi), math.sin(psi), math.cos(delta), math.sin(delta), u, v, r, delta, delta_cmd, uc, vc,
+                    ux, uy, vx, vy, c)
 wrap_angle = compile_with(autopilot.wrap_angle, np=scalar_numpy)
 pid_command = compile_with(autopilot.pid_command, np=scalar_numpy, wrap_angle=wrap_angle)
 command_from_action = compile_with(simulation.command_from_action, np=scalar_numpy, wrap_angle=wrap_angle)
@@ -93,7 +103,7 @@ QUAD_TUPLE = 8
 
 
 def pack_config(action_mode: str, physics_dt: float, goal_radius: float, params: vehicle.R2D4Params,
-                gains: autopilot.PIDGains) -> np.ndarray:
+                gains: autopilot.PIDGains, integrator: str = "rk4") -> np.ndarray:
     """The flat configuration vector of the kernels.
 
     The cross-flow stations and weights are padded with zeros to :data:`QUAD_TUPLE`: a strip of zero weight
@@ -102,7 +112,8 @@ def pack_config(action_mode: str, physics_dt: float, goal_radius: float, params:
     c = params.constants()
     head = [float(simulation.ACTION_MODES.index(action_mode)), float(physics_dt), float(goal_radius),
             float(params.design_speed), float(params.max_deflection),
-            gains.kp, gains.ki, gains.kd, gains.setpoint_weight, gains.max_deflection]
+            gains.kp, gains.ki, gains.kd, gains.setpoint_weight, gains.max_deflection,
+            float(INTEGRATORS.index(integrator))]
     assert len(head) == CFG_MODEL
     scalars = [float(value) for value in c[:CFG_MODEL_SCALARS]]
     pad = [0.0] * max(0, QUAD_TUPLE - len(c.quad_x))
@@ -177,6 +188,97 @@ def _rk4(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, bl
 
 
 @njit(**INLINE)
+def _path_derivative(x, y, cos_psi, sin_psi, u, v, r, delta, cos_d, sin_d, command, c, f, g):
+    """The model's derivative with the current extrapolated from the last sample along the path (``"rk3-path"``),
+    given the cosine and sine of the heading and the deflection.
+
+    ``f`` is the sample ``(x0, y0, u, v, du/dx, du/dy, dv/dx, dv/dy)`` and ``g`` the gradient's change per metre
+    along the unit direction ``(ex, ey)`` of the last sampled displacement, ``(dux, duy, dvx, dvy, ex, ey)``: with
+    ``s`` the distance from the sample along that direction and ``d`` the displacement, the gradient is
+    ``G + g s`` and the current ``V + (G + g s / 2) d``, second order along the path (the path turns little
+    between two samples 0.2 s apart)."""
+    dx, dy = x - f[0], y - f[1]
+    s = dx * g[4] + dy * g[5]
+    ux, uy, vx, vy = f[4] + g[0] * s, f[5] + g[1] * s, f[6] + g[2] * s, f[7] + g[3] * s
+    hs = 0.5 * s
+    uc = f[2] + (f[4] + hs * g[0]) * dx + (f[5] + hs * g[1]) * dy
+    vc = f[3] + (f[6] + hs * g[2]) * dx + (f[7] + hs * g[3]) * dy
+    return rhs_trig(cos_psi, sin_psi, cos_d, sin_d, u, v, r, delta, command, uc, vc, ux, uy, vx, vy, c)
+
+
+#: ``"rk3-path"`` turns the stage's cosine and sine by angle addition, with the turn's own from their Taylor
+#: series, up to this turn [rad] (beyond it, it evaluates them): the series' remainders are below 1e-15 there.
+TURN_SERIES_BELOW = 0.05
+
+
+@njit(**INLINE)
+def _turned(angle, cos_a, sin_a, turn):
+    """``(cos, sin)`` of ``angle + turn`` from those of ``angle``: angle addition, the turn's cosine and sine from
+    their series to ``turn^6`` and ``turn^7`` when ``|turn| <= TURN_SERIES_BELOW`` (4 stages of a 0.1 s substep
+    turn the heading by a few milliradians), else evaluated."""
+    if abs(turn) > TURN_SERIES_BELOW:
+        return math.cos(angle + turn), math.sin(angle + turn)
+    q = turn * turn
+    cos_t = 1.0 - q * (0.5 - q * (1.0 / 24.0 - q * (1.0 / 720.0)))
+    sin_t = turn * (1.0 - q * (1.0 / 6.0 - q * (1.0 / 120.0 - q * (1.0 / 5040.0))))
+    return cos_a * cos_t - sin_a * sin_t, sin_a * cos_t + cos_a * sin_t
+
+
+@njit(**INLINE)
+def _rk3_path(s0, s1, s2, s3, s4, s5, s6, command, dt, c, f, g):
+    """One substep of Kutta's third-order method on :func:`_path_derivative`:
+    ``y + dt / 6 (k1 + 4 k2 + k3)`` with ``k2`` at ``y + dt / 2 k1`` and ``k3`` at ``y + dt (2 k2 - k1)``; the
+    heading's and deflection's cosine and sine evaluated at the first stage and turned to the others
+    (:func:`_turned`)."""
+    cp, sp, cd, sd = math.cos(s2), math.sin(s2), math.cos(s6), math.sin(s6)
+    k0, k1, k2, k3, k4, k5, k6 = _path_derivative(s0, s1, cp, sp, s3, s4, s5, s6, cd, sd, command, c, f, g)
+    h = 0.5 * dt
+    cp1, sp1 = _turned(s2, cp, sp, h * k2)
+    cd1, sd1 = _turned(s6, cd, sd, h * k6)
+    m0, m1, m2, m3, m4, m5, m6 = _path_derivative(s0 + h * k0, s1 + h * k1, cp1, sp1, s3 + h * k3, s4 + h * k4,
+                                                  s5 + h * k5, s6 + h * k6, cd1, sd1, command, c, f, g)
+    cp2, sp2 = _turned(s2, cp, sp, dt * (2.0 * m2 - k2))
+    cd2, sd2 = _turned(s6, cd, sd, dt * (2.0 * m6 - k6))
+    n0, n1, n2, n3, n4, n5, n6 = _path_derivative(
+        s0 + dt * (2.0 * m0 - k0), s1 + dt * (2.0 * m1 - k1), cp2, sp2, s3 + dt * (2.0 * m3 - k3),
+        s4 + dt * (2.0 * m4 - k4), s5 + dt * (2.0 * m5 - k5), s6 + dt * (2.0 * m6 - k6), cd2, sd2, command, c, f, g)
+    w = dt / 6.0
+    return (s0 + w * (k0 + 4.0 * m0 + n0), s1 + w * (k1 + 4.0 * m1 + n1), s2 + w * (k2 + 4.0 * m2 + n2),
+            s3 + w * (k3 + 4.0 * m3 + n3), s4 + w * (k4 + 4.0 * m4 + n4), s5 + w * (k5 + 4.0 * m5 + n5),
+            s6 + w * (k6 + 4.0 * m6 + n6))
+
+
+@njit(**INLINE)
+def _path_sample(x, y, psi, u, v, t, kinds, params, count, blob, f, g, first, ahead):
+    """Sample the current at the vehicle into ``f`` and update the along-path change ``g`` (``"rk3-path"``).
+
+    At the first sample of a control step (``first``) the change comes from a second sample ``ahead`` seconds
+    ahead along the ground velocity; later ones from the displacement since the previous sample. Returns whether
+    the sample was finite (a non-finite one is land: the caller stops the vehicle as the RK4 step would)."""
+    uc, vc, ux, uy, vx, vy = field_at(kinds, params, count, blob, x, y, t)
+    if not _finite7(uc, vc, ux, uy, vx, vy, 0.0):
+        return False
+    if first:
+        cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+        px = x + ahead * (cos_psi * u - sin_psi * v + uc)
+        py = y + ahead * (sin_psi * u + cos_psi * v + vc)
+        qu, qv, qux, quy, qvx, qvy = field_at(kinds, params, count, blob, px, py, t)
+        ex, ey = px - x, py - y
+        dux, duy, dvx, dvy = qux - ux, quy - uy, qvx - vx, qvy - vy
+    else:
+        ex, ey = x - f[0], y - f[1]
+        dux, duy, dvx, dvy = ux - f[4], uy - f[5], vx - f[6], vy - f[7]
+    length = math.hypot(ex, ey)
+    if length > 0.0 and _finite7(dux, duy, dvx, dvy, 0.0, 0.0, 0.0):
+        inv = 1.0 / length
+        g[0], g[1], g[2], g[3], g[4], g[5] = dux * inv, duy * inv, dvx * inv, dvy * inv, ex * inv, ey * inv
+    else:  # no displacement (or nothing ahead to compare with): first order
+        g[0] = g[1] = g[2] = g[3] = g[4] = g[5] = 0.0
+    f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7] = x, y, uc, vc, ux, uy, vx, vy
+    return True
+
+
+@njit(**INLINE)
 def _finite7(a, b, c, d, e, f, g):
     """All seven finite: ``x - x`` is 0 for a finite x and NaN for inf or NaN (one branch for the state)."""
     return (a - a) + (b - b) + (c - c) + (d - d) + (e - e) + (f - f) + (g - g) == 0.0
@@ -246,6 +348,35 @@ def _observe_vehicle(i, sim, geo, cfg, kinds, params, counts, blob, patch, obs_b
 
 
 @njit(**INLINE)
+def _goal_or_outside(x, y, nx, ny, gx, gy, radius, xmin, xmax, ymin, ymax):
+    """``(hit, outside, fraction)`` of a substep from ``(x, y)`` to ``(nx, ny)``: whether it reached the goal circle
+    or left the bounds, and the fraction of the substep flown (less than 1 only at a hit), as
+    ``simulation.advance`` finds them (distances only at a hit)."""
+    ex, ey = nx - gx, ny - gy
+    hit = ex * ex + ey * ey <= radius * radius
+    outside = (not hit) and (nx < xmin or nx > xmax or ny < ymin or ny > ymax)
+    fraction = 1.0
+    if hit:
+        dist, new_dist = math.hypot(x - gx, y - gy), math.hypot(ex, ey)
+        fraction = min(max((dist - radius) / max(dist - new_dist, 1e-12), 0.0), 1.0)
+    return hit, outside, fraction
+
+
+@njit(**INLINE)
+def _substep(path, j, s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, blob, sample, change):
+    """Substep ``j`` of a control step with the configured integrator: ``(water, *new_state)``, ``water`` False
+    when ``"rk3-path"``'s current sample is not finite (land; the state is then the old one)."""
+    if path:
+        if j % PATH_SAMPLE_SUBSTEPS == 0 and not _path_sample(s0, s1, s2, s3, s4, t, kinds, params, count, blob,
+                                                              sample, change, j == 0, PATH_SAMPLE_SUBSTEPS * dt):
+            return False, s0, s1, s2, s3, s4, s5, s6
+        n0, n1, n2, n3, n4, n5, n6 = _rk3_path(s0, s1, s2, s3, s4, s5, s6, command, dt, c, sample, change)
+    else:
+        n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, command, t, dt, c, kinds, params, count, blob)
+    return True, n0, n1, n2, n3, n4, n5, n6
+
+
+@njit(**INLINE)
 def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts, blob, patch, obs_bounds, obs,
                   flags):
     """One control step of vehicle ``i``: ``simulation.advance`` for one vehicle, then its observation."""
@@ -263,12 +394,14 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
     gx, gy, xmin, xmax, ymin, ymax = g[0], g[1], g[2], g[3], g[4], g[5]
     command = command_from_action(actions[i], mode, s0, s1, gx, gy, cfg[CFG_MAX_DEFLECTION])
     s[SIM_DIST_BEFORE] = math.hypot(s0 - gx, s1 - gy)
-    radius_sq = radius * radius
     elapsed = 0.0
     arrived = False
     left = False
     stopped = 0  # FLAG_LAND or FLAG_FAILED: a substep would have made the state non-finite (not taken)
-    for _ in range(n_sub):
+    path = int(cfg[CFG_INTEGRATOR]) == 1   # "rk3-path" (runge_kutta.INTEGRATORS); else RK4
+    # the last current sample and its along-path change (_path_sample)
+    sample, change = np.empty(8 if path else 0), np.empty(6 if path else 0)
+    for j in range(n_sub):
         if arrived or left:
             break
         if mode != 0:
@@ -276,21 +409,18 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
                                                                       gains)
         else:
             deflection_cmd, new_integral, new_reference = command, integral, reference
-        n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c, kinds_i,
-                                          params_i, count, blob)
+        water, n0, n1, n2, n3, n4, n5, n6 = _substep(path, j, s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed,
+                                                     dt, c, kinds_i, params_i, count, blob, sample, change)
+        if not water:
+            stopped = FLAG_LAND
+            break
         if not _finite7(n0, n1, n2, n3, n4, n5, n6):
             water = _current_finite_over_step(s0, s1, s2, s3, s4, s5, s6, deflection_cmd, t + elapsed, dt, c,
                                               kinds_i, params_i, count, blob)
             stopped = FLAG_FAILED if water else FLAG_LAND
             break
         integral, reference = new_integral, new_reference
-        ex, ey = n0 - gx, n1 - gy
-        hit = ex * ex + ey * ey <= radius_sq  # as simulation.advance: distances only at a hit
-        outside = (not hit) and (n0 < xmin or n0 > xmax or n1 < ymin or n1 > ymax)
-        fraction = 1.0
-        if hit:
-            dist, new_dist = math.hypot(s0 - gx, s1 - gy), math.hypot(ex, ey)
-            fraction = min(max((dist - radius) / max(dist - new_dist, 1e-12), 0.0), 1.0)
+        hit, outside, fraction = _goal_or_outside(s0, s1, n0, n1, gx, gy, radius, xmin, xmax, ymin, ymax)
         elapsed = elapsed + fraction * dt
         s0, s1, s2, s3, s4, s5, s6 = n0, n1, n2, n3, n4, n5, n6
         arrived = arrived or hit

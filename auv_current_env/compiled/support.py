@@ -61,7 +61,7 @@ def _python_files(name: str) -> list[str]:
 #: The files the env's kernels are compiled from or read constants of (absolute paths, a fixed order).
 KERNEL_SOURCES: tuple[str, ...] = tuple(
     _python_files("compiled") + _python_files("layout") + _python_files("vehicle") + _python_files("autopilot")
-    + _python_files("simulation") + _python_files("currents"))
+    + _python_files("simulation") + _python_files("currents") + _python_files("runge_kutta"))
 
 
 def sources_stamp(paths: Iterable[str]) -> str:

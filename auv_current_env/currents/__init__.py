@@ -21,7 +21,8 @@ Fields provided, one module a concern:
   :func:`shear_current` (the paper's shearing current (5.1)), :class:`DoubleGyre` (time-periodic when
   perturbed) and :class:`TidalCurrent`;
 * :mod:`~auv_current_env.currents.vortices`: :class:`VorticalSource`, the paper's point source/sink plus vortex
-  (5.3) with a smooth speed-limiting core, :data:`PAPER_TABLE_IV` holding the two sources of Table IV, and
+  (5.3) with a smooth speed-limiting core, :data:`PAPER_TABLE_IV` holding the two sources of Table IV,
+  :class:`VorticalSum` (a sum of cored sources evaluated in one batch, the random eddies), and
   :class:`RankineVortex`;
 * :mod:`~auv_current_env.currents.function`: :class:`FunctionField`, wrapping a user's own callables;
 * :mod:`~auv_current_env.currents.gridded`: :class:`GriddedField`, a bicubic-spline interpolant of gridded data;
@@ -54,6 +55,7 @@ from auv_current_env.currents.base import (
     KernelComponent,
     SumField,
     broadcast,
+    is_current_field,
     kernel_components,
 )
 from auv_current_env.currents.function import FunctionField
@@ -66,6 +68,7 @@ from auv_current_env.currents.vortices import (
     PaperVorticalSource,
     RankineVortex,
     VorticalSource,
+    VorticalSum,
 )
 
 __all__ = [
@@ -76,6 +79,7 @@ __all__ = [
     "LinearCurrent",
     "shear_current",
     "VorticalSource",
+    "VorticalSum",
     "PaperVorticalSource",
     "PAPER_TABLE_IV",
     "RankineVortex",
@@ -97,6 +101,7 @@ __all__ = [
     "KERNEL_GRIDDED",
     "ArrayLike",
     "broadcast",
+    "is_current_field",
     "OUTSIDE_MODES",
     "PHI_SERIES",
     "DPHI_SERIES",

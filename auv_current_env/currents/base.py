@@ -18,8 +18,8 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ArrayLike", "CurrentField", "broadcast", "KernelComponent", "KERNEL_UNIFORM", "KERNEL_LINEAR",
-           "KERNEL_VORTICAL", "KERNEL_RANKINE", "KERNEL_DOUBLE_GYRE", "KERNEL_TIDAL", "KERNEL_GRIDDED",
+__all__ = ["ArrayLike", "CurrentField", "is_current_field", "broadcast", "KernelComponent", "KERNEL_UNIFORM",
+           "KERNEL_LINEAR", "KERNEL_VORTICAL", "KERNEL_RANKINE", "KERNEL_DOUBLE_GYRE", "KERNEL_TIDAL", "KERNEL_GRIDDED",
            "kernel_components", "Field", "SumField"]
 
 ArrayLike = np.ndarray | float
@@ -38,6 +38,16 @@ class CurrentField(Protocol):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(du/dx, du/dy, dv/dx, dv/dy)`` [1/s] at ``(x, y)`` [m] and time ``t`` [s]."""
         ...
+
+
+def is_current_field(obj) -> bool:
+    """``isinstance(obj, CurrentField)``, the same answer, asked of the class first.
+
+    A runtime protocol's instance check collects the protocol's members anew at every call (~8 us), while a
+    class check is cached; an instance of a class that has the protocol's methods is an instance of the
+    protocol, so only the other objects (e.g. one that gained its methods as attributes) take the full check.
+    """
+    return issubclass(type(obj), CurrentField) or isinstance(obj, CurrentField)
 
 
 def broadcast(x: ArrayLike, y: ArrayLike, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -121,7 +131,7 @@ class Field:
         return np.hypot(u, v)
 
     def __add__(self, other: CurrentField) -> SumField:
-        if not isinstance(other, CurrentField):
+        if not is_current_field(other):
             return NotImplemented
         return SumField([self, other])
 
@@ -130,7 +140,7 @@ class Field:
         if isinstance(other, (int, float)) and other == 0:
             return self
         # a protocol-conforming object that is not a Field has no __add__ of its own
-        if isinstance(other, CurrentField):
+        if is_current_field(other):
             return SumField([other, self])
         return NotImplemented
 
@@ -141,7 +151,7 @@ class SumField(Field):
     def __init__(self, parts: Sequence[CurrentField]):
         flat: list[CurrentField] = []
         for part in parts:
-            if not isinstance(part, CurrentField):
+            if not is_current_field(part):
                 raise TypeError(f"parts must be current fields (velocity and gradient methods), got {part!r}")
             flat.extend(part.parts if isinstance(part, SumField) else [part])
         if not flat:

@@ -18,10 +18,17 @@ import numpy as np
 from scipy.special import lambertw
 
 from auv_current_env.checks import finite, positive
-from auv_current_env.currents.base import KERNEL_RANKINE, KERNEL_VORTICAL, Field, KernelComponent, broadcast
+from auv_current_env.currents.base import (
+    KERNEL_RANKINE,
+    KERNEL_VORTICAL,
+    Field,
+    KernelComponent,
+    SumField,
+    broadcast,
+)
 
 __all__ = ["SERIES_BELOW", "PHI_SERIES", "DPHI_SERIES", "PaperVorticalSource", "PAPER_TABLE_IV", "VorticalSource",
-           "RankineVortex"]
+           "BATCH_VALUES", "VorticalSum", "RankineVortex"]
 
 # In units of S / rc (S = sqrt(m^2 + K^2)), the regularised speed at s = r / rc is g(s) = (1 - exp(-s^2)) / s.
 # dg/ds = 0  <=>  exp(s^2) = 1 + 2 s^2, whose non-zero root is s^2 = -1/2 - W_{-1}(-exp(-1/2) / 2)
@@ -47,16 +54,45 @@ def _horner(coefficients: Sequence[float], a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _core_profile(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``phi(a) = (1 - exp(-a)) / a`` and ``phi'(a)`` for ``a >= 0``, accurate to a few ulp, finite at 0."""
+def _core_profile(a: np.ndarray, derivative: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """``phi(a) = (1 - exp(-a)) / a`` and ``phi'(a)`` (None unless ``derivative``) for ``a >= 0``, accurate to a
+    few ulp, finite at 0; arrays of the shape of ``a``.
+
+    Each branch is evaluated only where it is taken: the closed forms everywhere but below :data:`SERIES_BELOW`
+    (where ``a`` is replaced by 1, which keeps them away from 0/0), the series only on the points below it,
+    written over the closed forms there. Elementwise ufuncs give an element the same value whatever else the
+    array holds, so the result is bit for bit that of evaluating both branches everywhere and selecting.
+    """
+    shape = np.shape(a)
+    a = np.reshape(a, -1)  # one dimension, so that the series points can be written in place (0-d included)
     small = a < SERIES_BELOW
-    a_series = np.where(small, a, 0.0)
-    a_closed = np.where(small, 1.0, a)  # keeps the untaken branch away from 0/0
+    any_small = bool(small.any())
+    a_closed = np.where(small, 1.0, a) if any_small else a
     exp_m1 = np.expm1(-a_closed)
-    phi = np.where(small, _horner(PHI_SERIES, a_series), -exp_m1 / a_closed)
-    dphi = np.where(small, _horner(DPHI_SERIES, a_series),
-                    (exp_m1 + a_closed * np.exp(-a_closed)) / (a_closed * a_closed))
-    return phi, dphi
+    phi = -exp_m1 / a_closed
+    dphi = (exp_m1 + a_closed * np.exp(-a_closed)) / (a_closed * a_closed) if derivative else None
+    if any_small:
+        a_series = a[small]
+        phi[small] = _horner(PHI_SERIES, a_series)
+        if dphi is not None:
+            dphi[small] = _horner(DPHI_SERIES, a_series)
+    return phi.reshape(shape), None if dphi is None else dphi.reshape(shape)
+
+
+def _velocity_terms(dx, dy, m, K, h):
+    """``(u, v)`` of a source-vortex of strengths ``m``, ``K`` with radial factor ``h`` at offsets ``dx, dy``.
+
+    The one formula of :meth:`VorticalSource.velocity` and :class:`VorticalSum` (scalars or per-source columns).
+    """
+    return (m * dx - K * dy) * h, (m * dy + K * dx) * h
+
+
+def _gradient_terms(dx, dy, m, K, h, dh):
+    """``(du/dx, du/dy, dv/dx, dv/dy)`` of :func:`_velocity_terms`, with ``dh`` the derivative of ``h(r^2)``."""
+    # d(h(r^2))/dx = 2 dx h'(r^2), likewise in y
+    u_num = (m * dx - K * dy) * 2.0 * dh
+    v_num = (m * dy + K * dx) * 2.0 * dh
+    return m * h + u_num * dx, -K * h + u_num * dy, K * h + v_num * dx, m * h + v_num * dy
 
 
 class PaperVorticalSource(NamedTuple):
@@ -167,10 +203,11 @@ class VorticalSource(Field):
         """Distance [m] from the centre at which the speed peaks (``s* rc``), or None for the singular field."""
         return None if self._core_radius is None else _CORE_PEAK_S * self._core_radius
 
-    def _radial_factor(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``h(q)`` with ``(u, v) = (m dx - K dy, m dy + K dx) h(r^2)`` and its derivative ``dh/dq``."""
+    def _radial_factor(self, q: np.ndarray, derivative: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """``h(q)`` with ``(u, v) = (m dx - K dy, m dy + K dx) h(r^2)`` and its derivative ``dh/dq`` (None unless
+        ``derivative``: the velocity needs ``h`` only)."""
         if self.strength == 0.0:
-            return np.zeros_like(q), np.zeros_like(q)
+            return np.zeros_like(q), np.zeros_like(q) if derivative else None
         rc = self._core_radius
         if rc is None:
             if np.any(q == 0.0):
@@ -179,25 +216,21 @@ class VorticalSource(Field):
                     f"({self.x0:g}, {self.y0:g}); {int(np.count_nonzero(q == 0.0))} query point(s) coincide "
                     "with it. Give speed_limit or core_radius for a finite core.")
             inverse = 1.0 / q
-            return inverse, -inverse * inverse
-        phi, dphi = _core_profile(q / (rc * rc))
-        return phi / (rc * rc), dphi / (rc * rc) ** 2
+            return inverse, -inverse * inverse if derivative else None
+        phi, dphi = _core_profile(q / (rc * rc), derivative)
+        return phi / (rc * rc), None if dphi is None else dphi / (rc * rc) ** 2
 
     def velocity(self, x, y, t=0.0):
         x, y, _ = broadcast(x, y, t)
         dx, dy = x - self.x0, y - self.y0
-        h, _ = self._radial_factor(dx * dx + dy * dy)
-        return (self.m * dx - self.K * dy) * h, (self.m * dy + self.K * dx) * h
+        h, _ = self._radial_factor(dx * dx + dy * dy, derivative=False)
+        return _velocity_terms(dx, dy, self.m, self.K, h)
 
     def gradient(self, x, y, t=0.0):
         x, y, _ = broadcast(x, y, t)
         dx, dy = x - self.x0, y - self.y0
         h, dh = self._radial_factor(dx * dx + dy * dy)
-        # d(h(r^2))/dx = 2 dx h'(r^2), likewise in y
-        u_num = (self.m * dx - self.K * dy) * 2.0 * dh
-        v_num = (self.m * dy + self.K * dx) * 2.0 * dh
-        return (self.m * h + u_num * dx, -self.K * h + u_num * dy,
-                self.K * h + v_num * dx, self.m * h + v_num * dy)
+        return _gradient_terms(dx, dy, self.m, self.K, h, dh)
 
     def _kernel_components(self):
         if self.strength == 0.0:
@@ -209,6 +242,71 @@ class VorticalSource(Field):
     def __repr__(self) -> str:
         core = "singular" if self._core_radius is None else f"core_radius={self._core_radius:g}"
         return f"VorticalSource(x0={self.x0:g}, y0={self.y0:g}, m={self.m:g}, K={self.K:g}, {core})"
+
+
+#: The most values (sources x points) :class:`VorticalSum` evaluates in one batch; beyond it, source by source
+#: as :class:`SumField` does: the batch saves the per-source Python overhead on few points (4x on a start and a
+#: goal), while on many its (sources, points) temporaries cost more than the overhead (3x slower on 6 sources x
+#: 10,000 points; the two cross near 9,000 values on this project's machines).
+BATCH_VALUES = 1 << 13
+
+
+def _add_in_order(terms):
+    """``terms[0] + terms[1] + ...`` left to right, as :class:`SumField` adds its parts (the first one copied)."""
+    total = np.array(terms[0], dtype=float)
+    for term in terms[1:]:
+        total = total + term
+    return total
+
+
+class VorticalSum(SumField):
+    """A sum of cored :class:`VorticalSource` fields, evaluated for all sources at once.
+
+    The field ``SumField(sources)`` is, with the same parts, kernel description and repr, and the same bits:
+    each source's terms come from the arithmetic of :meth:`VorticalSource.velocity` / ``gradient`` (the same
+    operations in the same order, on one ``(sources, points)`` array instead of one call per source) and are
+    added in the parts' order, as :class:`SumField` adds them. That saves the per-source Python overhead, which
+    dominates on a few points (a random-eddies reset samples its field at a start and a goal, and checks it
+    there). It evaluates source by source, as :class:`SumField` does, beyond
+    :data:`BATCH_VALUES` values and when a source has zero strength (the zero field, whose signed zeros the
+    batch would not reproduce). ``ValueError`` for a part that is not a cored :class:`VorticalSource`.
+    """
+
+    def __init__(self, sources: Sequence[VorticalSource]):
+        super().__init__(sources)
+        for part in self.parts:
+            if not (type(part) is VorticalSource and part.core_radius is not None):
+                raise ValueError(f"VorticalSum holds cored VorticalSource fields (speed_limit or core_radius), got "
+                                 f"{part!r}")
+        self._batched = all(part.strength != 0.0 for part in self.parts)
+        rc2 = [part.core_radius * part.core_radius for part in self.parts]
+        # Per source, as VorticalSource computes them: x0, y0, m, K, rc^2 and (rc^2)^2 (Python floats first).
+        self._columns = np.array([[p.x0, p.y0, p.m, p.K, r2, r2 ** 2] for p, r2 in zip(self.parts, rc2, strict=True)],
+                                 dtype=float).T.copy()
+
+    def _batch(self, x, y, t, derivative: bool):
+        """Offsets, strengths and radial factors of every source, each array ``(sources,) + shape``; None when
+        the sources are evaluated one by one (over :data:`BATCH_VALUES` values, a source of zero strength)."""
+        x, y, _ = broadcast(x, y, t)
+        if not self._batched or len(self.parts) * x.size > BATCH_VALUES:
+            return None
+        x0, y0, m, K, rc2, rc4 = (c.reshape((-1,) + (1,) * x.ndim) for c in self._columns)
+        dx, dy = x - x0, y - y0
+        phi, dphi = _core_profile((dx * dx + dy * dy) / rc2, derivative)
+        return dx, dy, m, K, phi / rc2, None if dphi is None else dphi / rc4
+
+    def velocity(self, x, y, t=0.0):
+        batch = self._batch(x, y, t, derivative=False)
+        if batch is None:
+            return super().velocity(x, y, t)
+        dx, dy, m, K, h, _ = batch
+        return tuple(_add_in_order(c) for c in _velocity_terms(dx, dy, m, K, h))
+
+    def gradient(self, x, y, t=0.0):
+        batch = self._batch(x, y, t, derivative=True)
+        if batch is None:
+            return super().gradient(x, y, t)
+        return tuple(_add_in_order(c) for c in _gradient_terms(*batch))
 
 
 class RankineVortex(Field):

@@ -33,7 +33,7 @@ class EngineSpec:
     and the reward of one :class:`~auv_current_env.config.EnvConfig` (:meth:`from_config`)."""
 
     action_mode: str         # EnvConfig.action_mode
-    physics_dt: float        # s, RK4 substep
+    physics_dt: float        # s, integration substep and autopilot period
     goal_radius: float       # m
     params: R2D4Params
     gains: PIDGains
@@ -44,6 +44,7 @@ class EngineSpec:
     time_scale: float        # s, the reward's tau (EnvConfig.reward_time_scale)
     shaping: float           # weight of the potential-based shaping
     reward_unit: float       # config.reward_unit: 1, or kJ per unit of the time reward
+    integrator: str = "rk4"  # EnvConfig.integrator (runge_kutta.INTEGRATORS)
 
     @classmethod
     def from_config(cls, config: EnvConfig) -> EngineSpec:
@@ -54,7 +55,8 @@ class EngineSpec:
         return cls(action_mode=config.action_mode, physics_dt=config.physics_dt, goal_radius=config.goal_radius,
                    params=config.vehicle, gains=config.autopilot, obs_low=low, obs_high=high,
                    patch_size=config.current_patch, patch_spacing=config.patch_spacing,
-                   time_scale=config.reward_time_scale, shaping=config.shaping, reward_unit=reward_unit(config))
+                   time_scale=config.reward_time_scale, shaping=config.shaping, reward_unit=reward_unit(config),
+                   integrator=config.integrator)
 
 
 def start_slot(sim: np.ndarray, i: int, state: np.ndarray) -> None:

@@ -42,7 +42,8 @@ class CompiledEngine:
         self.spec = spec
         self.sim = np.zeros((n, SIM_SIZE))
         self.geo = np.zeros((n, GEO_SIZE))
-        self.cfg = pack_config(spec.action_mode, spec.physics_dt, spec.goal_radius, spec.params, spec.gains)
+        self.cfg = pack_config(spec.action_mode, spec.physics_dt, spec.goal_radius, spec.params, spec.gains,
+                               spec.integrator)
         self.fields = FieldTable(n)
         if spec.patch_size:
             self.patch = np.ascontiguousarray(np.stack(simulation.patch_offsets(spec.patch_size, spec.patch_spacing)))

@@ -20,14 +20,43 @@ import numpy as np
 
 from auv_current_env.compiled import kernels_enabled
 from auv_current_env.config import EnvConfig
-from auv_current_env.currents import kernel_components
+from auv_current_env.currents import (
+    KERNEL_LINEAR,
+    KERNEL_RANKINE,
+    KERNEL_UNIFORM,
+    KERNEL_VORTICAL,
+    kernel_components,
+)
 from auv_current_env.engine.base import Engine, EngineSpec
 from auv_current_env.engine.numpy_engine import NumpyEngine
 from auv_current_env.layout import REASON_NUMERICAL, SIM_TIME
 from auv_current_env.scenarios import Scenario
 from auv_current_env.simulation import REWARD_LIMIT, leaving_penalty
 
-__all__ = ["EpisodeBatch", "warn_numerical_failure"]
+__all__ = ["EpisodeBatch", "PATH_FIELD_KINDS", "check_path_integrator", "warn_numerical_failure"]
+
+#: The field terms ``integrator="rk3-path"`` extrapolates: steady, analytic (finite everywhere, no land).
+PATH_FIELD_KINDS = (KERNEL_UNIFORM, KERNEL_LINEAR, KERNEL_VORTICAL, KERNEL_RANKINE)
+
+
+def check_path_integrator(scenario: Scenario) -> None:
+    """Refuse a scenario that ``integrator="rk3-path"`` cannot fly as accurately as RK4 (a ``ValueError`` that
+    says why): it samples the current every 0.2 s and extrapolates between the samples, which needs the
+    compiled engine and a steady field of analytic terms (:data:`PATH_FIELD_KINDS`) without land, where no
+    coast or tide can hide between two samples."""
+    fix = "; use integrator='rk4' (the default) for it"
+    if not kernels_enabled():
+        raise ValueError("integrator='rk3-path' runs on the compiled engine only, and the compiled kernels are "
+                         "off (AUV_CURRENT_ENV_NUMPY)" + fix)
+    if scenario.land is not None:
+        raise ValueError(f"integrator='rk3-path' does not fly scenarios with land ({scenario.name!r} has a land "
+                         "mask): a coast between two current samples would go unseen" + fix)
+    components = kernel_components(scenario.field)
+    kinds = None if components is None else {comp.kind for comp in components}
+    if kinds is None or not kinds <= set(PATH_FIELD_KINDS) or not getattr(scenario.field, "steady", False):
+        raise ValueError(f"integrator='rk3-path' needs a steady field of uniform, linear and vortical terms; "
+                         f"{type(scenario.field).__name__} of scenario {scenario.name!r} is not one (time-varying, "
+                         "gridded with possible land, or without a compiled kernel)" + fix)
 
 
 def warn_numerical_failure(who: str, stacklevel: int) -> None:
@@ -104,6 +133,8 @@ class EpisodeBatch:
     def load(self, i: int, scenario: Scenario) -> None:
         """Slot ``i`` now runs ``scenario`` (call :meth:`start` next)."""
         config = self.config
+        if config.integrator != "rk4":
+            check_path_integrator(scenario)
         self.scenarios[i] = scenario
         self.land[i] = scenario.land
         self.has_land[i] = scenario.land is not None

@@ -52,6 +52,8 @@ class NumpyEngine:
         self.constants = spec.params.constants()
 
     def load(self, i: int, field, goal, bounds, time_limit: float) -> bool:
+        if self.spec.integrator != "rk4":   # EpisodeBatch refuses such fields first (check_path_integrator)
+            raise ValueError(f"the numpy engine integrates with RK4 only, got integrator={self.spec.integrator!r}")
         self.fields[i], self.goal[i], self.bounds[i], self.time_limit[i] = field, goal, bounds, time_limit
         return True
 

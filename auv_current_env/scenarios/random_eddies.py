@@ -96,7 +96,7 @@ def draw_eddy_layout(rng: np.random.Generator, n_eddies: int | None = None, size
     strengths = signs * weights * cores / unit_peak
     eddies = [cur.VorticalSource(cx, cy, 0.0, k, core_radius=rc)
               for (cx, cy), k, rc in zip(centres, strengths, cores, strict=True)]
-    raw = cur.SumField(eddies)
+    raw = cur.VorticalSum(eddies)  # SumField's bits, the eddies evaluated in one batch
     grid = np.linspace(-half - 0.1 * size, half + 0.1 * size, 97)
     gx, gy = np.meshgrid(grid, grid)
     # Sample densely, and on every eddy's peak ring, so the measured maximum is the true one to ~1 %.
@@ -114,11 +114,13 @@ def draw_eddy_layout(rng: np.random.Generator, n_eddies: int | None = None, size
     return EddyLayout(eddies=tuple(eddies), peak=peak, start=start, goal=goal, size=float(size))
 
 
-def scaled_field(layout: EddyLayout, peak_speed: float) -> cur.SumField:
-    """The layout's eddies scaled together so their measured peak (``layout.peak``) becomes ``peak_speed`` [m/s]."""
+def scaled_field(layout: EddyLayout, peak_speed: float) -> cur.VorticalSum:
+    """The layout's eddies scaled together so their measured peak (``layout.peak``) becomes ``peak_speed`` [m/s]:
+    a :class:`~auv_current_env.currents.VorticalSum` (a :class:`~auv_current_env.currents.SumField` of the
+    scaled eddies, evaluated in one batch)."""
     scale = peak_speed / layout.peak
-    return cur.SumField([cur.VorticalSource(e.x0, e.y0, 0.0, e.K * scale, core_radius=e.core_radius)
-                         for e in layout.eddies])
+    return cur.VorticalSum([cur.VorticalSource(e.x0, e.y0, 0.0, e.K * scale, core_radius=e.core_radius)
+                            for e in layout.eddies])
 
 
 def _description(layout: EddyLayout, fraction: float) -> str:
