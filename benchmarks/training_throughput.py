@@ -10,13 +10,16 @@ file (``heading-los``, 10 s control period, 5 x 5 current patch 100 m apart) on 
 splits the wall time into: env (the vector env's steps, resets and observation normalisation), inference (the
 policy's forward passes while collecting), update (``PPO.train``: the gradient epochs) and the rest (buffer,
 advantages, callbacks). The evaluation of the shipped pipeline (``MinTimeEvalCallback``, 50 validation fields
-every 50,000 steps, with their minimum-time references) is timed once apart and charged per env-step.
+every 50,000 steps, with their minimum-time references solved once per run) is timed apart, one episode after
+another (today) and in one batch on the native vector env, and charged per env-step in the end-to-end table.
 
 Settings (``--settings``):
 
 * ``today``: the shipped file (8 envs, n_steps 512, batch 512, 10 epochs, one core for the envs);
 * the others change only the pipeline's speed knobs, never the learning rule's meaning: more envs in the native
-  vector env, its parallel kernel, larger minibatches, torch threads.
+  vector env, its parallel kernel, larger minibatches, torch threads, and (``rk3-*``) the training integrator
+  ``integrator="rk3-path"`` with the evaluation in one batch. Whether a knob keeps the learning per env-step is
+  measured by ``benchmarks/learning_per_step.py``.
 
 Prints a Markdown table; the numbers go to ``docs/benchmarks.md``. The machine's load average is printed: other
 work on it slows every number, so compare the ratios of one run.
@@ -45,11 +48,16 @@ SETTINGS = {
     "wide-big-batch": {"n_envs": 32, "parallel": True, "threads": 1, "ppo": {"n_steps": 128, "batch_size": 2048}},
     "wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
                                  "ppo": {"n_steps": 128, "batch_size": 2048}},
+    # integrator="rk3-path" (docs/benchmarks.md, "The integrators"); these are evaluated in one batch
     "rk3-path": {"n_envs": 8, "parallel": False, "threads": 1, "ppo": {}, "env": {"integrator": "rk3-path"}},
-    "rk3-path-wide-big-batch": {"n_envs": 32, "parallel": False, "threads": 1,
-                                "ppo": {"n_steps": 128, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
-    "rk3-path-wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
-                                "ppo": {"n_steps": 128, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
+    "rk3-wide-2-threads": {"n_envs": 32, "parallel": True, "threads": 2, "ppo": {"n_steps": 128},
+                           "env": {"integrator": "rk3-path"}},
+    "rk3-wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
+                                     "ppo": {"n_steps": 128, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
+    "rk3-64-big-batch-2-threads": {"n_envs": 64, "parallel": True, "threads": 2,
+                                   "ppo": {"n_steps": 64, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
+    "rk3-64-full-batch-2-threads": {"n_envs": 64, "parallel": True, "threads": 2,
+                                    "ppo": {"n_steps": 64, "batch_size": 4096}, "env": {"integrator": "rk3-path"}},
 }
 
 
@@ -127,16 +135,44 @@ def measure(name: str, steps: int) -> dict:
 
 
 def evaluation_cost() -> dict:
-    """One evaluation of the shipped pipeline: 50 validation fields, deterministic policy, with the t* solves."""
-    from baselines.evaluate import evaluate
-    from baselines.policies import make_policy
+    """The shipped pipeline's evaluation (50 validation fields, the deterministic policy of a PPO model with the
+    shipped network): the t* solves (once per run; the callback caches them), and one evaluation with the
+    references cached, flown one episode after another on the single env (today) and in one batch on the
+    native vector env."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
 
-    # no reference is cached yet in this process: the first evaluation solves its 50 fields' t*, as training does
-    t0 = time.perf_counter()
-    evaluate("random-eddies", [make_policy("pn")], episodes=50, seed=1_000_000, env_kwargs={
-        k: v for k, v in ENV_KWARGS.items() if k != "scenario"}, progress=False)
-    first = time.perf_counter() - t0
-    return {"seconds": first, "per_env_step": first / 50_000}
+    from agents.callbacks import ReferenceEvalCallback
+    from auv_current_env.vector import AUVCurrentVectorEnv
+
+    torch.set_num_threads(1)
+    options = {k: v for k, v in ENV_KWARGS.items() if k != "scenario"}
+    env = gym.make("auv_current_env/R2D4-RandomEddies-v0", **options)
+    model = PPO("MlpPolicy", env, seed=0, device="cpu", n_steps=64, batch_size=64,
+                policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation_fn": torch.nn.Tanh,
+                               "log_std_init": -1.5})
+    model.set_logger(configure(None, []))
+    seeds = range(1_000_000, 1_000_050)
+    out = {}
+    references: dict = {}
+    for name, vector in (("serial", None), ("batch", lambda n: AUVCurrentVectorEnv(num_envs=n, **ENV_KWARGS))):
+        cb = ReferenceEvalCallback(lambda: gym.make("auv_current_env/R2D4-RandomEddies-v0", **options), seeds,
+                                   50_000, None, verbose=0, make_vector_env=vector)
+        cb.init_callback(model)
+        if not references:
+            t0 = time.perf_counter()
+            cb.references(cb.make_env())
+            out["solves"] = time.perf_counter() - t0
+            references = dict(cb._references)
+        cb._references = dict(references)
+        cb.evaluate()   # warm-up (the vector env's kernels)
+        t0 = time.perf_counter()
+        cb.evaluate()
+        out[name] = time.perf_counter() - t0
+        cb.close()
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -161,10 +197,22 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['rate'] / base['rate']:.2f}x | {share['env']:.0%} | {share['inference']:.0%} | "
               f"{share['update']:.0%} | {share['other']:.0%} |")
     ev = evaluation_cost()
-    print(f"\nOne evaluation of the shipped pipeline (50 validation fields, with their t* solves): "
-          f"{ev['seconds']:.1f} s, "
-          f"every 50,000 env-steps: {ev['per_env_step'] * 1e6:.0f} µs per env-step "
-          f"({ev['per_env_step'] * base['rate']:.0%} of today's training time).")
+    run_steps, eval_freq = 2_000_000, 50_000   # the shipped random-eddies run
+    print(f"\nThe shipped pipeline's evaluation (50 validation fields every {eval_freq:,} env-steps): the t* solves "
+          f"{ev['solves']:.1f} s once per run; one evaluation with them cached {ev['serial']:.2f} s one episode after "
+          f"another, {ev['batch']:.2f} s in one batch ({ev['serial'] / ev['batch']:.1f}x).\n")
+    print(f"End to end (a {run_steps:,}-step run: training, evaluations, t* solves; today's rows evaluate one "
+          "episode after another, the rk3 rows in one batch):\n")
+    print("| setting | env-steps/s end to end | vs today |")
+    print("|---|---:|---:|")
+    e2e = {}
+    for r in rows:
+        evaluation = ev["batch"] if r["setting"].startswith("rk3") else ev["serial"]
+        per_step = 1.0 / r["rate"] + evaluation / eval_freq + ev["solves"] / run_steps
+        e2e[r["setting"]] = 1.0 / per_step
+    base_e2e = e2e.get("today", next(iter(e2e.values())))
+    for name, rate in e2e.items():
+        print(f"| {name} | {rate:,.0f} | {rate / base_e2e:.2f}x |")
     print(f"\n{tp.load()} at the end.")
     return 0
 
