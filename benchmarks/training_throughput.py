@@ -54,6 +54,8 @@ SETTINGS = {
                            "env": {"integrator": "rk3-path"}},
     "rk3-wide-big-batch-2-threads": {"n_envs": 32, "parallel": True, "threads": 2,
                                      "ppo": {"n_steps": 128, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
+    "rk3-64-2-threads": {"n_envs": 64, "parallel": True, "threads": 2, "ppo": {"n_steps": 64},
+                         "env": {"integrator": "rk3-path"}},
     "rk3-64-big-batch-2-threads": {"n_envs": 64, "parallel": True, "threads": 2,
                                    "ppo": {"n_steps": 64, "batch_size": 2048}, "env": {"integrator": "rk3-path"}},
     "rk3-64-full-batch-2-threads": {"n_envs": 64, "parallel": True, "threads": 2,

@@ -199,7 +199,11 @@ def _np_isnan(value):
 
 @njit(**INLINE)
 def _np_mod(a, b):
-    return a % b  # Python's float modulo has numpy's sign convention (that of the divisor)
+    # Python's float modulo has numpy's sign convention (that of the divisor). Inside (0, b) it is ``a`` itself,
+    # exactly (fmod of a smaller positive number), so the common case of wrap_angle skips the library call.
+    if 0.0 < a < b:
+        return a
+    return a % b
 
 
 @njit(**INLINE)
