@@ -9,8 +9,9 @@ Usage::
    start, a sequence of 10 s control steps with the commands that stress an integrator most: deflection steps
    (the rudder slews between its limits), full turns (heading commands of +-90 deg, alternating: the rudder
    saturates and its rate limit binds) and random headings. The reference keeps the model's autopilot at its
-   0.1 s period and integrates the vehicle between autopilot samples with 16 RK4 steps of 6.25 ms (numpy,
-   ``vehicle.rk4_step``); ``rk4`` (the default) and ``rk3-path`` fly the same commands in the compiled engine.
+   0.1 s period and integrates the vehicle between autopilot samples with 16 RK4 steps of 6.25 ms (compiled
+   from the control kernel's own autopilot, RK4 stage and field evaluation); ``rk4`` (the default) and
+   ``rk3-path`` fly the same commands in the compiled engine.
    Reported: the position error after the first 10 s step and the worst over the sequence.
 2. **Closed loop, the benchmark's own episodes.** Pure pursuit (PN) on test-split fields with each integrator:
    the largest position gap between the two trajectories, the change of the arrival time, and the change of the
@@ -33,12 +34,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from auv_current_env.autopilot import pid_command  # noqa: E402
 from auv_current_env.layout import SIM_INTEGRAL, SIM_REFERENCE, SIM_TIME  # noqa: E402
 from auv_current_env.runge_kutta import INTEGRATORS, PATH_TOLERANCE_EPISODE, PATH_TOLERANCE_STEP  # noqa: E402
 from auv_current_env.simulation import command_from_action  # noqa: E402
 from auv_current_env.vector import AUVCurrentVectorEnv  # noqa: E402
-from auv_current_env.vehicle import PSI, R, X, Y, rk4_step  # noqa: E402
 
 REFERENCE_SPLIT = 16          # RK4 steps per 0.1 s autopilot sample in the reference
 COMMANDS = {"deflection steps": "deflection", "full turns": "heading", "random headings": "heading"}
@@ -48,36 +47,64 @@ LOS = {"action_mode": "heading-los", "control_period": 10.0, "current_patch": 5,
 def _actions(kind: str, steps: int, rng) -> np.ndarray:
     if kind == "deflection steps":
         return np.where(np.arange(steps) % 2 == 0, 1.0, -1.0)
-    if kind == "full turns":
-        return np.where(np.arange(steps) % 2 == 0, 0.5, -0.5)   # heading mode: action * pi, +-90 deg
+    if kind == "full turns":   # heading mode, action * pi: +-90 deg, each held two steps (turn, then settle)
+        return np.where(np.arange(steps) // 2 % 2 == 0, 0.5, -0.5)
     return rng.uniform(-1.0, 1.0, steps)
 
 
+def _reference_kernel():
+    """The reference integration, compiled from the control kernel's own pieces (its autopilot, RK4 stage and
+    field evaluation): per control step, the autopilot every ``dt`` and ``split`` RK4 steps of ``dt / split``
+    between its samples, the command held."""
+    from numba import njit
+
+    from auv_current_env.compiled import control
+
+    @njit(cache=False)
+    def run(state, integral, reference, commands, heading_mode, n_sub, dt, split, cfg, kinds, params, count, blob):
+        c = control._model_tuples(cfg)
+        gains = control._gains(cfg)
+        s0, s1, s2, s3, s4, s5, s6 = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
+        h = dt / split
+        t = 0.0
+        out = np.empty((commands.shape[0], 2))
+        for k in range(commands.shape[0]):
+            for _ in range(n_sub):
+                if heading_mode:
+                    deflection, integral, reference = control.pid_command(commands[k], s2, s5, integral, reference,
+                                                                          dt, gains)
+                else:
+                    deflection = commands[k]
+                for m in range(split):
+                    s0, s1, s2, s3, s4, s5, s6 = control._rk4(s0, s1, s2, s3, s4, s5, s6, deflection, t + m * h, h,
+                                                              c, kinds, params, count, blob)
+                t += dt
+            out[k, 0], out[k, 1] = s0, s1
+        return out
+
+    return run
+
+
+_REFERENCE = None
+
+
 def _reference(env: AUVCurrentVectorEnv, actions: np.ndarray) -> np.ndarray:
-    """Positions after each control step: the autopilot every physics_dt, the vehicle integrated between its
-    samples with REFERENCE_SPLIT RK4 steps (numpy), no goal or boundary (the caller stops at the env's end)."""
+    """Positions after each control step of the tight reference (no goal or boundary: the caller stops at the
+    env's end), from the env's first sub-env as it was reset."""
+    global _REFERENCE
+    if _REFERENCE is None:
+        _REFERENCE = _reference_kernel()
     cfg = env.config
-    field = env.scenarios[0].field
-    c = cfg.vehicle.constants()
     mode = ("deflection", "heading", "heading-los").index(cfg.action_mode)
-    state = env.sim[0, :7].copy()
-    integral, reference, t = float(env.sim[0, SIM_INTEGRAL]), float(env.sim[0, SIM_REFERENCE]), 0.0
-    goal = env.scenarios[0].goal
-    n_sub, h = round(cfg.control_period / cfg.physics_dt), cfg.physics_dt / REFERENCE_SPLIT
-    out = []
-    for a in actions:
-        command = command_from_action(float(a), mode, state[X], state[Y], goal[0], goal[1], cfg.vehicle.max_deflection)
-        for _ in range(n_sub):
-            if mode:
-                deflection, integral, reference = pid_command(command, state[PSI], state[R], integral, reference,
-                                                              cfg.physics_dt, cfg.autopilot)
-            else:
-                deflection = command
-            for k in range(REFERENCE_SPLIT):
-                state = rk4_step(state, deflection, field, t + k * h, h, c)
-            t += cfg.physics_dt
-        out.append(state[:2].copy())
-    return np.array(out)
+    if mode == 2:
+        raise ValueError("the open-loop reference takes deflection or heading commands")
+    commands = np.array([command_from_action(float(a), mode, 0.0, 0.0, 0.0, 0.0, cfg.vehicle.max_deflection)
+                         for a in actions], dtype=float)
+    engine = env.engine
+    table = engine.fields
+    return _REFERENCE(env.sim[0, :7].copy(), float(env.sim[0, SIM_INTEGRAL]), float(env.sim[0, SIM_REFERENCE]),
+                      commands, mode == 1, round(cfg.control_period / cfg.physics_dt), cfg.physics_dt,
+                      REFERENCE_SPLIT, engine.cfg, table.kinds[0], table.params[0], int(table.counts[0]), table.blob)
 
 
 def open_loop(fields: int, steps: int) -> list[dict]:

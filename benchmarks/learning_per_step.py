@@ -111,9 +111,9 @@ def report() -> int:
             line, = ax.plot(steps, np.nanmean(values, axis=1), label=f"{name} ({values.shape[1]} seeds)")
             ax.fill_between(steps, np.nanmin(values, axis=1), np.nanmax(values, axis=1), color=line.get_color(),
                             alpha=0.2)
-    axes[0].set(xlabel="env-steps", ylabel="validation success rate", ylim=(0, 1.02))
+    axes[0].set(xlabel="env-steps", ylabel="validation success rate", ylim=(0.8, 1.01))
     axes[1].set(xlabel="env-steps", ylabel="validation mean t / t*", ylim=(1.0, 1.3))
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8, loc="lower right")
     fig.suptitle("PPO on random-eddies: learning per env-step (mean and range over seeds)", fontsize=10)
     fig.tight_layout()
     FIGURE.parent.mkdir(parents=True, exist_ok=True)
