@@ -99,7 +99,11 @@ class AUVCurrentEnv(gym.Env):
     fixed, so minimum time is minimum fuel. This environment simulates R2D4's 3-DOF surge-sway-yaw dynamics
     relative to the water (:mod:`auv_current_env.vehicle`) in a configurable current field
     (:mod:`auv_current_env.currents`), stepping a fixed RK4 integrator at ``physics_dt`` (0.1 s) within each
-    ``control_period`` (1 s). The throttle is fixed; the agent steers, by deflecting the main thruster
+    ``control_period`` (1 s); the autopilot runs at ``physics_dt`` too (part of the model). For training,
+    ``integrator="rk3-path"`` computes the same model 2-3x cheaper on steady analytic fields without land (Kutta's
+    RK3 per substep, the current sampled every 0.2 s and extrapolated along the path), within 1 mm of RK4 after a
+    10 s step and 0.1 m over an episode (:data:`auv_current_env.runge_kutta.INTEGRATORS`; ``docs/benchmarks.md``,
+    "The integrators"); it is a training-only option, which evaluations and saved models never fly. The throttle is fixed; the agent steers, by deflecting the main thruster
     (R2D4's only lateral actuator, within +-20 deg) or by commanding a heading to a built-in PID autopilot.
 
     ## Action Space
