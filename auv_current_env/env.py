@@ -103,8 +103,9 @@ class AUVCurrentEnv(gym.Env):
     ``integrator="rk3-path"`` computes the same model 2-3x cheaper on steady analytic fields without land (Kutta's
     RK3 per substep, the current sampled every 0.2 s and extrapolated along the path), within 1 mm of RK4 after a
     10 s step and 0.1 m over an episode (:data:`auv_current_env.runge_kutta.INTEGRATORS`; ``docs/benchmarks.md``,
-    "The integrators"); it is a training-only option, which evaluations and saved models never fly. The throttle is fixed; the agent steers, by deflecting the main thruster
-    (R2D4's only lateral actuator, within +-20 deg) or by commanding a heading to a built-in PID autopilot.
+    "The integrators"); it is a training-only option, which evaluations and saved models never fly. The throttle
+    is fixed; the agent steers, by deflecting the main thruster (R2D4's only lateral actuator, within +-20 deg) or
+    by commanding a heading to a built-in PID autopilot.
 
     ## Action Space
 

@@ -60,7 +60,8 @@ def test_rk3_path_flies_the_rk4_episode_within_the_documented_tolerance(scenario
         assert fast.reason == reference.reason and fast.success == reference.success
         assert abs(fast.time - reference.time) <= 0.01
         n = min(len(fast.series["x"]), len(reference.series["x"]))
-        gap = np.hypot(fast.series["x"][:n] - reference.series["x"][:n], fast.series["y"][:n] - reference.series["y"][:n])
+        gap = np.hypot(fast.series["x"][:n] - reference.series["x"][:n],
+                       fast.series["y"][:n] - reference.series["y"][:n])
         assert gap[1] <= PATH_TOLERANCE_STEP, (scenario, seed)     # after the first 10 s control step
         assert gap.max() <= PATH_TOLERANCE_EPISODE, (scenario, seed)
         assert gap.max() > 0.0   # a different integration, not the same one under another name
