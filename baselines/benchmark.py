@@ -404,41 +404,80 @@ def read_scores(folder, task: Task) -> dict[str, list[dict[str, Any]]]:
     return methods
 
 
-def method_summary(files: list[dict[str, Any]], *, reps: int = BOOTSTRAP_REPS) -> dict[str, Any]:
+#: The tail the tables count: the share of episodes slower than this t/t* (a failure counts as slower).
+TAIL_T_RATIO = 1.3
+#: The method every other one is paired with, field by field, in the tables' win rate.
+PAIRED_AGAINST = "pn"
+
+
+def _ratio_matrix(files: list[dict[str, Any]]) -> np.ndarray:
+    """``(runs, fields)`` t/t* of one method's score files, a failure as ``inf``."""
+    return np.array([[r["t_ratio"] if r["success"] else math.inf for r in f["rows"]] for f in files], dtype=float)
+
+
+def method_summary(files: list[dict[str, Any]], *, reps: int = BOOTSTRAP_REPS,
+                   paired: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """Success rate, IQM of t/t* with its stratified-bootstrap interval (a failure scores inf), mean and worst
-    t/t* of the successes and mean energy, over every run and test field of one method."""
-    ratio = np.array([[r["t_ratio"] if r["success"] else math.inf for r in f["rows"]] for f in files], dtype=float)
+    t/t* of the successes and mean energy, over every run and test field of one method; and the tail a user meets:
+    the 90th percentile of t/t* over all episodes (a failure is inf: an order statistic, so it is inf when more
+    than a tenth fail) and the share of episodes above :data:`TAIL_T_RATIO` (failures included). With ``paired``
+    (the score files of the method to pair with, :data:`PAIRED_AGAINST`'s), the paired win rate: the share of
+    runs x fields where this method is strictly faster than the paired one on the same field (arriving where it
+    fails counts; both failing does not), with its stratified-bootstrap interval."""
+    ratio = _ratio_matrix(files)
     success = np.array([[bool(r["success"]) for r in f["rows"]] for f in files], dtype=float)
     ok = ratio[np.isfinite(ratio)]
     energy = np.array([r["energy_kj"] for f in files for r in f["rows"] if r["success"]], dtype=float)
     point, lo, hi = stratified_bootstrap(ratio, reps=reps)
     s_point, s_lo, s_hi = stratified_bootstrap(success, statistic=lambda m: float(np.mean(m)), reps=reps)
-    return {"runs": len(files), "fields": ratio.shape[1], "success": s_point, "success_ci": (s_lo, s_hi),
-            "iqm_t_ratio": point, "iqm_ci": (lo, hi),
-            "mean_t_ratio": float(np.mean(ok)) if ok.size else math.nan,
-            "worst_t_ratio": float(np.max(ok)) if ok.size else math.nan,
-            "mean_energy_kj": float(np.mean(energy)) if energy.size else math.nan}
+    out = {"runs": len(files), "fields": ratio.shape[1], "success": s_point, "success_ci": (s_lo, s_hi),
+           "iqm_t_ratio": point, "iqm_ci": (lo, hi),
+           "mean_t_ratio": float(np.mean(ok)) if ok.size else math.nan,
+           "p90_t_ratio": float(np.quantile(ratio, 0.9, method="inverted_cdf")),
+           "share_above_tail": float(np.mean(ratio > TAIL_T_RATIO)),
+           "worst_t_ratio": float(np.max(ok)) if ok.size else math.nan,
+           "mean_energy_kj": float(np.mean(energy)) if energy.size else math.nan,
+           "win_rate": None, "win_ci": None}
+    if paired is not None:
+        other = _ratio_matrix(paired)
+        if other.shape[1] != ratio.shape[1]:
+            raise ValueError(f"the paired method scores {other.shape[1]} fields, this one {ratio.shape[1]}")
+        # every run of this method against the paired method's first run (a fixed law has one)
+        wins = (ratio < other[0][None, :]).astype(float)
+        w_point, w_lo, w_hi = stratified_bootstrap(wins, statistic=lambda m: float(np.mean(m)), reps=reps)
+        out["win_rate"], out["win_ci"] = w_point, (w_lo, w_hi)
+    return out
 
 
 def table(folder, task: Task, *, reps: int = BOOTSTRAP_REPS) -> str:
     """The task's Markdown results table from its score files in ``folder`` (see :func:`method_summary`)."""
+    methods = read_scores(folder, task)
+    paired = methods.get(PAIRED_AGAINST)
     rows = []
-    for method, files in read_scores(folder, task).items():
-        s = method_summary(files, reps=reps)
+    for method, files in methods.items():
+        s = method_summary(files, reps=reps, paired=None if method == PAIRED_AGAINST else paired)
         rows.append((method, s))
     rows.sort(key=lambda r: r[1]["iqm_t_ratio"])
-    lines = ["| policy | runs | success [95 % CI] | IQM t/t* [95 % CI] | mean t/t* | worst t/t* | mean energy (kJ) |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = [f"| policy | runs | success [95 % CI] | IQM t/t* [95 % CI] | mean t/t* | p90 t/t* | > {TAIL_T_RATIO:g} | "
+             f"worst t/t* | faster than {PAIRED_AGAINST.upper()} [95 % CI] | mean energy (kJ) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for method, s in rows:
+        win = ("--" if s["win_rate"] is None else
+               f"{100 * s['win_rate']:.1f} % [{100 * s['win_ci'][0]:.1f}, {100 * s['win_ci'][1]:.1f}]")
         lines.append(f"| {method} | {s['runs']} | {100 * s['success']:.1f} % [{100 * s['success_ci'][0]:.1f}, "
                      f"{100 * s['success_ci'][1]:.1f}] | {s['iqm_t_ratio']:.3f} [{s['iqm_ci'][0]:.3f}, "
-                     f"{s['iqm_ci'][1]:.3f}] | {s['mean_t_ratio']:.3f} | {s['worst_t_ratio']:.3f} | "
+                     f"{s['iqm_ci'][1]:.3f}] | {s['mean_t_ratio']:.3f} | {s['p90_t_ratio']:.3f} | "
+                     f"{100 * s['share_above_tail']:.1f} % | {s['worst_t_ratio']:.3f} | {win} | "
                      f"{s['mean_energy_kj']:.1f} |")
     fields = rows[0][1]["fields"]
     lines.append("")
     lines.append(f"{task.name}: {fields} test fields (seeds {task.test[0]:,} - {task.test[0] + fields - 1:,}); IQM = "
                  "interquartile mean over runs x fields, a failure counting as t/t* = inf; intervals: stratified "
-                 f"bootstrap over fields and runs ({reps} replicates). Mean and worst t/t* over the successes.")
+                 f"bootstrap over fields and runs ({reps} replicates). Mean and worst t/t* over the successes; p90 "
+                 f"and > {TAIL_T_RATIO:g} (the share of episodes slower than that) over all episodes, a failure "
+                 f"counting as inf; faster than {PAIRED_AGAINST.upper()}: the share of runs x fields on which the "
+                 f"policy arrives strictly sooner than {PAIRED_AGAINST.upper()} on the same field (arriving where it "
+                 "fails counts, both failing does not).")
     return "\n".join(lines)
 
 

@@ -257,3 +257,33 @@ def test_the_ocean_sample_ppo_seeds_arrive_more_often_than_the_guidance_laws():
     assert ppo["runs"] >= 5 and ppo["fields"] == len(task.test_seeds)
     for law in ("pn", "tracking"):
         assert ppo["success_ci"][0] > bm.method_summary(methods[law], reps=500)["success"]
+
+
+def test_the_tables_show_the_tail_and_the_paired_win_rate_against_pn(tmp_path):
+    task = bm.TASKS["random-eddies"]
+    seeds = list(task.test_seeds[:10])
+    pn = [1.2, 1.2, 1.2, 1.2, 1.2, 1.2, 1.2, 1.2, math.inf, 1.5]
+    bm.write_scores(tmp_path, task, "pn", "pn", _rows(seeds, pn))
+    # two runs: one faster than PN on fields 0-4 and where PN fails, slower elsewhere; one failing on field 9
+    first = [1.1] * 5 + [1.25, 1.25, 1.25, 1.0, 1.6]
+    second = [1.3] * 5 + [1.1, 1.1, 1.1, math.inf, math.inf]
+    bm.write_scores(tmp_path, task, "dagger-s0", "model:x", _rows(seeds, first))
+    bm.write_scores(tmp_path, task, "dagger-s1", "model:x", _rows(seeds, second))
+    methods = bm.read_scores(tmp_path, task)
+    s = bm.method_summary(methods["dagger"], reps=300, paired=methods["pn"])
+    # wins: run 0 on fields 0-4 and 8 (PN failed) = 6; run 1 on fields 5-7 = 3 (1.3 is not < 1.2; both failing
+    # on field 8 is no win): 9 of 20
+    assert s["win_rate"] == pytest.approx(9 / 20)
+    assert s["win_ci"][0] <= 9 / 20 <= s["win_ci"][1]
+    # tail: above 1.3 are run 0's 1.6 and run 1's two failures (1.3 itself is not above): 3 of 20
+    assert s["share_above_tail"] == pytest.approx(3 / 20)
+    # p90 of 20 scores is the 18th smallest: 1.6 (then the two failures)
+    assert s["p90_t_ratio"] == pytest.approx(1.6)
+    pn_summary = bm.method_summary(methods["pn"], reps=300)
+    assert pn_summary["p90_t_ratio"] == pytest.approx(1.5) and pn_summary["win_rate"] is None
+    text = bm.table(tmp_path, task, reps=300)
+    header, _, *body = text.splitlines()
+    assert "p90 t/t*" in header and "> 1.3" in header and "faster than PN [95 % CI]" in header
+    dagger_row = next(line for line in body if line.startswith("| dagger |"))
+    assert "| 45.0 % [" in dagger_row and "| 15.0 % |" in dagger_row and "| 1.600 |" in dagger_row
+    assert next(line for line in body if line.startswith("| pn |")).count("| -- |") == 1
