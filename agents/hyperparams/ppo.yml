@@ -49,16 +49,12 @@ auv_current_env/R2D4-VortexPair3-v0:
 auv_current_env/R2D4-RandomEddies-v0:
   # A new field every episode: the agent sees it through a 5 x 5 patch of current samples 100 m apart
   # (400 m across, about two eddy core radii); evaluated on 50 held-out fields (seeds 1000000..1000049).
-  # Trained on integrator rk3-path (the same model within 1 mm per 10 s step; evaluations fly rk4) with 32
-  # native sub-envs of 128 steps: the same 4,096-step rollout and 512-sample minibatches as the 8 x 512 it was
-  # chosen with, at about twice the env-steps per second (docs/benchmarks.md, "Training throughput (issue 26)").
   policy: MlpPolicy
   n_timesteps: 2000000
-  n_envs: 32
+  n_envs: 8
   normalize: {norm_obs: true, norm_reward: false}
-  env_kwargs: {action_mode: heading-los, control_period: 10.0, current_patch: 5, patch_spacing: 100.0,
-               integrator: rk3-path}
-  n_steps: 128
+  env_kwargs: {action_mode: heading-los, control_period: 10.0, current_patch: 5, patch_spacing: 100.0}
+  n_steps: 512
   batch_size: 512
   n_epochs: 10
   gamma: 0.99
@@ -74,9 +70,8 @@ auv_current_env/R2D4-OceanSampleRandom-v0:
   # The shipped ocean-model sample, a random start and goal on water every episode (running aground ends it
   # as leaving the domain does); evaluated on 50 held-out pairs (seeds 1000000..1000049). A land cell of the
   # current patch reads as still water, but the coast is the same in every episode, so the position in the
-  # observation says where it is. The random-eddies entry's settings as they were when it was chosen (8 x 512,
-  # RK4: the ocean field is gridded, with land) with a budget of 800 k steps (the validation success reached
-  # 98 % at 400 k steps in the run that chose it).
+  # observation says where it is. The random-eddies entry's settings with a budget of 800 k steps (the
+  # validation success reached 98 % at 400 k steps in the run that chose it).
   policy: MlpPolicy
   n_timesteps: 800000
   n_envs: 8
