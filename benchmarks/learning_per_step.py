@@ -78,7 +78,8 @@ def _load() -> dict[str, list[dict]]:
     return runs
 
 
-def report() -> int:
+def report(figure: Path = FIGURE) -> int:
+    """Print the comparison of the runs in :data:`RESULTS` and draw it into ``figure``; 1 without runs."""
     runs = _load()
     if not runs:
         print(f"no runs in {RESULTS}; train some first (--run SETTING --seeds ...)")
@@ -116,9 +117,10 @@ def report() -> int:
     axes[0].legend(fontsize=8, loc="lower right")
     fig.suptitle("PPO on random-eddies: learning per env-step (mean and range over seeds)", fontsize=10)
     fig.tight_layout()
-    FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIGURE, dpi=110)
-    print(f"\nwrote {FIGURE.relative_to(ROOT)}")
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figure, dpi=110)
+    plt.close(fig)
+    print(f"\nwrote {figure}")
     return 0
 
 

@@ -24,7 +24,9 @@ Every figure comes from the code that draws it for users, with today's scenarios
   score files (``baselines/scores/<task>/``; nothing is flown);
 * ``figures/<task>-dagger-learning.png``: :func:`baselines.benchmark.plot_learning_curves` of the shipped
   imitation runs' logs over their seeds (:func:`agents.retrain.learning_curves`; nothing is trained);
-* ``figures/ocean-sample-ppo-learning.png``: the same of the shipped ocean-sample PPO seeds' evaluations.
+* ``figures/ocean-sample-ppo-learning.png``: the same of the shipped ocean-sample PPO seeds' evaluations;
+* ``figures/learning_per_step.png``: ``benchmarks/learning_per_step.py --report`` of the training-throughput
+  learning curves (``benchmarks/results/learning_per_step/``; nothing is trained).
 
 Beside the figures it writes ``figures/manifest.json``: for each figure (path relative to ``docs/``) its SHA-256,
 the scenarios it shows with their fingerprints (:func:`baselines.reference.field_fingerprint`; for a random
@@ -340,15 +342,34 @@ def make_ppo_seeds(docs: Path) -> dict[str, dict[str, Any]]:
                                      sources)}
 
 
+LEARNING_PER_STEP_FIGURE = "figures/learning_per_step.png"
+
+
+def make_learning_per_step(docs: Path) -> dict[str, dict[str, Any]]:
+    """The learning-per-step curves of docs/benchmarks.md, from the runs' files (nothing is trained)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import learning_per_step
+
+    sources = sorted(learning_per_step.RESULTS.glob("*.json"))
+    with tempfile.TemporaryDirectory() as tmp:
+        png = Path(tmp) / "learning.png"
+        if learning_per_step.report(figure=png) != 0:
+            raise RuntimeError(f"no learning-per-step runs in {learning_per_step.RESULTS}")
+        atomic_write_bytes(docs / LEARNING_PER_STEP_FIGURE, png.read_bytes())
+    return {LEARNING_PER_STEP_FIGURE: _entry(["random-eddies"], "python benchmarks/learning_per_step.py --report",
+                                             ", ".join(p.relative_to(ROOT).as_posix() for p in sources))}
+
+
 MAKERS: dict[str, Callable[[Path], dict[str, dict[str, Any]]]] = {
     "frame": make_frame, "paper": make_paper, "agents": make_agents_paths, "learning": make_learning_curves,
     "scaling": make_scaling, "benchmark": make_benchmark, "imitation": make_imitation, "ppo-seeds": make_ppo_seeds,
+    "learning-per-step": make_learning_per_step,
 }
 FIGURES_OF = {"frame": ["figures/frame-vortex-pair-3.png"], "paper": list(PAPER_FIGURES),
               "agents": ["figures/vortex-pair-3-paths.png"], "learning": list(LEARNING_CURVES),
               "scaling": [SCALING_FIGURE], "benchmark": [f"figures/{n}-t-ratio.png" for n in BENCHMARK_TASKS],
               "imitation": [IMITATION_FIGURE.format(task=n) for n in ("random-eddies", "vortex-pair-3")],
-              "ppo-seeds": [PPO_SEEDS_FIGURE]}
+              "ppo-seeds": [PPO_SEEDS_FIGURE], "learning-per-step": [LEARNING_PER_STEP_FIGURE]}
 
 
 def write_manifest(docs: Path, entries: dict[str, dict[str, Any]]) -> Path:
