@@ -85,23 +85,10 @@ def test_rk3_path_full_rate_turns_stay_within_a_millimetre_per_step():
     ("auv_current_env/R2D4-VortexPair3-v0", {"control_period": 5.0, "time_limit": 100.0}, 2, 40),
 ])
 def test_rk3_path_vector_env_equals_single_envs_bit_for_bit(env_id, kwargs, num_envs, steps):
-    from tests.test_vector import NUMERIC_INFO, assert_same, single_env_rollouts
+    from tests.test_vector import vector_equals_single_envs
 
-    kwargs = {**kwargs, "integrator": "rk3-path"}
-    actions = np.random.default_rng(4).uniform(-1, 1, (steps, num_envs, 1)).astype(np.float32)
-    first, single = single_env_rollouts(env_id, num_envs, actions, seed=21, **kwargs)
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    obs, info = venv.reset(seed=21)
-    for i, (s_obs, s_info) in enumerate(first):
-        np.testing.assert_array_equal(obs[i], s_obs)
-        for key in NUMERIC_INFO:
-            np.testing.assert_array_equal(info[key][i], s_info[key], err_msg=key)
-    ended = 0
-    for a, row in zip(actions, single, strict=True):
-        out = venv.step(a)
-        assert_same(out, row)
-        ended += int(np.sum(out[2] | out[3]))
-    assert ended >= 1
+    assert vector_equals_single_envs(env_id, {**kwargs, "integrator": "rk3-path"}, num_envs, steps, seed=21,
+                                     action_seed=4) >= 1   # the autoreset path was exercised
 
 
 @pytest.mark.parametrize(("scenario", "message"), [

@@ -49,6 +49,26 @@ def assert_same(vector_out, single_row):
         assert info["reason"][i] == s_info["reason"]
 
 
+def vector_equals_single_envs(env_id, kwargs, num_envs, steps, seed, action_seed) -> int:
+    """Step the native vector env and independent single envs with the same random actions and assert every step
+    equal bit for bit; returns how many episodes ended (autoresets)."""
+    actions = np.random.default_rng(action_seed).uniform(-1, 1, (steps, num_envs, 1)).astype(np.float32)
+    first, single = single_env_rollouts(env_id, num_envs, actions, seed=seed, **kwargs)
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    assert isinstance(venv, AUVCurrentVectorEnv)
+    obs, info = venv.reset(seed=seed)
+    for i, (s_obs, s_info) in enumerate(first):
+        np.testing.assert_array_equal(obs[i], s_obs)
+        for key in NUMERIC_INFO:
+            np.testing.assert_array_equal(info[key][i], s_info[key], err_msg=key)
+    ended = 0
+    for a, row in zip(actions, single, strict=True):
+        out = venv.step(a)
+        assert_same(out, row)
+        ended += int(np.sum(out[2] | out[3]))
+    return ended
+
+
 @pytest.mark.parametrize(("env_id", "kwargs", "num_envs", "steps"), [
     ("auv_current_env/R2D4-VortexPair3-v0", {}, 3, 60),
     # each sub-env draws its own eddies at every reset; a short time limit forces autoresets (truncation)
@@ -59,20 +79,7 @@ def assert_same(vector_out, single_row):
     ("auv_current_env/R2D4-v0", {"scenario": "uniform", "scenario_options": {"v": 3.0}}, 2, 400),
 ])
 def test_vector_env_equals_single_envs_bit_for_bit(env_id, kwargs, num_envs, steps):
-    actions = np.random.default_rng(3).uniform(-1, 1, (steps, num_envs, 1)).astype(np.float32)
-    first, single = single_env_rollouts(env_id, num_envs, actions, seed=11, **kwargs)
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    assert isinstance(venv, AUVCurrentVectorEnv)
-    obs, info = venv.reset(seed=11)
-    for i, (s_obs, s_info) in enumerate(first):
-        np.testing.assert_array_equal(obs[i], s_obs)
-        for key in NUMERIC_INFO:
-            np.testing.assert_array_equal(info[key][i], s_info[key], err_msg=key)
-    ended = 0
-    for a, row in zip(actions, single, strict=True):
-        out = venv.step(a)
-        assert_same(out, row)
-        ended += int(np.sum(out[2] | out[3]))
+    ended = vector_equals_single_envs(env_id, kwargs, num_envs, steps, seed=11, action_seed=3)
     if "time_limit" in kwargs or "scenario_options" in kwargs:
         assert ended >= num_envs  # the autoreset path was exercised
 
