@@ -206,6 +206,9 @@ def _path_derivative(x, y, cos_psi, sin_psi, u, v, r, delta, cos_d, sin_d, comma
     return rhs_trig(cos_psi, sin_psi, cos_d, sin_d, u, v, r, delta, command, uc, vc, ux, uy, vx, vy, c)
 
 
+#: The index of ``"rk3-path"`` in ``runge_kutta.INTEGRATORS``, as :func:`pack_config` writes it.
+_RK3_PATH = INTEGRATORS.index("rk3-path")
+
 #: ``"rk3-path"`` turns the stage's cosine and sine by angle addition, with the turn's own from their Taylor
 #: series, up to this turn [rad] (beyond it, it evaluates them): the series' remainders are below 1e-15 there.
 TURN_SERIES_BELOW = 0.05
@@ -398,7 +401,7 @@ def _step_vehicle(i, c, actions, substeps, sim, geo, cfg, kinds, params, counts,
     arrived = False
     left = False
     stopped = 0  # FLAG_LAND or FLAG_FAILED: a substep would have made the state non-finite (not taken)
-    path = int(cfg[CFG_INTEGRATOR]) == 1   # "rk3-path" (runge_kutta.INTEGRATORS); else RK4
+    path = int(cfg[CFG_INTEGRATOR]) == _RK3_PATH   # else RK4
     # the last current sample and its along-path change (_path_sample)
     sample, change = np.empty(8 if path else 0), np.empty(6 if path else 0)
     for j in range(n_sub):
